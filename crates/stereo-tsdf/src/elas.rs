@@ -1,0 +1,1156 @@
+//! ELAS dense stereo (Geiger, Roser, Urtasun, ACCV 2010), the matcher of Sec. 4.1.
+//!
+//! Pipeline (paper Sec. 3 and the reference libelas):
+//! 1. 16-byte descriptors of 3x3 Sobel responses (12 of du, 4 of dv around the pixel);
+//! 2. support points on a regular grid: robust sparse matches (texture check, ratio test
+//!    between best and second best energy) kept only when left-right consistent, then the
+//!    inconsistent (few similar neighbours) and redundant (same disparity on both sides) ones
+//!    removed;
+//! 3. a Delaunay triangulation of the support points (spade) gives each pixel a disparity plane
+//!    `μ(u, v) = a u + b v + c` (the prior mean, paper Eq. 3);
+//! 4. per pixel, the MAP disparity over the candidates of its grid cell and `μ ± sradius`,
+//!    energy `SAD(d) - log(γ + exp(-(d - μ)² / 2σ²)) / β` (paper Eq. 8, constant terms dropped);
+//! 5. sub-pixel refinement (parabola through the data energies at `d - 1, d, d + 1`);
+//! 6. left-right check, small-segment removal, gap interpolation (mean across small
+//!    gaps, the smaller disparity across discontinuities), optional 3x3 median.
+//!
+//! Every dense stage runs row-parallel with rayon over buffers held in [`Elas`].
+
+use crate::error::{Result, StereoTsdfError};
+use crate::image::{GrayImage, Image};
+use rayon::prelude::*;
+use spade::{DelaunayTriangulation, HasPosition, Point2, Triangulation};
+
+/// Value of an invalid disparity in a [`DisparityMap`].
+pub const INVALID_DISPARITY: f32 = -1.0;
+
+/// Left disparity in pixels, [`INVALID_DISPARITY`] (negative) where no disparity is known.
+pub type DisparityMap = Image<f32>;
+
+/// Settings of [`Elas`] (libelas names in parentheses). Build from a preset and adjust with
+/// the `with_*` methods.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ElasSettings {
+    /// Smallest disparity searched (`disp_min`).
+    pub disp_min: i32,
+    /// Largest disparity searched (`disp_max`).
+    pub disp_max: i32,
+    /// Ratio test: best energy < threshold x second best (`support_threshold`).
+    pub support_threshold: f32,
+    /// Minimal descriptor texture of a support point (`support_texture`).
+    pub support_texture: u32,
+    /// Grid step of the support candidates, pixels (`candidate_stepsize`).
+    pub candidate_stepsize: usize,
+    /// Window (in candidates) of the consistency filter (`incon_window_size`).
+    pub incon_window_size: usize,
+    /// Disparity difference counted as consistent (`incon_threshold`).
+    pub incon_threshold: i32,
+    /// Minimal number of consistent neighbours (`incon_min_support`).
+    pub incon_min_support: usize,
+    /// Add support points at the image corners and border midpoints (`add_corners`).
+    pub add_corners: bool,
+    /// Cell size of the candidate grid, pixels (`grid_size`).
+    pub grid_size: usize,
+    /// Prior weight β (`beta`).
+    pub beta: f32,
+    /// Uniform outlier level γ of the prior (`gamma`).
+    pub gamma: f32,
+    /// Prior standard deviation σ, pixels (`sigma`).
+    pub sigma: f32,
+    /// Search radius around the plane prior (`sradius`).
+    pub sradius: i32,
+    /// Minimal descriptor texture of a dense match (`match_texture`).
+    pub match_texture: u32,
+    /// Maximal left-right disparity difference (`lr_threshold`).
+    pub lr_threshold: f32,
+    /// Neighbour difference inside one segment (`speckle_sim_threshold`).
+    pub speckle_sim_threshold: f32,
+    /// Segments smaller than this are removed (`speckle_size`).
+    pub speckle_size: usize,
+    /// Gaps up to this width are interpolated (`ipol_gap_width`).
+    pub ipol_gap_width: usize,
+    /// Fill remaining invalid pixels at row ends with the nearest valid value.
+    pub extrapolate_borders: bool,
+    /// Apply a 3x3 median to the result (`filter_median`).
+    pub filter_median: bool,
+    /// Parabolic sub-pixel refinement.
+    pub subpixel: bool,
+}
+
+impl Default for ElasSettings {
+    fn default() -> Self {
+        Self::robotics()
+    }
+}
+
+impl ElasSettings {
+    /// libelas' ROBOTICS preset (small gaps only are interpolated).
+    pub fn robotics() -> Self {
+        Self {
+            disp_min: 0,
+            disp_max: 255,
+            support_threshold: 0.85,
+            support_texture: 10,
+            candidate_stepsize: 5,
+            incon_window_size: 5,
+            incon_threshold: 5,
+            incon_min_support: 5,
+            add_corners: true,
+            grid_size: 20,
+            beta: 0.02,
+            gamma: 3.0,
+            sigma: 1.0,
+            sradius: 2,
+            match_texture: 1,
+            lr_threshold: 2.0,
+            speckle_sim_threshold: 1.0,
+            speckle_size: 200,
+            ipol_gap_width: 3,
+            extrapolate_borders: false,
+            filter_median: false,
+            subpixel: true,
+        }
+    }
+
+    /// libelas' MIDDLEBURY preset (dense output: all gaps interpolated, median filter).
+    pub fn middlebury() -> Self {
+        Self {
+            support_threshold: 0.95,
+            match_texture: 0,
+            ipol_gap_width: 5000,
+            extrapolate_borders: true,
+            filter_median: true,
+            ..Self::robotics()
+        }
+    }
+
+    /// Sets the disparity search range.
+    pub fn with_disparity_range(mut self, min: i32, max: i32) -> Self {
+        self.disp_min = min;
+        self.disp_max = max;
+        self
+    }
+
+    /// Sets the widest gap that is interpolated.
+    pub fn with_gap_width(mut self, width: usize) -> Self {
+        self.ipol_gap_width = width;
+        self
+    }
+
+    /// Sets the minimal segment size.
+    pub fn with_speckle_size(mut self, size: usize) -> Self {
+        self.speckle_size = size;
+        self
+    }
+
+    /// Sets the support ratio threshold.
+    pub fn with_support_threshold(mut self, t: f32) -> Self {
+        self.support_threshold = t;
+        self
+    }
+
+    /// Enables or disables the 3x3 median.
+    pub fn with_median(mut self, on: bool) -> Self {
+        self.filter_median = on;
+        self
+    }
+
+    fn validate(&self, width: usize) -> Result<()> {
+        if self.disp_min < 0 || self.disp_max <= self.disp_min || self.disp_max as usize >= width
+        {
+            return Err(StereoTsdfError::DisparityRange {
+                min: self.disp_min,
+                max: self.disp_max,
+                width,
+            });
+        }
+        let checks: [(&'static str, f64, bool); 6] = [
+            ("support_threshold", self.support_threshold as f64, self.support_threshold > 0.0 && self.support_threshold <= 1.0),
+            ("beta", self.beta as f64, self.beta > 0.0 && self.beta.is_finite()),
+            ("gamma", self.gamma as f64, self.gamma > 0.0 && self.gamma.is_finite()),
+            ("sigma", self.sigma as f64, self.sigma > 0.0 && self.sigma.is_finite()),
+            ("candidate_stepsize", self.candidate_stepsize as f64, self.candidate_stepsize >= 1),
+            ("grid_size", self.grid_size as f64, self.grid_size >= 1),
+        ];
+        for (name, value, ok) in checks {
+            if !ok {
+                return Err(StereoTsdfError::InvalidParameter {
+                    name,
+                    value,
+                    reason: "out of range",
+                });
+            }
+        }
+        if !(self.lr_threshold >= 0.0) || self.sradius < 0 {
+            return Err(StereoTsdfError::InvalidParameter {
+                name: "lr_threshold/sradius",
+                value: self.lr_threshold as f64,
+                reason: "must be >= 0",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// A support point: pixel `(u, v)` of the left image with integer disparity `d`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SupportPoint {
+    /// Column.
+    pub u: i32,
+    /// Row.
+    pub v: i32,
+    /// Disparity.
+    pub d: i32,
+}
+
+/// Counts of one run, for diagnostics.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ElasReport {
+    /// Support points kept.
+    pub support_points: usize,
+    /// Triangles of the left triangulation.
+    pub triangles: usize,
+    /// Fraction of pixels with a valid disparity at the end.
+    pub density: f64,
+}
+
+const DESC: usize = 16;
+const NO_TRIANGLE: u32 = u32::MAX;
+
+#[derive(Clone, Copy)]
+struct Vertex {
+    pos: Point2<f64>,
+    d: f64,
+}
+
+impl HasPosition for Vertex {
+    type Scalar = f64;
+    fn position(&self) -> Point2<f64> {
+        self.pos
+    }
+}
+
+/// Candidate disparities per grid cell (libelas' disparity grid), flattened.
+#[derive(Default)]
+struct CandidateGrid {
+    width: usize,
+    height: usize,
+    offsets: Vec<u32>,
+    disps: Vec<i16>,
+    mark: Vec<bool>,
+}
+
+/// One view's dense state: plane per triangle and triangle per pixel.
+#[derive(Default)]
+struct ViewState {
+    planes: Vec<[f32; 3]>,
+    tri_of_pixel: Vec<u32>,
+    grid: CandidateGrid,
+    disp: Vec<f32>,
+}
+
+/// The ELAS matcher with all its buffers (sized on the first call, reused afterwards).
+pub struct Elas {
+    settings: ElasSettings,
+    width: usize,
+    height: usize,
+    desc_left: Vec<u8>,
+    desc_right: Vec<u8>,
+    du: Vec<u8>,
+    dv: Vec<u8>,
+    candidates: Vec<i32>,
+    candidates_tmp: Vec<i32>,
+    support: Vec<SupportPoint>,
+    left: ViewState,
+    right: ViewState,
+    prior: Vec<i32>,
+    seg_label: Vec<u32>,
+    seg_stack: Vec<u32>,
+    seg_members: Vec<u32>,
+    col_count: Vec<u32>,
+    scratch: Vec<f32>,
+    output: DisparityMap,
+    report: ElasReport,
+}
+
+impl Elas {
+    /// A matcher with `settings`.
+    pub fn new(settings: ElasSettings) -> Self {
+        let prior = Self::prior_table(&settings);
+        Self {
+            settings,
+            width: 0,
+            height: 0,
+            desc_left: Vec::new(),
+            desc_right: Vec::new(),
+            du: Vec::new(),
+            dv: Vec::new(),
+            candidates: Vec::new(),
+            candidates_tmp: Vec::new(),
+            support: Vec::new(),
+            left: ViewState::default(),
+            right: ViewState::default(),
+            prior,
+            seg_label: Vec::new(),
+            seg_stack: Vec::new(),
+            seg_members: Vec::new(),
+            col_count: Vec::new(),
+            scratch: Vec::new(),
+            output: Image::filled(0, 0, INVALID_DISPARITY),
+            report: ElasReport::default(),
+        }
+    }
+
+    /// The settings in use.
+    pub fn settings(&self) -> &ElasSettings {
+        &self.settings
+    }
+
+    /// The support points of the last run.
+    pub fn support_points(&self) -> &[SupportPoint] {
+        &self.support
+    }
+
+    /// Counts of the last run.
+    pub fn report(&self) -> ElasReport {
+        self.report
+    }
+
+    /// `-log(γ + exp(-Δ²/2σ²)) / β + log(γ) / β` for `Δ = 0..=sradius` (paper Eq. 3 as energy).
+    fn prior_table(s: &ElasSettings) -> Vec<i32> {
+        (0..=s.sradius.max(0))
+            .map(|dd| {
+                let dd = dd as f32;
+                let p = (-(s.gamma + (-dd * dd / (2.0 * s.sigma * s.sigma)).exp()).ln()
+                    + s.gamma.ln())
+                    / s.beta;
+                p.round() as i32
+            })
+            .collect()
+    }
+
+    /// Left disparity of a rectified pair given as 8-bit images.
+    pub fn compute(&mut self, left: &GrayImage, right: &GrayImage) -> Result<&DisparityMap> {
+        if left.size() != right.size() {
+            return Err(StereoTsdfError::SizeMismatch {
+                left: left.size(),
+                right: right.size(),
+            });
+        }
+        let (w, h) = left.size();
+        if w < 16 || h < 16 {
+            return Err(StereoTsdfError::ImageTooSmall {
+                width: w,
+                height: h,
+                min: 16,
+            });
+        }
+        self.settings.validate(w)?;
+        self.prior = Self::prior_table(&self.settings);
+        self.width = w;
+        self.height = h;
+        // 1. descriptors
+        self.desc_left.resize(w * h * DESC, 128);
+        self.desc_right.resize(w * h * DESC, 128);
+        compute_descriptors(left, &mut self.du, &mut self.dv, &mut self.desc_left);
+        compute_descriptors(right, &mut self.du, &mut self.dv, &mut self.desc_right);
+        // 2. support points
+        self.compute_support();
+        // 3. triangulations, planes, candidate grids
+        let s = &self.settings;
+        let left_pts: Vec<Vertex> = self
+            .support
+            .iter()
+            .map(|p| Vertex {
+                pos: Point2::new(p.u as f64, p.v as f64),
+                d: p.d as f64,
+            })
+            .collect();
+        let right_pts: Vec<Vertex> = self
+            .support
+            .iter()
+            .map(|p| Vertex {
+                pos: Point2::new((p.u - p.d) as f64, p.v as f64),
+                d: p.d as f64,
+            })
+            .collect();
+        rasterize_planes(&left_pts, w, h, &mut self.left);
+        rasterize_planes(&right_pts, w, h, &mut self.right);
+        build_grid(&self.support, s, w, h, false, &mut self.left.grid);
+        build_grid(&self.support, s, w, h, true, &mut self.right.grid);
+        self.report.triangles = self.left.planes.len();
+        self.report.support_points = self.support.len();
+        // 4.-5. dense matching, both views
+        dense_match(
+            &self.desc_left,
+            &self.desc_right,
+            w,
+            h,
+            s,
+            &self.prior,
+            false,
+            &mut self.left,
+        );
+        dense_match(
+            &self.desc_right,
+            &self.desc_left,
+            w,
+            h,
+            s,
+            &self.prior,
+            true,
+            &mut self.right,
+        );
+        // 6. post-processing
+        left_right_check(&mut self.left.disp, &self.right.disp, w, s.lr_threshold);
+        remove_small_segments(
+            &mut self.left.disp,
+            w,
+            h,
+            s.speckle_sim_threshold,
+            s.speckle_size,
+            &mut self.seg_label,
+            &mut self.seg_stack,
+            &mut self.seg_members,
+        );
+        interpolate_gaps(
+            &mut self.left.disp,
+            w,
+            h,
+            s.ipol_gap_width,
+            &mut self.col_count,
+        );
+        if s.extrapolate_borders {
+            extrapolate_rows(&mut self.left.disp, w);
+        }
+        if s.filter_median {
+            median3x3(&mut self.left.disp, &mut self.scratch, w, h);
+        }
+        self.output.resize(w, h, INVALID_DISPARITY);
+        self.output.data_mut().copy_from_slice(&self.left.disp);
+        let valid = self.left.disp.iter().filter(|&&d| d >= 0.0).count();
+        self.report.density = valid as f64 / (w * h) as f64;
+        Ok(&self.output)
+    }
+
+    /// Same as [`Elas::compute`] for float images (`scale` maps them to 0..255).
+    pub fn compute_f32(
+        &mut self,
+        width: usize,
+        height: usize,
+        left: &[f32],
+        right: &[f32],
+        scale: f32,
+    ) -> Result<&DisparityMap> {
+        let l = GrayImage::from_f32(width, height, left, scale)?;
+        let r = GrayImage::from_f32(width, height, right, scale)?;
+        self.compute(&l, &r)
+    }
+
+    fn compute_support(&mut self) {
+        let (w, h) = (self.width, self.height);
+        let s = &self.settings;
+        let step = s.candidate_stepsize;
+        let cw = w / step;
+        let ch = h / step;
+        self.candidates.clear();
+        self.candidates.resize(cw * ch, -1);
+        let (dl, dr) = (&self.desc_left, &self.desc_right);
+        self.candidates
+            .par_chunks_mut(cw)
+            .enumerate()
+            .for_each(|(vc, row)| {
+                if vc == 0 {
+                    return;
+                }
+                let v = vc * step;
+                for (uc, slot) in row.iter_mut().enumerate().skip(1) {
+                    let u = uc * step;
+                    if let Some(d) = support_match(u, v, dl, dr, w, h, s, false) {
+                        let ur = u as i32 - d;
+                        if ur >= 0 {
+                            if let Some(d2) = support_match(ur as usize, v, dr, dl, w, h, s, true)
+                            {
+                                if (d - d2).abs() as f32 <= s.lr_threshold {
+                                    *slot = d;
+                                }
+                            }
+                        }
+                    }
+                }
+            });
+        remove_inconsistent(&mut self.candidates, &mut self.candidates_tmp, cw, ch, s);
+        remove_redundant(&mut self.candidates, cw, ch, 5, 1, true);
+        remove_redundant(&mut self.candidates, cw, ch, 5, 1, false);
+        self.support.clear();
+        for vc in 0..ch {
+            for uc in 0..cw {
+                let d = self.candidates[vc * cw + uc];
+                if d >= 0 {
+                    self.support.push(SupportPoint {
+                        u: (uc * step) as i32,
+                        v: (vc * step) as i32,
+                        d,
+                    });
+                }
+            }
+        }
+        if s.add_corners && !self.support.is_empty() {
+            let (wm, hm) = ((w - 1) as i32, (h - 1) as i32);
+            let border = [
+                (0, 0),
+                (wm, 0),
+                (0, hm),
+                (wm, hm),
+                (wm / 2, 0),
+                (wm / 2, hm),
+                (0, hm / 2),
+                (wm, hm / 2),
+            ];
+            let n = self.support.len();
+            for (u, v) in border {
+                let nearest = self.support[..n]
+                    .iter()
+                    .min_by_key(|p| (p.u - u).pow(2) + (p.v - v).pow(2))
+                    .map(|p| p.d)
+                    .unwrap_or(s.disp_min);
+                // a right-image corner must stay inside the image: shift u by d when needed
+                self.support.push(SupportPoint { u, v, d: nearest });
+                if u == 0 {
+                    // also anchor the right triangulation's left border
+                    self.support.push(SupportPoint {
+                        u: nearest.min(wm),
+                        v,
+                        d: nearest,
+                    });
+                }
+            }
+        }
+    }
+}
+
+/// Saturated 3x3 Sobel responses (`128 + g / 4`) and the 16-byte ELAS descriptor per pixel.
+fn compute_descriptors(img: &GrayImage, du: &mut Vec<u8>, dv: &mut Vec<u8>, desc: &mut [u8]) {
+    let (w, h) = img.size();
+    du.clear();
+    du.resize(w * h, 128);
+    dv.clear();
+    dv.resize(w * h, 128);
+    let src = img.data();
+    du.par_chunks_mut(w)
+        .zip(dv.par_chunks_mut(w))
+        .enumerate()
+        .for_each(|(v, (du_row, dv_row))| {
+            if v == 0 || v + 1 >= h {
+                return;
+            }
+            let (a, b, c) = (
+                &src[(v - 1) * w..v * w],
+                &src[v * w..(v + 1) * w],
+                &src[(v + 1) * w..(v + 2) * w],
+            );
+            for u in 1..w - 1 {
+                let p = |r: &[u8], k: usize| r[k] as i32;
+                let gx = (p(a, u + 1) - p(a, u - 1))
+                    + 2 * (p(b, u + 1) - p(b, u - 1))
+                    + (p(c, u + 1) - p(c, u - 1));
+                let gy = (p(c, u - 1) - p(a, u - 1))
+                    + 2 * (p(c, u) - p(a, u))
+                    + (p(c, u + 1) - p(a, u + 1));
+                du_row[u] = (128 + gx / 4).clamp(0, 255) as u8;
+                dv_row[u] = (128 + gy / 4).clamp(0, 255) as u8;
+            }
+        });
+    let (du, dv) = (&du[..], &dv[..]);
+    desc.par_chunks_mut(w * DESC)
+        .enumerate()
+        .for_each(|(v, row)| {
+            row.fill(128);
+            if v < 2 || v + 2 >= h {
+                return;
+            }
+            let at = |img: &[u8], u: usize, vv: usize| img[vv * w + u];
+            for u in 2..w - 2 {
+                let d = &mut row[u * DESC..(u + 1) * DESC];
+                d[0] = at(du, u, v - 2);
+                d[1] = at(du, u - 2, v - 1);
+                d[2] = at(du, u, v - 1);
+                d[3] = at(du, u + 2, v - 1);
+                d[4] = at(du, u - 1, v);
+                d[5] = at(du, u, v);
+                d[6] = at(du, u, v);
+                d[7] = at(du, u + 1, v);
+                d[8] = at(du, u - 2, v + 1);
+                d[9] = at(du, u, v + 1);
+                d[10] = at(du, u + 2, v + 1);
+                d[11] = at(du, u, v + 2);
+                d[12] = at(dv, u, v - 1);
+                d[13] = at(dv, u - 1, v);
+                d[14] = at(dv, u + 1, v);
+                d[15] = at(dv, u, v + 1);
+            }
+        });
+}
+
+#[inline(always)]
+fn sad(a: &[u8], b: &[u8]) -> u32 {
+    let a: &[u8; DESC] = a.try_into().unwrap();
+    let b: &[u8; DESC] = b.try_into().unwrap();
+    let mut s = 0u32;
+    for i in 0..DESC {
+        s += a[i].abs_diff(b[i]) as u32;
+    }
+    s
+}
+
+#[inline(always)]
+fn texture(a: &[u8]) -> u32 {
+    a.iter().map(|&x| (x as i32 - 128).unsigned_abs()).sum()
+}
+
+#[inline(always)]
+fn desc_at(desc: &[u8], w: usize, u: usize, v: usize) -> &[u8] {
+    let i = (v * w + u) * DESC;
+    &desc[i..i + DESC]
+}
+
+/// Robust sparse match at `(u, v)` of image 1 (libelas `computeMatchingDisparity`): the
+/// energy sums the SAD of five descriptors (centre and a cross at distance 2); the best must
+/// beat the second best by the ratio `support_threshold`.
+#[allow(clippy::too_many_arguments)]
+fn support_match(
+    u: usize,
+    v: usize,
+    d1: &[u8],
+    d2: &[u8],
+    w: usize,
+    h: usize,
+    s: &ElasSettings,
+    right_image: bool,
+) -> Option<i32> {
+    const STEP: usize = 2;
+    const WIN: usize = 3;
+    if u < WIN + STEP || u + WIN + STEP >= w || v < WIN + STEP || v + WIN + STEP >= h {
+        return None;
+    }
+    let c = desc_at(d1, w, u, v);
+    if texture(c) < s.support_texture {
+        return None;
+    }
+    let blocks = [
+        c,
+        desc_at(d1, w, u, v - STEP),
+        desc_at(d1, w, u, v + STEP),
+        desc_at(d1, w, u - STEP, v),
+        desc_at(d1, w, u + STEP, v),
+    ];
+    let (mut e1, mut e2) = (u32::MAX, u32::MAX);
+    let (mut b1, mut b2) = (-1i32, -1i32);
+    for d in s.disp_min..=s.disp_max {
+        let uw = if right_image {
+            u as i64 + d as i64
+        } else {
+            u as i64 - d as i64
+        };
+        if uw < (WIN + STEP) as i64 || uw + ((WIN + STEP) as i64) >= w as i64 {
+            continue;
+        }
+        let uw = uw as usize;
+        let e = sad(blocks[0], desc_at(d2, w, uw, v))
+            + sad(blocks[1], desc_at(d2, w, uw, v - STEP))
+            + sad(blocks[2], desc_at(d2, w, uw, v + STEP))
+            + sad(blocks[3], desc_at(d2, w, uw - STEP, v))
+            + sad(blocks[4], desc_at(d2, w, uw + STEP, v));
+        if e < e1 {
+            e2 = e1;
+            b2 = b1;
+            e1 = e;
+            b1 = d;
+        } else if e < e2 {
+            e2 = e;
+            b2 = d;
+        }
+    }
+    (b1 >= 0 && b2 >= 0 && (e1 as f32) < s.support_threshold * e2 as f32).then_some(b1)
+}
+
+/// Drops support candidates with fewer than `incon_min_support` similar neighbours.
+fn remove_inconsistent(
+    c: &mut [i32],
+    tmp: &mut Vec<i32>,
+    cw: usize,
+    ch: usize,
+    s: &ElasSettings,
+) {
+    tmp.clear();
+    tmp.extend_from_slice(c);
+    let r = s.incon_window_size as i64;
+    for v in 0..ch as i64 {
+        for u in 0..cw as i64 {
+            let d = tmp[(v as usize) * cw + u as usize];
+            if d < 0 {
+                continue;
+            }
+            let mut support = 0;
+            for v2 in (v - r).max(0)..=(v + r).min(ch as i64 - 1) {
+                for u2 in (u - r).max(0)..=(u + r).min(cw as i64 - 1) {
+                    let d2 = tmp[(v2 as usize) * cw + u2 as usize];
+                    if d2 >= 0 && (d - d2).abs() <= s.incon_threshold {
+                        support += 1;
+                    }
+                }
+            }
+            if support < s.incon_min_support {
+                c[(v as usize) * cw + u as usize] = -1;
+            }
+        }
+    }
+}
+
+/// Drops support candidates whose nearest neighbours on both sides (within `max_dist`
+/// candidates, vertical or horizontal) have the same disparity (up to `threshold`).
+fn remove_redundant(
+    c: &mut [i32],
+    cw: usize,
+    ch: usize,
+    max_dist: i64,
+    threshold: i32,
+    vertical: bool,
+) {
+    let (du, dv): ([i64; 2], [i64; 2]) = if vertical {
+        ([0, 0], [-1, 1])
+    } else {
+        ([-1, 1], [0, 0])
+    };
+    for v in 0..ch as i64 {
+        for u in 0..cw as i64 {
+            let d = c[(v as usize) * cw + u as usize];
+            if d < 0 {
+                continue;
+            }
+            let mut redundant = true;
+            for i in 0..2 {
+                let (mut u2, mut v2) = (u, v);
+                let mut found = false;
+                for _ in 0..max_dist {
+                    u2 += du[i];
+                    v2 += dv[i];
+                    if u2 < 0 || v2 < 0 || u2 >= cw as i64 || v2 >= ch as i64 {
+                        break;
+                    }
+                    let d2 = c[(v2 as usize) * cw + u2 as usize];
+                    if d2 >= 0 {
+                        found = (d - d2).abs() <= threshold;
+                        break;
+                    }
+                }
+                if !found {
+                    redundant = false;
+                    break;
+                }
+            }
+            if redundant {
+                c[(v as usize) * cw + u as usize] = -1;
+            }
+        }
+    }
+}
+
+/// Delaunay triangulation of `pts`, one disparity plane per triangle, and the triangle index
+/// of every pixel (scan conversion with edge functions).
+fn rasterize_planes(pts: &[Vertex], w: usize, h: usize, view: &mut ViewState) {
+    view.planes.clear();
+    view.tri_of_pixel.clear();
+    view.tri_of_pixel.resize(w * h, NO_TRIANGLE);
+    let Ok(tri) = DelaunayTriangulation::<Vertex>::bulk_load(pts.to_vec()) else {
+        return;
+    };
+    for face in tri.inner_faces() {
+        let [a, b, c] = face.vertices().map(|v| *v.data());
+        let (ax, ay, bx, by, cx, cy) = (a.pos.x, a.pos.y, b.pos.x, b.pos.y, c.pos.x, c.pos.y);
+        let det = (bx - ax) * (cy - ay) - (cx - ax) * (by - ay);
+        if det.abs() < 1e-9 {
+            continue;
+        }
+        // plane d = pa u + pb v + pc through the three vertices (Cramer's rule)
+        let (db, dc) = (b.d - a.d, c.d - a.d);
+        let pa = (db * (cy - ay) - dc * (by - ay)) / det;
+        let pb = ((bx - ax) * dc - (cx - ax) * db) / det;
+        let pc = a.d - pa * ax - pb * ay;
+        let id = view.planes.len() as u32;
+        view.planes.push([pa as f32, pb as f32, pc as f32]);
+        let umin = ax.min(bx).min(cx).ceil().max(0.0) as usize;
+        let umax = ax.max(bx).max(cx).floor().min((w - 1) as f64);
+        let vmin = ay.min(by).min(cy).ceil().max(0.0) as usize;
+        let vmax = ay.max(by).max(cy).floor().min((h - 1) as f64);
+        if umax < 0.0 || vmax < 0.0 {
+            continue;
+        }
+        let sgn = det.signum();
+        for v in vmin..=vmax as usize {
+            let y = v as f64;
+            for u in umin..=umax as usize {
+                let x = u as f64;
+                let e0 = ((bx - ax) * (y - ay) - (by - ay) * (x - ax)) * sgn;
+                let e1 = ((cx - bx) * (y - by) - (cy - by) * (x - bx)) * sgn;
+                let e2 = ((ax - cx) * (y - cy) - (ay - cy) * (x - cx)) * sgn;
+                if e0 >= -1e-9 && e1 >= -1e-9 && e2 >= -1e-9 {
+                    view.tri_of_pixel[v * w + u] = id;
+                }
+            }
+        }
+    }
+}
+
+/// libelas `createGrid`: each cell lists the disparities `d - 1..=d + 1` of the support points
+/// in its 3x3 cell neighbourhood.
+fn build_grid(
+    support: &[SupportPoint],
+    s: &ElasSettings,
+    w: usize,
+    h: usize,
+    right_image: bool,
+    g: &mut CandidateGrid,
+) {
+    let gs = s.grid_size;
+    g.width = w.div_ceil(gs);
+    g.height = h.div_ceil(gs);
+    let nd = (s.disp_max + 1) as usize;
+    g.mark.clear();
+    g.mark.resize(g.width * g.height * nd, false);
+    for p in support {
+        let u = if right_image { p.u - p.d } else { p.u };
+        if u < 0 || u >= w as i32 || p.v < 0 || p.v >= h as i32 {
+            continue;
+        }
+        let (cx, cy) = (u as usize / gs, p.v as usize / gs);
+        for ny in cy.saturating_sub(1)..=(cy + 1).min(g.height - 1) {
+            for nx in cx.saturating_sub(1)..=(cx + 1).min(g.width - 1) {
+                let base = (ny * g.width + nx) * nd;
+                for d in (p.d - 1).max(s.disp_min)..=(p.d + 1).min(s.disp_max) {
+                    g.mark[base + d as usize] = true;
+                }
+            }
+        }
+    }
+    g.offsets.clear();
+    g.disps.clear();
+    g.offsets.push(0);
+    for cell in 0..g.width * g.height {
+        let base = cell * nd;
+        for d in 0..nd {
+            if g.mark[base + d] {
+                g.disps.push(d as i16);
+            }
+        }
+        g.offsets.push(g.disps.len() as u32);
+    }
+}
+
+/// Dense MAP matching of every pixel of view 1 (left unless `right_image`), paper Eq. 8.
+#[allow(clippy::too_many_arguments)]
+fn dense_match(
+    d1: &[u8],
+    d2: &[u8],
+    w: usize,
+    h: usize,
+    s: &ElasSettings,
+    prior: &[i32],
+    right_image: bool,
+    view: &mut ViewState,
+) {
+    const WIN: usize = 2;
+    view.disp.clear();
+    view.disp.resize(w * h, INVALID_DISPARITY);
+    let (planes, tri, grid) = (&view.planes, &view.tri_of_pixel, &view.grid);
+    let gs = s.grid_size;
+    view.disp.par_chunks_mut(w).enumerate().for_each(|(v, row)| {
+        if v < WIN || v + WIN >= h {
+            return;
+        }
+        for u in WIN..w - WIN {
+            let t = tri[v * w + u];
+            if t == NO_TRIANGLE {
+                continue;
+            }
+            let c = desc_at(d1, w, u, v);
+            if texture(c) < s.match_texture {
+                continue;
+            }
+            let [pa, pb, pc] = planes[t as usize];
+            let d_plane = (pa * u as f32 + pb * v as f32 + pc).round() as i32;
+            let lo = (d_plane - s.sradius).max(s.disp_min);
+            let hi = (d_plane + s.sradius).min(s.disp_max);
+            let warp = |d: i32| -> Option<usize> {
+                let uw = if right_image {
+                    u as i32 + d
+                } else {
+                    u as i32 - d
+                };
+                (uw >= WIN as i32 && uw < (w - WIN) as i32).then_some(uw as usize)
+            };
+            let mut best_e = i32::MAX;
+            let mut best_d = -1i32;
+            let cell = (v / gs) * grid.width + u / gs;
+            let cands = &grid.disps[grid.offsets[cell] as usize..grid.offsets[cell + 1] as usize];
+            for &dc in cands {
+                let dc = dc as i32;
+                if dc >= lo && dc <= hi {
+                    continue;
+                }
+                if let Some(uw) = warp(dc) {
+                    let e = sad(c, desc_at(d2, w, uw, v)) as i32;
+                    if e < best_e {
+                        best_e = e;
+                        best_d = dc;
+                    }
+                }
+            }
+            for dc in lo..=hi {
+                if let Some(uw) = warp(dc) {
+                    let e = sad(c, desc_at(d2, w, uw, v)) as i32
+                        + prior[(dc - d_plane).unsigned_abs() as usize];
+                    if e < best_e {
+                        best_e = e;
+                        best_d = dc;
+                    }
+                }
+            }
+            if best_d < 0 {
+                continue;
+            }
+            let mut d = best_d as f32;
+            if s.subpixel {
+                if let (Some(um), Some(u0), Some(up)) =
+                    (warp(best_d - 1), warp(best_d), warp(best_d + 1))
+                {
+                    let em = sad(c, desc_at(d2, w, um, v)) as f32;
+                    let e0 = sad(c, desc_at(d2, w, u0, v)) as f32;
+                    let ep = sad(c, desc_at(d2, w, up, v)) as f32;
+                    let curv = em - 2.0 * e0 + ep;
+                    if curv > 0.0 {
+                        d += (0.5 * (em - ep) / curv).clamp(-0.5, 0.5);
+                    }
+                }
+            }
+            row[u] = d;
+        }
+    });
+}
+
+/// Invalidates left disparities whose right counterpart differs by more than `threshold`.
+fn left_right_check(dl: &mut [f32], dr: &[f32], w: usize, threshold: f32) {
+    dl.par_chunks_mut(w)
+        .zip(dr.par_chunks(w))
+        .for_each(|(l, r)| {
+            for u in 0..w {
+                let d1 = l[u];
+                if d1 < 0.0 {
+                    continue;
+                }
+                let u2 = (u as f32 - d1).round();
+                let ok = u2 >= 0.0 && {
+                    let d2 = r[u2 as usize];
+                    d2 >= 0.0 && (d1 - d2).abs() <= threshold
+                };
+                if !ok {
+                    l[u] = INVALID_DISPARITY;
+                }
+            }
+        });
+}
+
+/// Removes 4-connected segments (neighbours within `sim`) smaller than `min_size` pixels.
+#[allow(clippy::too_many_arguments)]
+fn remove_small_segments(
+    d: &mut [f32],
+    w: usize,
+    h: usize,
+    sim: f32,
+    min_size: usize,
+    label: &mut Vec<u32>,
+    stack: &mut Vec<u32>,
+    members: &mut Vec<u32>,
+) {
+    if min_size <= 1 {
+        return;
+    }
+    label.clear();
+    label.resize(w * h, 0);
+    for start in 0..w * h {
+        if label[start] != 0 || d[start] < 0.0 {
+            continue;
+        }
+        stack.clear();
+        members.clear();
+        stack.push(start as u32);
+        label[start] = 1;
+        while let Some(i) = stack.pop() {
+            let i = i as usize;
+            members.push(i as u32);
+            let (u, v) = (i % w, i / w);
+            let di = d[i];
+            let mut visit = |j: usize| {
+                if label[j] == 0 && d[j] >= 0.0 && (d[j] - di).abs() <= sim {
+                    label[j] = 1;
+                    stack.push(j as u32);
+                }
+            };
+            if u > 0 {
+                visit(i - 1);
+            }
+            if u + 1 < w {
+                visit(i + 1);
+            }
+            if v > 0 {
+                visit(i - w);
+            }
+            if v + 1 < h {
+                visit(i + w);
+            }
+        }
+        if members.len() < min_size {
+            for &m in members.iter() {
+                d[m as usize] = INVALID_DISPARITY;
+            }
+        }
+    }
+}
+
+/// libelas `gapInterpolation`: gaps up to `max_gap` wide between valid pixels on a row (then
+/// a column) are filled with the mean of both ends when they differ by less than 3 px, with the
+/// smaller (background) disparity otherwise.
+fn interpolate_gaps(d: &mut [f32], w: usize, h: usize, max_gap: usize, col_count: &mut Vec<u32>) {
+    const DISCONTINUITY: f32 = 3.0;
+    let fill = |d1: f32, d2: f32| {
+        if (d1 - d2).abs() < DISCONTINUITY {
+            0.5 * (d1 + d2)
+        } else {
+            d1.min(d2)
+        }
+    };
+    d.par_chunks_mut(w).for_each(|row| {
+        let mut count = 0usize;
+        for u in 0..w {
+            if row[u] >= 0.0 {
+                if count >= 1 && count <= max_gap && u > count {
+                    let u1 = u - count;
+                    let val = fill(row[u1 - 1], row[u]);
+                    row[u1..u].fill(val);
+                }
+                count = 0;
+            } else {
+                count += 1;
+            }
+        }
+    });
+    col_count.clear();
+    col_count.resize(w, 0);
+    for v in 0..h {
+        for u in 0..w {
+            if d[v * w + u] >= 0.0 {
+                let count = col_count[u] as usize;
+                if count >= 1 && count <= max_gap && v > count {
+                    let v1 = v - count;
+                    let val = fill(d[(v1 - 1) * w + u], d[v * w + u]);
+                    for vv in v1..v {
+                        d[vv * w + u] = val;
+                    }
+                }
+                col_count[u] = 0;
+            } else {
+                col_count[u] += 1;
+            }
+        }
+    }
+}
+
+/// Fills invalid pixels at the ends of each row with the nearest valid value on the row.
+fn extrapolate_rows(d: &mut [f32], w: usize) {
+    d.par_chunks_mut(w).for_each(|row| {
+        if let Some(first) = row.iter().position(|&x| x >= 0.0) {
+            let val = row[first];
+            row[..first].fill(val);
+            let last = row.iter().rposition(|&x| x >= 0.0).unwrap_or(first);
+            let val = row[last];
+            row[last + 1..].fill(val);
+        }
+    });
+}
+
+/// 3x3 median of the valid neighbours of each valid pixel.
+fn median3x3(d: &mut [f32], scratch: &mut Vec<f32>, w: usize, h: usize) {
+    scratch.clear();
+    scratch.extend_from_slice(d);
+    let src = &scratch[..];
+    d.par_chunks_mut(w).enumerate().for_each(|(v, row)| {
+        if v == 0 || v + 1 >= h {
+            return;
+        }
+        let mut buf = [0f32; 9];
+        for u in 1..w - 1 {
+            if src[v * w + u] < 0.0 {
+                continue;
+            }
+            let mut n = 0;
+            for vv in v - 1..=v + 1 {
+                for uu in u - 1..=u + 1 {
+                    let x = src[vv * w + uu];
+                    if x >= 0.0 {
+                        buf[n] = x;
+                        n += 1;
+                    }
+                }
+            }
+            let b = &mut buf[..n];
+            b.sort_unstable_by(|a, b| a.total_cmp(b));
+            row[u] = b[n / 2];
+        }
+    });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn prior_is_a_bonus_that_vanishes_away_from_the_plane() {
+        let s = ElasSettings::robotics();
+        let p = Elas::prior_table(&s);
+        assert_eq!(p.len(), 3);
+        // Δ = 0: (-ln 4 + ln 3) / 0.02 = -14.38
+        assert_eq!(p[0], -14);
+        assert!(p[0] < p[1] && p[1] < p[2] && p[2] <= 0);
+    }
+
+    #[test]
+    fn gap_interpolation_means_small_steps_and_keeps_background_on_big_ones() {
+        let w = 8;
+        let mut d = vec![10.0, -1.0, -1.0, 11.0, 20.0, -1.0, 5.0, 5.0];
+        let mut cc = Vec::new();
+        interpolate_gaps(&mut d, w, 1, 3, &mut cc);
+        assert_eq!(d[1], 10.5);
+        assert_eq!(d[2], 10.5);
+        assert_eq!(d[5], 5.0);
+    }
+
+    #[test]
+    fn small_segments_are_removed_large_kept() {
+        let (w, h) = (10, 10);
+        let mut d = vec![5.0f32; w * h];
+        d[55] = 40.0; // an isolated speckle
+        let (mut a, mut b, mut c) = (Vec::new(), Vec::new(), Vec::new());
+        remove_small_segments(&mut d, w, h, 1.0, 3, &mut a, &mut b, &mut c);
+        assert!(d[55] < 0.0);
+        assert_eq!(d.iter().filter(|&&x| x == 5.0).count(), 99);
+    }
+
+    #[test]
+    fn bad_input_is_reported() {
+        let mut e = Elas::new(ElasSettings::robotics().with_disparity_range(0, 64));
+        let a = GrayImage::filled(64, 40, 0);
+        let b = GrayImage::filled(60, 40, 0);
+        assert!(matches!(e.compute(&a, &b), Err(StereoTsdfError::SizeMismatch { .. })));
+        assert!(matches!(e.compute(&a, &a), Err(StereoTsdfError::DisparityRange { .. })));
+    }
+}

@@ -1,0 +1,19 @@
+//! Ground reconstruction from a stereo head (Ramos et al. 2014, Sec. 4.1): ELAS disparity,
+//! depth with a bilateral filter, projective point-to-plane ICP, KinectFusion TSDF fusion in a
+//! block-sparse volume, ray casting, and ground-height queries for foot landing (Sec. 4.2).
+
+#![warn(missing_docs)]
+
+pub mod camera;
+pub mod depth;
+pub mod elas;
+pub mod error;
+pub mod image;
+pub mod pfm;
+pub mod synthetic;
+
+pub use camera::{PinholeCamera, StereoCalibration};
+pub use depth::{BilateralFilter, disparity_to_depth};
+pub use elas::{DisparityMap, Elas, ElasReport, ElasSettings, INVALID_DISPARITY, SupportPoint};
+pub use error::{Result, StereoTsdfError};
+pub use image::{GrayImage, Image};
