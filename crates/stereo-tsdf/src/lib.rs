@@ -11,9 +11,14 @@ pub mod error;
 pub mod image;
 pub mod pfm;
 pub mod synthetic;
+pub mod tsdf;
 
 pub use camera::{PinholeCamera, StereoCalibration};
 pub use depth::{BilateralFilter, disparity_to_depth};
 pub use elas::{DisparityMap, Elas, ElasReport, ElasSettings, INVALID_DISPARITY, SupportPoint};
 pub use error::{Result, StereoTsdfError};
 pub use image::{GrayImage, Image};
+pub use tsdf::{
+    FootprintHeight, IntegrationReport, SurfacePrediction, TsdfSettings, TsdfVolume, fuse,
+    measurement_weight, psi,
+};

@@ -319,3 +319,20 @@ pub fn head_pose(x: f64, y: f64) -> Isometry3<f64> {
         Vector3::z(),
     )
 }
+
+/// Exact z-depth of `camera` at `pose` (one ray per pixel centre, 0 = no ground).
+pub fn render_depth(terrain: &Terrain, camera: &PinholeCamera, pose: &Isometry3<f64>) -> Image<f32> {
+    let (w, h) = (camera.width, camera.height);
+    let o = Point3::from(pose.translation.vector);
+    let inv = pose.inverse();
+    let mut z = vec![0f32; w * h];
+    z.par_chunks_mut(w).enumerate().for_each(|(v, row)| {
+        for (u, px) in row.iter_mut().enumerate() {
+            let r = pose.rotation * camera.ray(u as f64, v as f64);
+            if let Some(p) = terrain.intersect(&o, &r) {
+                *px = (inv * p).z as f32;
+            }
+        }
+    });
+    Image::from_vec(w, h, z).expect("sized")
+}

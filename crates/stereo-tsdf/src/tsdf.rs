@@ -1,0 +1,902 @@
+//! Block-sparse TSDF volume: KinectFusion integration (step 3 of Sec. 4.1), ray casting of the
+//! zero crossing (step 4) and the ground queries of Sec. 4.2.
+//!
+//! Voxels of size `s` have centres at `(i + ½) s`; they live in blocks of 8³ voxels found
+//! through a hash map, allocated only where the truncation band of a measurement passes, so the
+//! memory follows the observed surface. A block budget bounds it as the robot walks: the blocks
+//! farthest from the camera are evicted first.
+//!
+//! Sign convention (the correction of the printed Ψ): `η = D_k(x) − λ⁻¹‖t_{g,k} − p‖` is
+//! positive in free space, `F = Ψ(η) = min(1, η/μ)` for `η ≥ −μ`, no update otherwise.
+
+use crate::camera::PinholeCamera;
+use crate::error::{Result, StereoTsdfError, positive};
+use crate::image::Image;
+use nalgebra::{Isometry3, Point3, Vector3};
+use rayon::prelude::*;
+use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
+
+/// Voxels per block side.
+pub const BLOCK_SIDE: usize = 8;
+const BLOCK_VOXELS: usize = BLOCK_SIDE * BLOCK_SIDE * BLOCK_SIDE;
+
+/// `Ψ(η) = min(1, η/μ)` for `η ≥ −μ`, `None` (no update) otherwise (corrected Sec. 4.1 Ψ).
+#[inline]
+pub fn psi(eta: f32, mu: f32) -> Option<f32> {
+    (eta >= -mu).then(|| (eta / mu).min(1.0))
+}
+
+/// The running weighted average of Sec. 4.1:
+/// `F_k = (W_{k−1} F_{k−1} + W_D F_D) / (W_{k−1} + W_D)`, `W_k = W_{k−1} + W_D` (then capped).
+#[inline]
+pub fn fuse(f: f32, w: f32, f_new: f32, w_new: f32, max_weight: f32) -> (f32, f32) {
+    let ws = w + w_new;
+    ((w * f + w_new * f_new) / ws, ws.min(max_weight))
+}
+
+/// The measurement weight `W_D ∝ cos θ / D` (θ between the pixel ray and the surface normal).
+#[inline]
+pub fn measurement_weight(cos_theta: f32, depth: f32) -> f32 {
+    cos_theta.abs() / depth
+}
+
+/// Settings of a [`TsdfVolume`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct TsdfSettings {
+    /// Voxel edge, m.
+    pub voxel_size: f64,
+    /// Truncation distance μ, m.
+    pub truncation: f64,
+    /// Cap of the accumulated weight (∞ = the plain running average).
+    pub max_weight: f32,
+    /// Largest number of 8³ blocks kept (4 KiB each).
+    pub max_blocks: usize,
+    /// Depths outside `[min_depth, max_depth]` are ignored, m.
+    pub min_depth: f32,
+    /// See `min_depth`.
+    pub max_depth: f32,
+    /// Pixel stride of the block allocation pass.
+    pub allocation_stride: usize,
+}
+
+impl Default for TsdfSettings {
+    fn default() -> Self {
+        Self {
+            voxel_size: 0.01,
+            truncation: 0.04,
+            max_weight: f32::INFINITY,
+            // 3 m x 2 m x 0.5 m at 1 cm is 37.5 k blocks at full occupancy; a ground surface
+            // needs a few thousand.
+            max_blocks: 40_000,
+            min_depth: 0.2,
+            max_depth: 5.0,
+            allocation_stride: 2,
+        }
+    }
+}
+
+impl TsdfSettings {
+    /// Sets the voxel size and truncation.
+    pub fn with_resolution(mut self, voxel_size: f64, truncation: f64) -> Self {
+        self.voxel_size = voxel_size;
+        self.truncation = truncation;
+        self
+    }
+
+    /// Sets the block budget.
+    pub fn with_max_blocks(mut self, n: usize) -> Self {
+        self.max_blocks = n;
+        self
+    }
+
+    /// Sets the weight cap.
+    pub fn with_max_weight(mut self, w: f32) -> Self {
+        self.max_weight = w;
+        self
+    }
+
+    fn validate(&self) -> Result<()> {
+        positive("voxel_size", self.voxel_size)?;
+        positive("truncation", self.truncation)?;
+        positive("max_depth", self.max_depth as f64)?;
+        if !(self.max_weight > 0.0) {
+            return Err(StereoTsdfError::InvalidParameter {
+                name: "max_weight",
+                value: self.max_weight as f64,
+                reason: "must be > 0",
+            });
+        }
+        if self.max_blocks == 0 || self.allocation_stride == 0 {
+            return Err(StereoTsdfError::InvalidParameter {
+                name: "max_blocks/allocation_stride",
+                value: 0.0,
+                reason: "must be >= 1",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// A multiplicative hash for packed block keys.
+#[derive(Default)]
+pub(crate) struct KeyHasher(u64);
+
+impl Hasher for KeyHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 = (self.0 ^ b as u64).wrapping_mul(0x100_0000_01B3);
+        }
+    }
+    fn write_u64(&mut self, x: u64) {
+        let h = (x ^ (x >> 29)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        self.0 = h ^ (h >> 32);
+    }
+}
+
+type BlockMap = HashMap<u64, u32, BuildHasherDefault<KeyHasher>>;
+
+const KEY_BIAS: i64 = 1 << 20;
+
+#[inline]
+fn pack(k: [i32; 3]) -> u64 {
+    let f = |x: i32| ((x as i64 + KEY_BIAS) as u64) & 0x1F_FFFF;
+    (f(k[0]) << 42) | (f(k[1]) << 21) | f(k[2])
+}
+
+/// One 8³ block: signed distances `F` and weights `W`, x fastest.
+#[derive(Clone)]
+struct Block {
+    key: [i32; 3],
+    stamp: u64,
+    tsdf: [f32; BLOCK_VOXELS],
+    weight: [f32; BLOCK_VOXELS],
+}
+
+/// Counts of one integration.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct IntegrationReport {
+    /// Blocks touched by this frame.
+    pub blocks_updated: usize,
+    /// Blocks newly allocated.
+    pub blocks_allocated: usize,
+    /// Blocks evicted to keep within the budget.
+    pub blocks_evicted: usize,
+    /// Blocks held afterwards.
+    pub blocks_total: usize,
+}
+
+/// A ray-cast surface: world-frame vertices and normals per pixel (NaN = no surface), plus the
+/// view it was cast from (the prediction ICP aligns to).
+#[derive(Debug, Clone)]
+pub struct SurfacePrediction {
+    /// Camera of the prediction.
+    pub camera: PinholeCamera,
+    /// `T_world_camera` of the prediction.
+    pub pose: Isometry3<f64>,
+    /// World vertices, row-major.
+    pub vertices: Vec<[f32; 3]>,
+    /// World unit normals, row-major.
+    pub normals: Vec<[f32; 3]>,
+}
+
+impl SurfacePrediction {
+    /// An empty prediction buffer.
+    pub fn new(camera: PinholeCamera) -> Self {
+        let n = camera.width * camera.height;
+        Self {
+            camera,
+            pose: Isometry3::identity(),
+            vertices: vec![[f32::NAN; 3]; n],
+            normals: vec![[f32::NAN; 3]; n],
+        }
+    }
+
+    /// The z-depth image of the vertices in the prediction camera (0 = none).
+    pub fn depth(&self) -> Image<f32> {
+        let inv = self.pose.inverse();
+        let data = self
+            .vertices
+            .iter()
+            .map(|v| {
+                if v[0].is_nan() {
+                    0.0
+                } else {
+                    (inv * Point3::new(v[0] as f64, v[1] as f64, v[2] as f64)).z as f32
+                }
+            })
+            .collect();
+        Image::from_vec(self.camera.width, self.camera.height, data).expect("sized")
+    }
+
+    /// Fraction of pixels with a surface.
+    pub fn density(&self) -> f64 {
+        self.vertices.iter().filter(|v| !v[0].is_nan()).count() as f64
+            / self.vertices.len().max(1) as f64
+    }
+}
+
+/// The maximum height under a foot rectangle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FootprintHeight {
+    /// Highest reconstructed point under the rectangle, m (world z).
+    pub max_height: f64,
+    /// Fraction of the rectangle's samples with a reconstructed surface.
+    pub coverage: f64,
+    /// Mean weight (confidence) of those samples.
+    pub mean_confidence: f64,
+}
+
+/// The fused TSDF model `{F_k, W_k}` (Sec. 4.1) with its block index.
+pub struct TsdfVolume {
+    settings: TsdfSettings,
+    blocks: Vec<Block>,
+    index: BlockMap,
+    frame: u64,
+    weights: Vec<f32>,
+    bounds: Option<([i32; 3], [i32; 3])>,
+    evict_scratch: Vec<(f32, u32)>,
+}
+
+/// Read-only voxel access with a one-block cache.
+struct Reader<'a> {
+    vol: &'a TsdfVolume,
+    key: [i32; 3],
+    block: Option<&'a Block>,
+}
+
+impl<'a> Reader<'a> {
+    fn new(vol: &'a TsdfVolume) -> Self {
+        Self {
+            vol,
+            key: [i32::MIN; 3],
+            block: None,
+        }
+    }
+
+    #[inline]
+    fn block(&mut self, key: [i32; 3]) -> Option<&'a Block> {
+        if key != self.key {
+            self.key = key;
+            self.block = self
+                .vol
+                .index
+                .get(&pack(key))
+                .map(|&i| &self.vol.blocks[i as usize]);
+        }
+        self.block
+    }
+
+    /// `(F, W)` of global voxel `g` (W = 0: unobserved).
+    #[inline]
+    fn voxel(&mut self, g: [i32; 3]) -> (f32, f32) {
+        let s = BLOCK_SIDE as i32;
+        let key = [g[0].div_euclid(s), g[1].div_euclid(s), g[2].div_euclid(s)];
+        match self.block(key) {
+            Some(b) => {
+                let l = [
+                    g[0].rem_euclid(s) as usize,
+                    g[1].rem_euclid(s) as usize,
+                    g[2].rem_euclid(s) as usize,
+                ];
+                let i = (l[2] * BLOCK_SIDE + l[1]) * BLOCK_SIDE + l[0];
+                (b.tsdf[i], b.weight[i])
+            }
+            None => (1.0, 0.0),
+        }
+    }
+
+    /// Trilinear `(F, W)` at world point `p`; `None` if a corner voxel is unobserved.
+    #[inline]
+    fn trilinear(&mut self, p: &Vector3<f64>) -> Option<(f32, f32)> {
+        let inv = 1.0 / self.vol.settings.voxel_size;
+        let q = p * inv - Vector3::repeat(0.5);
+        let b = q.map(f64::floor);
+        let f = q - b;
+        let g = [b.x as i32, b.y as i32, b.z as i32];
+        let (mut acc_f, mut acc_w) = (0.0f64, 0.0f64);
+        for c in 0..8 {
+            let (dx, dy, dz) = (c & 1, (c >> 1) & 1, (c >> 2) & 1);
+            let (tsdf, w) = self.voxel([g[0] + dx, g[1] + dy, g[2] + dz]);
+            if w <= 0.0 {
+                return None;
+            }
+            let wx = if dx == 1 { f.x } else { 1.0 - f.x };
+            let wy = if dy == 1 { f.y } else { 1.0 - f.y };
+            let wz = if dz == 1 { f.z } else { 1.0 - f.z };
+            let k = wx * wy * wz;
+            acc_f += k * tsdf as f64;
+            acc_w += k * w as f64;
+        }
+        Some((acc_f as f32, acc_w as f32))
+    }
+
+    /// Normalised gradient of the trilinear F at `p` (points into free space).
+    fn normal(&mut self, p: &Vector3<f64>) -> Option<Vector3<f64>> {
+        let e = self.vol.settings.voxel_size;
+        let mut g = Vector3::zeros();
+        for k in 0..3 {
+            let mut d = Vector3::zeros();
+            d[k] = e;
+            let a = self.trilinear(&(p + d))?.0 as f64;
+            let b = self.trilinear(&(p - d))?.0 as f64;
+            g[k] = a - b;
+        }
+        let n = g.norm();
+        (n > 1e-12).then(|| g / n)
+    }
+}
+
+impl TsdfVolume {
+    /// An empty volume.
+    pub fn new(settings: TsdfSettings) -> Result<Self> {
+        settings.validate()?;
+        Ok(Self {
+            settings,
+            blocks: Vec::new(),
+            index: BlockMap::default(),
+            frame: 0,
+            weights: Vec::new(),
+            bounds: None,
+            evict_scratch: Vec::new(),
+        })
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &TsdfSettings {
+        &self.settings
+    }
+
+    /// Number of allocated blocks.
+    pub fn block_count(&self) -> usize {
+        self.blocks.len()
+    }
+
+    /// Frames integrated so far.
+    pub fn frames(&self) -> u64 {
+        self.frame
+    }
+
+    /// `(F, W)` of the voxel containing world point `p` (W = 0: unobserved).
+    pub fn voxel_at(&self, p: &Point3<f64>) -> (f32, f32) {
+        let g = p.coords / self.settings.voxel_size;
+        Reader::new(self).voxel([g.x.floor() as i32, g.y.floor() as i32, g.z.floor() as i32])
+    }
+
+    /// Trilinearly interpolated `(F, W)` at world point `p`, `None` where unobserved.
+    pub fn sample(&self, p: &Point3<f64>) -> Option<(f32, f32)> {
+        Reader::new(self).trilinear(&p.coords)
+    }
+
+    /// Drops every block whose centre is farther than `radius` from `center` (horizontal
+    /// distance), e.g. the ground left behind the robot.
+    pub fn retain_within(&mut self, center: &Point3<f64>, radius: f64) {
+        let bs = self.settings.voxel_size * BLOCK_SIDE as f64;
+        let mut i = 0;
+        while i < self.blocks.len() {
+            let k = self.blocks[i].key;
+            let cx = (k[0] as f64 + 0.5) * bs - center.x;
+            let cy = (k[1] as f64 + 0.5) * bs - center.y;
+            if cx * cx + cy * cy > radius * radius {
+                self.remove_block(i);
+            } else {
+                i += 1;
+            }
+        }
+        self.recompute_bounds();
+    }
+
+    fn remove_block(&mut self, i: usize) {
+        let key = self.blocks[i].key;
+        self.index.remove(&pack(key));
+        self.blocks.swap_remove(i);
+        if i < self.blocks.len() {
+            let moved = self.blocks[i].key;
+            self.index.insert(pack(moved), i as u32);
+        }
+    }
+
+    fn recompute_bounds(&mut self) {
+        let mut bounds = None;
+        for b in &self.blocks {
+            grow_bounds(&mut bounds, b.key);
+        }
+        self.bounds = bounds;
+    }
+
+    fn grow_bounds(&mut self, k: [i32; 3]) {
+        grow_bounds(&mut self.bounds, k);
+    }
+
+    /// The axis-aligned box of all allocated blocks (world, m).
+    pub fn bounds(&self) -> Option<(Point3<f64>, Point3<f64>)> {
+        let bs = self.settings.voxel_size * BLOCK_SIDE as f64;
+        self.bounds.map(|(lo, hi)| {
+            (
+                Point3::new(lo[0] as f64, lo[1] as f64, lo[2] as f64) * bs,
+                Point3::new(hi[0] as f64 + 1.0, hi[1] as f64 + 1.0, hi[2] as f64 + 1.0) * bs,
+            )
+        })
+    }
+
+    /// Integrates depth map `depth` (z-depth, m; invalid ≤ 0) seen by `camera` at
+    /// `pose = T_world_camera` (step 3 of Sec. 4.1).
+    pub fn integrate(
+        &mut self,
+        depth: &Image<f32>,
+        camera: &PinholeCamera,
+        pose: &Isometry3<f64>,
+    ) -> Result<IntegrationReport> {
+        let (w, h) = depth.size();
+        if (w, h) != (camera.width, camera.height) {
+            return Err(StereoTsdfError::SizeMismatch {
+                left: (w, h),
+                right: (camera.width, camera.height),
+            });
+        }
+        if !pose.translation.vector.iter().all(|x| x.is_finite())
+            || !pose.rotation.coords.iter().all(|x| x.is_finite())
+        {
+            return Err(StereoTsdfError::NonFinite { what: "camera pose" });
+        }
+        self.frame += 1;
+        let frame = self.frame;
+        let s = self.settings.clone();
+        let (zmin, zmax) = (s.min_depth, s.max_depth);
+        let d = depth.data();
+        // per-pixel weight cos θ / D, θ from the depth map's own normal
+        self.weights.clear();
+        self.weights.resize(w * h, 0.0);
+        let cam = *camera;
+        self.weights
+            .par_chunks_mut(w)
+            .enumerate()
+            .for_each(|(v, row)| {
+                for u in 0..w {
+                    let z = d[v * w + u];
+                    if !(z >= zmin && z <= zmax) {
+                        continue;
+                    }
+                    let at = |uu: usize, vv: usize| if uu < w && vv < h { d[vv * w + uu] } else { 0.0 };
+                    let (zl, zr, zu, zd) = (
+                        at(u.wrapping_sub(1), v),
+                        at(u + 1, v),
+                        at(u, v.wrapping_sub(1)),
+                        at(u, v + 1),
+                    );
+                    let ok = |q: f32| q >= zmin && q <= zmax && (q - z).abs() < 0.05 * z + 0.02;
+                    let (pu, pv) = (u as f64, v as f64);
+                    let p = cam.back_project(pu, pv, z as f64);
+                    let dx = if ok(zr) {
+                        cam.back_project(pu + 1.0, pv, zr as f64) - p
+                    } else if ok(zl) {
+                        p - cam.back_project(pu - 1.0, pv, zl as f64)
+                    } else {
+                        continue;
+                    };
+                    let dy = if ok(zd) {
+                        cam.back_project(pu, pv + 1.0, zd as f64) - p
+                    } else if ok(zu) {
+                        p - cam.back_project(pu, pv - 1.0, zu as f64)
+                    } else {
+                        continue;
+                    };
+                    let n = dx.cross(&dy);
+                    let nn = n.norm();
+                    if nn < 1e-15 {
+                        continue;
+                    }
+                    let cos = (n.dot(&p.coords) / (nn * p.coords.norm())) as f32;
+                    row[u] = measurement_weight(cos, z);
+                }
+            });
+        // allocate the blocks the truncation band passes through
+        let vs = s.voxel_size;
+        let bs = vs * BLOCK_SIDE as f64;
+        let mu = s.truncation;
+        let mut report = IntegrationReport::default();
+        let stride = s.allocation_stride;
+        let samples = ((2.0 * mu) / (0.25 * bs)).ceil().max(1.0) as usize;
+        for v in (0..h).step_by(stride) {
+            for u in (0..w).step_by(stride) {
+                let z = d[v * w + u];
+                if !(z >= zmin && z <= zmax) {
+                    continue;
+                }
+                let ray = cam.ray(u as f64, v as f64);
+                for k in 0..=samples {
+                    let zz = z as f64 - mu + 2.0 * mu * k as f64 / samples as f64;
+                    if zz <= 0.0 {
+                        continue;
+                    }
+                    let p = pose * Point3::from(ray * zz);
+                    let key = [
+                        (p.x / bs).floor() as i32,
+                        (p.y / bs).floor() as i32,
+                        (p.z / bs).floor() as i32,
+                    ];
+                    let packed = pack(key);
+                    let idx = match self.index.get(&packed) {
+                        Some(&i) => i as usize,
+                        None => {
+                            let i = self.blocks.len();
+                            self.blocks.push(Block {
+                                key,
+                                stamp: 0,
+                                tsdf: [1.0; BLOCK_VOXELS],
+                                weight: [0.0; BLOCK_VOXELS],
+                            });
+                            self.index.insert(packed, i as u32);
+                            self.grow_bounds(key);
+                            report.blocks_allocated += 1;
+                            i
+                        }
+                    };
+                    let b = &mut self.blocks[idx];
+                    if b.stamp != frame {
+                        b.stamp = frame;
+                        report.blocks_updated += 1;
+                    }
+                }
+            }
+        }
+        // integrate every touched block in parallel
+        let inv = pose.inverse();
+        let rot = inv.rotation.to_rotation_matrix();
+        let ax = rot * Vector3::x() * vs;
+        let ay = rot * Vector3::y() * vs;
+        let az = rot * Vector3::z() * vs;
+        let weights = &self.weights[..];
+        let (fx, fy, cx, cy) = (cam.fx, cam.fy, cam.cx, cam.cy);
+        let mu32 = mu as f32;
+        let max_w = s.max_weight;
+        self.blocks
+            .par_iter_mut()
+            .filter(|b| b.stamp == frame)
+            .for_each(|b| {
+                let origin = Point3::new(
+                    (b.key[0] * BLOCK_SIDE as i32) as f64 + 0.5,
+                    (b.key[1] * BLOCK_SIDE as i32) as f64 + 0.5,
+                    (b.key[2] * BLOCK_SIDE as i32) as f64 + 0.5,
+                ) * vs;
+                let c0 = inv * origin;
+                for k in 0..BLOCK_SIDE {
+                    for j in 0..BLOCK_SIDE {
+                        let row0 = c0.coords + az * k as f64 + ay * j as f64;
+                        let base = (k * BLOCK_SIDE + j) * BLOCK_SIDE;
+                        for i in 0..BLOCK_SIDE {
+                            let pc = row0 + ax * i as f64;
+                            if pc.z <= 1e-6 {
+                                continue;
+                            }
+                            let iz = 1.0 / pc.z;
+                            let uf = fx * pc.x * iz + cx;
+                            let vf = fy * pc.y * iz + cy;
+                            if uf < 0.0 || vf < 0.0 || uf > (w - 1) as f64 || vf > (h - 1) as f64 {
+                                continue;
+                            }
+                            let (ui, vi0) = (uf.round() as usize, vf.round() as usize);
+                            let pix = vi0 * w + ui;
+                            let wd = weights[pix];
+                            if wd <= 0.0 {
+                                continue;
+                            }
+                            let dm = bilinear_depth(d, w, h, uf, vf).unwrap_or(d[pix]);
+                            // η = D(x) − λ⁻¹‖t − p‖; with x the (sub-pixel) projection of p,
+                            // λ⁻¹‖t − p‖ is the z-depth of p in the camera
+                            let eta = dm - pc.z as f32;
+                            let Some(f_new) = psi(eta, mu32) else {
+                                continue;
+                            };
+                            let vi = base + i;
+                            let (f, wt) = fuse(b.tsdf[vi], b.weight[vi], f_new, wd, max_w);
+                            b.tsdf[vi] = f;
+                            b.weight[vi] = wt;
+                        }
+                    }
+                }
+            });
+        // bounded memory: evict the blocks farthest from the camera
+        if self.blocks.len() > s.max_blocks {
+            let c = pose.translation.vector;
+            self.evict_scratch.clear();
+            for (i, b) in self.blocks.iter().enumerate() {
+                let bc = (Vector3::new(b.key[0] as f64, b.key[1] as f64, b.key[2] as f64)
+                    + Vector3::repeat(0.5))
+                    * bs;
+                self.evict_scratch.push(((bc - c).norm_squared() as f32, i as u32));
+            }
+            let excess = self.blocks.len() - s.max_blocks;
+            self.evict_scratch
+                .select_nth_unstable_by(excess - 1, |a, b| b.0.total_cmp(&a.0));
+            let mut doomed: Vec<u32> = self.evict_scratch[..excess].iter().map(|x| x.1).collect();
+            doomed.sort_unstable_by(|a, b| b.cmp(a));
+            for i in doomed {
+                self.remove_block(i as usize);
+            }
+            report.blocks_evicted = excess;
+            self.recompute_bounds();
+        }
+        report.blocks_total = self.blocks.len();
+        Ok(report)
+    }
+
+    /// Ray casts the zero crossing (step 4 of Sec. 4.1) into `out` for `camera` at `pose`.
+    pub fn raycast(
+        &self,
+        camera: &PinholeCamera,
+        pose: &Isometry3<f64>,
+        out: &mut SurfacePrediction,
+    ) {
+        let (w, h) = (camera.width, camera.height);
+        out.camera = *camera;
+        out.pose = *pose;
+        out.vertices.clear();
+        out.vertices.resize(w * h, [f32::NAN; 3]);
+        out.normals.clear();
+        out.normals.resize(w * h, [f32::NAN; 3]);
+        let Some((lo, hi)) = self.bounds() else {
+            return;
+        };
+        let vs = self.settings.voxel_size;
+        let mu = self.settings.truncation;
+        let bs = vs * BLOCK_SIDE as f64;
+        let o = pose.translation.vector;
+        let (near, far) = (self.settings.min_depth as f64, self.settings.max_depth as f64 * 1.5);
+        out.vertices
+            .par_chunks_mut(w)
+            .zip(out.normals.par_chunks_mut(w))
+            .enumerate()
+            .for_each(|(v, (vrow, nrow))| {
+                let mut rd = Reader::new(self);
+                for u in 0..w {
+                    let dir = (pose.rotation * camera.ray(u as f64, v as f64)).normalize();
+                    // clip the ray to the allocated box
+                    let (mut t0, mut t1) = (near, far);
+                    for k in 0..3 {
+                        if dir[k].abs() < 1e-12 {
+                            if o[k] < lo[k] || o[k] > hi[k] {
+                                t1 = -1.0;
+                            }
+                            continue;
+                        }
+                        let a = (lo[k] - o[k]) / dir[k];
+                        let b = (hi[k] - o[k]) / dir[k];
+                        t0 = t0.max(a.min(b));
+                        t1 = t1.min(a.max(b));
+                    }
+                    if t0 >= t1 {
+                        continue;
+                    }
+                    if let Some((p, n)) = march(&mut rd, &o, &dir, t0, t1, vs, mu, bs) {
+                        vrow[u] = [p.x as f32, p.y as f32, p.z as f32];
+                        nrow[u] = [n.x as f32, n.y as f32, n.z as f32];
+                    }
+                }
+            });
+    }
+
+    /// Height, upward normal and confidence (the fused weight W) of the reconstructed ground at
+    /// world `(x, y)`: the first + → − zero crossing of F going down from the top of the
+    /// volume.
+    pub fn height_at(&self, x: f64, y: f64) -> Option<(f64, Vector3<f64>, f64)> {
+        let mut rd = Reader::new(self);
+        self.height_with(&mut rd, x, y)
+    }
+
+    fn height_with(&self, rd: &mut Reader<'_>, x: f64, y: f64) -> Option<(f64, Vector3<f64>, f64)> {
+        if !x.is_finite() || !y.is_finite() {
+            return None;
+        }
+        let (lo, hi) = self.bounds()?;
+        if x < lo.x || x > hi.x || y < lo.y || y > hi.y {
+            return None;
+        }
+        let vs = self.settings.voxel_size;
+        let mu = self.settings.truncation;
+        let bs = vs * BLOCK_SIDE as f64;
+        let o = Vector3::new(x, y, hi.z);
+        let dir = -Vector3::z();
+        let (p, n) = march(rd, &o, &dir, 0.0, hi.z - lo.z, vs, mu, bs)?;
+        let (_, wgt) = rd.trilinear(&p)?;
+        let n = if n.z < 0.0 { -n } else { n };
+        Some((p.z, n, wgt as f64))
+    }
+
+    /// Highest reconstructed point under a foot rectangle centred at world `center = (x, y)`,
+    /// rotated by `yaw`, with half sizes `half_extents = (along, across)` (m); sampled every
+    /// voxel. `None` where nothing under it is reconstructed.
+    pub fn max_height_under(
+        &self,
+        center: [f64; 2],
+        yaw: f64,
+        half_extents: [f64; 2],
+    ) -> Option<FootprintHeight> {
+        if !(half_extents[0] >= 0.0 && half_extents[1] >= 0.0 && yaw.is_finite()) {
+            return None;
+        }
+        let vs = self.settings.voxel_size;
+        let n0 = (2.0 * half_extents[0] / vs).ceil() as usize + 1;
+        let n1 = (2.0 * half_extents[1] / vs).ceil() as usize + 1;
+        let (c, s) = (yaw.cos(), yaw.sin());
+        let mut rd = Reader::new(self);
+        let (mut max_h, mut hits, mut conf) = (f64::NEG_INFINITY, 0usize, 0.0);
+        for i in 0..n0 {
+            let a = -half_extents[0] + 2.0 * half_extents[0] * i as f64 / (n0 - 1).max(1) as f64;
+            for j in 0..n1 {
+                let b =
+                    -half_extents[1] + 2.0 * half_extents[1] * j as f64 / (n1 - 1).max(1) as f64;
+                let x = center[0] + c * a - s * b;
+                let y = center[1] + s * a + c * b;
+                if let Some((z, _, wgt)) = self.height_with(&mut rd, x, y) {
+                    max_h = max_h.max(z);
+                    hits += 1;
+                    conf += wgt;
+                }
+            }
+        }
+        (hits > 0).then(|| FootprintHeight {
+            max_height: max_h,
+            coverage: hits as f64 / (n0 * n1) as f64,
+            mean_confidence: conf / hits as f64,
+        })
+    }
+}
+
+/// Bilinear depth at `(u, v)` when the four neighbours are valid and within 2 % of each other
+/// (no interpolation across depth discontinuities).
+#[inline]
+fn bilinear_depth(d: &[f32], w: usize, h: usize, u: f64, v: f64) -> Option<f32> {
+    let (u0, v0) = (u.floor() as usize, v.floor() as usize);
+    let (u1, v1) = ((u0 + 1).min(w - 1), (v0 + 1).min(h - 1));
+    let (a, b, c, e) = (d[v0 * w + u0], d[v0 * w + u1], d[v1 * w + u0], d[v1 * w + u1]);
+    let lo = a.min(b).min(c).min(e);
+    let hi = a.max(b).max(c).max(e);
+    if !(lo > 0.0) || hi - lo > 0.02 * lo {
+        return None;
+    }
+    let (fu, fv) = ((u - u0 as f64) as f32, (v - v0 as f64) as f32);
+    Some((a * (1.0 - fu) + b * fu) * (1.0 - fv) + (c * (1.0 - fu) + e * fu) * fv)
+}
+
+type Bounds = Option<([i32; 3], [i32; 3])>;
+
+fn grow_bounds(bounds: &mut Bounds, k: [i32; 3]) {
+    *bounds = Some(match *bounds {
+        None => (k, k),
+        Some((lo, hi)) => (
+            [lo[0].min(k[0]), lo[1].min(k[1]), lo[2].min(k[2])],
+            [hi[0].max(k[0]), hi[1].max(k[1]), hi[2].max(k[2])],
+        ),
+    });
+}
+
+/// Marches `o + t dir` over `[t0, t1]` to the first + → − crossing of F; returns the
+/// interpolated point and the normal.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn march(
+    rd: &mut Reader<'_>,
+    o: &Vector3<f64>,
+    dir: &Vector3<f64>,
+    t0: f64,
+    t1: f64,
+    vs: f64,
+    mu: f64,
+    bs: f64,
+) -> Option<(Vector3<f64>, Vector3<f64>)> {
+    let inv_vs = 1.0 / vs;
+    let side = BLOCK_SIDE as i32;
+    let mut t = t0;
+    let mut prev: Option<(f64, f32)> = None;
+    while t <= t1 {
+        let p = o + dir * t;
+        let g = [
+            (p.x * inv_vs).floor() as i32,
+            (p.y * inv_vs).floor() as i32,
+            (p.z * inv_vs).floor() as i32,
+        ];
+        let key = [g[0].div_euclid(side), g[1].div_euclid(side), g[2].div_euclid(side)];
+        if rd.block(key).is_none() {
+            prev = None;
+            t += 0.5 * bs;
+            continue;
+        }
+        let (f, wgt) = rd.voxel(g);
+        if wgt <= 0.0 {
+            prev = None;
+            t += vs;
+            continue;
+        }
+        if f < 0.0 {
+            // walk back from this negative voxel in half-voxel steps to the last positive
+            // trilinear sample (at most to the previous positive sample, or μ behind)
+            let t_min = match prev {
+                Some((tp, _)) => tp - 0.5 * vs,
+                None => t - mu - vs,
+            };
+            let mut tb = t;
+            let mut fb: Option<f64> = None;
+            while tb >= t_min.max(t0) {
+                let pb = o + dir * tb;
+                match rd.trilinear(&pb) {
+                    Some((fv, _)) if fv > 0.0 => {
+                        if let Some(fneg) = fb {
+                            let ts = tb + 0.5 * vs * fv as f64 / (fv as f64 - fneg);
+                            let ps = o + dir * ts;
+                            return rd.normal(&ps).map(|n| (ps, n));
+                        }
+                        break;
+                    }
+                    Some((fv, _)) => fb = Some(fv as f64),
+                    None => {
+                        if fb.is_some() {
+                            break;
+                        }
+                    }
+                }
+                tb -= 0.5 * vs;
+            }
+            if prev.is_none() {
+                // entered behind a surface: a back face, stop
+                return None;
+            }
+            prev = None;
+            t += 0.5 * vs;
+            continue;
+        }
+        prev = Some((t, f));
+        t += (0.8 * f as f64 * mu).max(0.5 * vs);
+    }
+    None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn psi_is_signed_truncated_and_null_far_behind() {
+        let mu = 0.04;
+        assert_eq!(psi(0.0, mu), Some(0.0));
+        assert_eq!(psi(0.02, mu), Some(0.5));
+        assert_eq!(psi(0.5, mu), Some(1.0));
+        assert_eq!(psi(-0.02, mu), Some(-0.5));
+        assert_eq!(psi(-0.04, mu), Some(-1.0));
+        assert_eq!(psi(-0.0401, mu), None);
+    }
+
+    #[test]
+    fn running_average_matches_the_batch_weighted_mean() {
+        let fs = [0.3f32, -0.2, 0.9, 0.1];
+        let ws = [0.5f32, 2.0, 0.25, 1.0];
+        let (mut f, mut w) = (1.0f32, 0.0f32);
+        for (&a, &b) in fs.iter().zip(&ws) {
+            (f, w) = fuse(f, w, a, b, f32::INFINITY);
+        }
+        let num: f32 = fs.iter().zip(&ws).map(|(a, b)| a * b).sum();
+        let den: f32 = ws.iter().sum();
+        assert!((f - num / den).abs() < 1e-6);
+        assert!((w - den).abs() < 1e-6);
+        let (_, wc) = fuse(0.0, 9.5, 1.0, 1.0, 10.0);
+        assert_eq!(wc, 10.0);
+    }
+
+    #[test]
+    fn weight_is_cos_over_depth() {
+        assert!((measurement_weight(0.5, 2.0) - 0.25).abs() < 1e-7);
+        assert!((measurement_weight(-1.0, 4.0) - 0.25).abs() < 1e-7);
+    }
+
+    #[test]
+    fn keys_pack_uniquely() {
+        let a = pack([-1, 0, 0]);
+        let b = pack([0, -1, 0]);
+        let c = pack([0, 0, -1]);
+        let d = pack([1, 2, 3]);
+        assert!(a != b && b != c && a != c && d != a);
+    }
+}
