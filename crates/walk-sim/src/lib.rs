@@ -1,0 +1,9 @@
+//! walk-sim
+pub mod camera;
+pub mod collision;
+pub mod contact;
+pub mod error;
+mod robot;
+pub mod sensors;
+pub mod sim;
+pub mod terrain;
