@@ -8,6 +8,7 @@ pub mod camera;
 pub mod depth;
 pub mod elas;
 pub mod error;
+pub mod icp;
 pub mod image;
 pub mod pfm;
 pub mod synthetic;
@@ -22,3 +23,4 @@ pub use tsdf::{
     FootprintHeight, IntegrationReport, SurfacePrediction, TsdfSettings, TsdfVolume, fuse,
     measurement_weight, psi,
 };
+pub use icp::{Icp, IcpReport, IcpSettings, IcpStatus};

@@ -107,7 +107,7 @@ impl Terrain {
         }
         let top = self.max_height() + 1e-3;
         let mut t = if o.z > top { (o.z - top) / -r.z } else { 0.0 };
-        let dt = 0.002 / r.norm();
+        let dt = 0.005 / r.norm();
         let f = |t: f64| {
             let p = o + r * t;
             p.z - self.height(p.x, p.y)
