@@ -1,0 +1,106 @@
+//! Small dense kernels on contiguous slices (row-major buffers): dot, axpy, Householder reflectors.
+//!
+//! Hand-written because every operation of the HCOD is a level-2 update of one contiguous row
+//! segment; four accumulators let the compiler vectorise without `-ffast-math`.
+
+/// `Σ a_i b_i` over the common length.
+#[inline]
+pub fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [0.0f64; 4];
+    let chunks = n / 4;
+    for c in 0..chunks {
+        let i = 4 * c;
+        acc[0] += a[i] * b[i];
+        acc[1] += a[i + 1] * b[i + 1];
+        acc[2] += a[i + 2] * b[i + 2];
+        acc[3] += a[i + 3] * b[i + 3];
+    }
+    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+    for i in 4 * chunks..n {
+        s += a[i] * b[i];
+    }
+    s
+}
+
+/// `y += alpha x` over the common length.
+#[inline]
+pub fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
+    for (yi, xi) in y.iter_mut().zip(x) {
+        *yi += alpha * xi;
+    }
+}
+
+/// Turns `x` into a Householder vector `v` (`v[0] = 1`) with `(I − β v vᵀ) x_old = α e₁`;
+/// returns `(β, α)` (Golub & Van Loan, Alg. 5.1.1).
+#[inline]
+pub fn make_householder(x: &mut [f64]) -> (f64, f64) {
+    let x0 = x[0];
+    let sigma = dot(&x[1..], &x[1..]);
+    if sigma == 0.0 {
+        x[0] = 1.0;
+        return (0.0, x0);
+    }
+    let mu = (x0 * x0 + sigma).sqrt();
+    let v0 = if x0 <= 0.0 {
+        x0 - mu
+    } else {
+        -sigma / (x0 + mu)
+    };
+    let beta = 2.0 * v0 * v0 / (sigma + v0 * v0);
+    let inv = 1.0 / v0;
+    for xi in &mut x[1..] {
+        *xi *= inv;
+    }
+    x[0] = 1.0;
+    (beta, mu)
+}
+
+/// `r ← (I − β v vᵀ) r` for a vector (or a row times the symmetric reflector).
+#[inline]
+pub fn apply_householder(v: &[f64], beta: f64, r: &mut [f64]) {
+    if beta == 0.0 {
+        return;
+    }
+    let s = beta * dot(r, v);
+    axpy(-s, v, r);
+}
+
+/// As [`apply_householder`], returning `Σ_{q ≥ 1} r_q²` of the result (the remaining norm² of a
+/// row after a pivot step of the row-pivoted LQ).
+#[inline]
+pub fn apply_householder_tail_norm(v: &[f64], beta: f64, r: &mut [f64]) -> f64 {
+    let s = beta * dot(r, v);
+    r[0] -= s * v[0];
+    let mut acc = 0.0;
+    for (ri, vi) in r[1..].iter_mut().zip(&v[1..]) {
+        *ri -= s * vi;
+        acc += *ri * *ri;
+    }
+    acc
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn householder_maps_to_multiple_of_e1() {
+        let x0 = [3.0, -1.0, 2.0, 0.5, 4.0];
+        let mut v = x0;
+        let (beta, alpha) = make_householder(&mut v);
+        let mut r = x0;
+        apply_householder(&v, beta, &mut r);
+        assert!((r[0] - alpha).abs() < 1e-14);
+        assert!((alpha.abs() - dot(&x0, &x0).sqrt()).abs() < 1e-14);
+        for ri in &r[1..] {
+            assert!(ri.abs() < 1e-14);
+        }
+        // Reflectors are involutions.
+        apply_householder(&v, beta, &mut r);
+        for (a, b) in r.iter().zip(&x0) {
+            assert!((a - b).abs() < 1e-13);
+        }
+    }
+}

@@ -1,0 +1,226 @@
+//! One priority level: a reusable buffer of equality, inequality and bound rows.
+
+use super::HqpError;
+
+/// What a row of a [`Level`] constrains.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RowKind {
+    /// `a·x = b` (also an inequality pushed with `lower == upper`).
+    Equality,
+    /// `lower ≤ a·x ≤ upper`, one side possibly infinite.
+    Inequality,
+    /// `lower ≤ x[var] ≤ upper`.
+    Bound(usize),
+}
+
+/// The rows of one priority level. Buffers are sized once by [`Level::with_capacity`]; pushing
+/// within capacity and [`Level::clear`] never allocate.
+#[derive(Debug, Clone)]
+pub struct Level {
+    n_vars: usize,
+    capacity: usize,
+    rows: usize,
+    a: Vec<f64>,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+    norm: Vec<f64>,
+    kind: Vec<RowKind>,
+}
+
+impl Level {
+    /// An empty level over `n_vars` variables that can hold `max_rows` rows.
+    pub fn with_capacity(n_vars: usize, max_rows: usize) -> Self {
+        Self {
+            n_vars,
+            capacity: max_rows,
+            rows: 0,
+            a: vec![0.0; n_vars * max_rows],
+            lower: vec![0.0; max_rows],
+            upper: vec![0.0; max_rows],
+            norm: vec![0.0; max_rows],
+            kind: vec![RowKind::Equality; max_rows],
+        }
+    }
+
+    /// Removes every row, keeping the capacity.
+    pub fn clear(&mut self) {
+        self.rows = 0;
+    }
+
+    fn check_push(&self, a: &[f64]) -> Result<(), HqpError> {
+        if a.len() != self.n_vars {
+            return Err(HqpError::RowLength {
+                expected: self.n_vars,
+                got: a.len(),
+            });
+        }
+        if self.rows == self.capacity {
+            return Err(HqpError::LevelFull {
+                capacity: self.capacity,
+            });
+        }
+        if let Some(&value) = a.iter().find(|v| !v.is_finite()) {
+            return Err(HqpError::NonFinite {
+                what: "row coefficient",
+                value,
+            });
+        }
+        Ok(())
+    }
+
+    fn check_bounds(lower: f64, upper: f64) -> Result<(), HqpError> {
+        if lower.is_nan() {
+            return Err(HqpError::NonFinite {
+                what: "lower bound",
+                value: lower,
+            });
+        }
+        if upper.is_nan() {
+            return Err(HqpError::NonFinite {
+                what: "upper bound",
+                value: upper,
+            });
+        }
+        if lower > upper || lower == f64::INFINITY || upper == f64::NEG_INFINITY {
+            return Err(HqpError::InvalidBounds { lower, upper });
+        }
+        Ok(())
+    }
+
+    fn store(&mut self, a: Option<&[f64]>, var: usize, lower: f64, upper: f64, kind: RowKind) {
+        let i = self.rows;
+        let row = &mut self.a[i * self.n_vars..(i + 1) * self.n_vars];
+        match a {
+            Some(a) => row.copy_from_slice(a),
+            None => {
+                row.fill(0.0);
+                row[var] = 1.0;
+            }
+        }
+        self.norm[i] = row.iter().map(|v| v * v).sum::<f64>().sqrt();
+        self.lower[i] = lower;
+        self.upper[i] = upper;
+        self.kind[i] = kind;
+        self.rows += 1;
+    }
+
+    /// Pushes the equality `a·x = b`.
+    pub fn push_eq(&mut self, a: &[f64], b: f64) -> Result<(), HqpError> {
+        self.check_push(a)?;
+        if !b.is_finite() {
+            return Err(HqpError::NonFinite {
+                what: "right-hand side",
+                value: b,
+            });
+        }
+        self.store(Some(a), 0, b, b, RowKind::Equality);
+        Ok(())
+    }
+
+    /// Pushes `lower ≤ a·x ≤ upper`; either side may be infinite. `lower == upper` is an equality.
+    pub fn push_ineq(&mut self, a: &[f64], lower: f64, upper: f64) -> Result<(), HqpError> {
+        self.check_push(a)?;
+        Self::check_bounds(lower, upper)?;
+        let kind = if lower == upper {
+            RowKind::Equality
+        } else {
+            RowKind::Inequality
+        };
+        self.store(Some(a), 0, lower, upper, kind);
+        Ok(())
+    }
+
+    /// Pushes the simple bound `lower ≤ x[var] ≤ upper`; either side may be infinite.
+    pub fn push_bound(&mut self, var: usize, lower: f64, upper: f64) -> Result<(), HqpError> {
+        if var >= self.n_vars {
+            return Err(HqpError::VariableOutOfRange {
+                var,
+                n_vars: self.n_vars,
+            });
+        }
+        if self.rows == self.capacity {
+            return Err(HqpError::LevelFull {
+                capacity: self.capacity,
+            });
+        }
+        Self::check_bounds(lower, upper)?;
+        let kind = if lower == upper {
+            RowKind::Equality
+        } else {
+            RowKind::Bound(var)
+        };
+        self.store(None, var, lower, upper, kind);
+        Ok(())
+    }
+
+    /// Number of rows pushed since the last [`Level::clear`].
+    pub fn rows(&self) -> usize {
+        self.rows
+    }
+
+    /// Number of variables.
+    pub fn n_vars(&self) -> usize {
+        self.n_vars
+    }
+
+    /// Maximum number of rows.
+    pub fn capacity(&self) -> usize {
+        self.capacity
+    }
+
+    /// Coefficients of row `i` (`i < rows()`).
+    pub fn row(&self, i: usize) -> &[f64] {
+        &self.a[i * self.n_vars..(i + 1) * self.n_vars]
+    }
+
+    /// Lower bound of row `i` (`b` for an equality).
+    pub fn lower(&self, i: usize) -> f64 {
+        self.lower[i]
+    }
+
+    /// Upper bound of row `i` (`b` for an equality).
+    pub fn upper(&self, i: usize) -> f64 {
+        self.upper[i]
+    }
+
+    /// What row `i` constrains.
+    pub fn kind(&self, i: usize) -> RowKind {
+        self.kind[i]
+    }
+
+    /// Euclidean norm of row `i`'s coefficients.
+    pub(crate) fn norm(&self, i: usize) -> f64 {
+        self.norm[i]
+    }
+
+    /// `a_i·x` (a single load for a bound row).
+    #[inline]
+    pub(crate) fn dot(&self, i: usize, x: &[f64]) -> f64 {
+        match self.kind[i] {
+            RowKind::Bound(var) => x[var],
+            _ => super::kernels::dot(self.row(i), x),
+        }
+    }
+
+    /// Squared distance of `a_i·x` to `[lower_i, upper_i]`.
+    #[inline]
+    pub(crate) fn violation(&self, i: usize, ax: f64) -> f64 {
+        if ax > self.upper[i] {
+            ax - self.upper[i]
+        } else if ax < self.lower[i] {
+            self.lower[i] - ax
+        } else {
+            0.0
+        }
+    }
+
+    /// Sum over the rows of the squared violation at `x`.
+    pub fn violation_sq(&self, x: &[f64]) -> f64 {
+        (0..self.rows)
+            .map(|i| {
+                let v = self.violation(i, self.dot(i, x));
+                v * v
+            })
+            .sum()
+    }
+}

@@ -1,0 +1,69 @@
+//! Warm start from the previous active set gives the cold-start solution, in fewer iterations.
+
+mod common;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use sot_hqp::solver::{Level, RowKind, Settings, Workspace};
+
+/// The same rows with every right-hand side and bound moved by up to `eps`.
+fn perturbed(levels: &[Level], rng: &mut impl Rng, eps: f64) -> Vec<Level> {
+    levels
+        .iter()
+        .map(|l| {
+            let mut out = Level::with_capacity(l.n_vars(), l.capacity());
+            for i in 0..l.rows() {
+                let d = eps * (2.0 * rng.random::<f64>() - 1.0);
+                let (lo, up) = (l.lower(i) + d, l.upper(i) + d);
+                match l.kind(i) {
+                    RowKind::Equality => out.push_eq(l.row(i), lo).unwrap(),
+                    RowKind::Inequality => out.push_ineq(l.row(i), lo, up).unwrap(),
+                    RowKind::Bound(var) => out.push_bound(var, lo, up).unwrap(),
+                }
+            }
+            out
+        })
+        .collect()
+}
+
+#[test]
+fn warm_start_equals_cold_start() {
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let (mut warm_iters, mut cold_iters, mut compared) = (0, 0, 0);
+    for _ in 0..40 {
+        let mut levels = common::random_hierarchy(&mut rng, 40, 20);
+        let n = levels[0].n_vars();
+        let caps: Vec<usize> = levels.iter().map(|l| l.capacity()).collect();
+        let mut warm = Workspace::new(n, &caps);
+        let mut cold = Workspace::new(n, &caps);
+        let cold_settings = Settings::default().warm_start(false);
+        for step in 0..10 {
+            let w = warm.solve(&levels, &Settings::default()).unwrap();
+            let c = cold.solve(&levels, &cold_settings).unwrap();
+            assert_eq!(w.status, c.status);
+            for (k, (a, b)) in w.violations().zip(c.violations()).enumerate() {
+                assert!(
+                    (a - b).abs() <= 1e-8 * (1.0 + b),
+                    "step {step} level {k}: warm {a:e} cold {b:e}"
+                );
+            }
+            for (a, b) in w.x.iter().zip(&c.x) {
+                assert!(
+                    (a - b).abs() <= 1e-6 * (1.0 + b.abs()),
+                    "warm x {a} cold x {b}"
+                );
+            }
+            if step > 0 {
+                warm_iters += w.iterations;
+                cold_iters += c.iterations;
+                compared += 1;
+            }
+            levels = perturbed(&levels, &mut rng, 1e-3);
+        }
+    }
+    eprintln!("{compared} warm solves: {warm_iters} iterations warm, {cold_iters} cold");
+    assert!(
+        2 * warm_iters < cold_iters,
+        "warm {warm_iters} vs cold {cold_iters} iterations"
+    );
+}
