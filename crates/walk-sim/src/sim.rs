@@ -402,18 +402,26 @@ impl Simulator {
             return Ok(());
         }
         self.refresh()?;
+        // Sample every box face on a 9×9 grid: a stone under the middle of a sole counts.
         let mut lift = f64::NEG_INFINITY;
         for col in &self.collision.colliders {
             let pose = self.robot.joint_placement(col.joint) * col.local;
             let h = col.cuboid.half_extents;
-            for s in 0..8 {
-                let corner = nalgebra::Point3::new(
-                    if s & 1 == 0 { -h.x } else { h.x },
-                    if s & 2 == 0 { -h.y } else { h.y },
-                    if s & 4 == 0 { -h.z } else { h.z },
-                );
-                let p = pose * corner;
-                lift = lift.max(self.terrain.height(p.x, p.y) - p.z);
+            for axis in 0..3 {
+                for sign in [-1.0, 1.0] {
+                    for i in 0..9 {
+                        for j in 0..9 {
+                            let (s, t) = (i as f64 / 4.0 - 1.0, j as f64 / 4.0 - 1.0);
+                            let local = match axis {
+                                0 => nalgebra::Point3::new(sign * h.x, s * h.y, t * h.z),
+                                1 => nalgebra::Point3::new(s * h.x, sign * h.y, t * h.z),
+                                _ => nalgebra::Point3::new(s * h.x, t * h.y, sign * h.z),
+                            };
+                            let p = pose * local;
+                            lift = lift.max(self.terrain.height(p.x, p.y) - p.z);
+                        }
+                    }
+                }
             }
         }
         if lift.is_finite() {
