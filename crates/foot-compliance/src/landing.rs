@@ -150,7 +150,8 @@ pub enum Fallback {
         z: f64,
     },
     /// Three or more contacts, but the ZMP reference point is not inside the support polygon
-    /// by the margin: supported, and the pattern generator must use the polygon reported.
+    /// by the margin and no extreme task is left to widen it: supported, and the pattern
+    /// generator must use the polygon reported.
     SupportTooSmall {
         /// Signed distance of the ZMP reference to the polygon's boundary (m, < 0 outside).
         margin: f64,
@@ -187,6 +188,9 @@ pub enum PlanReason {
     Complying,
     /// The extreme tasks ran out before support: the heuristic chose again.
     Rechosen,
+    /// Three or more contacts but the ZMP margin is not held yet: the remaining extreme
+    /// tasks go on.
+    ThinSupport,
     /// Support polygon established this tick: touchdown.
     SupportEstablished,
     /// Aborted (see the fallback).
@@ -711,13 +715,13 @@ impl FootLanding {
         let decision = decide(&self.sole, &self.reduced, self.settings.on_line_tolerance);
         self.plan.case = decision.case;
         self.max_count = self.reduced.count();
+        self.phase = LandingPhase::Complying;
+        self.plan.reason = PlanReason::FirstContact;
         if self.max_count == ContactCount::ThreeOrMore {
-            self.touchdown(time, pose);
+            self.support_check(time, pose);
             return Ok(());
         }
         self.set_tasks(decision.extremes, pose, ground);
-        self.phase = LandingPhase::Complying;
-        self.plan.reason = PlanReason::FirstContact;
         Ok(())
     }
 
@@ -732,18 +736,31 @@ impl FootLanding {
         let added = self.sync_contacts();
         let count = self.reduced.count();
         self.plan.reason = PlanReason::Complying;
-        if count > self.max_count {
-            // Sec. 3.2: each new contact removes the z-task of the extreme closest to it.
-            for c in added.iter() {
-                if let Some(i) = self.closest_task(*c) {
-                    self.remove_task(i);
-                }
+        // Sec. 3.2: each new contact removes the z-task of the extreme closest to it (a
+        // contact nearest an extreme already down removes nothing).
+        for c in added.iter() {
+            if let Some(i) = self.closest_task(*c) {
+                self.remove_task(i);
+                self.plan.reason = PlanReason::NewContact;
             }
-            self.max_count = count;
-            self.plan.reason = PlanReason::NewContact;
         }
-        if count == ContactCount::ThreeOrMore {
-            self.touchdown(time, pose);
+        // An extreme that is itself in contact is down, whatever came first.
+        let tol2 = self.settings.contact_match_tolerance.powi(2);
+        for i in 0..EXTREMES {
+            let e = self.sole.extremes()[i];
+            if self.tasks[i].is_some()
+                && self
+                    .reduced
+                    .vertices
+                    .iter()
+                    .any(|v| (v.sole - e).norm_squared() <= tol2)
+            {
+                self.remove_task(i);
+                self.plan.reason = PlanReason::NewContact;
+            }
+        }
+        self.max_count = self.max_count.max(count);
+        if count == ContactCount::ThreeOrMore && self.support_check(time, pose) {
             return Ok(());
         }
         for i in 0..EXTREMES {
@@ -766,6 +783,10 @@ impl FootLanding {
             }
         }
         if self.tasks.iter().all(Option::is_none) {
+            if count == ContactCount::ThreeOrMore {
+                self.support_check(time, pose);
+                return Ok(());
+            }
             let decision = decide(&self.sole, &self.reduced, self.settings.on_line_tolerance);
             let set = decision.extremes.minus(self.exhausted);
             if set.is_empty() {
@@ -781,18 +802,36 @@ impl FootLanding {
         Ok(())
     }
 
+    /// Three or more contacts: the support polygon is established when the ZMP reference
+    /// is inside it by the margin; the remaining extreme tasks are then removed. While the
+    /// margin is not held and extreme tasks remain, they go on (the polygon is still
+    /// thin). When none remains the foot is supported anyway and the event reports
+    /// [`Fallback::SupportTooSmall`]. Returns true on touchdown.
+    fn support_check(&mut self, time: f64, pose: &Isometry3<f64>) -> bool {
+        let (pts, n) = self.reduced.sole_points();
+        let margin = inside_margin(&pts[..n], self.settings.zmp_reference);
+        if margin >= self.settings.zmp_margin {
+            self.touchdown(time, pose);
+            return true;
+        }
+        if self.tasks.iter().all(Option::is_none) {
+            self.plan.fallback = Some(Fallback::SupportTooSmall {
+                margin,
+                required: self.settings.zmp_margin,
+            });
+            self.touchdown(time, pose);
+            return true;
+        }
+        self.plan.reason = PlanReason::ThinSupport;
+        false
+    }
+
     fn touchdown(&mut self, time: f64, pose: &Isometry3<f64>) {
         let mut poly = FixedList::<Point2<f64>, MAX_SUPPORT>::new();
         for v in self.reduced.vertices.iter() {
             poly.push(v.sole);
         }
         let margin = inside_margin(poly.as_slice(), self.settings.zmp_reference);
-        if self.reduced.count() == ContactCount::ThreeOrMore && margin < self.settings.zmp_margin {
-            self.plan.fallback = Some(Fallback::SupportTooSmall {
-                margin,
-                required: self.settings.zmp_margin,
-            });
-        }
         self.clear_tasks();
         self.phase = LandingPhase::Stance;
         self.plan.reason = PlanReason::SupportEstablished;
@@ -858,17 +897,16 @@ impl FootLanding {
         added
     }
 
+    /// The extreme closest to `c` (all four are candidates), if its z-task is active.
     fn closest_task(&self, c: Point2<f64>) -> Option<usize> {
-        let mut best: Option<(usize, f64)> = None;
-        for i in 0..EXTREMES {
-            if self.tasks[i].is_some() {
-                let d = (self.sole.extremes()[i] - c).norm_squared();
-                if best.is_none_or(|(_, bd)| d < bd) {
-                    best = Some((i, d));
-                }
+        let mut best = (0, f64::INFINITY);
+        for (i, e) in self.sole.extremes().iter().enumerate() {
+            let d = (e - c).norm_squared();
+            if d < best.1 {
+                best = (i, d);
             }
         }
-        best.map(|(i, _)| i)
+        self.tasks[best.0].map(|_| best.0)
     }
 
     fn set_tasks<G: GroundModel + ?Sized>(

@@ -1,0 +1,478 @@
+//! Plan sequences of whole landings on the kinematic bench: flat ground, a stone under the
+//! heel, a step edge, and the fallbacks.
+
+mod common;
+
+use common::{Bench, KnownTerrain, Terrain, run};
+use foot_compliance::{
+    ComplianceError, ContactCase, ContactObservation, Fallback, FlatGround, FootLanding,
+    ExtremeSet, Footprint, GroundModel, GroundSample, LandingEvent, LandingPhase, LandingSettings,
+    PlanReason, SoleGeometry, SwingCommand, TouchdownEvent, flat_pose,
+};
+use nalgebra::{Point3, UnitQuaternion, Vector3};
+
+const STEP: Footprint = Footprint {
+    x: 0.25,
+    y: 0.0,
+    yaw: 0.0,
+    lift_off_time: 0.0,
+    touchdown_time: 0.8,
+};
+
+fn foot() -> FootLanding {
+    FootLanding::new(
+        "right_sole",
+        SoleGeometry::hrp2(),
+        LandingSettings::default(),
+        &flat_pose(0.0, 0.0, 0.0, 0.0),
+    )
+    .unwrap()
+}
+
+/// Distinct consecutive reasons of a run.
+fn compress(reasons: &[PlanReason]) -> Vec<PlanReason> {
+    let mut out: Vec<PlanReason> = Vec::new();
+    for &r in reasons {
+        if out.last() != Some(&r) {
+            out.push(r);
+        }
+    }
+    out
+}
+
+struct Record {
+    reasons: Vec<PlanReason>,
+    touchdown: Option<TouchdownEvent>,
+    aborted: Option<Fallback>,
+    /// (time, extreme tasks active after the tick, tasks removed that tick, contacts added)
+    changes: Vec<(f64, Vec<usize>, Vec<usize>, usize)>,
+    max_z: f64,
+    final_phase: LandingPhase,
+    first_contact: (f64, f64),
+}
+
+fn land<G: GroundModel>(bench: &mut Bench, ground: &G, ticks: usize) -> (FootLanding, Record) {
+    let mut f = foot();
+    f.schedule_step(STEP).unwrap();
+    let mut rec = Record {
+        reasons: Vec::new(),
+        touchdown: None,
+        aborted: None,
+        changes: Vec::new(),
+        max_z: f64::NEG_INFINITY,
+        final_phase: LandingPhase::Stance,
+        first_contact: (f64::NAN, f64::NAN),
+    };
+    run(&mut f, bench, ground, 0.0, ticks, |t, plan, b| {
+        rec.reasons.push(plan.reason);
+        rec.max_z = rec.max_z.max(b.pose.translation.vector.z);
+        match plan.event {
+            Some(LandingEvent::Touchdown(e)) => rec.touchdown = Some(e),
+            Some(LandingEvent::Aborted { reason, .. }) => rec.aborted = Some(reason),
+            None => {}
+        }
+        if plan.reason == PlanReason::FirstContact {
+            let c = plan.contacts_added.as_slice()[0].sole_point;
+            rec.first_contact = (c.x, c.y);
+        }
+        if !plan.extreme_tasks_removed.is_empty()
+            || !plan.contacts_added.is_empty()
+            || plan.reason == PlanReason::FirstContact
+        {
+            rec.changes.push((
+                t,
+                plan.extreme_tasks.iter().map(|e| e.extreme).collect(),
+                plan.extreme_tasks_removed.as_slice().to_vec(),
+                plan.contacts_added.len(),
+            ));
+        }
+        rec.final_phase = plan.phase;
+    });
+    (f, rec)
+}
+
+#[test]
+fn flat_ground_lands_at_once_on_four_corners() {
+    let mut bench = Bench::new(Terrain::Flat(0.0), flat_pose(0.0, 0.0, 0.0, 0.0));
+    let (f, rec) = land(&mut bench, &FlatGround::new(0.0), 1200);
+    assert_eq!(
+        compress(&rec.reasons),
+        vec![
+            PlanReason::LiftOff,
+            PlanReason::SwingToMidpoint,
+            PlanReason::SwingToTarget,
+            PlanReason::SupportEstablished,
+            PlanReason::Standing
+        ]
+    );
+    let td = rec.touchdown.expect("touchdown");
+    assert_eq!(td.case, ContactCase::Supported { contacts: 4 });
+    assert_eq!(td.fallback, None);
+    // Landed on the footprint, near the planned time, flat.
+    let p = td.landed_pose.translation.vector;
+    assert!((p.x - STEP.x).abs() < 2e-3 && p.y.abs() < 1e-6 && p.z.abs() < 2e-4, "{p:?}");
+    assert!((td.time - STEP.touchdown_time).abs() < 0.02, "{}", td.time);
+    // Phase 1 rose to the step height.
+    assert!((rec.max_z - 0.05).abs() < 0.01, "apex {}", rec.max_z);
+    // The support polygon is the sole itself, with the full ZMP margin (7 cm).
+    assert_eq!(td.support_polygon.len(), 4);
+    assert!((td.zmp_margin - 0.07).abs() < 1e-9);
+    assert_eq!(f.plan().contacts.len(), 4);
+    assert_eq!(rec.final_phase, LandingPhase::Stance);
+}
+
+#[test]
+fn stone_under_the_heel_rotates_forward_onto_the_toes() {
+    let mut bench = Bench::new(Terrain::Flat(0.0), flat_pose(0.0, 0.0, 0.0, 0.0));
+    bench.stone = Some(Point3::new(STEP.x - 0.10, -0.02, 0.015));
+    let (f, rec) = land(&mut bench, &FlatGround::new(0.0), 2500);
+    let seq = compress(&rec.reasons);
+    assert_eq!(
+        seq[..6],
+        [
+            PlanReason::LiftOff,
+            PlanReason::SwingToMidpoint,
+            PlanReason::SwingToTarget,
+            PlanReason::FirstContact,
+            PlanReason::Complying,
+            PlanReason::NewContact,
+        ]
+    );
+    assert_eq!(
+        seq[seq.len() - 2..],
+        [PlanReason::SupportEstablished, PlanReason::Standing]
+    );
+    // First contact: one point, Eq. (17), the front edge (extremes 1, 2) is the largest.
+    let ContactCase::OneContact { areas, edge } = rec.touchdown.unwrap().case else {
+        panic!("case {:?}", rec.touchdown.unwrap().case)
+    };
+    assert_eq!(edge, 1);
+    // The foot is still moving forward when it meets the stone: the contact is at y = -0.02
+    // and some x behind the centre; triangle areas 0.5 * base * height by hand.
+    let (cx, cy) = rec.first_contact;
+    assert!((cy + 0.02).abs() < 1e-9 && cx < -0.05, "{cx} {cy}");
+    let expect = [
+        0.5 * 0.24 * (cy + 0.07),
+        0.5 * 0.14 * (0.12 - cx),
+        0.5 * 0.24 * (0.07 - cy),
+        0.5 * 0.14 * (cx + 0.12),
+    ];
+    for (a, e) in areas.iter().zip(expect) {
+        assert!((a - e).abs() < 1e-12, "{areas:?} {expect:?}");
+    }
+    // Sequence of task changes: first contact drives {1, 2}; the front-left corner (2),
+    // farther along the rotation, touches first and its task goes; then support.
+    assert_eq!(rec.changes[0].1, vec![1, 2]);
+    assert_eq!(rec.changes[1].2, vec![2]);
+    assert_eq!(rec.changes[1].1, vec![1]);
+    assert_eq!(rec.changes[2].2, vec![1]);
+    let td = rec.touchdown.unwrap();
+    assert_eq!(td.fallback, None);
+    // Support: the stone and the whole front edge, i.e. triangle (stone, e1, e2).
+    let tri = foot_compliance::geometry::triangle_area(
+        nalgebra::Point2::new(cx, cy),
+        nalgebra::Point2::new(0.12, -0.07),
+        nalgebra::Point2::new(0.12, 0.07),
+    );
+    let area = foot_compliance::geometry::polygon_area(td.support_polygon.as_slice());
+    assert!((area - tri).abs() < 1e-9, "{area} {tri}");
+    assert!(td.zmp_margin > 0.01, "margin {}", td.zmp_margin);
+    // Landed on the stone and the toes: heel up by the stone's height.
+    let toe = td.landed_pose * Point3::new(0.12, 0.0, 0.0);
+    let heel = td.landed_pose * Point3::new(cx, cy, 0.0);
+    assert!(toe.z.abs() < 5e-4 && (heel.z - 0.015).abs() < 5e-4, "{toe:?} {heel:?}");
+    assert!(td.first_contact_time < td.time);
+    assert_eq!(f.plan().contacts.len(), td.support_polygon.len());
+}
+
+#[test]
+fn step_edge_two_contacts_rotate_forward_down_the_step() {
+    // The heel part lands on the upper level, the toe part overhangs a 3 cm step down; the
+    // swing foot is pitched 2° toe-down (tracking error), so the first contact is the line of
+    // the edge: two contacts, two extremes on each side (Fig. 2c); the toe side is larger.
+    let terrain = Terrain::Step {
+        x_edge: STEP.x - 0.03,
+        near: 0.0,
+        far: -0.03,
+    };
+    let mut bench = Bench::new(terrain, flat_pose(0.0, 0.0, 0.0, 0.0));
+    bench.tilt = UnitQuaternion::from_euler_angles(0.0, 2f64.to_radians(), 0.0);
+    let (_f, rec) = land(&mut bench, &KnownTerrain(terrain), 3000);
+    let td = rec.touchdown.expect("touchdown");
+    let ContactCase::TwoContactsTwoDown { areas } = td.case else {
+        panic!("case {:?}", td.case)
+    };
+    // The 2° tilt lifts the edge line 1.4 mm above the sole origin, which the model puts
+    // exactly on the upper level: contact comes 1.4 mm after the end of phase 2.
+    assert!(
+        matches!(td.fallback, Some(Fallback::NoContactAtTouchdown { predicted_z, .. }) if predicted_z == 0.0),
+        "{:?}",
+        td.fallback
+    );
+    // Sides: φ > 0 is the toe side here (L points from +y to −y end... either way the toe
+    // quadrilateral is 0.14 × 0.16 and the heel one 0.14 × 0.08).
+    let (big, small) = (areas[0].max(areas[1]), areas[0].min(areas[1]));
+    assert!((big - 0.14 * 0.16).abs() < 1e-9 && (small - 0.14 * 0.08).abs() < 1e-9, "{areas:?}");
+    assert_eq!(rec.changes[0].1, vec![1, 2]);
+    // Toes on the lower level, the edge line on the upper one.
+    let toe = td.landed_pose * Point3::new(0.12, 0.0, 0.0);
+    let edge = td.landed_pose * Point3::new(-0.04, 0.0, 0.0);
+    assert!((toe.z + 0.03).abs() < 5e-4 && edge.z.abs() < 5e-4, "{toe:?} {edge:?}");
+    assert_eq!(
+        compress(&rec.reasons),
+        [
+            PlanReason::LiftOff,
+            PlanReason::SwingToMidpoint,
+            PlanReason::SwingToTarget,
+            PlanReason::SlowDescent,
+            PlanReason::FirstContact,
+            PlanReason::Complying,
+            PlanReason::SupportEstablished,
+            PlanReason::Standing,
+        ]
+    );
+    // Both toe corners touch in the same tick: both tasks go at once.
+    assert_eq!(rec.changes[1].2, vec![1, 2]);
+    // Support: the edge line and the toe line, a 16 cm × 14 cm rectangle.
+    let area = foot_compliance::geometry::polygon_area(td.support_polygon.as_slice());
+    assert!((area - 0.16 * 0.14).abs() < 1e-9, "{area}");
+    assert!((td.zmp_margin - 0.04).abs() < 1e-9);
+}
+
+#[test]
+fn blind_on_a_step_edge_lowers_the_extremes_past_the_model() {
+    // Same step edge, flat ground model: the toe targets (5 mm below the model) are reached
+    // in the air, so they are lowered to the search limit, and the toes find the lower level.
+    let terrain = Terrain::Step {
+        x_edge: STEP.x - 0.03,
+        near: 0.0,
+        far: -0.03,
+    };
+    let mut bench = Bench::new(terrain, flat_pose(0.0, 0.0, 0.0, 0.0));
+    bench.tilt = UnitQuaternion::from_euler_angles(0.0, 2f64.to_radians(), 0.0);
+    let (_f, rec) = land(&mut bench, &FlatGround::new(0.0), 3000);
+    let td = rec.touchdown.expect("touchdown");
+    assert!(
+        matches!(td.fallback, Some(Fallback::ExtremeBelowGroundModel { limit_z, .. }) if (limit_z + 0.04).abs() < 1e-12),
+        "{:?}",
+        td.fallback
+    );
+    let toe = td.landed_pose * Point3::new(0.12, 0.0, 0.0);
+    assert!((toe.z + 0.03).abs() < 5e-4);
+}
+
+#[test]
+fn no_contact_at_touchdown_descends_slowly_then_lands() {
+    let mut bench = Bench::new(Terrain::Flat(-0.02), flat_pose(0.0, 0.0, 0.0, 0.0));
+    // The foot starts on a 2 cm plate; the model believes the ground is flat at 0.
+    let (_f, rec) = land(&mut bench, &FlatGround::new(0.0), 3000);
+    assert!(compress(&rec.reasons).contains(&PlanReason::SlowDescent));
+    let td = rec.touchdown.expect("touchdown");
+    assert!(
+        matches!(td.fallback, Some(Fallback::NoContactAtTouchdown { predicted_z, limit_z }) if predicted_z == 0.0 && (limit_z + 0.04).abs() < 1e-12)
+    );
+    assert!(td.time > STEP.touchdown_time);
+    assert!((td.landed_pose.translation.vector.z + 0.02).abs() < 3e-4);
+}
+
+#[test]
+fn no_contact_within_the_limit_aborts_and_holds() {
+    let mut bench = Bench::new(Terrain::Flat(-0.2), flat_pose(0.0, 0.0, 0.0, 0.0));
+    let (f, rec) = land(&mut bench, &FlatGround::new(0.0), 6000);
+    assert!(matches!(rec.aborted, Some(Fallback::NoContactWithinLimit { limit_z }) if (limit_z + 0.04).abs() < 1e-12));
+    assert_eq!(f.phase(), LandingPhase::Aborted);
+    assert!(matches!(f.plan().swing, SwingCommand::Hold(_)));
+    assert!(rec.touchdown.is_none());
+    assert!(bench.pose.translation.vector.z > -0.041);
+}
+
+#[test]
+fn contact_above_the_step_height_aborts() {
+    let mut f = foot();
+    f.schedule_step(STEP).unwrap();
+    let g = FlatGround::new(0.0);
+    f.update(0.0, &flat_pose(0.0, 0.0, 0.0, 0.0), &[], &g).unwrap();
+    let pose = flat_pose(0.1, 0.0, 0.06, 0.0);
+    let c = ContactObservation::new(Point3::new(0.15, 0.0, 0.06), Vector3::new(0.0, 0.0, 5.0));
+    let plan = f.update(0.3, &pose, &[c], &g).unwrap();
+    assert_eq!(plan.phase, LandingPhase::Aborted);
+    assert!(matches!(
+        plan.event,
+        Some(LandingEvent::Aborted { reason: Fallback::ContactAboveStepHeight { contact_z, limit_z }, .. })
+            if contact_z == 0.06 && (limit_z - 0.05).abs() < 1e-12
+    ));
+    assert!(plan.contacts.is_empty());
+    // A contact below the limit at the same moment would have been a first contact.
+    let mut f = foot();
+    f.schedule_step(STEP).unwrap();
+    f.update(0.0, &flat_pose(0.0, 0.0, 0.0, 0.0), &[], &g).unwrap();
+    let pose = flat_pose(0.1, 0.0, 0.04, 0.0);
+    let c = ContactObservation::new(Point3::new(0.15, 0.0, 0.04), Vector3::new(0.0, 0.0, 5.0));
+    assert_eq!(f.update(0.3, &pose, &[c], &g).unwrap().phase, LandingPhase::Complying);
+}
+
+#[test]
+fn lift_off_grace_ignores_the_old_support() {
+    let mut f = foot();
+    f.schedule_step(STEP).unwrap();
+    let g = FlatGround::new(0.0);
+    let pose = flat_pose(0.0, 0.0, 0.0, 0.0);
+    let c = ContactObservation::new(Point3::new(0.1, 0.0, 0.0), Vector3::new(0.0, 0.0, 5.0));
+    f.update(0.0, &pose, &[c], &g).unwrap();
+    assert_eq!(f.update(0.01, &pose, &[c], &g).unwrap().phase, LandingPhase::SwingToMidpoint);
+    assert_eq!(f.update(0.03, &pose, &[c], &g).unwrap().phase, LandingPhase::Complying);
+}
+
+#[test]
+fn toe_stubbing_a_step_up_lowers_the_heel() {
+    // The foot is still moving forward when its toe edge meets a 2 cm step up: the first
+    // contacts are the toe edge, the line L through extremes 1 and 2 (Fig. 2 with L on the
+    // sole's edge), so the heel corners 0 and 3 go down to the lower floor.
+    let terrain = Terrain::Step {
+        x_edge: STEP.x + 0.08,
+        near: 0.0,
+        far: 0.02,
+    };
+    let mut bench = Bench::new(terrain, flat_pose(0.0, 0.0, 0.0, 0.0));
+    let (_f, rec) = land(&mut bench, &FlatGround::new(0.0), 3000);
+    let td = rec.touchdown.expect("touchdown");
+    let ContactCase::TwoContactsOnLine { areas, on_line } = td.case else {
+        panic!("{:?}", td.case)
+    };
+    assert_eq!(on_line, ExtremeSet::of(&[1, 2]));
+    assert!(areas[0].min(areas[1]) < 1e-12 && (areas[0].max(areas[1]) - 0.24 * 0.14).abs() < 1e-9);
+    assert_eq!(rec.changes[0].1, vec![0, 3]);
+    assert_eq!(td.fallback, None);
+    assert!((td.zmp_margin - 0.07).abs() < 1e-9);
+    let heel = td.landed_pose * Point3::new(-0.12, 0.0, 0.0);
+    let toe = td.landed_pose * Point3::new(0.12, 0.0, 0.0);
+    assert!(heel.z.abs() < 1e-4 && (toe.z - 0.02).abs() < 5e-4, "{heel:?} {toe:?}");
+}
+
+#[test]
+fn a_polygon_too_small_for_the_zmp_margin_is_reported() {
+    // Three or more contacts, all on the front 2 cm of the sole: supported at once (no
+    // extreme task to widen it), but the ZMP reference (the centre) is 10 cm outside.
+    let mut f = foot();
+    f.schedule_step(STEP).unwrap();
+    let g = FlatGround::new(0.0);
+    f.update(0.0, &flat_pose(0.0, 0.0, 0.0, 0.0), &[], &g).unwrap();
+    let pose = flat_pose(0.25, 0.0, 0.01, 0.0);
+    let force = Vector3::new(0.0, 0.0, 20.0);
+    let pts = [(0.10, -0.07), (0.12, -0.07), (0.12, 0.07), (0.10, 0.07), (0.11, 0.0)];
+    let obs: Vec<ContactObservation> = pts
+        .iter()
+        .map(|&(x, y)| ContactObservation::new(pose * Point3::new(x, y, 0.0), force))
+        .collect();
+    let plan = f.update(0.7, &pose, &obs, &g).unwrap();
+    let td = plan.touchdown().expect("touchdown");
+    assert_eq!(td.case, ContactCase::Supported { contacts: 4 });
+    let Some(Fallback::SupportTooSmall { margin, required }) = td.fallback else {
+        panic!("{:?}", td.fallback)
+    };
+    assert!((margin + 0.10).abs() < 1e-12 && required == 0.01, "{margin}");
+    assert_eq!(plan.contacts.len(), 4);
+    assert!(plan.extreme_tasks.is_empty());
+    assert_eq!(plan.phase, LandingPhase::Stance);
+}
+
+struct Unsure;
+impl GroundModel for Unsure {
+    fn sample(&self, _x: f64, _y: f64) -> Option<GroundSample> {
+        Some(GroundSample {
+            height: 0.3,
+            normal: Vector3::z(),
+            confidence: 0.1,
+        })
+    }
+}
+
+#[test]
+fn unsure_ground_model_falls_back_to_flat_ground() {
+    let mut f = foot();
+    f.schedule_step(STEP).unwrap();
+    let plan = f.update(0.0, &flat_pose(0.0, 0.0, 0.01, 0.0), &[], &Unsure).unwrap();
+    let sp = plan.swing_plan.unwrap();
+    assert_eq!(sp.target_height, 0.01);
+    assert!(matches!(plan.fallback, Some(Fallback::GroundNotTrusted { confidence }) if (confidence - 0.1).abs() < 1e-12));
+}
+
+#[test]
+fn swing_phases_follow_the_footprint_and_its_updates() {
+    let mut f = foot();
+    let g = FlatGround::new(0.02);
+    let start = flat_pose(0.0, 0.0, 0.0, 0.0);
+    f.schedule_step(Footprint { yaw: 0.4, ..STEP }).unwrap();
+    let plan = f.update(0.0, &start, &[], &g).unwrap();
+    let SwingCommand::Track(p1) = plan.swing else { panic!() };
+    let v = p1.end_pose.translation.vector;
+    assert!((v.x - 0.125).abs() < 1e-12 && v.y == 0.0 && (v.z - 0.07).abs() < 1e-12);
+    assert!((p1.end_time - 0.4).abs() < 1e-12);
+    assert!((p1.end_pose.rotation.euler_angles().2 - 0.2).abs() < 1e-12);
+    assert!((p1.end_linear_velocity.x - 0.25 / 0.8).abs() < 1e-12);
+    let plan = f.update(0.5, &start, &[], &g).unwrap();
+    let SwingCommand::Track(p2) = plan.swing else { panic!() };
+    let v = p2.end_pose.translation.vector;
+    assert!((v.x - 0.25).abs() < 1e-12 && (v.z - 0.02).abs() < 1e-12);
+    assert!((p2.end_linear_velocity.z + 0.02).abs() < 1e-12 && p2.end_time == 0.8);
+    // walk-mpc moves the footprint: phase 2 follows at the next tick.
+    f.schedule_step(Footprint { x: 0.3, y: 0.05, ..STEP }).unwrap();
+    let plan = f.update(0.501, &start, &[], &g).unwrap();
+    let SwingCommand::Track(p2) = plan.swing else { panic!() };
+    assert!((p2.end_pose.translation.vector.x - 0.3).abs() < 1e-12);
+    assert!((p2.end_pose.translation.vector.y - 0.05).abs() < 1e-12);
+}
+
+#[test]
+fn stance_contacts_and_names() {
+    let f = foot();
+    let plan = f.plan();
+    assert_eq!(plan.contacts_added.len(), 4);
+    let names: Vec<&str> = plan.contacts.iter().map(|c| plan.contact_name(c.id)).collect();
+    assert_eq!(names, ["right_sole/c0", "right_sole/c1", "right_sole/c2", "right_sole/c3"]);
+    assert_eq!(plan.extreme_task_name(3), "right_sole/e3");
+}
+
+#[test]
+fn bad_inputs_are_typed_errors() {
+    let sole = SoleGeometry::hrp2();
+    let pose = flat_pose(0.0, 0.0, 0.0, 0.0);
+    assert_eq!(
+        FootLanding::new("", sole, LandingSettings::default(), &pose).unwrap_err(),
+        ComplianceError::EmptyName
+    );
+    let bad = LandingSettings {
+        max_descent_speed: -1.0,
+        ..LandingSettings::default()
+    };
+    assert!(matches!(
+        FootLanding::new("f", sole, bad, &pose),
+        Err(ComplianceError::InvalidSetting { name: "max_descent_speed", .. })
+    ));
+    let mut f = foot();
+    assert!(matches!(
+        f.schedule_step(Footprint { touchdown_time: -1.0, ..STEP }),
+        Err(ComplianceError::InvalidFootprint { .. })
+    ));
+    assert!(matches!(
+        f.schedule_step(Footprint { x: f64::NAN, ..STEP }),
+        Err(ComplianceError::NonFinite { .. })
+    ));
+    let g = FlatGround::new(0.0);
+    assert!(matches!(
+        f.update(f64::INFINITY, &pose, &[], &g),
+        Err(ComplianceError::NonFinite { what: "time" })
+    ));
+    let nan_pose = flat_pose(f64::NAN, 0.0, 0.0, 0.0);
+    assert!(matches!(
+        f.update(0.0, &nan_pose, &[], &g),
+        Err(ComplianceError::NonFinite { what: "sole pose" })
+    ));
+    f.schedule_step(STEP).unwrap();
+    f.update(0.0, &pose, &[], &g).unwrap();
+    let c = ContactObservation::new(Point3::new(f64::NAN, 0.0, 0.0), Vector3::z());
+    assert!(matches!(
+        f.update(0.1, &pose, &[c], &g),
+        Err(ComplianceError::NonFinite { what: "contact observation" })
+    ));
+}
