@@ -41,7 +41,7 @@ pub struct SimSettings {
     pub dt: f64,
     /// Coulomb friction coefficient robot–terrain; default 0.8.
     pub friction: f64,
-    /// Integrator; default semi-implicit Euler.
+    /// Integrator; default [`Integrator::RungeKutta4`] (semi-implicit Euler on contact steps).
     pub integrator: Integrator,
     /// Contact solver settings.
     pub pgs: PgsSettings,
@@ -68,7 +68,7 @@ impl Default for SimSettings {
         Self {
             dt: 1e-3,
             friction: 0.8,
-            integrator: Integrator::SemiImplicitEuler,
+            integrator: Integrator::RungeKutta4,
             pgs: PgsSettings::default(),
             erp: 0.2,
             prediction: 0.005,
@@ -211,7 +211,9 @@ pub struct Simulator {
     v_next: DVector<f64>,
     q_next: DVector<f64>,
     scratch: DVector<f64>,
-    rk: [DVector<f64>; 4],
+    rk_q: DVector<f64>,
+    rk_v: [DVector<f64>; 4],
+    rk_a: [DVector<f64>; 4],
     reports: Vec<FootContacts>,
     imu_prev_velocity: Option<Vector3<f64>>,
     imu_accel_world: Vector3<f64>,
@@ -312,7 +314,9 @@ impl Simulator {
             v_next: DVector::zeros(nv),
             q_next: DVector::zeros(nq),
             scratch: DVector::zeros(nv),
-            rk: std::array::from_fn(|_| DVector::zeros(nv)),
+            rk_q: DVector::zeros(nq),
+            rk_v: std::array::from_fn(|_| DVector::zeros(nv)),
+            rk_a: std::array::from_fn(|_| DVector::zeros(nv)),
             reports,
             imu_prev_velocity: None,
             imu_accel_world: Vector3::zeros(),
@@ -628,43 +632,43 @@ impl Simulator {
         Ok(())
     }
 
-    /// Accelerations M⁻¹(τ − b − D v) at (q, v), into `out`; uses the robot's buffers.
-    fn free_acceleration(&mut self, q: &DVector<f64>, v: &DVector<f64>, out_index: usize) -> Result<(), SimError> {
-        self.robot.compute_terms(q.as_slice(), v.as_slice())?;
+    /// Accelerations M⁻¹(τ − b − D v) at (`rk_q`, `rk_v[stage]`) into `rk_a[stage]`.
+    fn stage_acceleration(&mut self, stage: usize) -> Result<(), SimError> {
+        self.robot.compute_terms(self.rk_q.as_slice(), self.rk_v[stage].as_slice())?;
         if !self.robot.factorize_undamped() {
             return Err(SimError::SingularMassMatrix(self.steps));
         }
         let dt = self.settings.dt;
-        let out = &mut self.rk[out_index];
-        for k in 0..out.len() {
-            out[k] = self.tau[k] - self.robot.data.nle[k] - self.damping[k] / dt * v[k];
+        let (v, a) = (&self.rk_v[stage], &mut self.rk_a[stage]);
+        for k in 0..a.len() {
+            a[k] = self.tau[k] - self.robot.data.nle[k] - self.damping[k] / dt * v[k];
         }
-        self.robot.solve(out.as_mut_slice());
+        self.robot.solve(a.as_mut_slice());
         Ok(())
     }
 
-    /// Runge–Kutta 4 on the manifold: stages at q ⊕ c·dt·v_i, update q ⊕ dt·Σ bᵢ vᵢ.
+    /// Classical Runge–Kutta 4 on the manifold: stage i at (q ⊕ cᵢ dt vᵢ₋₁, v + cᵢ dt aᵢ₋₁),
+    /// then q⁺ = q ⊕ dt Σ bᵢ vᵢ and v⁺ = v + dt Σ bᵢ aᵢ (b = 1/6, 1/3, 1/3, 1/6).
     fn rk4_step(&mut self) -> Result<(), SimError> {
         let dt = self.settings.dt;
-        let q0 = self.q.clone();
-        let v0 = self.v.clone();
-        // Stage velocities and accelerations.
-        let mut vs: [DVector<f64>; 4] = std::array::from_fn(|_| v0.clone());
-        let mut qs = q0.clone();
-        let mut scratch = self.scratch.clone();
-        self.free_acceleration(&q0, &v0, 0)?;
-        let c = [0.5, 0.5, 1.0];
-        for s in 1..4 {
-            let a_prev = self.rk[s - 1].clone();
-            vs[s] = &v0 + &a_prev * (c[s - 1] * dt);
-            self.robot.integrate(&q0, &vs[s - 1], c[s - 1] * dt, &mut scratch, &mut qs);
-            let (qq, vv) = (qs.clone(), vs[s].clone());
-            self.free_acceleration(&qq, &vv, s)?;
+        self.rk_q.copy_from(&self.q);
+        self.rk_v[0].copy_from(&self.v);
+        self.stage_acceleration(0)?;
+        for (s, c) in [(1, 0.5), (2, 0.5), (3, 1.0)] {
+            let (head, tail) = self.rk_v.split_at_mut(s);
+            tail[0].copy_from(&self.v);
+            tail[0].axpy(c * dt, &self.rk_a[s - 1], 1.0);
+            self.robot.integrate(&self.q, &head[s - 1], c * dt, &mut self.scratch, &mut self.rk_q);
+            self.stage_acceleration(s)?;
         }
-        let vbar = (&vs[0] + &vs[1] * 2.0 + &vs[2] * 2.0 + &vs[3]) / 6.0;
-        let abar = (&self.rk[0] + &self.rk[1] * 2.0 + &self.rk[2] * 2.0 + &self.rk[3]) / 6.0;
-        self.v_next.copy_from(&(&v0 + abar * dt));
-        self.robot.integrate(&q0, &vbar, dt, &mut scratch, &mut self.q_next);
+        let w = [1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0];
+        self.v_next.copy_from(&self.v);
+        self.rhs.fill(0.0);
+        for s in 0..4 {
+            self.v_next.axpy(w[s] * dt, &self.rk_a[s], 1.0);
+            self.rhs.axpy(w[s], &self.rk_v[s], 1.0);
+        }
+        self.robot.integrate(&self.q, &self.rhs, dt, &mut self.scratch, &mut self.q_next);
         Ok(())
     }
 
