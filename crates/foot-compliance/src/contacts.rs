@@ -252,7 +252,8 @@ impl ContactReducer {
         }
         let k = convex_hull_by(&mut self.buf, &mut self.scratch, |c| c.sole);
         self.buf.truncate(k);
-        if k >= 3 {
+        drop_flat_vertices(&mut self.buf);
+        if self.buf.len() >= 3 {
             reduce_collinear(&mut self.buf, s.collinear_tolerance);
         }
         while self.buf.len() > MAX_SUPPORT {
@@ -291,6 +292,26 @@ fn reduce_collinear(hull: &mut Vec<ContactPoint>, tol: f64) {
         hull.clear();
         hull.push(pi);
         hull.push(pj);
+    }
+}
+
+/// Drops hull vertices that lie on the segment of their neighbours up to rounding (1e-9 m):
+/// a contact in the middle of an edge adds nothing to the support polygon.
+fn drop_flat_vertices(hull: &mut Vec<ContactPoint>) {
+    let mut i = 0;
+    while hull.len() > 3 && i < hull.len() {
+        let n = hull.len();
+        let a = hull[(i + n - 1) % n].sole;
+        let b = hull[i].sole;
+        let c = hull[(i + 1) % n].sole;
+        let e = c - a;
+        let len = e.norm();
+        let t = if len > 0.0 { e.dot(&(b - a)) / (len * len) } else { -1.0 };
+        if len > 0.0 && t > 0.0 && t < 1.0 && (cross(e, b - a) / len).abs() < 1e-9 {
+            hull.remove(i);
+        } else {
+            i += 1;
+        }
     }
 }
 
