@@ -77,6 +77,7 @@ fn run(a: &Args) -> Result<(), String> {
         r.density,
         rayon::current_num_threads()
     );
+    println!("stages (last run, ms): descriptors, support, triangulation+grid, dense, post = {:.1?}", r.stage_ms);
     Ok(())
 }
 

@@ -212,6 +212,9 @@ pub struct ElasReport {
     pub triangles: usize,
     /// Fraction of pixels with a valid disparity at the end.
     pub density: f64,
+    /// Wall time of the stages, ms: descriptors, support points, triangulation and grids,
+    /// dense matching (both views), post-processing.
+    pub stage_ms: [f64; 5],
 }
 
 const DESC: usize = 16;
@@ -349,13 +352,20 @@ impl Elas {
         self.prior = Self::prior_table(&self.settings);
         self.width = w;
         self.height = h;
+        let mut clock = std::time::Instant::now();
+        let mut lap = |k: usize, r: &mut ElasReport| {
+            r.stage_ms[k] = clock.elapsed().as_secs_f64() * 1e3;
+            clock = std::time::Instant::now();
+        };
         // 1. descriptors
         self.desc_left.resize(w * h * DESC, 128);
         self.desc_right.resize(w * h * DESC, 128);
         compute_descriptors(left, &mut self.du, &mut self.dv, &mut self.desc_left);
         compute_descriptors(right, &mut self.du, &mut self.dv, &mut self.desc_right);
+        lap(0, &mut self.report);
         // 2. support points
         self.compute_support();
+        lap(1, &mut self.report);
         // 3. triangulations, planes, candidate grids
         let s = &self.settings;
         let left_pts: Vec<Vertex> = self
@@ -380,6 +390,7 @@ impl Elas {
         build_grid(&self.support, s, w, h, true, &mut self.right.grid);
         self.report.triangles = self.left.planes.len();
         self.report.support_points = self.support.len();
+        lap(2, &mut self.report);
         // 4.-5. dense matching, both views
         dense_match(
             &self.desc_left,
@@ -401,6 +412,7 @@ impl Elas {
             true,
             &mut self.right,
         );
+        lap(3, &mut self.report);
         // 6. post-processing
         left_right_check(&mut self.left.disp, &self.right.disp, w, s.lr_threshold);
         remove_small_segments(
@@ -430,6 +442,7 @@ impl Elas {
         self.output.data_mut().copy_from_slice(&self.left.disp);
         let valid = self.left.disp.iter().filter(|&&d| d >= 0.0).count();
         self.report.density = valid as f64 / (w * h) as f64;
+        lap(4, &mut self.report);
         Ok(&self.output)
     }
 
@@ -592,15 +605,32 @@ fn compute_descriptors(img: &GrayImage, du: &mut Vec<u8>, dv: &mut Vec<u8>, desc
         });
 }
 
+/// Sum of absolute differences of two 16-byte descriptors (`psadbw` on x86-64).
 #[inline(always)]
 fn sad(a: &[u8], b: &[u8]) -> u32 {
-    let a: &[u8; DESC] = a.try_into().unwrap();
-    let b: &[u8; DESC] = b.try_into().unwrap();
-    let mut s = 0u32;
-    for i in 0..DESC {
-        s += a[i].abs_diff(b[i]) as u32;
+    let a: &[u8; DESC] = a.try_into().expect("descriptor");
+    let b: &[u8; DESC] = b.try_into().expect("descriptor");
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{__m128i, _mm_cvtsi128_si32, _mm_loadu_si128, _mm_sad_epu8, _mm_srli_si128, _mm_add_epi64};
+        // SAFETY: SSE2 is part of the x86-64 baseline; the loads are unaligned loads of
+        // exactly 16 bytes from 16-byte arrays.
+        unsafe {
+            let x = _mm_loadu_si128(a.as_ptr() as *const __m128i);
+            let y = _mm_loadu_si128(b.as_ptr() as *const __m128i);
+            let s = _mm_sad_epu8(x, y);
+            let t = _mm_add_epi64(s, _mm_srli_si128(s, 8));
+            _mm_cvtsi128_si32(t) as u32
+        }
     }
-    s
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let mut s = 0u32;
+        for i in 0..DESC {
+            s += a[i].abs_diff(b[i]) as u32;
+        }
+        s
+    }
 }
 
 #[inline(always)]
@@ -1102,9 +1132,17 @@ fn median3x3(d: &mut [f32], scratch: &mut Vec<f32>, w: usize, h: usize) {
                     }
                 }
             }
-            let b = &mut buf[..n];
-            b.sort_unstable_by(|a, b| a.total_cmp(b));
-            row[u] = b[n / 2];
+            // insertion sort of at most 9 values (cheaper than a generic sort)
+            for i in 1..n {
+                let x = buf[i];
+                let mut j = i;
+                while j > 0 && buf[j - 1] > x {
+                    buf[j] = buf[j - 1];
+                    j -= 1;
+                }
+                buf[j] = x;
+            }
+            row[u] = buf[n / 2];
         }
     });
 }
