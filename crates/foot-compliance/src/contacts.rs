@@ -174,11 +174,23 @@ impl ReducedContacts {
 }
 
 /// Reduces contact observations to hull vertices on the sole plane, over buffers sized once.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct ContactReducer {
     settings: ReductionSettings,
     buf: Vec<ContactPoint>,
     scratch: Vec<ContactPoint>,
+}
+
+impl Clone for ContactReducer {
+    /// A clone with its own buffers at full capacity (a derived clone would shrink the
+    /// working buffer to its length and allocate on the next ticks).
+    fn clone(&self) -> Self {
+        Self {
+            settings: self.settings,
+            buf: Vec::with_capacity(MAX_OBSERVED),
+            scratch: self.scratch.clone(),
+        }
+    }
 }
 
 impl ContactReducer {
