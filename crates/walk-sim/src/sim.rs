@@ -462,15 +462,22 @@ impl Simulator {
             let robot = &self.robot;
             self.collision.detect(&self.terrain, |j| robot.joint_placement(j), &mut self.candidates);
         }
-        if self.candidates.is_empty() && self.settings.integrator == Integrator::RungeKutta4 {
+        let advanced = if self.candidates.is_empty() && self.settings.integrator == Integrator::RungeKutta4 {
             self.active.clear();
             self.status = SolveStatus::NoContact;
-            self.rk4_step()?;
+            self.rk4_step()
         } else {
-            self.contact_step()?;
-        }
-        // Divergence check.
-        if let Some(report) = self.non_finite_report() {
+            self.contact_step()
+        };
+        // Divergence check: a non-finite intermediate (rejected by the dynamics) or result.
+        let failure = match advanced {
+            Err(e @ (SimError::Dynamics(_) | SimError::SingularMassMatrix(_))) => Some(format!("{e} inside the step")),
+            Err(e) => return Err(e),
+            Ok(()) => None,
+        };
+        if let Some(report) = failure.map(|f| self.state_summary(&f)).or_else(|| self.non_finite_report()) {
+            // Restore the terms of the last finite state.
+            let _ = self.robot.compute_terms(self.q.as_slice(), self.v.as_slice());
             self.diverged = Some(report.clone());
             return Err(SimError::Diverged { step: self.steps, time: self.time, report });
         }
@@ -491,15 +498,24 @@ impl Simulator {
         if bad_q.is_none() && bad_v.is_none() {
             return None;
         }
-        let (what, idx) = match (bad_q, bad_v) {
-            (Some(i), _) => ("q", i),
-            (None, Some(i)) => ("v", i),
-            _ => unreachable!(),
+        let what = match (bad_q, bad_v) {
+            (Some(i), _) => format!("q[{i}] became non-finite"),
+            (None, Some(i)) => format!("v[{i}] became non-finite"),
+            _ => String::new(),
         };
-        Some(format!(
-            "{what}[{idx}] became non-finite; last finite state: base at ({:.4}, {:.4}, {:.4}), |v|∞ = {:.3e}, {} contacts, solver {:?}; the simulation is stopped (call set_state to restart)",
-            self.q[0], self.q[1], self.q[2], self.v.amax(), self.active.len(), self.status
-        ))
+        Some(self.state_summary(&what))
+    }
+
+    fn state_summary(&self, what: &str) -> String {
+        format!(
+            "{what}; last finite state: q[0..3] = ({:.4}, {:.4}, {:.4}), |v|∞ = {:.3e}, {} contacts, solver {:?}; the simulation is stopped (set_state restarts it)",
+            self.q[0],
+            self.q.get(1).copied().unwrap_or(0.0),
+            self.q.get(2).copied().unwrap_or(0.0),
+            self.v.amax(),
+            self.active.len(),
+            self.status
+        )
     }
 
     /// Semi-implicit Euler with the contact solve (see the `contact` module).
