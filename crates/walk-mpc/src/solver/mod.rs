@@ -1,0 +1,5 @@
+//! QP solver adapters behind [`QpSolver`](crate::qp::QpSolver).
+
+mod clarabel;
+
+pub use self::clarabel::ClarabelSolver;
