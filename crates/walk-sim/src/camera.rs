@@ -138,7 +138,10 @@ pub fn render_view(terrain: &Terrain, pose: &Isometry3<f64>, head: &StereoHead, 
                 if let Some((t, n)) = terrain.cast_ray(origin, dir / len, head.max_range) {
                     let p = origin + dir / len * t;
                     let shade = head.ambient + (1.0 - head.ambient) * n.dot(&light).max(0.0);
-                    g = 255.0 * terrain.albedo(p) * shade;
+                    // Pixel footprint on the surface: range / focal, stretched by the incidence.
+                    let cos_i = n.dot(&(-dir / len)).abs().max(0.2);
+                    let footprint = t / k.fx / cos_i;
+                    g = 255.0 * terrain.albedo_filtered(p, footprint) * shade;
                     drow[u] = (t / len) as f32;
                 }
                 if head.noise_std > 0.0 {

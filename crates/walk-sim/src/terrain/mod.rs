@@ -142,7 +142,14 @@ impl Terrain {
     /// the spec's seed, with features from 5 mm to 25 cm so stereo matching has texture at every
     /// distance the head sees.
     pub fn albedo(&self, p: Vector3<f64>) -> f64 {
-        albedo(self.spec.seed(), p)
+        albedo(self.spec.seed(), p, 0.0)
+    }
+
+    /// The albedo averaged over a pixel footprint of `footprint` metres: octaves whose
+    /// wavelength is below four footprints fade out (a mip-map in closed form), so rendered
+    /// images do not alias.
+    pub fn albedo_filtered(&self, p: Vector3<f64>, footprint: f64) -> f64 {
+        albedo(self.spec.seed(), p, footprint)
     }
 
     /// A mesh of the surface sampled on a regular grid of spacing `step` over `extent`.
@@ -218,12 +225,15 @@ fn value_noise(seed: u64, p: Vector3<f64>) -> f64 {
     acc
 }
 
-pub(crate) fn albedo(seed: u64, p: Vector3<f64>) -> f64 {
+pub(crate) fn albedo(seed: u64, p: Vector3<f64>, footprint: f64) -> f64 {
     const WAVELENGTHS: [f64; 5] = [0.25, 0.09, 0.035, 0.013, 0.005];
     const WEIGHTS: [f64; 5] = [0.30, 0.25, 0.20, 0.15, 0.10];
     let mut v = 0.0;
     for (k, (l, w)) in WAVELENGTHS.iter().zip(WEIGHTS).enumerate() {
-        v += w * value_noise(seed.wrapping_add(k as u64 * 7919), p / *l);
+        // Fade from full weight at λ = 8 footprints to the octave's mean (0.5) at λ = 4.
+        let keep = if footprint > 0.0 { ((l / footprint - 4.0) / 4.0).clamp(0.0, 1.0) } else { 1.0 };
+        let n = if keep > 0.0 { value_noise(seed.wrapping_add(k as u64 * 7919), p / *l) } else { 0.5 };
+        v += w * (0.5 + keep * (n - 0.5));
     }
     // Stretch the (roughly bell-shaped) sum so the texture has contrast.
     (0.5 + 2.2 * (v - 0.5)).clamp(0.05, 0.95)
