@@ -71,7 +71,7 @@ impl Default for TsdfSettings {
             max_blocks: 40_000,
             min_depth: 0.2,
             max_depth: 5.0,
-            allocation_stride: 2,
+            allocation_stride: 4,
         }
     }
 }
@@ -273,60 +273,68 @@ impl<'a> Reader<'a> {
     /// `(F, W)` of global voxel `g` (W = 0: unobserved).
     #[inline]
     fn voxel(&mut self, g: [i32; 3]) -> (f32, f32) {
-        let s = BLOCK_SIDE as i32;
-        let key = [g[0].div_euclid(s), g[1].div_euclid(s), g[2].div_euclid(s)];
+        const SHIFT: u32 = BLOCK_SIDE.trailing_zeros();
+        const MASK: i32 = BLOCK_SIDE as i32 - 1;
+        let key = [g[0] >> SHIFT, g[1] >> SHIFT, g[2] >> SHIFT];
         match self.block(key) {
             Some(b) => {
-                let l = [
-                    g[0].rem_euclid(s) as usize,
-                    g[1].rem_euclid(s) as usize,
-                    g[2].rem_euclid(s) as usize,
-                ];
-                let i = (l[2] * BLOCK_SIDE + l[1]) * BLOCK_SIDE + l[0];
+                let i = (((g[2] & MASK) as usize * BLOCK_SIDE + (g[1] & MASK) as usize)
+                    * BLOCK_SIDE)
+                    + (g[0] & MASK) as usize;
                 (b.tsdf[i], b.weight[i])
             }
             None => (1.0, 0.0),
         }
     }
 
-    /// Trilinear `(F, W)` at world point `p`; `None` if a corner voxel is unobserved.
+    /// The 8 corner samples `(F, W)` of the voxel cell containing `p` and the fractional
+    /// position; `None` if a corner is unobserved.
     #[inline]
-    fn trilinear(&mut self, p: &Vector3<f64>) -> Option<(f32, f32)> {
+    fn cell(&mut self, p: &Vector3<f64>) -> Option<([f32; 8], [f32; 8], Vector3<f32>)> {
         let inv = 1.0 / self.vol.settings.voxel_size;
         let q = p * inv - Vector3::repeat(0.5);
         let b = q.map(f64::floor);
-        let f = q - b;
+        let f = (q - b).cast::<f32>();
         let g = [b.x as i32, b.y as i32, b.z as i32];
-        let (mut acc_f, mut acc_w) = (0.0f64, 0.0f64);
+        let (mut fs, mut ws) = ([0f32; 8], [0f32; 8]);
         for c in 0..8 {
-            let (dx, dy, dz) = (c & 1, (c >> 1) & 1, (c >> 2) & 1);
-            let (tsdf, w) = self.voxel([g[0] + dx, g[1] + dy, g[2] + dz]);
+            let (tsdf, w) = self.voxel([g[0] + (c & 1), g[1] + ((c >> 1) & 1), g[2] + ((c >> 2) & 1)]);
             if w <= 0.0 {
                 return None;
             }
-            let wx = if dx == 1 { f.x } else { 1.0 - f.x };
-            let wy = if dy == 1 { f.y } else { 1.0 - f.y };
-            let wz = if dz == 1 { f.z } else { 1.0 - f.z };
-            let k = wx * wy * wz;
-            acc_f += k * tsdf as f64;
-            acc_w += k * w as f64;
+            fs[c as usize] = tsdf;
+            ws[c as usize] = w;
         }
-        Some((acc_f as f32, acc_w as f32))
+        Some((fs, ws, f))
     }
 
-    /// Normalised gradient of the trilinear F at `p` (points into free space).
+    /// Normalised analytic gradient of the trilinear F at `p` (points into free space).
+    #[inline]
     fn normal(&mut self, p: &Vector3<f64>) -> Option<Vector3<f64>> {
-        let e = self.vol.settings.voxel_size;
-        let mut g = Vector3::zeros();
-        for k in 0..3 {
-            let mut d = Vector3::zeros();
-            d[k] = e;
-            let a = self.trilinear(&(p + d))?.0 as f64;
-            let b = self.trilinear(&(p - d))?.0 as f64;
-            g[k] = a - b;
-        }
+        let (c, _, f) = self.cell(p)?;
+        let lerp = |a: f32, b: f32, t: f32| a + (b - a) * t;
+        // d/dx: differences along x, interpolated in y and z; likewise for y and z
+        let gx = lerp(lerp(c[1] - c[0], c[3] - c[2], f.y), lerp(c[5] - c[4], c[7] - c[6], f.y), f.z);
+        let gy = lerp(lerp(c[2] - c[0], c[3] - c[1], f.x), lerp(c[6] - c[4], c[7] - c[5], f.x), f.z);
+        let gz = lerp(lerp(c[4] - c[0], c[5] - c[1], f.x), lerp(c[6] - c[2], c[7] - c[3], f.x), f.y);
+        let g = Vector3::new(gx as f64, gy as f64, gz as f64);
         let n = g.norm();
         (n > 1e-12).then(|| g / n)
+    }
+
+    /// Trilinear `(F, W)` at world point `p`; `None` if a corner voxel is unobserved.
+    #[inline]
+    fn trilinear(&mut self, p: &Vector3<f64>) -> Option<(f32, f32)> {
+        let (c, w, f) = self.cell(p)?;
+        let tri = |v: &[f32; 8]| {
+            let lerp = |a: f32, b: f32, t: f32| a + (b - a) * t;
+            lerp(
+                lerp(lerp(v[0], v[1], f.x), lerp(v[2], v[3], f.x), f.y),
+                lerp(lerp(v[4], v[5], f.x), lerp(v[6], v[7], f.x), f.y),
+                f.z,
+            )
+        };
+        Some((tri(&c), tri(&w)))
     }
 }
 
@@ -499,7 +507,8 @@ impl TsdfVolume {
         let mu = s.truncation;
         let mut report = IntegrationReport::default();
         let stride = s.allocation_stride;
-        let samples = ((2.0 * mu) / (0.25 * bs)).ceil().max(1.0) as usize;
+        let samples = ((2.0 * mu) / (0.5 * bs)).ceil().max(1.0) as usize;
+        let mut last_key = [i32::MIN; 3];
         for v in (0..h).step_by(stride) {
             for u in (0..w).step_by(stride) {
                 let z = d[v * w + u];
@@ -518,6 +527,10 @@ impl TsdfVolume {
                         (p.y / bs).floor() as i32,
                         (p.z / bs).floor() as i32,
                     ];
+                    if key == last_key {
+                        continue;
+                    }
+                    last_key = key;
                     let packed = pack(key);
                     let idx = match self.index.get(&packed) {
                         Some(&i) => i as usize,
@@ -543,14 +556,15 @@ impl TsdfVolume {
                 }
             }
         }
-        // integrate every touched block in parallel
+        // integrate every touched block in parallel (f32 inner loop)
         let inv = pose.inverse();
         let rot = inv.rotation.to_rotation_matrix();
-        let ax = rot * Vector3::x() * vs;
-        let ay = rot * Vector3::y() * vs;
-        let az = rot * Vector3::z() * vs;
+        let ax = (rot * Vector3::x() * vs).cast::<f32>();
+        let ay = (rot * Vector3::y() * vs).cast::<f32>();
+        let az = (rot * Vector3::z() * vs).cast::<f32>();
         let weights = &self.weights[..];
-        let (fx, fy, cx, cy) = (cam.fx, cam.fy, cam.cx, cam.cy);
+        let (fx, fy, cx, cy) = (cam.fx as f32, cam.fy as f32, cam.cx as f32, cam.cy as f32);
+        let (wmax, hmax) = ((w - 1) as f32, (h - 1) as f32);
         let mu32 = mu as f32;
         let max_w = s.max_weight;
         self.blocks
@@ -562,24 +576,23 @@ impl TsdfVolume {
                     (b.key[1] * BLOCK_SIDE as i32) as f64 + 0.5,
                     (b.key[2] * BLOCK_SIDE as i32) as f64 + 0.5,
                 ) * vs;
-                let c0 = inv * origin;
+                let c0 = (inv * origin).coords.cast::<f32>();
                 for k in 0..BLOCK_SIDE {
                     for j in 0..BLOCK_SIDE {
-                        let row0 = c0.coords + az * k as f64 + ay * j as f64;
+                        let row0 = c0 + az * k as f32 + ay * j as f32;
                         let base = (k * BLOCK_SIDE + j) * BLOCK_SIDE;
                         for i in 0..BLOCK_SIDE {
-                            let pc = row0 + ax * i as f64;
-                            if pc.z <= 1e-6 {
+                            let pc = row0 + ax * i as f32;
+                            if pc.z <= 1e-4 {
                                 continue;
                             }
                             let iz = 1.0 / pc.z;
                             let uf = fx * pc.x * iz + cx;
                             let vf = fy * pc.y * iz + cy;
-                            if uf < 0.0 || vf < 0.0 || uf > (w - 1) as f64 || vf > (h - 1) as f64 {
+                            if !(uf >= 0.0 && vf >= 0.0 && uf <= wmax && vf <= hmax) {
                                 continue;
                             }
-                            let (ui, vi0) = (uf.round() as usize, vf.round() as usize);
-                            let pix = vi0 * w + ui;
+                            let pix = (vf + 0.5) as usize * w + (uf + 0.5) as usize;
                             let wd = weights[pix];
                             if wd <= 0.0 {
                                 continue;
@@ -587,7 +600,7 @@ impl TsdfVolume {
                             let dm = bilinear_depth(d, w, h, uf, vf).unwrap_or(d[pix]);
                             // η = D(x) − λ⁻¹‖t − p‖; with x the (sub-pixel) projection of p,
                             // λ⁻¹‖t − p‖ is the z-depth of p in the camera
-                            let eta = dm - pc.z as f32;
+                            let eta = dm - pc.z;
                             let Some(f_new) = psi(eta, mu32) else {
                                 continue;
                             };
@@ -749,7 +762,7 @@ impl TsdfVolume {
 /// Bilinear depth at `(u, v)` when the four neighbours are valid and within 2 % of each other
 /// (no interpolation across depth discontinuities).
 #[inline]
-fn bilinear_depth(d: &[f32], w: usize, h: usize, u: f64, v: f64) -> Option<f32> {
+fn bilinear_depth(d: &[f32], w: usize, h: usize, u: f32, v: f32) -> Option<f32> {
     let (u0, v0) = (u.floor() as usize, v.floor() as usize);
     let (u1, v1) = ((u0 + 1).min(w - 1), (v0 + 1).min(h - 1));
     let (a, b, c, e) = (d[v0 * w + u0], d[v0 * w + u1], d[v1 * w + u0], d[v1 * w + u1]);
@@ -758,7 +771,7 @@ fn bilinear_depth(d: &[f32], w: usize, h: usize, u: f64, v: f64) -> Option<f32> 
     if !(lo > 0.0) || hi - lo > 0.02 * lo {
         return None;
     }
-    let (fu, fv) = ((u - u0 as f64) as f32, (v - v0 as f64) as f32);
+    let (fu, fv) = (u - u0 as f32, v - v0 as f32);
     Some((a * (1.0 - fu) + b * fu) * (1.0 - fv) + (c * (1.0 - fu) + e * fu) * fv)
 }
 
@@ -789,7 +802,7 @@ fn march(
     bs: f64,
 ) -> Option<(Vector3<f64>, Vector3<f64>)> {
     let inv_vs = 1.0 / vs;
-    let side = BLOCK_SIDE as i32;
+    let shift = BLOCK_SIDE.trailing_zeros();
     let mut t = t0;
     let mut prev: Option<(f64, f32)> = None;
     while t <= t1 {
@@ -799,7 +812,7 @@ fn march(
             (p.y * inv_vs).floor() as i32,
             (p.z * inv_vs).floor() as i32,
         ];
-        let key = [g[0].div_euclid(side), g[1].div_euclid(side), g[2].div_euclid(side)];
+        let key = [g[0] >> shift, g[1] >> shift, g[2] >> shift];
         if rd.block(key).is_none() {
             prev = None;
             t += 0.5 * bs;
@@ -818,6 +831,17 @@ fn march(
                 Some((tp, _)) => tp - 0.5 * vs,
                 None => t - mu - vs,
             };
+            if let Some((tp, _)) = prev {
+                if let (Some((fa, _)), Some((fb, _))) =
+                    (rd.trilinear(&(o + dir * tp)), rd.trilinear(&p))
+                {
+                    if fa > 0.0 && fb < 0.0 {
+                        let ts = tp + (t - tp) * fa as f64 / (fa as f64 - fb as f64);
+                        let ps = o + dir * ts;
+                        return rd.normal(&ps).map(|n| (ps, n));
+                    }
+                }
+            }
             let mut tb = t;
             let mut fb: Option<f64> = None;
             while tb >= t_min.max(t0) {
