@@ -23,3 +23,5 @@
 //! ```
 
 pub mod solver;
+#[cfg(feature = "stack")]
+pub mod stack;

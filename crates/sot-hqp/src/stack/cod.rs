@@ -1,0 +1,270 @@
+//! Rank-revealing decomposition of the contact map `G = J_c B` (Sec. 2.4): Householder QR with
+//! column pivoting of `Gᵀ`, `Gᵀ Π = Q [R₁; 0]`. The numerical rank `r` is the number of pivots
+//! with `|R_kk| > tol · |R_00|`; `V = Q[:, r..]` is an orthonormal basis of ker G
+//! (`V Vᵀ = I − G⁺G`) and the least-norm least-squares solution of `G z = y` is
+//! `z = Q[:, ..r] w` with `w = argmin ‖R₁ᵀ w − Πᵀ y‖` (a second, unpivoted QR when `r < m`).
+//! Eight coplanar corner contacts give `m = 24` rows of rank 12. Allocation-free after `new`.
+
+/// Workspace of the decomposition, sized for `nv` columns and at most `max_rows` rows.
+#[derive(Debug, Clone)]
+pub(crate) struct KernelDecomposition {
+    nv: usize,
+    max_rows: usize,
+    m: usize,
+    rank: usize,
+    /// `Gᵀ`, column-major nv × m (column c = row c of G), overwritten by the factorisation.
+    a: Vec<f64>,
+    perm: Vec<usize>,
+    tau: Vec<f64>,
+    /// Explicit Q, column-major nv × nv.
+    q: Vec<f64>,
+    /// `R₁ᵀ` (m × r, column-major) and its QR.
+    rt: Vec<f64>,
+    rt_tau: Vec<f64>,
+    work: Vec<f64>,
+}
+
+/// `H x` with `H = I − τ v vᵀ`, `v = [1, tail]`.
+#[inline]
+fn reflect(tail: &[f64], tau: f64, x: &mut [f64]) {
+    let mut s = x[0];
+    for (vi, xi) in tail.iter().zip(&x[1..]) {
+        s += vi * xi;
+    }
+    s *= tau;
+    x[0] -= s;
+    for (vi, xi) in tail.iter().zip(&mut x[1..]) {
+        *xi -= s * vi;
+    }
+}
+
+/// Householder reflector zeroing `x[1..]` (LAPACK `dlarfg`): returns `(β, τ)` and leaves the
+/// tail of `v` in `x[1..]`, `β` in `x[0]`.
+#[inline]
+fn householder(x: &mut [f64]) -> f64 {
+    let alpha = x[0];
+    let tail_sq: f64 = x[1..].iter().map(|v| v * v).sum();
+    if tail_sq == 0.0 {
+        return 0.0;
+    }
+    let norm = (alpha * alpha + tail_sq).sqrt();
+    let beta = if alpha >= 0.0 { -norm } else { norm };
+    let tau = (beta - alpha) / beta;
+    let scale = 1.0 / (alpha - beta);
+    for v in &mut x[1..] {
+        *v *= scale;
+    }
+    x[0] = beta;
+    tau
+}
+
+impl KernelDecomposition {
+    pub(crate) fn new(nv: usize, max_rows: usize) -> Self {
+        Self {
+            nv,
+            max_rows,
+            m: 0,
+            rank: 0,
+            a: vec![0.0; nv * max_rows],
+            perm: vec![0; max_rows],
+            tau: vec![0.0; max_rows.min(nv)],
+            q: vec![0.0; nv * nv],
+            rt: vec![0.0; max_rows * max_rows],
+            rt_tau: vec![0.0; max_rows],
+            work: vec![0.0; max_rows.max(nv)],
+        }
+    }
+
+    /// The buffer for row `c` of G (`c < m` after [`Self::set_rows`]).
+    pub(crate) fn row_mut(&mut self, c: usize) -> &mut [f64] {
+        &mut self.a[c * self.nv..(c + 1) * self.nv]
+    }
+
+    /// Sets the number of rows `m ≤ max_rows` of G.
+    pub(crate) fn set_rows(&mut self, m: usize) {
+        debug_assert!(m <= self.max_rows);
+        self.m = m;
+    }
+
+    /// Numerical rank of G.
+    pub(crate) fn rank(&self) -> usize {
+        self.rank
+    }
+
+    /// Column `j` of Q (`j ≥ rank` spans ker G).
+    pub(crate) fn q_col(&self, j: usize) -> &[f64] {
+        &self.q[j * self.nv..(j + 1) * self.nv]
+    }
+
+    /// Factorises the rows set by [`Self::row_mut`] with relative rank tolerance `tol`.
+    pub(crate) fn factor(&mut self, tol: f64) {
+        let (n, m) = (self.nv, self.m);
+        for (j, p) in self.perm[..m].iter_mut().enumerate() {
+            *p = j;
+        }
+        let steps = m.min(n);
+        let mut r00 = 0.0;
+        let mut rank = 0;
+        for k in 0..steps {
+            // Pivot: the remaining column of largest norm (rows k..n).
+            let (mut best, mut best_sq) = (k, -1.0);
+            for j in k..m {
+                let col = &self.a[j * n + k..(j + 1) * n];
+                let s: f64 = col.iter().map(|v| v * v).sum();
+                if s > best_sq {
+                    best_sq = s;
+                    best = j;
+                }
+            }
+            let norm = best_sq.max(0.0).sqrt();
+            if k == 0 {
+                r00 = norm;
+            }
+            if norm <= tol * r00 || norm == 0.0 {
+                break;
+            }
+            if best != k {
+                for i in 0..n {
+                    self.a.swap(k * n + i, best * n + i);
+                }
+                self.perm.swap(k, best);
+            }
+            let (head, rest) = self.a.split_at_mut((k + 1) * n);
+            let colk = &mut head[k * n + k..(k + 1) * n];
+            let tau = householder(colk);
+            self.tau[k] = tau;
+            if tau != 0.0 {
+                for j in 0..m - k - 1 {
+                    let x = &mut rest[j * n + k..(j + 1) * n];
+                    reflect(&colk[1..], tau, x);
+                }
+            }
+            rank = k + 1;
+        }
+        self.rank = rank;
+        // Q = H_0 ⋯ H_{r−1} applied to the identity, backwards (only columns ≥ k change).
+        self.q.fill(0.0);
+        for i in 0..n {
+            self.q[i * n + i] = 1.0;
+        }
+        for k in (0..rank).rev() {
+            let tail = &self.a[k * n + k + 1..(k + 1) * n];
+            let tau = self.tau[k];
+            if tau == 0.0 {
+                continue;
+            }
+            for j in k..n {
+                reflect(tail, tau, &mut self.q[j * n + k..(j + 1) * n]);
+            }
+        }
+        // R₁ᵀ (m × r): entry (i, j) = R[j, i] for j ≤ i.
+        if rank < m {
+            for j in 0..rank {
+                for i in 0..m {
+                    self.rt[j * m + i] = if i >= j { self.a[i * n + j] } else { 0.0 };
+                }
+            }
+            for k in 0..rank {
+                let (head, rest) = self.rt.split_at_mut((k + 1) * m);
+                let colk = &mut head[k * m + k..(k + 1) * m];
+                let tau = householder(colk);
+                self.rt_tau[k] = tau;
+                if tau != 0.0 {
+                    for j in 0..rank - k - 1 {
+                        reflect(&colk[1..], tau, &mut rest[j * m + k..(j + 1) * m]);
+                    }
+                }
+            }
+        }
+    }
+
+    /// `z = G⁺ y` (least-norm least-squares), `y` of length m, `z` of length nv.
+    pub(crate) fn pinv_solve(&mut self, y: &[f64], z: &mut [f64]) {
+        let (n, m, r) = (self.nv, self.m, self.rank);
+        let w = &mut self.work;
+        for j in 0..m {
+            w[j] = y[self.perm[j]];
+        }
+        if r < m {
+            // w ← Q_Mᵀ w, then R_M w = w[..r].
+            for k in 0..r {
+                let tau = self.rt_tau[k];
+                if tau != 0.0 {
+                    let tail = &self.rt[k * m + k + 1..(k + 1) * m];
+                    reflect(tail, tau, &mut w[k..m]);
+                }
+            }
+            for i in (0..r).rev() {
+                let mut s = w[i];
+                for j in i + 1..r {
+                    s -= self.rt[j * m + i] * w[j];
+                }
+                w[i] = s / self.rt[i * m + i];
+            }
+        } else {
+            // R₁ᵀ is square lower triangular: (R₁ᵀ)[i, j] = R[j, i] = a[i*n + j].
+            for i in 0..r {
+                let mut s = w[i];
+                for j in 0..i {
+                    s -= self.a[i * n + j] * w[j];
+                }
+                w[i] = s / self.a[i * n + i];
+            }
+        }
+        z.fill(0.0);
+        for (j, &wj) in w[..r].iter().enumerate() {
+            for (zi, qi) in z.iter_mut().zip(&self.q[j * n..(j + 1) * n]) {
+                *zi += wj * qi;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn kernel_and_pseudo_inverse_of_a_rank_deficient_map() {
+        // G (4 × 5) of rank 2: rows 2, 3 are combinations of rows 0, 1.
+        let g0 = [1.0, 2.0, 0.0, -1.0, 0.5];
+        let g1 = [0.0, 1.0, 3.0, 1.0, -2.0];
+        let rows: Vec<Vec<f64>> = vec![
+            g0.to_vec(),
+            g1.to_vec(),
+            g0.iter().zip(&g1).map(|(a, b)| a + 2.0 * b).collect(),
+            g0.iter().zip(&g1).map(|(a, b)| -3.0 * a + b).collect(),
+        ];
+        let mut d = KernelDecomposition::new(5, 6);
+        d.set_rows(4);
+        for (c, r) in rows.iter().enumerate() {
+            d.row_mut(c).copy_from_slice(r);
+        }
+        d.factor(1e-10);
+        assert_eq!(d.rank(), 2);
+        for j in 2..5 {
+            let v = d.q_col(j);
+            for r in &rows {
+                let s: f64 = r.iter().zip(v).map(|(a, b)| a * b).sum();
+                assert!(s.abs() < 1e-12, "G v = {s}");
+            }
+        }
+        // Inconsistent y: z must satisfy the normal equations Gᵀ(Gz − y) = 0 and lie in range(Gᵀ).
+        let y = [1.0, -2.0, 0.3, 4.0];
+        let mut z = [0.0; 5];
+        d.pinv_solve(&y, &mut z);
+        let res: Vec<f64> = rows
+            .iter()
+            .zip(&y)
+            .map(|(r, yi)| r.iter().zip(&z).map(|(a, b)| a * b).sum::<f64>() - yi)
+            .collect();
+        for k in 0..5 {
+            let s: f64 = rows.iter().zip(&res).map(|(r, e)| r[k] * e).sum();
+            assert!(s.abs() < 1e-10, "normal equation {k}: {s}");
+        }
+        for j in 2..5 {
+            let s: f64 = d.q_col(j).iter().zip(&z).map(|(a, b)| a * b).sum();
+            assert!(s.abs() < 1e-12, "z not least-norm: {s}");
+        }
+    }
+}

@@ -1,0 +1,218 @@
+//! Point contacts (Eq. 3 and 4) with a contact normal, a linearised friction pyramid and a
+//! maximum normal force that can be ramped.
+
+use nalgebra::Vector3;
+use sot_dynamics::Model;
+use sot_dynamics::spatial::Se3;
+
+use super::StackError;
+use super::error::check_finite;
+use super::task::frame_id;
+
+/// A linear ramp of the maximum normal force from `from` at `t0` to `to` at `t0 + duration`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Ramp {
+    t0: f64,
+    duration: f64,
+    from: f64,
+    to: f64,
+}
+
+/// A point contact: a point of a body that must not accelerate (`J_c q̈ + J̇_c q̇ = 0`, Eq. 3,
+/// with the classical drift of the point), with a reaction force `f` (world axes, applied by the
+/// environment on the robot) such that `0 ≤ n·f ≤ f_max` (Eq. 4) and, unless disabled, inside the
+/// friction pyramid of `faces` faces inscribed in the cone of coefficient `μ`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PointContact {
+    frame_name: String,
+    point: Vector3<f64>,
+    normal: Vector3<f64>,
+    tangents: [Vector3<f64>; 2],
+    mu: f64,
+    faces: usize,
+    friction: bool,
+    max_normal_force: f64,
+    ramp: Option<Ramp>,
+    pub(crate) joint: usize,
+    pub(crate) placement: Se3,
+}
+
+impl PointContact {
+    /// A contact at `point` (coordinates in the frame named `frame`) with the world contact
+    /// normal `normal` (pointing out of the environment, normalised here). Friction is on by
+    /// default with μ = 0.7 and 4 faces; the maximum normal force is unbounded.
+    pub fn new(frame: &str, point: Vector3<f64>, normal: Vector3<f64>) -> Result<Self, StackError> {
+        check_finite("contact point", point.as_slice())?;
+        check_finite("contact normal", normal.as_slice())?;
+        let norm = normal.norm();
+        if norm < 1e-12 {
+            return Err(StackError::InvalidParameter {
+                what: "contact normal is zero".into(),
+            });
+        }
+        let n = normal / norm;
+        let e = if n.x.abs() < 0.9 {
+            Vector3::x()
+        } else {
+            Vector3::y()
+        };
+        let t1 = n.cross(&e).normalize();
+        let t2 = n.cross(&t1);
+        Ok(Self {
+            frame_name: frame.to_string(),
+            point,
+            normal: n,
+            tangents: [t1, t2],
+            mu: 0.7,
+            faces: 4,
+            friction: true,
+            max_normal_force: f64::INFINITY,
+            ramp: None,
+            joint: usize::MAX,
+            placement: Se3::identity(),
+        })
+    }
+
+    /// Sets the friction coefficient `μ > 0` and the number of pyramid faces (3 ≤ faces).
+    pub fn with_friction(mut self, mu: f64, faces: usize) -> Result<Self, StackError> {
+        if !(mu.is_finite() && mu > 0.0) || faces < 3 {
+            return Err(StackError::InvalidParameter {
+                what: format!("friction μ = {mu}, faces = {faces} (need μ > 0, faces ≥ 3)"),
+            });
+        }
+        self.mu = mu;
+        self.faces = faces;
+        self.friction = true;
+        Ok(self)
+    }
+
+    /// Disables the friction pyramid (only `0 ≤ n·f ≤ f_max` remains).
+    pub fn without_friction(mut self) -> Self {
+        self.friction = false;
+        self
+    }
+
+    /// Sets a constant maximum normal force (`≥ 0`, `+∞` allowed).
+    pub fn with_max_normal_force(mut self, f_max: f64) -> Result<Self, StackError> {
+        check_max(f_max)?;
+        self.max_normal_force = f_max;
+        self.ramp = None;
+        Ok(self)
+    }
+
+    /// Ramps the maximum normal force linearly from its value at `t0` to `target` (finite,
+    /// `≥ 0`) over `duration` seconds: from 0 when a contact appears, down to 0 before release.
+    pub fn ramp_max_normal_force(
+        &mut self,
+        t0: f64,
+        duration: f64,
+        target: f64,
+    ) -> Result<(), StackError> {
+        if !(target.is_finite() && target >= 0.0) || !t0.is_finite() {
+            return Err(StackError::InvalidParameter {
+                what: format!("ramp target {target} at t0 {t0} (need finite, ≥ 0)"),
+            });
+        }
+        if !(duration.is_finite() && duration >= 0.0) {
+            return Err(StackError::InvalidParameter {
+                what: format!("ramp duration {duration} (need ≥ 0)"),
+            });
+        }
+        let mut from = self.max_normal_force_at(t0);
+        if !from.is_finite() {
+            // From "unbounded": start the ramp at the target's scale.
+            from = target;
+        }
+        self.ramp = Some(Ramp {
+            t0,
+            duration,
+            from,
+            to: target,
+        });
+        Ok(())
+    }
+
+    /// The maximum normal force at time `t`.
+    pub fn max_normal_force_at(&self, t: f64) -> f64 {
+        match self.ramp {
+            None => self.max_normal_force,
+            Some(r) => {
+                if r.duration <= 0.0 || t >= r.t0 + r.duration {
+                    r.to
+                } else if t <= r.t0 {
+                    r.from
+                } else {
+                    r.from + (r.to - r.from) * (t - r.t0) / r.duration
+                }
+            }
+        }
+    }
+
+    /// Sets the world contact normal (normalised here).
+    pub fn set_normal(&mut self, normal: Vector3<f64>) -> Result<(), StackError> {
+        let c = Self::new(&self.frame_name, self.point, normal)?;
+        self.normal = c.normal;
+        self.tangents = c.tangents;
+        Ok(())
+    }
+
+    /// The frame name.
+    pub fn frame(&self) -> &str {
+        &self.frame_name
+    }
+    /// The point in the frame.
+    pub fn point(&self) -> Vector3<f64> {
+        self.point
+    }
+    /// The unit world normal.
+    pub fn normal(&self) -> Vector3<f64> {
+        self.normal
+    }
+    /// μ.
+    pub fn mu(&self) -> f64 {
+        self.mu
+    }
+    /// Number of friction-pyramid faces, 0 when friction is disabled.
+    pub fn faces(&self) -> usize {
+        if self.friction { self.faces } else { 0 }
+    }
+
+    /// Resolves the frame against `model`.
+    pub(crate) fn prepare(&mut self, model: &Model) -> Result<(), StackError> {
+        let f = &model.frames()[frame_id(model, &self.frame_name)?];
+        self.joint = f.parent_joint;
+        self.placement = f.placement.mul(&Se3::from_translation(self.point));
+        Ok(())
+    }
+
+    /// Pushes the rows of Eq. (4) and of the friction pyramid into `row_sink`: each call gets
+    /// the 3 coefficients on `f` and the bounds. Face `i` has the outward normal
+    /// `d_i = cos(2πi/k) t1 + sin(2πi/k) t2` and the row `(d_i − μ cos(π/k) n)·f ≤ 0`.
+    pub(crate) fn force_rows(
+        &self,
+        t: f64,
+        mut row_sink: impl FnMut([f64; 3], f64, f64) -> Result<(), StackError>,
+    ) -> Result<(), StackError> {
+        let n = self.normal;
+        row_sink([n.x, n.y, n.z], 0.0, self.max_normal_force_at(t))?;
+        let k = self.faces();
+        if k > 0 {
+            let mu = self.mu * (std::f64::consts::PI / k as f64).cos();
+            for i in 0..k {
+                let a = 2.0 * std::f64::consts::PI * i as f64 / k as f64;
+                let d = self.tangents[0] * a.cos() + self.tangents[1] * a.sin() - n * mu;
+                row_sink([d.x, d.y, d.z], f64::NEG_INFINITY, 0.0)?;
+            }
+        }
+        Ok(())
+    }
+}
+
+fn check_max(f_max: f64) -> Result<(), StackError> {
+    if f_max.is_nan() || f_max < 0.0 {
+        return Err(StackError::InvalidParameter {
+            what: format!("maximum normal force {f_max} (need ≥ 0)"),
+        });
+    }
+    Ok(())
+}

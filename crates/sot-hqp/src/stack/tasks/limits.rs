@@ -1,0 +1,142 @@
+//! Joint position, velocity and torque limits as inequality rows.
+
+use sot_dynamics::{JointKind, Model};
+
+use crate::stack::StackError;
+use crate::stack::task::{RowSpace, Task, TaskContext, TaskRows, impl_any};
+
+#[derive(Debug, Clone, Copy)]
+struct Limited {
+    iq: usize,
+    iv: usize,
+    lower: f64,
+    upper: f64,
+    vmax: f64,
+}
+
+/// Joint position and velocity limits as bounds on q̈ over a horizon `h` (at least the control
+/// period): `q + h q̇ + h²/2 q̈ ∈ [q_min, q_max]` and `q̇ + h q̈ ∈ [−v_max, v_max]`, one row per
+/// bounded joint (the intersection; where it is empty, the position bound alone).
+#[derive(Debug, Clone)]
+pub struct JointLimitsTask {
+    horizon: f64,
+    position: bool,
+    velocity: bool,
+    joints: Vec<Limited>,
+}
+
+impl JointLimitsTask {
+    /// Limits over the horizon `h > 0` (seconds); `position`, `velocity` select which apply.
+    pub fn new(horizon: f64, position: bool, velocity: bool) -> Result<Self, StackError> {
+        if !(horizon.is_finite() && horizon > 0.0) {
+            return Err(StackError::InvalidParameter {
+                what: format!("joint-limit horizon {horizon} (must be > 0)"),
+            });
+        }
+        Ok(Self {
+            horizon,
+            position,
+            velocity,
+            joints: Vec::new(),
+        })
+    }
+}
+
+impl Task for JointLimitsTask {
+    fn prepare(&mut self, model: &Model) -> Result<(), StackError> {
+        self.joints.clear();
+        for j in 1..model.njoints() {
+            if !matches!(
+                model.joint_kind(j),
+                Some(JointKind::Revolute { .. } | JointKind::Prismatic { .. })
+            ) {
+                continue;
+            }
+            let (iq, iv) = (model.idx_q(j), model.idx_v(j));
+            let l = Limited {
+                iq,
+                iv,
+                lower: model.lower_position_limit()[iq],
+                upper: model.upper_position_limit()[iq],
+                vmax: model.velocity_limit()[iv],
+            };
+            let has_pos = self.position && (l.lower.is_finite() || l.upper.is_finite());
+            let has_vel = self.velocity && l.vmax.is_finite();
+            if has_pos || has_vel {
+                self.joints.push(l);
+            }
+        }
+        Ok(())
+    }
+    fn max_rows(&self) -> usize {
+        self.joints.len()
+    }
+    fn update(&mut self, ctx: &TaskContext<'_>, rows: &mut TaskRows) -> Result<(), StackError> {
+        let h = self.horizon;
+        for l in &self.joints {
+            let (q, v) = (ctx.q[l.iq], ctx.v[l.iv]);
+            let (mut lo, mut up) = (f64::NEG_INFINITY, f64::INFINITY);
+            if self.position {
+                lo = 2.0 * (l.lower - q - h * v) / (h * h);
+                up = 2.0 * (l.upper - q - h * v) / (h * h);
+            }
+            let (plo, pup) = (lo, up);
+            if self.velocity && l.vmax.is_finite() {
+                lo = lo.max((-l.vmax - v) / h);
+                up = up.min((l.vmax - v) / h);
+            }
+            if lo > up {
+                (lo, up) = (plo, pup);
+            }
+            rows.push_unit(l.iv, lo, up)?;
+        }
+        Ok(())
+    }
+    impl_any!();
+}
+
+/// Actuator torque limits `−τ_max ≤ τ ≤ τ_max` from the model's effort limits (rows over τ).
+#[derive(Debug, Clone, Default)]
+pub struct TorqueLimitsTask {
+    scale: f64,
+    limits: Vec<(usize, f64)>,
+}
+
+impl TorqueLimitsTask {
+    /// Limits `scale · effort_limit` (`0 < scale`, e.g. 1.0).
+    pub fn new(scale: f64) -> Result<Self, StackError> {
+        if !(scale.is_finite() && scale > 0.0) {
+            return Err(StackError::InvalidParameter {
+                what: format!("torque-limit scale {scale} (must be > 0)"),
+            });
+        }
+        Ok(Self {
+            scale,
+            limits: Vec::new(),
+        })
+    }
+}
+
+impl Task for TorqueLimitsTask {
+    fn prepare(&mut self, model: &Model) -> Result<(), StackError> {
+        let off = model.nv - model.n_actuated();
+        self.limits = (off..model.nv)
+            .map(|iv| (iv - off, model.effort_limit()[iv] * self.scale))
+            .filter(|(_, l)| l.is_finite())
+            .collect();
+        Ok(())
+    }
+    fn max_rows(&self) -> usize {
+        self.limits.len()
+    }
+    fn space(&self) -> RowSpace {
+        RowSpace::Torque
+    }
+    fn update(&mut self, _ctx: &TaskContext<'_>, rows: &mut TaskRows) -> Result<(), StackError> {
+        for &(a, l) in &self.limits {
+            rows.push_unit(a, -l, l)?;
+        }
+        Ok(())
+    }
+    impl_any!();
+}
