@@ -148,33 +148,47 @@ impl FootGeometry {
     }
 }
 
-/// Convex hull (counter-clockwise, no collinear points) of up to 8 points, monotone chain.
-/// Returns the number of hull vertices written to `out`.
+/// Convex hull (counter-clockwise) of up to 16 points, Andrew's monotone chain. Points closer
+/// than 1e-9 m to an earlier one are merged first, and turns are tested exactly (a tolerance
+/// on the turn test breaks the chain when points are nearly aligned, e.g. two feet at the same
+/// x up to rounding). Returns the number of hull vertices written to `out`.
 pub fn convex_hull(points: &[[f64; 2]], out: &mut [[f64; 2]; 16]) -> usize {
     let mut p = [[0.0f64; 2]; 16];
-    let n = points.len().min(16);
-    p[..n].copy_from_slice(&points[..n]);
+    let mut n = 0;
+    for q in points.iter().take(16) {
+        if !p[..n]
+            .iter()
+            .any(|r| (r[0] - q[0]).abs() < 1e-9 && (r[1] - q[1]).abs() < 1e-9)
+        {
+            p[n] = *q;
+            n += 1;
+        }
+    }
+    if n < 3 {
+        out[..n].copy_from_slice(&p[..n]);
+        return n;
+    }
     p[..n].sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
     let cross = |o: [f64; 2], a: [f64; 2], b: [f64; 2]| {
         (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
     };
     let mut k = 0usize;
     for i in 0..n {
-        while k >= 2 && cross(out[k - 2], out[k - 1], p[i]) <= 1e-12 {
+        while k >= 2 && cross(out[k - 2], out[k - 1], p[i]) <= 0.0 {
             k -= 1;
         }
         out[k] = p[i];
         k += 1;
     }
     let lower = k + 1;
-    for i in (0..n.saturating_sub(1)).rev() {
-        while k >= lower && cross(out[k - 2], out[k - 1], p[i]) <= 1e-12 {
+    for i in (0..n - 1).rev() {
+        while k >= lower && cross(out[k - 2], out[k - 1], p[i]) <= 0.0 {
             k -= 1;
         }
         out[k] = p[i];
         k += 1;
     }
-    k.saturating_sub(1)
+    k - 1
 }
 
 /// Outward half-planes of a counter-clockwise convex polygon, each shrunk by `margin`.
@@ -357,5 +371,36 @@ impl Reachability {
             .map(|v| v[1])
             .fold(f64::NEG_INFINITY, f64::max);
         (lo, hi)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two parallel feet side by side whose x differ by rounding only: the hull is the
+    /// rectangle spanning both (a tolerance in the turn test used to drop a corner here).
+    #[test]
+    fn hull_of_nearly_aligned_feet_is_the_spanning_rectangle() {
+        let foot = FootGeometry {
+            length: 0.24,
+            width: 0.14,
+        };
+        for dx in [9.2e-12, -4.2e-15, 0.0, 1e-7] {
+            let a = FootPose::new(dx, 0.175, 0.0, 0.0);
+            let b = FootPose::new(0.0, -0.095, 0.0, 0.0);
+            let mut e = [HalfPlane::default(); 16];
+            let n = hull_edges(&foot, &a, &b, 0.0, &mut e);
+            let inside = |p: [f64; 2]| e[..n].iter().all(|h| h.violation(p) <= 1e-6);
+            for p in foot.corners(&a).iter().chain(foot.corners(&b).iter()) {
+                assert!(inside(*p), "dx {dx}: corner {p:?} outside");
+            }
+            assert!(inside([0.0, 0.04]) && inside([0.1, -0.16]) && inside([-0.1, 0.24]));
+            assert!(!inside([0.0, 0.26]) && !inside([0.13, 0.0]));
+            let q = double_support_edges(&foot, &a, &b, 0.0);
+            for p in [[0.119, 0.244], [-0.119, -0.164], [0.0, 0.04]] {
+                assert!(q.iter().all(|h| h.violation(p) <= 1e-6), "dx {dx}: {p:?}");
+            }
+        }
     }
 }

@@ -46,8 +46,8 @@ pub use config::{TouchdownMode, VelocityCommand, WalkConfig, Weights};
 pub use error::{QpError, WalkError};
 pub use geometry::{FootGeometry, FootPose, Reachability, Side};
 pub use mpc::{
-    ComReference, CommandStatus, HerdtMpc, MpcStatus, PlannedStep, SupportKind, SupportPhase,
-    WalkReference,
+    ComReference, CommandStatus, DefaultMpc, HerdtMpc, MpcStatus, PlannedStep, SupportKind,
+    SupportPhase, WalkReference,
 };
 pub use qp::{QpOutcome, QpProblem, QpSolver, QpStatus};
 

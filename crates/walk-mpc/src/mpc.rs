@@ -7,6 +7,7 @@ use crate::error::WalkError;
 use crate::geometry::{FootPose, HalfPlane, Side, double_support_edges};
 use crate::lipm::{AxisState, Prediction, dot3};
 use crate::qp::{QpOutcome, QpProblem, QpSolver, QpStatus};
+use crate::solver::HqpSolver;
 use crate::{PatternGenerator, Touchdown};
 
 /// Number of footsteps that are optimisation variables (m of the paper).
@@ -161,6 +162,29 @@ enum SampleSupport {
     Standing,
 }
 
+impl WalkConfig {
+    /// (variables, constraint rows) of the MPC's QP: 2N + 2m and 4(N + 1) + m·(reachability
+    /// edges).
+    pub fn qp_dimensions(&self) -> (usize, usize) {
+        let n = self.horizon;
+        (
+            2 * n + 2 * STEPS,
+            ZMP_ROWS * (n + 1) + self.reachability.edge_count() * STEPS,
+        )
+    }
+}
+
+/// The pattern generator with the default solver (sot-hqp).
+pub type DefaultMpc = HerdtMpc<HqpSolver>;
+
+impl HerdtMpc<HqpSolver> {
+    /// A standing robot (as [`HerdtMpc::new`]) with the default solver, sized for `cfg`.
+    pub fn standing(cfg: WalkConfig, x: f64, y: f64, yaw: f64) -> Result<Self, WalkError> {
+        let (n, m) = cfg.qp_dimensions();
+        HerdtMpc::new(cfg, HqpSolver::new(n, m), x, y, yaw)
+    }
+}
+
 /// The Herdt-2010 pattern generator over a QP solver `S`.
 pub struct HerdtMpc<S> {
     cfg: WalkConfig,
@@ -234,9 +258,8 @@ impl<S: QpSolver> HerdtMpc<S> {
         }
         let n = cfg.horizon;
         let pred = Prediction::new(n, cfg.sampling_period, cfg.com_height, cfg.gravity)?;
-        let nv = 2 * n + 2 * STEPS;
+        let (nv, rows) = cfg.qp_dimensions();
         let ne = cfg.reachability.edge_count();
-        let rows = ZMP_ROWS * (n + 1) + ne * STEPS;
         let w = cfg.weights;
         let mut qjj = vec![0.0; n * n];
         for a in 0..n {

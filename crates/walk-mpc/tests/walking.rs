@@ -42,7 +42,11 @@ fn mean_velocity_tracks_forward_lateral_and_turning_commands() {
         let err = ((v[0] - want[0]).powi(2) + (v[1] - want[1]).powi(2)).sqrt();
         let speed = (want[0].powi(2) + want[1].powi(2)).sqrt();
         assert!(err <= 0.05 * speed, "command {cmd:?}: mean velocity {v:?}");
-        assert!(log.max_violation <= ZMP_TOL);
+        assert!(
+            log.max_violation <= ZMP_TOL,
+            "{cmd:?}: {}",
+            log.max_violation
+        );
     }
     // Turning while walking: yaw rate from the footprints, speed along the arc.
     let cmd = VelocityCommand::new(0.15, 0.0, 0.2);

@@ -1,5 +1,10 @@
 //! QP solver adapters behind [`QpSolver`](crate::qp::QpSolver).
+//!
+//! * [`HqpSolver`]: the sot-hqp active set (allocation-free, warm-started): the runtime default.
+//! * [`ClarabelSolver`]: clarabel's interior point, the reference in tests.
 
 mod clarabel;
+mod hqp;
 
 pub use self::clarabel::ClarabelSolver;
+pub use self::hqp::HqpSolver;

@@ -3,9 +3,15 @@ use walk_mpc::geometry::{HalfPlane, hull_edges};
 use walk_mpc::solver::ClarabelSolver;
 use walk_mpc::*;
 
-pub type Mpc = HerdtMpc<ClarabelSolver>;
+/// The scenarios run on the default solver (sot-hqp).
+pub type Mpc = DefaultMpc;
 
 pub fn mpc(cfg: WalkConfig) -> Mpc {
+    DefaultMpc::standing(cfg, 0.0, 0.0, 0.0).unwrap()
+}
+
+/// The reference: the same generator on clarabel.
+pub fn mpc_clarabel(cfg: WalkConfig) -> HerdtMpc<ClarabelSolver> {
     HerdtMpc::new(cfg, ClarabelSolver::default(), 0.0, 0.0, 0.0).unwrap()
 }
 

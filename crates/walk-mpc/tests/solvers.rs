@@ -1,0 +1,96 @@
+//! The sot-hqp adapter against clarabel on the MPC's own QPs, and closed-loop walks with it.
+mod common;
+use common::*;
+use walk_mpc::solver::{ClarabelSolver, HqpSolver};
+use walk_mpc::*;
+
+/// QPs of a walk with starts, turns, a reversal and a stop.
+fn collect_qps() -> Vec<QpProblem> {
+    let mut pg = mpc_clarabel(WalkConfig::default());
+    let mut qps = Vec::new();
+    let mut last = 0;
+    let schedule = [
+        (0.0, VelocityCommand::new(0.3, 0.0, 0.0)),
+        (3.0, VelocityCommand::new(0.1, 0.06, 0.25)),
+        (6.0, VelocityCommand::new(-0.15, 0.0, 0.0)),
+        (8.0, VelocityCommand::default()),
+    ];
+    for _ in 0..11000 {
+        let t = pg.reference().time;
+        for (ts, c) in schedule {
+            if (t - ts).abs() < 1e-6 {
+                pg.set_command(c).unwrap();
+            }
+        }
+        let it = pg.tick().unwrap().status.iterations;
+        if it != last {
+            qps.push(pg.last_qp().clone());
+            last = it;
+        }
+    }
+    qps
+}
+
+#[test]
+fn hqp_matches_clarabel_on_the_mpc_qps() {
+    let qps = collect_qps();
+    assert!(qps.len() > 100);
+    let (n, m) = WalkConfig::default().qp_dimensions();
+    assert_eq!((qps[0].n_vars(), qps[0].n_rows()), (n, m));
+    let mut hqp = HqpSolver::new(n, m);
+    let mut clar = ClarabelSolver::default();
+    let (mut worst_x, mut worst_f, mut active) = (0.0f64, 0.0f64, 0usize);
+    for qp in &qps {
+        let mut xh = vec![0.0; n];
+        let mut xc = vec![0.0; n];
+        assert_eq!(hqp.solve(qp, &mut xh).unwrap().status, QpStatus::Solved);
+        assert_eq!(clar.solve(qp, &mut xc).unwrap().status, QpStatus::Solved);
+        assert!(qp.max_violation(&xh) < 1e-8, "{}", qp.max_violation(&xh));
+        let (fh, fc) = (qp.objective(&xh), qp.objective(&xc));
+        worst_f = worst_f.max((fh - fc) / fc.abs().max(1e-3));
+        let dx = xh
+            .iter()
+            .zip(&xc)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        let scale = xc.iter().fold(1.0f64, |s, v| s.max(v.abs()));
+        worst_x = worst_x.max(dx / scale);
+        // Count QPs with an active inequality, so that the comparison covers them.
+        if (0..m).any(|i| {
+            let ax: f64 = qp.a_row(i).iter().zip(&xc).map(|(a, b)| a * b).sum();
+            (ax - qp.upper[i]).abs() < 1e-6
+        }) {
+            active += 1;
+        }
+    }
+    // Strictly convex: one optimum; the active set is exact, the interior point within 1e-9.
+    assert!(worst_f < 1e-7, "objective: hqp above clarabel by {worst_f}");
+    assert!(worst_x < 1e-4, "solutions differ by {worst_x}");
+    assert!(active > 10, "only {active} QPs with an active constraint");
+}
+
+#[test]
+fn closed_loop_walk_with_hqp_equals_walk_with_clarabel() {
+    let cfg = WalkConfig::default();
+    let mut a = mpc_clarabel(cfg.clone());
+    let mut b = DefaultMpc::standing(cfg.clone(), 0.0, 0.0, 0.0).unwrap();
+    let cmd = VelocityCommand::new(0.25, 0.03, 0.15);
+    a.set_command(cmd).unwrap();
+    b.set_command(cmd).unwrap();
+    let mut worst = 0.0f64;
+    let mut viol = f64::NEG_INFINITY;
+    for _ in 0..12000 {
+        let ra = *a.tick().unwrap();
+        let rb = *b.tick().unwrap();
+        assert_eq!(rb.status.qp.status, QpStatus::Solved);
+        viol = viol.max(zmp_violation(&cfg, &rb));
+        worst = worst.max(
+            (ra.com.pos[0] - rb.com.pos[0])
+                .abs()
+                .max((ra.com.pos[1] - rb.com.pos[1]).abs()),
+        );
+        assert_eq!(ra.support.kind, rb.support.kind);
+    }
+    assert!(viol <= 1e-9, "{viol}");
+    assert!(worst < 1e-5, "CoM paths differ by {worst} m");
+}
