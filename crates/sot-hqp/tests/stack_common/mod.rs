@@ -1,0 +1,159 @@
+//! Shared helpers of the `stack_*` tests: the HRP-2 model, a half-sitting standing state and
+//! the standard walking stack.
+#![allow(dead_code)]
+
+use nalgebra::{DMatrix, Vector3};
+use rand::Rng;
+use sot_dynamics::{Data, Model, ReferenceFrame, RootJoint, algorithm, configuration};
+use sot_hqp::stack::{
+    Capacity, ComTask, FrameReference, FrameTask, InterpolationTarget, InterpolationTask,
+    PointContact, PostureTask, StackOfTasks, StackSettings,
+};
+
+pub const HRP2: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/hrp2/hrp2.urdf");
+
+pub fn hrp2(root: RootJoint) -> Model {
+    Model::from_urdf_file(HRP2, root).expect("HRP-2 URDF loads")
+}
+
+/// HRP-2 half-sitting with both soles at z = 0.
+pub fn half_sitting(model: &Model) -> Vec<f64> {
+    let mut q = configuration::neutral(model);
+    let set = |q: &mut Vec<f64>, name: &str, val: f64| {
+        let j = model.joint_id(name).expect("joint");
+        q[model.idx_q(j)] = val;
+    };
+    for leg in ["RLEG", "LLEG"] {
+        set(&mut q, &format!("{leg}_JOINT2"), -0.453786);
+        set(&mut q, &format!("{leg}_JOINT3"), 0.872665);
+        set(&mut q, &format!("{leg}_JOINT4"), -0.418879);
+    }
+    for (arm, s) in [("RARM", -1.0), ("LARM", 1.0)] {
+        set(&mut q, &format!("{arm}_JOINT0"), 0.261799);
+        set(&mut q, &format!("{arm}_JOINT1"), 0.174533 * s);
+        set(&mut q, &format!("{arm}_JOINT3"), -0.523599);
+        set(&mut q, &format!("{arm}_JOINT6"), 0.1);
+    }
+    if model.has_free_flyer() {
+        let mut data = Data::new(model);
+        algorithm::forward_kinematics_placements(model, &mut data, &q).unwrap();
+        let sole = model.frame_id("r_sole").unwrap();
+        let z = algorithm::frame_placement(model, &data, sole).unwrap().translation.z;
+        q[2] -= z;
+    }
+    q
+}
+
+/// `q ⊕ δ` with `δ` uniform in `[-s, s]` on the joints (not on the free-flyer) and `v` uniform in
+/// `[-sv, sv]` on every dof.
+pub fn perturbed<R: Rng>(model: &Model, q: &[f64], s: f64, sv: f64, rng: &mut R) -> (Vec<f64>, Vec<f64>) {
+    let mut dq = vec![0.0; model.nv];
+    let off = model.nv - model.n_actuated();
+    for d in dq.iter_mut().skip(off) {
+        *d = rng.random_range(-s..=s);
+    }
+    let mut q1 = vec![0.0; model.nq];
+    configuration::integrate(model, q, &dq, &mut q1).unwrap();
+    let v = (0..model.nv).map(|_| rng.random_range(-sv..=sv)).collect();
+    (q1, v)
+}
+
+pub const FEET: [&str; 2] = ["r_sole", "l_sole"];
+
+/// Adds the four sole corners of `foot` as point contacts named `<foot>_c<k>`.
+pub fn add_foot(sot: &mut StackOfTasks, foot: &str) {
+    for k in 1..=4 {
+        let name = format!("{foot}_c{k}");
+        let c = PointContact::new(&name, Vector3::zeros(), Vector3::z()).unwrap();
+        sot.add_contact(&name, c).unwrap();
+    }
+}
+
+pub fn remove_foot(sot: &mut StackOfTasks, foot: &str) {
+    for k in 1..=4 {
+        sot.remove_contact(&format!("{foot}_c{k}")).unwrap();
+    }
+}
+
+/// The walking stack of Sec. 3.3: CoM xy (0), waist z + roll + pitch (1), [swing foot (2)],
+/// posture (3), on the contacts of `support` feet. References: the current CoM and waist
+/// pose of `q` shifted by `com_shift`.
+pub fn walking_stack(
+    q: &[f64],
+    settings: StackSettings,
+    support: &[&str],
+    swing: Option<&str>,
+    com_shift: Vector3<f64>,
+) -> StackOfTasks {
+    let model = hrp2(RootJoint::FreeFlyer);
+    let q_ref = half_sitting(&model);
+    let posture = PostureTask::all_joints(&model, &q_ref, 10.0, 6.0).unwrap();
+    let mut data = Data::new(&model);
+    let v0 = vec![0.0; model.nv];
+    algorithm::compute_all_terms(&model, &mut data, q, &v0).unwrap();
+    let waist_pose = data.o_m_f[model.frame_id("BODY").unwrap()];
+    let mut sot = StackOfTasks::new(model, Capacity::default(), settings).unwrap();
+    for foot in support {
+        add_foot(&mut sot, foot);
+    }
+    let mut com = ComTask::new([true, true, false], 100.0, 20.0).unwrap();
+    com.set_reference(data.com + com_shift, Vector3::zeros(), Vector3::zeros())
+        .unwrap();
+    sot.add_task("com", 0, com).unwrap();
+    let mut waist =
+        FrameTask::new("BODY", [false, false, true, true, true, false], 100.0, 20.0).unwrap();
+    waist.set_reference(FrameReference::at_rest(waist_pose)).unwrap();
+    sot.add_task("waist", 1, waist).unwrap();
+    if let Some(foot) = swing {
+        let id = sot.model().frame_id(foot).unwrap();
+        let mut pose = data.o_m_f[id];
+        pose.translation += Vector3::new(0.1, 0.0, 0.05);
+        let mut task = InterpolationTask::new(foot, [true; 6], 0.005).unwrap();
+        task.set_target(InterpolationTarget {
+            pose,
+            velocity: sot_dynamics::spatial::Motion::zero(),
+            end_time: 0.4,
+        })
+        .unwrap();
+        sot.add_task("swing", 2, task).unwrap();
+    }
+    sot.add_task("posture", 3, posture).unwrap();
+    sot
+}
+
+/// Linear point Jacobian (3 × nv) and classical drift of the origin of frame `name`.
+pub fn point_terms(model: &Model, data: &Data, name: &str) -> (DMatrix<f64>, Vector3<f64>) {
+    let id = model.frame_id(name).unwrap();
+    let mut j = DMatrix::zeros(6, model.nv);
+    algorithm::frame_jacobian(model, data, id, ReferenceFrame::LocalWorldAligned, &mut j).unwrap();
+    let a = algorithm::frame_classical_acceleration(model, data, id, ReferenceFrame::LocalWorldAligned)
+        .unwrap();
+    (j.rows(0, 3).into_owned(), a.linear)
+}
+
+/// `max |x − y|`.
+pub fn max_diff(x: &[f64], y: &[f64]) -> f64 {
+    x.iter().zip(y).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max)
+}
+
+/// The dynamics residual `max |rnea(q, v, q̈) − J_cᵀ f − Sᵀ τ|` of the stack's last output,
+/// with RNEA and the contact Jacobians recomputed independently.
+pub fn dynamics_residual(sot: &StackOfTasks, q: &[f64], v: &[f64]) -> f64 {
+    let model = sot.model();
+    let out = sot.output();
+    let mut data = Data::new(model);
+    algorithm::compute_all_terms(model, &mut data, q, v).unwrap();
+    let mut r = algorithm::rnea(model, &mut data, q, v, &out.ddq).unwrap().clone();
+    algorithm::compute_all_terms(model, &mut data, q, v).unwrap();
+    for (name, f) in sot.contact_names().zip(&out.contact_forces) {
+        let c = sot.contact(name).unwrap();
+        assert_eq!(c.point(), Vector3::zeros());
+        let (j, _) = point_terms(model, &data, c.frame());
+        r -= j.transpose() * f;
+    }
+    let off = model.nv - model.n_actuated();
+    for (k, t) in out.tau.iter().enumerate() {
+        r[off + k] -= t;
+    }
+    r.amax()
+}

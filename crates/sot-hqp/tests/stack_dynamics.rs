@@ -1,0 +1,227 @@
+//! Physical guarantees of the stack's output on HRP-2: dynamics (1) via RNEA, zero contact
+//! acceleration (3) with the classical drift, f⊥ ≥ 0 and friction (4), force ramps, and the
+//! agreement of the full and condensed formulations.
+
+mod stack_common;
+
+use nalgebra::Vector3;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use sot_dynamics::{Data, ReferenceFrame, RootJoint, algorithm};
+use sot_hqp::solver::Status;
+use sot_hqp::stack::{Formulation, LevelKind, PointContact, StackSettings};
+use stack_common::*;
+
+fn settings(f: Formulation) -> StackSettings {
+    StackSettings::default().formulation(f)
+}
+
+#[test]
+fn dynamics_hold_to_1e_8_in_both_formulations() {
+    let model = hrp2(RootJoint::FreeFlyer);
+    let q0 = half_sitting(&model);
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    for trial in 0..4 {
+        let (q, v) = perturbed(&model, &q0, 0.05, 0.3, &mut rng);
+        for f in [Formulation::Full, Formulation::Condensed] {
+            let support: &[&str] = if trial % 2 == 0 { &FEET } else { &["l_sole"] };
+            let swing = (trial % 2 == 1).then_some("r_sole");
+            let mut sot = walking_stack(&q, settings(f), support, swing, Vector3::new(0.02, -0.01, 0.0));
+            let out = sot.compute(0.0, &q, &v).unwrap();
+            assert_eq!(out.status, Status::Optimal, "{f:?} trial {trial}");
+            let res = dynamics_residual(&sot, &q, &v);
+            assert!(res < 1e-8, "{f:?} trial {trial}: residual {res:e}");
+        }
+    }
+}
+
+#[test]
+fn contact_points_have_zero_classical_acceleration() {
+    // One or two points per foot (Sec. 3.3: X not full column rank) with a moving robot: the
+    // constraint is consistent, and with the classical drift the points do not accelerate.
+    let model = hrp2(RootJoint::FreeFlyer);
+    let q0 = half_sitting(&model);
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    // One point per body: two points of a body moving with ω × d ≠ 0 cannot both stop.
+    let points = ["r_sole_c1", "l_sole_c2"];
+    for _ in 0..3 {
+        let (q, v) = perturbed(&model, &q0, 0.05, 0.5, &mut rng);
+        for f in [Formulation::Full, Formulation::Condensed] {
+            let mut sot = walking_stack(&q, settings(f), &[], None, Vector3::zeros());
+            for p in points {
+                sot.add_contact(p, PointContact::new(p, Vector3::zeros(), Vector3::z()).unwrap())
+                    .unwrap();
+            }
+            let ddq = sot.compute(0.0, &q, &v).unwrap().ddq.clone();
+            let mut data = Data::new(&model);
+            algorithm::forward_kinematics(&model, &mut data, &q, &v, &ddq).unwrap();
+            for p in points {
+                let id = model.frame_id(p).unwrap();
+                let a = algorithm::frame_classical_acceleration(
+                    &model,
+                    &data,
+                    id,
+                    ReferenceFrame::LocalWorldAligned,
+                )
+                .unwrap();
+                assert!(a.linear.amax() < 1e-8, "{f:?} {p}: {:?}", a.linear);
+            }
+            let contact = sot.output().levels.iter().find(|l| l.kind == LevelKind::ContactAcceleration);
+            assert!(contact.unwrap().violation_sq < 1e-16);
+        }
+    }
+}
+
+#[test]
+fn forces_are_unilateral_and_inside_the_friction_pyramids() {
+    // Tilted stone normals and a CoM task that pushes sideways hard: friction must bind.
+    let model = hrp2(RootJoint::FreeFlyer);
+    let q = half_sitting(&model);
+    let v = vec![0.0; model.nv];
+    let mu = 0.3;
+    for f in [Formulation::Full, Formulation::Condensed] {
+        let mut sot = walking_stack(&q, settings(f), &[], None, Vector3::zeros());
+        let mut normals = Vec::new();
+        for foot in FEET {
+            for k in 1..=4 {
+                let name = format!("{foot}_c{k}");
+                // One tilt for all: opposite tilts would let internal forces push sideways.
+                let n = Vector3::new(0.1, 0.05 + 0.0 * k as f64, 1.0).normalize();
+                let c = PointContact::new(&name, Vector3::zeros(), n)
+                    .unwrap()
+                    .with_friction(mu, 4)
+                    .unwrap();
+                sot.add_contact(&name, c).unwrap();
+                normals.push(n);
+            }
+        }
+        let mut data = Data::new(&model);
+        algorithm::compute_all_terms(&model, &mut data, &q, &v).unwrap();
+        // |c̈_xy| / g ≈ 0.73 > μ + tilt ≈ 0.41 at c̈_z = 0: not achievable.
+        let com = sot.task_mut::<sot_hqp::stack::ComTask>("com").unwrap();
+        com.mask = [true; 3];
+        com.set_reference(data.com, Vector3::zeros(), Vector3::new(6.0, 4.0, 0.0))
+            .unwrap();
+        let out = sot.compute(0.0, &q, &v).unwrap();
+        assert_eq!(out.status, Status::Optimal);
+        let mut tightest: f64 = f64::INFINITY;
+        for (fc, n) in out.contact_forces.iter().zip(&normals) {
+            let fn_ = fc.dot(n);
+            assert!(fn_ >= -1e-9, "{f:?}: normal force {fn_}");
+            let ft = fc - n * fn_;
+            // 4-face pyramid inscribed in the cone: |f_t| ≤ μ f⊥ (and the faces: |f_ti| ≤ μ/√2 f⊥).
+            assert!(ft.norm() <= mu * fn_ + 1e-8, "{f:?}: |f_t| {} > μ f⊥ {}", ft.norm(), mu * fn_);
+            tightest = tightest.min(mu * fn_ - ft.norm());
+        }
+        // The CoM task is not fully achieved: the friction level limits it.
+        let com_level = out.levels.iter().find(|l| l.kind == LevelKind::Task { priority: 0 }).unwrap();
+        assert!(com_level.violation_sq > 1e-6, "{f:?}: friction did not bind");
+        let res = dynamics_residual(&sot, &q, &v);
+        assert!(res < 1e-8, "{f:?}: residual {res:e}");
+    }
+}
+
+#[test]
+fn maximum_normal_force_ramps_down_before_release() {
+    let model = hrp2(RootJoint::FreeFlyer);
+    let q = half_sitting(&model);
+    let v = vec![0.0; model.nv];
+    for f in [Formulation::Full, Formulation::Condensed] {
+        let mut sot = walking_stack(&q, settings(f), &FEET, None, Vector3::zeros());
+        let free = sot.compute(0.0, &q, &v).unwrap().contact_forces.clone();
+        let before: f64 = (0..4).map(|k| free[k].z).sum();
+        assert!(before > 50.0, "right foot carries {before} N");
+        for k in 1..=4 {
+            sot.contact_mut(&format!("r_sole_c{k}"))
+                .unwrap()
+                .ramp_max_normal_force(0.0, 0.1, 0.0)
+                .unwrap();
+        }
+        for step in 1..=10 {
+            let t = 0.01 * step as f64;
+            let out = sot.compute(t, &q, &v).unwrap().clone();
+            let cap = sot.contact("r_sole_c1").unwrap().max_normal_force_at(t);
+            for k in 0..4 {
+                assert!(out.contact_forces[k].z <= cap + 1e-9, "t {t}: {} > {cap}", out.contact_forces[k].z);
+            }
+            let res = dynamics_residual(&sot, &q, &v);
+            assert!(res < 1e-8);
+        }
+        let out = sot.output();
+        let right: f64 = (0..4).map(|k| out.contact_forces[k].norm()).sum();
+        assert!(right < 1e-9, "{f:?}: released foot still carries {right} N");
+    }
+}
+
+fn assert_agree(q: &[f64], v: &[f64], support: &[&str], swing: Option<&str>, shift: Vector3<f64>) {
+    let mut full = walking_stack(q, settings(Formulation::Full), support, swing, shift);
+    let mut cond = walking_stack(q, settings(Formulation::Condensed), support, swing, shift);
+    for t in [0.0, 0.001] {
+        let a = full.compute(t, q, v).unwrap().clone();
+        let b = cond.compute(t, q, v).unwrap().clone();
+        assert_eq!(a.status, Status::Optimal);
+        assert_eq!(b.status, Status::Optimal);
+        let dt = max_diff(&a.tau, &b.tau);
+        let da = max_diff(&a.ddq, &b.ddq);
+        let df = a
+            .contact_forces
+            .iter()
+            .zip(&b.contact_forces)
+            .map(|(x, y)| (x - y).amax())
+            .fold(0.0, f64::max);
+        assert!(dt < 1e-6 && da < 1e-6 && df < 1e-6, "τ {dt:e}, q̈ {da:e}, f {df:e}");
+        assert_eq!(a.levels.len(), b.levels.len());
+        for (la, lb) in a.levels.iter().zip(&b.levels) {
+            assert_eq!(la.kind, lb.kind);
+            if la.kind != LevelKind::Regularisation {
+                let gap = (la.violation_sq - lb.violation_sq).abs();
+                assert!(
+                    gap < 1e-8 * (1.0 + la.violation_sq),
+                    "{:?}: {} vs {}",
+                    la.kind,
+                    la.violation_sq,
+                    lb.violation_sq
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn full_and_condensed_agree_in_double_support() {
+    let model = hrp2(RootJoint::FreeFlyer);
+    let q0 = half_sitting(&model);
+    let v = vec![0.0; model.nv];
+    assert_agree(&q0, &v, &FEET, None, Vector3::new(0.03, 0.02, 0.0));
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let (q, v) = perturbed(&model, &q0, 0.03, 0.2, &mut rng);
+    assert_agree(&q, &v, &FEET, None, Vector3::new(-0.02, 0.04, 0.0));
+}
+
+#[test]
+fn full_and_condensed_agree_in_single_support_with_a_swing_foot() {
+    let model = hrp2(RootJoint::FreeFlyer);
+    let q0 = half_sitting(&model);
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let (q, v) = perturbed(&model, &q0, 0.03, 0.2, &mut rng);
+    assert_agree(&q, &v, &["l_sole"], Some("r_sole"), Vector3::new(0.0, 0.05, 0.0));
+}
+
+#[test]
+fn contacts_and_tasks_change_by_name_between_cycles() {
+    let model = hrp2(RootJoint::FreeFlyer);
+    let q = half_sitting(&model);
+    let v = vec![0.0; model.nv];
+    let mut sot = walking_stack(&q, settings(Formulation::Condensed), &FEET, None, Vector3::zeros());
+    sot.compute(0.0, &q, &v).unwrap();
+    remove_foot(&mut sot, "r_sole");
+    assert_eq!(sot.contact_names().count(), 4);
+    sot.remove_task("waist").unwrap();
+    let out = sot.compute(0.001, &q, &v).unwrap();
+    assert_eq!(out.contact_forces.len(), 4);
+    assert!(out.levels.iter().all(|l| l.kind != LevelKind::Task { priority: 1 }));
+    add_foot(&mut sot, "r_sole");
+    sot.compute(0.002, &q, &v).unwrap();
+    assert!(dynamics_residual(&sot, &q, &v) < 1e-8);
+    assert_eq!(sot.contact_names().last(), Some("r_sole_c4"));
+}
