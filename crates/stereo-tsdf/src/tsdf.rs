@@ -293,9 +293,12 @@ impl<'a> Reader<'a> {
     fn cell(&mut self, p: &Vector3<f64>) -> Option<([f32; 8], [f32; 8], Vector3<f32>)> {
         let inv = 1.0 / self.vol.settings.voxel_size;
         let q = p * inv - Vector3::repeat(0.5);
-        let b = q.map(f64::floor);
-        let f = (q - b).cast::<f32>();
-        let g = [b.x as i32, b.y as i32, b.z as i32];
+        let g = [ifloor(q.x), ifloor(q.y), ifloor(q.z)];
+        let f = Vector3::new(
+            (q.x - g[0] as f64) as f32,
+            (q.y - g[1] as f64) as f32,
+            (q.z - g[2] as f64) as f32,
+        );
         let (mut fs, mut ws) = ([0f32; 8], [0f32; 8]);
         for c in 0..8 {
             let (tsdf, w) = self.voxel([g[0] + (c & 1), g[1] + ((c >> 1) & 1), g[2] + ((c >> 2) & 1)]);
@@ -523,9 +526,9 @@ impl TsdfVolume {
                     }
                     let p = pose * Point3::from(ray * zz);
                     let key = [
-                        (p.x / bs).floor() as i32,
-                        (p.y / bs).floor() as i32,
-                        (p.z / bs).floor() as i32,
+                        ifloor(p.x / bs),
+                        ifloor(p.y / bs),
+                        ifloor(p.z / bs),
                     ];
                     if key == last_key {
                         continue;
@@ -763,7 +766,7 @@ impl TsdfVolume {
 /// (no interpolation across depth discontinuities).
 #[inline]
 fn bilinear_depth(d: &[f32], w: usize, h: usize, u: f32, v: f32) -> Option<f32> {
-    let (u0, v0) = (u.floor() as usize, v.floor() as usize);
+    let (u0, v0) = (u as usize, v as usize); // u, v >= 0
     let (u1, v1) = ((u0 + 1).min(w - 1), (v0 + 1).min(h - 1));
     let (a, b, c, e) = (d[v0 * w + u0], d[v0 * w + u1], d[v1 * w + u0], d[v1 * w + u1]);
     let lo = a.min(b).min(c).min(e);
@@ -773,6 +776,13 @@ fn bilinear_depth(d: &[f32], w: usize, h: usize, u: f32, v: f32) -> Option<f32> 
     }
     let (fu, fv) = (u - u0 as f32, v - v0 as f32);
     Some((a * (1.0 - fu) + b * fu) * (1.0 - fv) + (c * (1.0 - fu) + e * fu) * fv)
+}
+
+/// `floor(x)` as an integer without a libm call (x86-64 baseline has no `roundsd`).
+#[inline(always)]
+fn ifloor(x: f64) -> i32 {
+    let i = x as i32;
+    if (i as f64) > x { i - 1 } else { i }
 }
 
 type Bounds = Option<([i32; 3], [i32; 3])>;
@@ -808,9 +818,9 @@ fn march(
     while t <= t1 {
         let p = o + dir * t;
         let g = [
-            (p.x * inv_vs).floor() as i32,
-            (p.y * inv_vs).floor() as i32,
-            (p.z * inv_vs).floor() as i32,
+            ifloor(p.x * inv_vs),
+            ifloor(p.y * inv_vs),
+            ifloor(p.z * inv_vs),
         ];
         let key = [g[0] >> shift, g[1] >> shift, g[2] >> shift];
         if rd.block(key).is_none() {
@@ -820,8 +830,10 @@ fn march(
         }
         let (f, wgt) = rd.voxel(g);
         if wgt <= 0.0 {
+            // unobserved: the observed band is at least μ thick in front of a surface, so a
+            // μ/2 step cannot jump over its positive half
             prev = None;
-            t += vs;
+            t += 0.5 * mu;
             continue;
         }
         if f < 0.0 {
