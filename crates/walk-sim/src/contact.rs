@@ -27,7 +27,7 @@ pub struct PgsSettings {
 
 impl Default for PgsSettings {
     fn default() -> Self {
-        Self { max_iterations: 200, tolerance: 1e-10 }
+        Self { max_iterations: 100, tolerance: 1e-6 }
     }
 }
 
@@ -93,14 +93,14 @@ pub fn solve_pgs(
         for i in 0..nc {
             let k = 3 * i;
             // Contact velocity u_i = W_i· λ + c_i.
+            // W is symmetric: read its columns k..k+3 (contiguous) instead of rows.
             let mut u = [c[k], c[k + 1], c[k + 2]];
+            let (c0, c1, c2) = (w.column(k), w.column(k + 1), w.column(k + 2));
             for j in 0..n {
                 let l = lambda[j];
-                if l != 0.0 {
-                    u[0] += w[(k, j)] * l;
-                    u[1] += w[(k + 1, j)] * l;
-                    u[2] += w[(k + 2, j)] * l;
-                }
+                u[0] += c0[j] * l;
+                u[1] += c1[j] * l;
+                u[2] += c2[j] * l;
             }
             let old = [lambda[k], lambda[k + 1], lambda[k + 2]];
             // Normal: λn ← max(0, λn − un / Wnn).

@@ -6,4 +6,5 @@ pub mod error;
 mod robot;
 pub mod sensors;
 pub mod sim;
+pub mod standing;
 pub mod terrain;

@@ -11,7 +11,8 @@ use sot_dynamics::{Data, Model, algorithm};
 pub(crate) fn se3_to_iso(m: &sot_dynamics::spatial::Se3) -> Isometry3<f64> {
     Isometry3::from_parts(
         Translation3::from(m.translation),
-        UnitQuaternion::from_matrix(&m.rotation),
+        // Closed-form (Shepperd) conversion: the rotation is orthonormal to rounding.
+        UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(m.rotation)),
     )
 }
 
@@ -141,6 +142,23 @@ impl Robot {
     pub fn solve_lt(&self, x: &mut [f64]) {
         let l = &self.l;
         for k in (0..x.len()).rev() {
+            let yk = x[k] / l[(k, k)];
+            x[k] = yk;
+            if yk != 0.0 {
+                let mut i = self.dof_parent[k];
+                while i != usize::MAX {
+                    x[i] -= l[(k, i)] * yk;
+                    i = self.dof_parent[i];
+                }
+            }
+        }
+    }
+
+    /// x ← L⁻ᵀ x for an x supported on `dofs` (a root-first chain of supporting dofs, as in
+    /// `dofs_of_joint`): only those entries are read and written.
+    pub fn solve_lt_on(&self, dofs: &[usize], x: &mut [f64]) {
+        let l = &self.l;
+        for &k in dofs.iter().rev() {
             let yk = x[k] / l[(k, k)];
             x[k] = yk;
             if yk != 0.0 {

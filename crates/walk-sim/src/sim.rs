@@ -568,11 +568,13 @@ impl Simulator {
             let d = a.cand.dist;
             self.c[rows] += if d >= 0.0 { d / dt } else { self.settings.erp * d / dt };
             for r in 0..3 {
-                for k in 0..nv {
-                    self.scratch[k] = self.jac[(rows + r, k)];
+                let mut zc = self.z.column_mut(rows + r);
+                zc.fill(0.0);
+                for &k in &self.robot.dofs_of_joint[a.joint] {
+                    zc[k] = self.jac[(rows + r, k)];
                 }
-                self.robot.solve_lt(self.scratch.as_mut_slice());
-                self.z.column_mut(rows + r).copy_from(&self.scratch);
+                // Lᵀ z = Jᵀ row: the solution stays on the body's supporting dofs.
+                self.robot.solve_lt_on(&self.robot.dofs_of_joint[a.joint], zc.as_mut_slice());
             }
         }
         // W = Zᵀ Z over common supporting dofs (a common prefix of the root-first dof lists).
@@ -626,11 +628,15 @@ impl Simulator {
         // v⁺ = v_free + L⁻¹ (Z λ).
         if nc > 0 {
             self.scratch.fill(0.0);
-            for col in 0..3 * nc {
-                let l = self.lambda[col];
-                if l != 0.0 {
-                    for k in 0..nv {
-                        self.scratch[k] += self.z[(k, col)] * l;
+            for i in 0..nc {
+                let dofs = &self.robot.dofs_of_joint[self.active[i].joint];
+                for r in 0..3 {
+                    let col = 3 * i + r;
+                    let l = self.lambda[col];
+                    if l != 0.0 {
+                        for &k in dofs {
+                            self.scratch[k] += self.z[(k, col)] * l;
+                        }
                     }
                 }
             }
