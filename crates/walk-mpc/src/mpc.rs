@@ -797,6 +797,19 @@ impl<S: QpSolver> HerdtMpc<S> {
         }
     }
 
+    /// Builds the QP of an MPC iteration at the current state without solving it (for
+    /// benchmarks and for exporting problems to other solvers).
+    pub fn build_qp(&mut self) -> &QpProblem {
+        self.build();
+        &self.qp
+    }
+
+    /// Runs one MPC iteration now (build, solve, adopt the first jerk), as `tick` does every
+    /// T seconds and after a touchdown.
+    pub fn replan(&mut self) -> Result<(), WalkError> {
+        self.iterate()
+    }
+
     /// One MPC iteration at the current time: build, solve, adopt the first jerk.
     fn iterate(&mut self) -> Result<(), WalkError> {
         self.build();
