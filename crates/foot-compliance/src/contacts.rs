@@ -298,7 +298,9 @@ fn reduce_collinear(hull: &mut Vec<ContactPoint>, tol: f64) {
         hull.truncate(1);
         return;
     }
-    let collinear = hull.iter().all(|c| (cross(e, c.sole - a) / len).abs() <= tol);
+    let collinear = hull
+        .iter()
+        .all(|c| (cross(e, c.sole - a) / len).abs() <= tol);
     if collinear {
         let (pi, pj) = (hull[bi], hull[bj]);
         hull.clear();
@@ -318,7 +320,11 @@ fn drop_flat_vertices(hull: &mut Vec<ContactPoint>) {
         let c = hull[(i + 1) % n].sole;
         let e = c - a;
         let len = e.norm();
-        let t = if len > 0.0 { e.dot(&(b - a)) / (len * len) } else { -1.0 };
+        let t = if len > 0.0 {
+            e.dot(&(b - a)) / (len * len)
+        } else {
+            -1.0
+        };
         if len > 0.0 && t > 0.0 && t < 1.0 && (cross(e, b - a) / len).abs() < 1e-9 {
             hull.remove(i);
         } else {

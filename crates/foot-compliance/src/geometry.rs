@@ -49,8 +49,13 @@ impl SoleGeometry {
 
     /// Any convex counter-clockwise quadrilateral (sole frame).
     pub fn from_extremes(extremes: [Point2<f64>; EXTREMES]) -> Result<Self, ComplianceError> {
-        if extremes.iter().any(|p| !(p.x.is_finite() && p.y.is_finite())) {
-            return Err(ComplianceError::NonFinite { what: "sole extremes" });
+        if extremes
+            .iter()
+            .any(|p| !(p.x.is_finite() && p.y.is_finite()))
+        {
+            return Err(ComplianceError::NonFinite {
+                what: "sole extremes",
+            });
         }
         for i in 0..EXTREMES {
             let a = extremes[i];
@@ -63,7 +68,9 @@ impl SoleGeometry {
             }
         }
         if polygon_area(&extremes) <= 1e-8 {
-            return Err(ComplianceError::InvalidSole { why: "area is zero" });
+            return Err(ComplianceError::InvalidSole {
+                why: "area is zero",
+            });
         }
         Ok(Self { extremes })
     }

@@ -227,11 +227,7 @@ pub fn decide(sole: &SoleGeometry, contacts: &ReducedContacts, on_line_tolerance
 
 /// Final support area area(hull(contacts ∪ chosen extremes)) — the quantity the heuristic
 /// tries to make large (used by the tests' brute force and for logging).
-pub fn support_area(
-    sole: &SoleGeometry,
-    contacts: &[Point2<f64>],
-    chosen: ExtremeSet,
-) -> f64 {
+pub fn support_area(sole: &SoleGeometry, contacts: &[Point2<f64>], chosen: ExtremeSet) -> f64 {
     let mut pts = [Point2::origin(); 16];
     let mut n = 0;
     for &c in contacts.iter().take(16 - EXTREMES) {

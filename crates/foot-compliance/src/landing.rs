@@ -219,6 +219,8 @@ pub struct TouchdownEvent {
 }
 
 /// An event for the pattern generator.
+// Not boxed on purpose: the event lives inline in the plan so the tick never allocates.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum LandingEvent {
     /// The foot is supported.
@@ -618,7 +620,13 @@ impl FootLanding {
         };
         if self.replan {
             if let Some(fp) = self.footprint {
-                plan = plan_swing(&plan.lift_off_pose, &fp, &self.sole, ground, &self.settings.swing)?;
+                plan = plan_swing(
+                    &plan.lift_off_pose,
+                    &fp,
+                    &self.sole,
+                    ground,
+                    &self.settings.swing,
+                )?;
                 self.swing = Some(plan);
             }
             self.replan = false;
@@ -706,7 +714,11 @@ impl FootLanding {
         let contact_z = self.reduced.highest_world_z();
         let limit_z = plan.target_height + self.settings.swing.step_height;
         if contact_z > limit_z {
-            self.abort(time, pose, Fallback::ContactAboveStepHeight { contact_z, limit_z });
+            self.abort(
+                time,
+                pose,
+                Fallback::ContactAboveStepHeight { contact_z, limit_z },
+            );
             return Ok(());
         }
         self.first_contact_time = time;
@@ -921,7 +933,10 @@ impl FootLanding {
         for i in set.minus(self.exhausted).iter() {
             let w = pose * self.sole.extreme_3d(i);
             let ground_z = match ground.sample(w.x, w.y) {
-                Some(g) if g.confidence >= self.settings.swing.min_confidence && g.height.is_finite() => {
+                Some(g)
+                    if g.confidence >= self.settings.swing.min_confidence
+                        && g.height.is_finite() =>
+                {
                     g.height
                 }
                 _ => flat,

@@ -71,3 +71,8 @@ pub use landing::{
     LandingSettings, PlanReason, PlannedContact, SwingCommand, TouchdownEvent, flat_pose,
 };
 pub use swing::{Footprint, HeightSource, SwingPlan, SwingSettings, SwingTarget, plan_swing};
+
+/// The README's example runs as a doctest too.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+mod readme {}

@@ -27,7 +27,13 @@ pub struct Footprint {
 impl Footprint {
     /// Checks the numbers are finite and lift-off comes before touchdown.
     pub fn validate(&self) -> Result<(), ComplianceError> {
-        let all = [self.x, self.y, self.yaw, self.lift_off_time, self.touchdown_time];
+        let all = [
+            self.x,
+            self.y,
+            self.yaw,
+            self.lift_off_time,
+            self.touchdown_time,
+        ];
         if all.iter().any(|v| !v.is_finite()) {
             return Err(ComplianceError::NonFinite { what: "footprint" });
         }
@@ -142,7 +148,11 @@ pub struct SwingPlan {
 pub fn wrap_angle(a: f64) -> f64 {
     let two_pi = 2.0 * core::f64::consts::PI;
     let r = a.rem_euclid(two_pi);
-    if r > core::f64::consts::PI { r - two_pi } else { r }
+    if r > core::f64::consts::PI {
+        r - two_pi
+    } else {
+        r
+    }
 }
 
 /// Yaw of a sole pose (rotation about world z of its x axis).
@@ -164,7 +174,8 @@ pub fn plan_swing<G: GroundModel + ?Sized>(
 ) -> Result<SwingPlan, ComplianceError> {
     footprint.validate()?;
     let p0 = lift_off_pose.translation.vector;
-    if p0.iter().any(|v| !v.is_finite()) || lift_off_pose.rotation.coords.iter().any(|v| !v.is_finite())
+    if p0.iter().any(|v| !v.is_finite())
+        || lift_off_pose.rotation.coords.iter().any(|v| !v.is_finite())
     {
         return Err(ComplianceError::NonFinite {
             what: "lift-off pose",
@@ -202,7 +213,11 @@ pub fn plan_swing<G: GroundModel + ?Sized>(
         0.5 * (p0.y + target.y),
         p0.z.max(target_height) + settings.step_height,
     );
-    let mean_velocity = Vector3::new((target.x - p0.x) / duration, (target.y - p0.y) / duration, 0.0);
+    let mean_velocity = Vector3::new(
+        (target.x - p0.x) / duration,
+        (target.y - p0.y) / duration,
+        0.0,
+    );
     let phase1 = SwingTarget {
         end_pose: Isometry3::from_parts(
             Translation3::from(mid),

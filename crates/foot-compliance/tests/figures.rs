@@ -40,7 +40,12 @@ fn vertex_set(r: &ReducedContacts) -> Vec<(i64, i64)> {
     let mut v: Vec<(i64, i64)> = r
         .vertices
         .iter()
-        .map(|c| ((c.sole.x * 1000.0).round() as i64, (c.sole.y * 1000.0).round() as i64))
+        .map(|c| {
+            (
+                (c.sole.x * 1000.0).round() as i64,
+                (c.sole.y * 1000.0).round() as i64,
+            )
+        })
         .collect();
     v.sort();
     v
@@ -85,8 +90,14 @@ fn fig1_five_points() {
     for pose in poses() {
         let r = reduce(&pose, &pts);
         assert_eq!(r.count(), ContactCount::ThreeOrMore);
-        assert_eq!(vertex_set(&r), mm(&[(0, 50), (50, 20), (30, -40), (-30, -40), (-50, 20)]));
-        assert_eq!(decide(&sole(), &r, TOL).case, ContactCase::Supported { contacts: 5 });
+        assert_eq!(
+            vertex_set(&r),
+            mm(&[(0, 50), (50, 20), (30, -40), (-30, -40), (-50, 20)])
+        );
+        assert_eq!(
+            decide(&sole(), &r, TOL).case,
+            ContactCase::Supported { contacts: 5 }
+        );
     }
 }
 
@@ -104,7 +115,10 @@ fn fig1_four_points() {
     ];
     for pose in poses() {
         let r = reduce(&pose, &pts);
-        assert_eq!(vertex_set(&r), mm(&[(60, -50), (120, -50), (120, 50), (60, 50)]));
+        assert_eq!(
+            vertex_set(&r),
+            mm(&[(60, -50), (120, -50), (120, 50), (60, 50)])
+        );
         assert_eq!(decide(&sole(), &r, TOL).extremes, ExtremeSet::EMPTY);
     }
 }
@@ -130,7 +144,13 @@ fn fig1_three_points() {
 #[test]
 fn fig1_two_points() {
     // A line contact (the sole resting on an edge): its two ends.
-    let pts = [(-0.08, -0.07), (-0.04, -0.03), (0.0, 0.01), (0.04, 0.05), (0.01, 0.02)];
+    let pts = [
+        (-0.08, -0.07),
+        (-0.04, -0.03),
+        (0.0, 0.01),
+        (0.04, 0.05),
+        (0.01, 0.02),
+    ];
     for pose in poses() {
         let r = reduce(&pose, &pts);
         assert_eq!(r.count(), ContactCount::Two);
@@ -165,7 +185,10 @@ fn fig2a_one_contact_cases() {
     for ((x, y), edge, ext) in cases {
         let expect = areas_by_hand(x, y);
         let best = (0..4).fold(0, |b, i| if expect[i] > expect[b] { i } else { b });
-        assert_eq!(best, edge, "hand-derived case table is wrong for ({x}, {y})");
+        assert_eq!(
+            best, edge,
+            "hand-derived case table is wrong for ({x}, {y})"
+        );
         for pose in poses() {
             let r = reduce(&pose, &[(x, y)]);
             assert_eq!(r.count(), ContactCount::One);
@@ -201,7 +224,11 @@ fn fig2b_one_extreme_alone_three_go_down() {
             let r = reduce(&pose, &[c1, c2]);
             assert_eq!(r.count(), ContactCount::Two);
             let d = decide(&sole(), &r, TOL);
-            assert_eq!(d.case, ContactCase::TwoContactsThreeDown { lone }, "{c1:?} {c2:?}");
+            assert_eq!(
+                d.case,
+                ContactCase::TwoContactsThreeDown { lone },
+                "{c1:?} {c2:?}"
+            );
             assert_eq!(d.extremes, ExtremeSet::of(&down));
         }
     }
@@ -214,11 +241,26 @@ fn fig2c_two_and_two_the_larger_quadrilateral_goes_down() {
     // (c1, c2, expected extremes, expected quadrilateral areas (down side, other side))
     let cases = [
         // Transverse line behind the centre: toe trapezoid 0.14 × 0.175, heel 0.14 × 0.065.
-        ((-0.06, -0.07), (-0.05, 0.07), [1, 2], (0.14 * 0.175, 0.14 * 0.065)),
+        (
+            (-0.06, -0.07),
+            (-0.05, 0.07),
+            [1, 2],
+            (0.14 * 0.175, 0.14 * 0.065),
+        ),
         // Transverse line in front of the centre: the heel goes down.
-        ((0.08, -0.07), (0.06, 0.07), [0, 3], (0.14 * 0.19, 0.14 * 0.05)),
+        (
+            (0.08, -0.07),
+            (0.06, 0.07),
+            [0, 3],
+            (0.14 * 0.19, 0.14 * 0.05),
+        ),
         // Longitudinal line on the left half: the right side goes down.
-        ((-0.12, 0.03), (0.12, 0.02), [0, 1], (0.24 * 0.095, 0.24 * 0.045)),
+        (
+            (-0.12, 0.03),
+            (0.12, 0.02),
+            [0, 1],
+            (0.24 * 0.095, 0.24 * 0.045),
+        ),
     ];
     for (c1, c2, down, (big, small)) in cases {
         for pose in poses() {
@@ -228,7 +270,10 @@ fn fig2c_two_and_two_the_larger_quadrilateral_goes_down() {
                 panic!("{:?}", d.case)
             };
             let (hi, lo) = (areas[0].max(areas[1]), areas[0].min(areas[1]));
-            assert!((hi - big).abs() < 1e-12 && (lo - small).abs() < 1e-12, "{areas:?}");
+            assert!(
+                (hi - big).abs() < 1e-12 && (lo - small).abs() < 1e-12,
+                "{areas:?}"
+            );
             assert_eq!(d.extremes, ExtremeSet::of(&down), "{c1:?} {c2:?}");
         }
     }
@@ -272,8 +317,9 @@ fn eq18_19_side_sign_matches_the_cross_product() {
 #[test]
 fn one_contact_function_on_a_rotated_sole_polygon() {
     // The heuristic only sees sole-frame points: a non-rectangular convex sole works too.
-    let sole = SoleGeometry::from_extremes([p(-0.1, -0.05), p(0.12, -0.07), p(0.12, 0.07), p(-0.1, 0.05)])
-        .unwrap();
+    let sole =
+        SoleGeometry::from_extremes([p(-0.1, -0.05), p(0.12, -0.07), p(0.12, 0.07), p(-0.1, 0.05)])
+            .unwrap();
     let d = one_contact(sole.extremes(), p(-0.09, 0.0));
     assert_eq!(d.extremes, ExtremeSet::of(&[1, 2]));
 }
@@ -284,11 +330,17 @@ fn one_contact_function_on_a_rotated_sole_polygon() {
 fn collinear_contacts_count_as_two() {
     for pose in poses() {
         // Exactly collinear, along the toe edge.
-        let r = reduce(&pose, &[(0.12, -0.07), (0.12, -0.02), (0.12, 0.03), (0.12, 0.07)]);
+        let r = reduce(
+            &pose,
+            &[(0.12, -0.07), (0.12, -0.02), (0.12, 0.03), (0.12, 0.07)],
+        );
         assert_eq!(r.count(), ContactCount::Two);
         assert_eq!(vertex_set(&r), mm(&[(120, -70), (120, 70)]));
         // Nearly collinear (1 mm off the line, under the 3 mm tolerance).
-        let r = reduce(&pose, &[(-0.1, -0.05), (0.0, 0.001), (0.1, 0.05), (0.05, 0.024)]);
+        let r = reduce(
+            &pose,
+            &[(-0.1, -0.05), (0.0, 0.001), (0.1, 0.05), (0.05, 0.024)],
+        );
         assert_eq!(r.count(), ContactCount::Two);
         assert_eq!(vertex_set(&r), mm(&[(-100, -50), (100, 50)]));
         // 5 mm off the line: a real (thin) triangle.
@@ -311,7 +363,12 @@ fn duplicate_contacts_merge() {
         // Two clusters: two contacts.
         let r = reduce(
             &pose,
-            &[(0.05, 0.01), (0.052, 0.011), (-0.05, -0.01), (-0.051, -0.012)],
+            &[
+                (0.05, 0.01),
+                (0.052, 0.011),
+                (-0.05, -0.01),
+                (-0.051, -0.012),
+            ],
         );
         assert_eq!(r.count(), ContactCount::Two);
     }

@@ -5,8 +5,8 @@ mod common;
 
 use common::{Bench, KnownTerrain, Terrain, run};
 use foot_compliance::{
-    ComplianceError, ContactCase, ContactObservation, Fallback, FlatGround, FootLanding,
-    ExtremeSet, Footprint, GroundModel, GroundSample, LandingEvent, LandingPhase, LandingSettings,
+    ComplianceError, ContactCase, ContactObservation, ExtremeSet, Fallback, FlatGround,
+    FootLanding, Footprint, GroundModel, GroundSample, LandingEvent, LandingPhase, LandingSettings,
     PlanReason, SoleGeometry, SwingCommand, TouchdownEvent, flat_pose,
 };
 use nalgebra::{Point3, UnitQuaternion, Vector3};
@@ -110,7 +110,10 @@ fn flat_ground_lands_at_once_on_four_corners() {
     assert_eq!(td.fallback, None);
     // Landed on the footprint, near the planned time, flat.
     let p = td.landed_pose.translation.vector;
-    assert!((p.x - STEP.x).abs() < 2e-3 && p.y.abs() < 1e-6 && p.z.abs() < 2e-4, "{p:?}");
+    assert!(
+        (p.x - STEP.x).abs() < 2e-3 && p.y.abs() < 1e-6 && p.z.abs() < 2e-4,
+        "{p:?}"
+    );
     assert!((td.time - STEP.touchdown_time).abs() < 0.02, "{}", td.time);
     // Phase 1 rose to the step height.
     assert!((rec.max_z - 0.05).abs() < 0.01, "apex {}", rec.max_z);
@@ -180,7 +183,10 @@ fn stone_under_the_heel_rotates_forward_onto_the_toes() {
     // Landed on the stone and the toes: heel up by the stone's height.
     let toe = td.landed_pose * Point3::new(0.12, 0.0, 0.0);
     let heel = td.landed_pose * Point3::new(cx, cy, 0.0);
-    assert!(toe.z.abs() < 5e-4 && (heel.z - 0.015).abs() < 5e-4, "{toe:?} {heel:?}");
+    assert!(
+        toe.z.abs() < 5e-4 && (heel.z - 0.015).abs() < 5e-4,
+        "{toe:?} {heel:?}"
+    );
     assert!(td.first_contact_time < td.time);
     assert_eq!(f.plan().contacts.len(), td.support_polygon.len());
 }
@@ -212,12 +218,18 @@ fn step_edge_two_contacts_rotate_forward_down_the_step() {
     // Sides: φ > 0 is the toe side here (L points from +y to −y end... either way the toe
     // quadrilateral is 0.14 × 0.16 and the heel one 0.14 × 0.08).
     let (big, small) = (areas[0].max(areas[1]), areas[0].min(areas[1]));
-    assert!((big - 0.14 * 0.16).abs() < 1e-9 && (small - 0.14 * 0.08).abs() < 1e-9, "{areas:?}");
+    assert!(
+        (big - 0.14 * 0.16).abs() < 1e-9 && (small - 0.14 * 0.08).abs() < 1e-9,
+        "{areas:?}"
+    );
     assert_eq!(rec.changes[0].1, vec![1, 2]);
     // Toes on the lower level, the edge line on the upper one.
     let toe = td.landed_pose * Point3::new(0.12, 0.0, 0.0);
     let edge = td.landed_pose * Point3::new(-0.04, 0.0, 0.0);
-    assert!((toe.z + 0.03).abs() < 5e-4 && edge.z.abs() < 5e-4, "{toe:?} {edge:?}");
+    assert!(
+        (toe.z + 0.03).abs() < 5e-4 && edge.z.abs() < 5e-4,
+        "{toe:?} {edge:?}"
+    );
     assert_eq!(
         compress(&rec.reasons),
         [
@@ -279,7 +291,9 @@ fn no_contact_at_touchdown_descends_slowly_then_lands() {
 fn no_contact_within_the_limit_aborts_and_holds() {
     let mut bench = Bench::new(Terrain::Flat(-0.2), flat_pose(0.0, 0.0, 0.0, 0.0));
     let (f, rec) = land(&mut bench, &FlatGround::new(0.0), 6000);
-    assert!(matches!(rec.aborted, Some(Fallback::NoContactWithinLimit { limit_z }) if (limit_z + 0.04).abs() < 1e-12));
+    assert!(
+        matches!(rec.aborted, Some(Fallback::NoContactWithinLimit { limit_z }) if (limit_z + 0.04).abs() < 1e-12)
+    );
     assert_eq!(f.phase(), LandingPhase::Aborted);
     assert!(matches!(f.plan().swing, SwingCommand::Hold(_)));
     assert!(rec.touchdown.is_none());
@@ -291,7 +305,8 @@ fn contact_above_the_step_height_aborts() {
     let mut f = foot();
     f.schedule_step(STEP).unwrap();
     let g = FlatGround::new(0.0);
-    f.update(0.0, &flat_pose(0.0, 0.0, 0.0, 0.0), &[], &g).unwrap();
+    f.update(0.0, &flat_pose(0.0, 0.0, 0.0, 0.0), &[], &g)
+        .unwrap();
     let pose = flat_pose(0.1, 0.0, 0.06, 0.0);
     let c = ContactObservation::new(Point3::new(0.15, 0.0, 0.06), Vector3::new(0.0, 0.0, 5.0));
     let plan = f.update(0.3, &pose, &[c], &g).unwrap();
@@ -305,10 +320,14 @@ fn contact_above_the_step_height_aborts() {
     // A contact below the limit at the same moment would have been a first contact.
     let mut f = foot();
     f.schedule_step(STEP).unwrap();
-    f.update(0.0, &flat_pose(0.0, 0.0, 0.0, 0.0), &[], &g).unwrap();
+    f.update(0.0, &flat_pose(0.0, 0.0, 0.0, 0.0), &[], &g)
+        .unwrap();
     let pose = flat_pose(0.1, 0.0, 0.04, 0.0);
     let c = ContactObservation::new(Point3::new(0.15, 0.0, 0.04), Vector3::new(0.0, 0.0, 5.0));
-    assert_eq!(f.update(0.3, &pose, &[c], &g).unwrap().phase, LandingPhase::Complying);
+    assert_eq!(
+        f.update(0.3, &pose, &[c], &g).unwrap().phase,
+        LandingPhase::Complying
+    );
 }
 
 #[test]
@@ -319,8 +338,14 @@ fn lift_off_grace_ignores_the_old_support() {
     let pose = flat_pose(0.0, 0.0, 0.0, 0.0);
     let c = ContactObservation::new(Point3::new(0.1, 0.0, 0.0), Vector3::new(0.0, 0.0, 5.0));
     f.update(0.0, &pose, &[c], &g).unwrap();
-    assert_eq!(f.update(0.01, &pose, &[c], &g).unwrap().phase, LandingPhase::SwingToMidpoint);
-    assert_eq!(f.update(0.03, &pose, &[c], &g).unwrap().phase, LandingPhase::Complying);
+    assert_eq!(
+        f.update(0.01, &pose, &[c], &g).unwrap().phase,
+        LandingPhase::SwingToMidpoint
+    );
+    assert_eq!(
+        f.update(0.03, &pose, &[c], &g).unwrap().phase,
+        LandingPhase::Complying
+    );
 }
 
 #[test]
@@ -346,7 +371,10 @@ fn toe_stubbing_a_step_up_lowers_the_heel() {
     assert!((td.zmp_margin - 0.07).abs() < 1e-9);
     let heel = td.landed_pose * Point3::new(-0.12, 0.0, 0.0);
     let toe = td.landed_pose * Point3::new(0.12, 0.0, 0.0);
-    assert!(heel.z.abs() < 1e-4 && (toe.z - 0.02).abs() < 5e-4, "{heel:?} {toe:?}");
+    assert!(
+        heel.z.abs() < 1e-4 && (toe.z - 0.02).abs() < 5e-4,
+        "{heel:?} {toe:?}"
+    );
 }
 
 #[test]
@@ -356,10 +384,17 @@ fn a_polygon_too_small_for_the_zmp_margin_is_reported() {
     let mut f = foot();
     f.schedule_step(STEP).unwrap();
     let g = FlatGround::new(0.0);
-    f.update(0.0, &flat_pose(0.0, 0.0, 0.0, 0.0), &[], &g).unwrap();
+    f.update(0.0, &flat_pose(0.0, 0.0, 0.0, 0.0), &[], &g)
+        .unwrap();
     let pose = flat_pose(0.25, 0.0, 0.01, 0.0);
     let force = Vector3::new(0.0, 0.0, 20.0);
-    let pts = [(0.10, -0.07), (0.12, -0.07), (0.12, 0.07), (0.10, 0.07), (0.11, 0.0)];
+    let pts = [
+        (0.10, -0.07),
+        (0.12, -0.07),
+        (0.12, 0.07),
+        (0.10, 0.07),
+        (0.11, 0.0),
+    ];
     let obs: Vec<ContactObservation> = pts
         .iter()
         .map(|&(x, y)| ContactObservation::new(pose * Point3::new(x, y, 0.0), force))
@@ -370,7 +405,10 @@ fn a_polygon_too_small_for_the_zmp_margin_is_reported() {
     let Some(Fallback::SupportTooSmall { margin, required }) = td.fallback else {
         panic!("{:?}", td.fallback)
     };
-    assert!((margin + 0.10).abs() < 1e-12 && required == 0.01, "{margin}");
+    assert!(
+        (margin + 0.10).abs() < 1e-12 && required == 0.01,
+        "{margin}"
+    );
     assert_eq!(plan.contacts.len(), 4);
     assert!(plan.extreme_tasks.is_empty());
     assert_eq!(plan.phase, LandingPhase::Stance);
@@ -391,10 +429,14 @@ impl GroundModel for Unsure {
 fn unsure_ground_model_falls_back_to_flat_ground() {
     let mut f = foot();
     f.schedule_step(STEP).unwrap();
-    let plan = f.update(0.0, &flat_pose(0.0, 0.0, 0.01, 0.0), &[], &Unsure).unwrap();
+    let plan = f
+        .update(0.0, &flat_pose(0.0, 0.0, 0.01, 0.0), &[], &Unsure)
+        .unwrap();
     let sp = plan.swing_plan.unwrap();
     assert_eq!(sp.target_height, 0.01);
-    assert!(matches!(plan.fallback, Some(Fallback::GroundNotTrusted { confidence }) if (confidence - 0.1).abs() < 1e-12));
+    assert!(
+        matches!(plan.fallback, Some(Fallback::GroundNotTrusted { confidence }) if (confidence - 0.1).abs() < 1e-12)
+    );
 }
 
 #[test]
@@ -404,21 +446,32 @@ fn swing_phases_follow_the_footprint_and_its_updates() {
     let start = flat_pose(0.0, 0.0, 0.0, 0.0);
     f.schedule_step(Footprint { yaw: 0.4, ..STEP }).unwrap();
     let plan = f.update(0.0, &start, &[], &g).unwrap();
-    let SwingCommand::Track(p1) = plan.swing else { panic!() };
+    let SwingCommand::Track(p1) = plan.swing else {
+        panic!()
+    };
     let v = p1.end_pose.translation.vector;
     assert!((v.x - 0.125).abs() < 1e-12 && v.y == 0.0 && (v.z - 0.07).abs() < 1e-12);
     assert!((p1.end_time - 0.4).abs() < 1e-12);
     assert!((p1.end_pose.rotation.euler_angles().2 - 0.2).abs() < 1e-12);
     assert!((p1.end_linear_velocity.x - 0.25 / 0.8).abs() < 1e-12);
     let plan = f.update(0.5, &start, &[], &g).unwrap();
-    let SwingCommand::Track(p2) = plan.swing else { panic!() };
+    let SwingCommand::Track(p2) = plan.swing else {
+        panic!()
+    };
     let v = p2.end_pose.translation.vector;
     assert!((v.x - 0.25).abs() < 1e-12 && (v.z - 0.02).abs() < 1e-12);
     assert!((p2.end_linear_velocity.z + 0.02).abs() < 1e-12 && p2.end_time == 0.8);
     // walk-mpc moves the footprint: phase 2 follows at the next tick.
-    f.schedule_step(Footprint { x: 0.3, y: 0.05, ..STEP }).unwrap();
+    f.schedule_step(Footprint {
+        x: 0.3,
+        y: 0.05,
+        ..STEP
+    })
+    .unwrap();
     let plan = f.update(0.501, &start, &[], &g).unwrap();
-    let SwingCommand::Track(p2) = plan.swing else { panic!() };
+    let SwingCommand::Track(p2) = plan.swing else {
+        panic!()
+    };
     assert!((p2.end_pose.translation.vector.x - 0.3).abs() < 1e-12);
     assert!((p2.end_pose.translation.vector.y - 0.05).abs() < 1e-12);
 }
@@ -428,8 +481,20 @@ fn stance_contacts_and_names() {
     let f = foot();
     let plan = f.plan();
     assert_eq!(plan.contacts_added.len(), 4);
-    let names: Vec<&str> = plan.contacts.iter().map(|c| plan.contact_name(c.id)).collect();
-    assert_eq!(names, ["right_sole/c0", "right_sole/c1", "right_sole/c2", "right_sole/c3"]);
+    let names: Vec<&str> = plan
+        .contacts
+        .iter()
+        .map(|c| plan.contact_name(c.id))
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "right_sole/c0",
+            "right_sole/c1",
+            "right_sole/c2",
+            "right_sole/c3"
+        ]
+    );
     assert_eq!(plan.extreme_task_name(3), "right_sole/e3");
 }
 
@@ -447,15 +512,24 @@ fn bad_inputs_are_typed_errors() {
     };
     assert!(matches!(
         FootLanding::new("f", sole, bad, &pose),
-        Err(ComplianceError::InvalidSetting { name: "max_descent_speed", .. })
+        Err(ComplianceError::InvalidSetting {
+            name: "max_descent_speed",
+            ..
+        })
     ));
     let mut f = foot();
     assert!(matches!(
-        f.schedule_step(Footprint { touchdown_time: -1.0, ..STEP }),
+        f.schedule_step(Footprint {
+            touchdown_time: -1.0,
+            ..STEP
+        }),
         Err(ComplianceError::InvalidFootprint { .. })
     ));
     assert!(matches!(
-        f.schedule_step(Footprint { x: f64::NAN, ..STEP }),
+        f.schedule_step(Footprint {
+            x: f64::NAN,
+            ..STEP
+        }),
         Err(ComplianceError::NonFinite { .. })
     ));
     let g = FlatGround::new(0.0);
@@ -473,6 +547,8 @@ fn bad_inputs_are_typed_errors() {
     let c = ContactObservation::new(Point3::new(f64::NAN, 0.0, 0.0), Vector3::z());
     assert!(matches!(
         f.update(0.1, &pose, &[c], &g),
-        Err(ComplianceError::NonFinite { what: "contact observation" })
+        Err(ComplianceError::NonFinite {
+            what: "contact observation"
+        })
     ));
 }

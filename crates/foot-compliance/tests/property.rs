@@ -15,7 +15,14 @@ use proptest::prelude::*;
 const TOL: f64 = 0.003;
 
 fn pose_strategy() -> impl Strategy<Value = Isometry3<f64>> {
-    (-2.0..2.0f64, -2.0..2.0f64, -0.5..0.5f64, -0.35..0.35f64, -0.35..0.35f64, -3.2..3.2f64)
+    (
+        -2.0..2.0f64,
+        -2.0..2.0f64,
+        -0.5..0.5f64,
+        -0.35..0.35f64,
+        -0.35..0.35f64,
+        -3.2..3.2f64,
+    )
         .prop_map(|(x, y, z, r, p, yaw)| {
             Isometry3::from_parts(
                 Translation3::new(x, y, z),
@@ -114,7 +121,7 @@ proptest! {
         for q in v {
             prop_assert!(pts.iter().any(|p| (p - q).norm() < 1e-9));
         }
-        if n >= 3 && n < foot_compliance::MAX_SUPPORT {
+        if (3..foot_compliance::MAX_SUPPORT).contains(&n) {
             // Every input is inside the hull (up to the merge tolerance), and the area is
             // the hull area of all the inputs when nothing had to be merged or thinned.
             for p in &pts {

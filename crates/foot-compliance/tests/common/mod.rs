@@ -4,11 +4,11 @@
 //! reporting as contacts the sole sample points that touch it. Allocation-free per tick.
 #![allow(dead_code)]
 
+use foot_compliance::geometry::convex_hull_in_place;
 use foot_compliance::{
     CompliancePlan, ContactObservation, FootLanding, GroundModel, GroundSample, SwingCommand,
     SwingTarget,
 };
-use foot_compliance::geometry::convex_hull_in_place;
 use nalgebra::{Isometry3, Point2, Point3, Translation3, Unit, UnitQuaternion, Vector3};
 
 pub const DT: f64 = 0.001;
@@ -18,7 +18,11 @@ pub const DT: f64 = 0.001;
 pub enum Terrain {
     Flat(f64),
     /// z = `near` for x <= `x_edge`, `far` beyond.
-    Step { x_edge: f64, near: f64, far: f64 },
+    Step {
+        x_edge: f64,
+        near: f64,
+        far: f64,
+    },
 }
 
 impl Terrain {
@@ -102,9 +106,13 @@ impl Bench {
             let n = self.pose.rotation * Vector3::z();
             let o = self.pose.translation.vector;
             let z_sole = o.z - (n.x * (st.x - o.x) + n.y * (st.y - o.y)) / n.z;
-            let local = self.pose.inverse_transform_point(&Point3::new(st.x, st.y, z_sole));
-            if local.x.abs() <= self.half.0 && local.y.abs() <= self.half.1 && z_sole <= st.z + 1e-6 {
-                self.observed.push(ContactObservation::new(Point3::new(st.x, st.y, z_sole), f));
+            let local = self
+                .pose
+                .inverse_transform_point(&Point3::new(st.x, st.y, z_sole));
+            if local.x.abs() <= self.half.0 && local.y.abs() <= self.half.1 && z_sole <= st.z + 1e-6
+            {
+                self.observed
+                    .push(ContactObservation::new(Point3::new(st.x, st.y, z_sole), f));
             }
         }
         &self.observed
@@ -147,7 +155,11 @@ impl Bench {
         self.last_acc = acc;
         self.velocity += acc * DT;
         let p = x0 + self.velocity * DT;
-        let q = if tilt { t.end_pose.rotation * self.tilt } else { t.end_pose.rotation };
+        let q = if tilt {
+            t.end_pose.rotation * self.tilt
+        } else {
+            t.end_pose.rotation
+        };
         self.pose = Isometry3::from_parts(Translation3::from(p), q);
     }
 
@@ -221,7 +233,10 @@ impl Vec3Buf {
         }
         let k = convex_hull_in_place(&mut pts[..cs.len()], &mut scratch);
         let to_world = |p: Point2<f64>| (pose * Point3::new(p.x, p.y, 0.0)).coords;
-        let mut out = Self { p: [Vector3::zeros(); 2], n: 1 };
+        let mut out = Self {
+            p: [Vector3::zeros(); 2],
+            n: 1,
+        };
         out.p[0] = to_world(pts[0]);
         if k == 2 {
             out.p[1] = to_world(pts[1]);
