@@ -96,6 +96,8 @@ pub struct Data {
     /// World-frame motion subspaces of all joints (6 × nv): column k is the spatial velocity,
     /// at the world origin, that a unit velocity of dof k gives its body.
     pub j: DMatrix<f64>,
+    /// The columns of `j` as spatial motions.
+    pub o_s: Vec<Motion>,
     /// Joint-space inertia matrix A (symmetric, armature on the diagonal).
     pub mass_matrix: DMatrix<f64>,
     /// Nonlinear effects b (Coriolis, centrifugal, gravity).
@@ -126,7 +128,7 @@ pub struct Data {
     pub(crate) ff_tau: nalgebra::Vector6<f64>,
     pub(crate) v_j: Vec<Motion>,
     // Tree-sparse LTDL factor of A: `chol_l` holds L (unit lower, nonzeros only at ancestors).
-    pub(crate) chol_l: DMatrix<f64>,
+    pub(crate) chol_l: Vec<f64>,
     pub(crate) chol_d: DVector<f64>,
     pub(crate) chol_sqrt_d: DVector<f64>,
     pub(crate) chol_ready: bool,
@@ -148,6 +150,7 @@ impl Data {
             o_m_f: vec![Se3::identity(); nf],
             o_ycrb: vec![Inertia::zero(); nj],
             j: DMatrix::zeros(6, nv),
+            o_s: vec![Motion::zero(); nv],
             mass_matrix: DMatrix::zeros(nv, nv),
             nle: DVector::zeros(nv),
             tau: DVector::zeros(nv),
@@ -167,7 +170,7 @@ impl Data {
             ff_dinv: Matrix6::zeros(),
             ff_tau: nalgebra::Vector6::zeros(),
             v_j: vec![Motion::zero(); nj],
-            chol_l: DMatrix::zeros(nv, nv),
+            chol_l: vec![0.0; nv * nv],
             chol_d: DVector::zeros(nv),
             chol_sqrt_d: DVector::zeros(nv),
             chol_ready: false,

@@ -1,3 +1,7 @@
+#![doc = include_str!("../README.md")]
+//!
+//! ---
+//!
 //! Rigid-body dynamics for humanoid robots, loaded from URDF: the role Pinocchio plays in
 //! the rough-walk stack, with Pinocchio's conventions so results compare number for number.
 //!

@@ -14,14 +14,12 @@ use crate::model::Model;
 /// Factorises `data.mass_matrix` in place of the factor buffers.
 pub fn decompose(model: &Model, data: &mut Data) -> Result<(), DynamicsError> {
     let nv = model.nv;
+    // Row-major lower triangle: h[k * nv + i] = H(k, i) for i ≤ k.
     let h = &mut data.chol_l;
-    for c in 0..nv {
-        for r in c..nv {
-            h[(r, c)] = data.mass_matrix[(r, c)];
-        }
-    }
+    let m = data.mass_matrix.as_slice(); // column-major; A is symmetric
+    h.copy_from_slice(m);
     for k in (0..nv).rev() {
-        let dk = h[(k, k)];
+        let dk = h[k * nv + k];
         if !(dk > 0.0 && dk.is_finite()) {
             data.chol_ready = false;
             return Err(DynamicsError::NonFinite {
@@ -31,19 +29,19 @@ pub fn decompose(model: &Model, data: &mut Data) -> Result<(), DynamicsError> {
         }
         let mut i = model.dof_parent[k];
         while let Some(ii) = i {
-            let a = h[(k, ii)] / dk;
+            let a = h[k * nv + ii] / dk;
             let mut j = Some(ii);
             while let Some(jj) = j {
-                h[(ii, jj)] -= a * h[(k, jj)];
+                h[ii * nv + jj] -= a * h[k * nv + jj];
                 j = model.dof_parent[jj];
             }
-            h[(k, ii)] = a;
+            h[k * nv + ii] = a;
             i = model.dof_parent[ii];
         }
     }
     for k in 0..nv {
-        data.chol_d[k] = h[(k, k)];
-        data.chol_sqrt_d[k] = h[(k, k)].sqrt();
+        data.chol_d[k] = h[k * nv + k];
+        data.chol_sqrt_d[k] = h[k * nv + k].sqrt();
     }
     data.chol_ready = true;
     Ok(())
@@ -67,12 +65,12 @@ fn ready(model: &Model, data: &Data, x: &[f64]) -> Result<(), DynamicsError> {
 }
 
 /// x ← L⁻¹ x.
-fn l_inv(model: &Model, l: &DMatrix<f64>, x: &mut [f64]) {
+fn l_inv(model: &Model, l: &[f64], x: &mut [f64]) {
     for k in 0..model.nv {
         let mut s = x[k];
         let mut i = model.dof_parent[k];
         while let Some(ii) = i {
-            s -= l[(k, ii)] * x[ii];
+            s -= l[k * model.nv + ii] * x[ii];
             i = model.dof_parent[ii];
         }
         x[k] = s;
@@ -80,24 +78,24 @@ fn l_inv(model: &Model, l: &DMatrix<f64>, x: &mut [f64]) {
 }
 
 /// x ← L⁻ᵀ x.
-fn lt_inv(model: &Model, l: &DMatrix<f64>, x: &mut [f64]) {
+fn lt_inv(model: &Model, l: &[f64], x: &mut [f64]) {
     for k in (0..model.nv).rev() {
         let xk = x[k];
         let mut i = model.dof_parent[k];
         while let Some(ii) = i {
-            x[ii] -= l[(k, ii)] * xk;
+            x[ii] -= l[k * model.nv + ii] * xk;
             i = model.dof_parent[ii];
         }
     }
 }
 
 /// x ← L x.
-fn l_mul(model: &Model, l: &DMatrix<f64>, x: &mut [f64]) {
+fn l_mul(model: &Model, l: &[f64], x: &mut [f64]) {
     for k in (0..model.nv).rev() {
         let mut s = x[k];
         let mut i = model.dof_parent[k];
         while let Some(ii) = i {
-            s += l[(k, ii)] * x[ii];
+            s += l[k * model.nv + ii] * x[ii];
             i = model.dof_parent[ii];
         }
         x[k] = s;
@@ -105,12 +103,12 @@ fn l_mul(model: &Model, l: &DMatrix<f64>, x: &mut [f64]) {
 }
 
 /// x ← Lᵀ x.
-fn lt_mul(model: &Model, l: &DMatrix<f64>, x: &mut [f64]) {
+fn lt_mul(model: &Model, l: &[f64], x: &mut [f64]) {
     for k in 0..model.nv {
         let xk = x[k];
         let mut i = model.dof_parent[k];
         while let Some(ii) = i {
-            x[ii] += l[(k, ii)] * xk;
+            x[ii] += l[k * model.nv + ii] * xk;
             i = model.dof_parent[ii];
         }
     }
@@ -194,7 +192,7 @@ pub fn compute_b(model: &Model, data: &Data, out: &mut DMatrix<f64>) -> Result<(
                 if ii < c {
                     break;
                 }
-                s -= data.chol_l[(k, ii)] * out[(ii, c)];
+                s -= data.chol_l[k * model.nv + ii] * out[(ii, c)];
                 i = model.dof_parent[ii];
             }
             out[(k, c)] = s;

@@ -48,9 +48,8 @@ pub(crate) fn com_jacobian_from_crba(model: &Model, data: &mut Data) {
         let iv = model.idx_v[j];
         let y = &data.o_ycrb[j];
         for c in iv..iv + kind.nv() {
-            let lin = Vector3::new(data.j[(0, c)], data.j[(1, c)], data.j[(2, c)]);
-            let ang = Vector3::new(data.j[(3, c)], data.j[(4, c)], data.j[(5, c)]);
-            let col = (lin * y.mass + ang.cross(&y.first_moment)) / total;
+            let s = &data.o_s[c];
+            let col = (s.linear * y.mass + s.angular.cross(&y.first_moment)) / total;
             data.jcom.set_column(c, &col);
         }
     }

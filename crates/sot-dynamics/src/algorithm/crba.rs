@@ -1,14 +1,13 @@
 //! Composite rigid-body algorithm: the joint-space inertia matrix A(q) (Eq. 1), world-frame
 //! variant (composite inertias summed in the world frame, no per-joint transforms).
 
-use nalgebra::{DMatrix, Vector3};
+use nalgebra::DMatrix;
 
 use super::jacobian::fill_world_jacobian;
 use super::kinematics::forward_kinematics_placements;
 use crate::Data;
 use crate::error::DynamicsError;
 use crate::model::Model;
-use crate::spatial::Motion;
 
 /// Composite inertias of every subtree in the world frame (`data.o_ycrb`; index 0 holds the
 /// whole robot).
@@ -23,14 +22,6 @@ pub(crate) fn composite_inertias(model: &Model, data: &mut Data) {
     }
 }
 
-#[inline]
-fn col(j: &DMatrix<f64>, c: usize) -> Motion {
-    Motion::new(
-        Vector3::new(j[(0, c)], j[(1, c)], j[(2, c)]),
-        Vector3::new(j[(3, c)], j[(4, c)], j[(5, c)]),
-    )
-}
-
 /// CRBA once placements and `data.j` are up to date.
 pub(crate) fn crba_from_placements(model: &Model, data: &mut Data) {
     composite_inertias(model, data);
@@ -40,12 +31,12 @@ pub(crate) fn crba_from_placements(model: &Model, data: &mut Data) {
         let iv = model.idx_v[j];
         let y = data.o_ycrb[j];
         for c in iv..iv + kind.nv() {
-            let f = y.mul_motion(&col(&data.j, c));
+            let f = y.mul_motion(&data.o_s[c]);
             for &s in &model.supports[j] {
                 let sk = model.kinds[s].as_ref().expect("moving joint");
                 let sv = model.idx_v[s];
                 for r in sv..(sv + sk.nv()).min(c + 1) {
-                    let m = col(&data.j, r).dot(&f);
+                    let m = data.o_s[r].dot(&f);
                     data.mass_matrix[(r, c)] = m;
                     data.mass_matrix[(c, r)] = m;
                 }
@@ -55,23 +46,8 @@ pub(crate) fn crba_from_placements(model: &Model, data: &mut Data) {
     for d in 0..nv {
         data.mass_matrix[(d, d)] += model.armature[d];
     }
-    // Entries between dofs on different branches are structurally zero.
-    zero_unrelated(model, &mut data.mass_matrix);
-}
-
-fn zero_unrelated(model: &Model, m: &mut DMatrix<f64>) {
-    // Only needs doing once per Data in principle; cheap relative to the rest (nv² compares).
-    let nv = model.nv;
-    for c in 0..nv {
-        let jc = model.dof_joint[c];
-        for r in 0..c {
-            let jr = model.dof_joint[r];
-            if !model.is_ancestor(jr, jc) {
-                m[(r, c)] = 0.0;
-                m[(c, r)] = 0.0;
-            }
-        }
-    }
+    // Entries between dofs on different branches are structurally zero: they are never
+    // written, and `Data::new` zeroes them.
 }
 
 /// The joint-space inertia matrix A(q) with armature, in `data.mass_matrix` (full, symmetric).

@@ -1,6 +1,6 @@
 //! Joint and frame Jacobians.
 
-use nalgebra::{DMatrix, Vector3};
+use nalgebra::DMatrix;
 
 use super::ReferenceFrame;
 use super::kinematics::forward_kinematics_placements;
@@ -16,7 +16,11 @@ pub(crate) fn fill_world_jacobian(model: &Model, data: &mut Data) {
         let iv = model.idx_v[j];
         let m = &data.o_m_i[j];
         match kind.axis_motion() {
-            Some(s) => set_col(&mut data.j, iv, &m.act_motion(&s)),
+            Some(s) => {
+                let w = m.act_motion(&s);
+                data.o_s[iv] = w;
+                set_col(&mut data.j, iv, &w);
+            }
             None => {
                 debug_assert!(matches!(kind, JointKind::FreeFlyer));
                 for k in 0..6 {
@@ -26,7 +30,9 @@ pub(crate) fn fill_world_jacobian(model: &Model, data: &mut Data) {
                     } else {
                         e.angular[k - 3] = 1.0;
                     }
-                    set_col(&mut data.j, iv + k, &m.act_motion(&e));
+                    let w = m.act_motion(&e);
+                    data.o_s[iv + k] = w;
+                    set_col(&mut data.j, iv + k, &w);
                 }
             }
         }
@@ -73,6 +79,7 @@ pub fn point_jacobian(
             got: out.shape(),
         });
     }
+    let out = out.as_mut_slice(); // column-major: column c is out[6c..6c + 6]
     out.fill(0.0);
     let o_m_f = data.o_m_i[joint].mul(placement);
     let p = o_m_f.translation;
@@ -81,17 +88,15 @@ pub fn point_jacobian(
         let kind = model.kinds[s].as_ref().expect("moving joint");
         let iv = model.idx_v[s];
         for c in iv..iv + kind.nv() {
-            let lin = Vector3::new(data.j[(0, c)], data.j[(1, c)], data.j[(2, c)]);
-            let ang = Vector3::new(data.j[(3, c)], data.j[(4, c)], data.j[(5, c)]);
+            let (lin, ang) = (data.o_s[c].linear, data.o_s[c].angular);
             let (l, a) = match rf {
                 ReferenceFrame::World => (lin, ang),
                 ReferenceFrame::LocalWorldAligned => (lin + ang.cross(&p), ang),
                 ReferenceFrame::Local => (rt * (lin + ang.cross(&p)), rt * ang),
             };
-            for r in 0..3 {
-                out[(r, c)] = l[r];
-                out[(r + 3, c)] = a[r];
-            }
+            let col = &mut out[6 * c..6 * c + 6];
+            col[..3].copy_from_slice(l.as_slice());
+            col[3..].copy_from_slice(a.as_slice());
         }
     }
     Ok(())

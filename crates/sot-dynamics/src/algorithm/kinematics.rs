@@ -45,6 +45,38 @@ pub(crate) fn joint_transform(kind: &JointKind, q: &[f64]) -> Se3 {
     }
 }
 
+/// `placement * M_J(q)`, with the product specialised for revolute joints about a coordinate
+/// axis (only two columns of the rotation change).
+#[inline]
+pub(crate) fn joint_placement(placement: &Se3, kind: &JointKind, q: &[f64]) -> Se3 {
+    let (axis, c, s) = match kind {
+        JointKind::Revolute { axis } => {
+            let (s, c) = q[0].sin_cos();
+            (axis, c, s)
+        }
+        JointKind::RevoluteUnbounded { axis } => (axis, q[0], q[1]),
+        _ => return placement.mul(&joint_transform(kind, q)),
+    };
+    let k = if axis.x == 1.0 {
+        0
+    } else if axis.y == 1.0 {
+        1
+    } else if axis.z == 1.0 {
+        2
+    } else {
+        return placement.mul(&joint_transform(kind, q));
+    };
+    // R_axis(θ) mixes the two columns other than k: (i, j) cyclic after k.
+    let (i, jj) = ((k + 1) % 3, (k + 2) % 3);
+    let r = &placement.rotation;
+    let ci = r.column(i).into_owned();
+    let cj = r.column(jj).into_owned();
+    let mut rot = *r;
+    rot.set_column(i, &(ci * c + cj * s));
+    rot.set_column(jj, &(cj * c - ci * s));
+    Se3::new(rot, placement.translation)
+}
+
 /// The joint velocity `S q̇` (or `S q̈`) of a joint from its velocity slice.
 #[inline]
 pub(crate) fn joint_motion(kind: &JointKind, v: &[f64]) -> Motion {
@@ -80,8 +112,7 @@ pub(crate) fn forward_pass(
         let kind = model.kinds[j].as_ref().expect("moving joint");
         let (iq, iv) = (model.idx_q[j], model.idx_v[j]);
         let p = model.parents[j];
-        let mj = joint_transform(kind, &q[iq..iq + kind.nq()]);
-        let li = model.placements[j].mul(&mj);
+        let li = joint_placement(&model.placements[j], kind, &q[iq..iq + kind.nq()]);
         data.o_m_i[j] = data.o_m_i[p].mul(&li);
         data.li_m_i[j] = li;
         if let Some(v) = v {
