@@ -1,1 +1,91 @@
-fn main() {}
+//! Benchmarks of issue 3: (a) the TSID solver-test shape, (b) a 4-level inverse-dynamics-shaped
+//! problem, cold and warm, (c) 100 consecutive slowly changing (b) problems warm-started; the
+//! clarabel cascade on the same data; and the dense-kernel choice (our HCOD vs nalgebra).
+
+#[path = "../tests/common/mod.rs"]
+#[allow(dead_code)]
+mod common;
+mod problems;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use sot_hqp::solver::{Level, Settings, Workspace};
+use std::hint::black_box;
+
+fn bench_problem(c: &mut Criterion, name: &str, levels: &[Level]) {
+    let n = levels[0].n_vars();
+    let settings = Settings::default();
+    let mut ws = Workspace::new(n, &problems::capacities(levels));
+    let mut g = c.benchmark_group(name);
+    g.bench_function("sot-hqp cold", |b| {
+        b.iter(|| {
+            ws.reset_warm_start();
+            black_box(ws.solve(black_box(levels), &settings).unwrap().iterations)
+        })
+    });
+    g.bench_function("sot-hqp warm (same data)", |b| {
+        b.iter(|| black_box(ws.solve(black_box(levels), &settings).unwrap().iterations))
+    });
+    g.sample_size(10);
+    g.bench_function("clarabel cascade", |b| {
+        b.iter(|| black_box(common::clarabel_cascade(black_box(levels), 1e-9)))
+    });
+    g.finish();
+}
+
+fn benches(c: &mut Criterion) {
+    bench_problem(c, "a_tsid_shape", &problems::tsid_shape(1));
+    bench_problem(c, "b_inverse_dynamics", &problems::inverse_dynamics(2, 0.0));
+
+    // (c): 100 consecutive problems (t = 0, 0.01, ...), solved in order with warm start; the
+    // figure is per sequence (divide by 100 for one solve).
+    let seq: Vec<Vec<Level>> = (0..100)
+        .map(|s| problems::inverse_dynamics(2, 0.01 * s as f64))
+        .collect();
+    let settings = Settings::default();
+    let mut ws = Workspace::new(problems::NVAR, &problems::capacities(&seq[0]));
+    let mut g = c.benchmark_group("c_sequence_100");
+    g.bench_function("sot-hqp warm", |b| {
+        b.iter(|| {
+            let mut it = 0;
+            for levels in &seq {
+                it += ws.solve(black_box(levels), &settings).unwrap().iterations;
+            }
+            black_box(it)
+        })
+    });
+    g.bench_function("sot-hqp cold", |b| {
+        let cold = Settings::default().warm_start(false);
+        b.iter(|| {
+            let mut it = 0;
+            for levels in &seq {
+                it += ws.solve(black_box(levels), &cold).unwrap().iterations;
+            }
+            black_box(it)
+        })
+    });
+    g.finish();
+
+    // Dense kernel choice: the 60 hard equalities of (b) alone (one row-pivoted LQ of 60 × 90
+    // plus the triangular solve) against nalgebra's column-pivoted QR of the same 90 × 60 matrix.
+    let b = problems::inverse_dynamics(2, 0.0);
+    let hard = &b[..1];
+    let mut ws = Workspace::new(problems::NVAR, &problems::capacities(hard));
+    let at = nalgebra::DMatrix::from_fn(problems::NVAR, hard[0].rows(), |i, j| hard[0].row(j)[i]);
+    let mut g = c.benchmark_group("kernel_60x90");
+    g.bench_function("sot-hqp HCOD solve", |bch| {
+        bch.iter(|| {
+            ws.reset_warm_start();
+            black_box(ws.solve(black_box(hard), &settings).unwrap().iterations)
+        })
+    });
+    g.bench_function("nalgebra col_piv_qr", |bch| {
+        bch.iter(|| black_box(black_box(at.clone()).col_piv_qr()))
+    });
+    g.bench_function("nalgebra qr", |bch| {
+        bch.iter(|| black_box(black_box(at.clone()).qr()))
+    });
+    g.finish();
+}
+
+criterion_group!(hqp, benches);
+criterion_main!(hqp);

@@ -1,5 +1,6 @@
 //! The control loop allocates nothing after setup: a counting global allocator around many
 //! cycles of both formulations, with references, force ramps and targets changing.
+#![cfg(feature = "stack")]
 
 mod stack_common;
 
@@ -48,7 +49,13 @@ fn control_cycles_allocate_nothing() {
     assert!(ALLOCS.load(Ordering::Relaxed) > 0 && probe.len() == 16);
     for f in [Formulation::Condensed, Formulation::Full] {
         for (support, swing) in [(&FEET[..], None), (&["l_sole"][..], Some("r_sole"))] {
-            let mut sot = walking_stack(&q, StackSettings::default().formulation(f), support, swing, Vector3::zeros());
+            let mut sot = walking_stack(
+                &q,
+                StackSettings::default().formulation(f),
+                support,
+                swing,
+                Vector3::zeros(),
+            );
             sot.compute(0.0, &q, &v).unwrap();
             let c0 = sot.data().com;
             ALLOCS.store(0, Ordering::Relaxed);
@@ -56,10 +63,17 @@ fn control_cycles_allocate_nothing() {
             for i in 1..200 {
                 let t = i as f64 * 1e-3;
                 let com = sot.task_mut::<ComTask>("com").unwrap();
-                com.set_reference(c0 + Vector3::new(0.01 * t, 0.0, 0.0), Vector3::new(0.01, 0.0, 0.0), Vector3::zeros())
-                    .unwrap();
+                com.set_reference(
+                    c0 + Vector3::new(0.01 * t, 0.0, 0.0),
+                    Vector3::new(0.01, 0.0, 0.0),
+                    Vector3::zeros(),
+                )
+                .unwrap();
                 if i == 100 {
-                    sot.contact_mut("l_sole_c1").unwrap().ramp_max_normal_force(t, 0.05, 0.0).unwrap();
+                    sot.contact_mut("l_sole_c1")
+                        .unwrap()
+                        .ramp_max_normal_force(t, 0.05, 0.0)
+                        .unwrap();
                 }
                 let out = sot.compute(t, &q, &v).unwrap();
                 assert!(out.tau.iter().all(|x| x.is_finite()));

@@ -1,6 +1,7 @@
 //! Physical guarantees of the stack's output on HRP-2: dynamics (1) via RNEA, zero contact
 //! acceleration (3) with the classical drift, f⊥ ≥ 0 and friction (4), force ramps, and the
 //! agreement of the full and condensed formulations.
+#![cfg(feature = "stack")]
 
 mod stack_common;
 
@@ -26,7 +27,13 @@ fn dynamics_hold_to_1e_8_in_both_formulations() {
         for f in [Formulation::Full, Formulation::Condensed] {
             let support: &[&str] = if trial % 2 == 0 { &FEET } else { &["l_sole"] };
             let swing = (trial % 2 == 1).then_some("r_sole");
-            let mut sot = walking_stack(&q, settings(f), support, swing, Vector3::new(0.02, -0.01, 0.0));
+            let mut sot = walking_stack(
+                &q,
+                settings(f),
+                support,
+                swing,
+                Vector3::new(0.02, -0.01, 0.0),
+            );
             let out = sot.compute(0.0, &q, &v).unwrap();
             assert_eq!(out.status, Status::Optimal, "{f:?} trial {trial}");
             let res = dynamics_residual(&sot, &q, &v);
@@ -49,8 +56,11 @@ fn contact_points_have_zero_classical_acceleration() {
         for f in [Formulation::Full, Formulation::Condensed] {
             let mut sot = walking_stack(&q, settings(f), &[], None, Vector3::zeros());
             for p in points {
-                sot.add_contact(p, PointContact::new(p, Vector3::zeros(), Vector3::z()).unwrap())
-                    .unwrap();
+                sot.add_contact(
+                    p,
+                    PointContact::new(p, Vector3::zeros(), Vector3::z()).unwrap(),
+                )
+                .unwrap();
             }
             let ddq = sot.compute(0.0, &q, &v).unwrap().ddq.clone();
             let mut data = Data::new(&model);
@@ -66,7 +76,11 @@ fn contact_points_have_zero_classical_acceleration() {
                 .unwrap();
                 assert!(a.linear.amax() < 1e-8, "{f:?} {p}: {:?}", a.linear);
             }
-            let contact = sot.output().levels.iter().find(|l| l.kind == LevelKind::ContactAcceleration);
+            let contact = sot
+                .output()
+                .levels
+                .iter()
+                .find(|l| l.kind == LevelKind::ContactAcceleration);
             assert!(contact.unwrap().violation_sq < 1e-16);
         }
     }
@@ -110,12 +124,24 @@ fn forces_are_unilateral_and_inside_the_friction_pyramids() {
             assert!(fn_ >= -1e-9, "{f:?}: normal force {fn_}");
             let ft = fc - n * fn_;
             // 4-face pyramid inscribed in the cone: |f_t| ≤ μ f⊥ (and the faces: |f_ti| ≤ μ/√2 f⊥).
-            assert!(ft.norm() <= mu * fn_ + 1e-8, "{f:?}: |f_t| {} > μ f⊥ {}", ft.norm(), mu * fn_);
+            assert!(
+                ft.norm() <= mu * fn_ + 1e-8,
+                "{f:?}: |f_t| {} > μ f⊥ {}",
+                ft.norm(),
+                mu * fn_
+            );
             tightest = tightest.min(mu * fn_ - ft.norm());
         }
         // The CoM task is not fully achieved: the friction level limits it.
-        let com_level = out.levels.iter().find(|l| l.kind == LevelKind::Task { priority: 0 }).unwrap();
-        assert!(com_level.violation_sq > 1e-6, "{f:?}: friction did not bind");
+        let com_level = out
+            .levels
+            .iter()
+            .find(|l| l.kind == LevelKind::Task { priority: 0 })
+            .unwrap();
+        assert!(
+            com_level.violation_sq > 1e-6,
+            "{f:?}: friction did not bind"
+        );
         let res = dynamics_residual(&sot, &q, &v);
         assert!(res < 1e-8, "{f:?}: residual {res:e}");
     }
@@ -142,7 +168,11 @@ fn maximum_normal_force_ramps_down_before_release() {
             let out = sot.compute(t, &q, &v).unwrap().clone();
             let cap = sot.contact("r_sole_c1").unwrap().max_normal_force_at(t);
             for k in 0..4 {
-                assert!(out.contact_forces[k].z <= cap + 1e-9, "t {t}: {} > {cap}", out.contact_forces[k].z);
+                assert!(
+                    out.contact_forces[k].z <= cap + 1e-9,
+                    "t {t}: {} > {cap}",
+                    out.contact_forces[k].z
+                );
             }
             let res = dynamics_residual(&sot, &q, &v);
             assert!(res < 1e-8);
@@ -169,7 +199,10 @@ fn assert_agree(q: &[f64], v: &[f64], support: &[&str], swing: Option<&str>, shi
             .zip(&b.contact_forces)
             .map(|(x, y)| (x - y).amax())
             .fold(0.0, f64::max);
-        assert!(dt < 1e-6 && da < 1e-6 && df < 1e-6, "τ {dt:e}, q̈ {da:e}, f {df:e}");
+        assert!(
+            dt < 1e-6 && da < 1e-6 && df < 1e-6,
+            "τ {dt:e}, q̈ {da:e}, f {df:e}"
+        );
         assert_eq!(a.levels.len(), b.levels.len());
         for (la, lb) in a.levels.iter().zip(&b.levels) {
             assert_eq!(la.kind, lb.kind);
@@ -204,7 +237,13 @@ fn full_and_condensed_agree_in_single_support_with_a_swing_foot() {
     let q0 = half_sitting(&model);
     let mut rng = ChaCha8Rng::seed_from_u64(4);
     let (q, v) = perturbed(&model, &q0, 0.03, 0.2, &mut rng);
-    assert_agree(&q, &v, &["l_sole"], Some("r_sole"), Vector3::new(0.0, 0.05, 0.0));
+    assert_agree(
+        &q,
+        &v,
+        &["l_sole"],
+        Some("r_sole"),
+        Vector3::new(0.0, 0.05, 0.0),
+    );
 }
 
 #[test]
@@ -212,14 +251,24 @@ fn contacts_and_tasks_change_by_name_between_cycles() {
     let model = hrp2(RootJoint::FreeFlyer);
     let q = half_sitting(&model);
     let v = vec![0.0; model.nv];
-    let mut sot = walking_stack(&q, settings(Formulation::Condensed), &FEET, None, Vector3::zeros());
+    let mut sot = walking_stack(
+        &q,
+        settings(Formulation::Condensed),
+        &FEET,
+        None,
+        Vector3::zeros(),
+    );
     sot.compute(0.0, &q, &v).unwrap();
     remove_foot(&mut sot, "r_sole");
     assert_eq!(sot.contact_names().count(), 4);
     sot.remove_task("waist").unwrap();
     let out = sot.compute(0.001, &q, &v).unwrap();
     assert_eq!(out.contact_forces.len(), 4);
-    assert!(out.levels.iter().all(|l| l.kind != LevelKind::Task { priority: 1 }));
+    assert!(
+        out.levels
+            .iter()
+            .all(|l| l.kind != LevelKind::Task { priority: 1 })
+    );
     add_foot(&mut sot, "r_sole");
     sot.compute(0.002, &q, &v).unwrap();
     assert!(dynamics_residual(&sot, &q, &v) < 1e-8);

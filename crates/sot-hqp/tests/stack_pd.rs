@@ -1,6 +1,7 @@
 //! Closed loop on a fixed-base HRP-2 (30 dof, no contacts) integrated with ABA: the PD law of
 //! each task is realised exactly (the error follows ë + Kd ė + Kp e = 0), and the interpolation
 //! task of Appendix A reaches its end pose at its end time.
+#![cfg(feature = "stack")]
 
 mod stack_common;
 
@@ -19,7 +20,9 @@ const DT: f64 = 1e-3;
 fn step(sot: &mut StackOfTasks, data: &mut Data, t: f64, q: &mut Vec<f64>, v: &mut [f64]) -> f64 {
     let model: Model = sot.model().clone();
     let out = sot.compute(t, q, v).unwrap();
-    let ddq = algorithm::aba(&model, data, q, v, &out.tau).unwrap().clone();
+    let ddq = algorithm::aba(&model, data, q, v, &out.tau)
+        .unwrap()
+        .clone();
     let gap = max_diff(ddq.as_slice(), &out.ddq);
     for (vi, a) in v.iter_mut().zip(ddq.iter()) {
         *vi += DT * a;
@@ -46,15 +49,25 @@ fn pd_tasks_converge_as_the_closed_form_response() {
         );
         let (kp, kd) = (100.0, 20.0);
         let mut rhand = FrameTask::new("RARM_LINK6", [true; 6], kp, kd).unwrap();
-        rhand.set_reference(FrameReference::at_rest(target)).unwrap();
+        rhand
+            .set_reference(FrameReference::at_rest(target))
+            .unwrap();
         let lpoint = Vector3::new(0.0, 0.0, -0.1);
         let mut lz = VerticalPointTask::new("LARM_LINK6", lpoint, kp, kd).unwrap();
         algorithm::forward_kinematics_placements(&model, &mut data, &q).unwrap();
         let l = model.frames()[model.frame_id("LARM_LINK6").unwrap()].clone();
-        let z0 = data.o_m_i[l.parent_joint].mul(&l.placement).act_point(&lpoint).z;
+        let z0 = data.o_m_i[l.parent_joint]
+            .mul(&l.placement)
+            .act_point(&lpoint)
+            .z;
         lz.set_reference(z0 + 0.06, 0.0, 0.0).unwrap();
         let posture = PostureTask::all_joints(&model, &q, 1.0, 2.0).unwrap();
-        let mut sot = StackOfTasks::new(model, Capacity::default(), StackSettings::default().formulation(f)).unwrap();
+        let mut sot = StackOfTasks::new(
+            model,
+            Capacity::default(),
+            StackSettings::default().formulation(f),
+        )
+        .unwrap();
         sot.add_task("rhand", 0, rhand).unwrap();
         sot.add_task("lz", 0, lz).unwrap();
         sot.add_task("posture", 1, posture).unwrap();
@@ -66,15 +79,26 @@ fn pd_tasks_converge_as_the_closed_form_response() {
             let t = i as f64 * DT;
             worst_gap = worst_gap.max(step(&mut sot, &mut data, t, &mut q, &mut v));
             // Error of the state *before* this step, against (1 + ωt) e^{−ωt} e₀ (critical damping).
-            let e = Vector3::from(sot.task::<FrameTask>("rhand").unwrap().error()[..3].try_into().map(|a: [f64; 3]| a).unwrap());
+            let e = Vector3::from(
+                sot.task::<FrameTask>("rhand").unwrap().error()[..3]
+                    .try_into()
+                    .map(|a: [f64; 3]| a)
+                    .unwrap(),
+            );
             let analytic = e0 * (1.0 + w * t) * (-w * t).exp();
             worst_track = worst_track.max((e - analytic).norm() / e0.norm());
             let h = sot.task::<VerticalPointTask>("lz").unwrap().height();
             let ez = -0.06 * (1.0 + w * t) * (-w * t).exp();
             worst_track = worst_track.max(((h - z0 - 0.06) - ez).abs() / 0.06);
         }
-        assert!(worst_gap < 1e-6, "{f:?}: ABA and stack accelerations differ by {worst_gap:e}");
-        assert!(worst_track < 0.01, "{f:?}: PD response off the closed form by {worst_track:.4}");
+        assert!(
+            worst_gap < 1e-6,
+            "{f:?}: ABA and stack accelerations differ by {worst_gap:e}"
+        );
+        assert!(
+            worst_track < 0.01,
+            "{f:?}: PD response off the closed form by {worst_track:.4}"
+        );
         let e = sot.task::<FrameTask>("rhand").unwrap().error();
         let norm: f64 = e.iter().map(|x| x * x).sum::<f64>().sqrt();
         assert!(norm < 1e-3, "{f:?}: final 6D error {norm}");
@@ -96,16 +120,25 @@ fn interpolation_reaches_the_end_pose_at_the_end_time() {
     );
     let end_velocity = Motion::new(Vector3::new(0.0, 0.0, -0.05), Vector3::zeros());
     let mut task = InterpolationTask::new("RARM_LINK6", [true; 6], 0.005).unwrap();
-    task.set_target(InterpolationTarget { pose: end, velocity: end_velocity, end_time: 0.5 }).unwrap();
+    task.set_target(InterpolationTarget {
+        pose: end,
+        velocity: end_velocity,
+        end_time: 0.5,
+    })
+    .unwrap();
     let posture = PostureTask::all_joints(&model, &q, 1.0, 2.0).unwrap();
-    let mut sot = StackOfTasks::new(model.clone(), Capacity::default(), StackSettings::default()).unwrap();
+    let mut sot =
+        StackOfTasks::new(model.clone(), Capacity::default(), StackSettings::default()).unwrap();
     sot.add_task("swing", 0, task).unwrap();
     sot.add_task("posture", 1, posture).unwrap();
     let mut held = None;
     for i in 0..=500 {
         let t = i as f64 * DT;
         step(&mut sot, &mut data, t, &mut q, &mut v);
-        let acc = sot.task::<InterpolationTask>("swing").unwrap().reference_acceleration();
+        let acc = sot
+            .task::<InterpolationTask>("swing")
+            .unwrap()
+            .reference_acceleration();
         if 0.5 - t < 0.005 {
             // Below the threshold the previous ë* is kept.
             match held {
@@ -116,7 +149,13 @@ fn interpolation_reaches_the_end_pose_at_the_end_time() {
     }
     algorithm::compute_all_terms(&model, &mut data, &q, &v).unwrap();
     let pose = data.o_m_f[id];
-    let vel = algorithm::frame_velocity(&model, &data, id, sot_dynamics::ReferenceFrame::LocalWorldAligned).unwrap();
+    let vel = algorithm::frame_velocity(
+        &model,
+        &data,
+        id,
+        sot_dynamics::ReferenceFrame::LocalWorldAligned,
+    )
+    .unwrap();
     let dp = (pose.translation - end.translation).norm();
     let dr = sot_hqp::stack::tasks::rotation_error(&pose.rotation, &end.rotation).norm();
     let dv = (vel.linear - end_velocity.linear).norm();

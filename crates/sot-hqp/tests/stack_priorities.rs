@@ -1,4 +1,5 @@
 //! Strict priorities on random stacks: adding lower-priority tasks never degrades a higher one.
+#![cfg(feature = "stack")]
 
 mod stack_common;
 
@@ -14,7 +15,14 @@ use sot_hqp::stack::{
 };
 use stack_common::*;
 
-const FRAMES: [&str; 6] = ["BODY", "r_sole", "RARM_LINK6", "LARM_LINK6", "HEAD_LINK1", "CHEST_LINK1"];
+const FRAMES: [&str; 6] = [
+    "BODY",
+    "r_sole",
+    "RARM_LINK6",
+    "LARM_LINK6",
+    "HEAD_LINK1",
+    "CHEST_LINK1",
+];
 
 /// A random stack of `levels` task priorities on HRP-2 in double support; tasks at priority
 /// `> keep` are left out.
@@ -46,8 +54,13 @@ fn random_stack(seed: u64, f: Formulation, keep: usize) -> (StackOfTasks, Vec<f6
             match choice {
                 0 => {
                     let mut t = ComTask::new([true, true, rng.random_bool(0.5)], kp, kd).unwrap();
-                    let d = Vector3::new(rng.random_range(-0.1..0.1), rng.random_range(-0.1..0.1), -0.05);
-                    t.set_reference(data.com + d, Vector3::zeros(), Vector3::zeros()).unwrap();
+                    let d = Vector3::new(
+                        rng.random_range(-0.1..0.1),
+                        rng.random_range(-0.1..0.1),
+                        -0.05,
+                    );
+                    t.set_reference(data.com + d, Vector3::zeros(), Vector3::zeros())
+                        .unwrap();
                     sot.add_task(&name, p, t).unwrap();
                 }
                 1 => {
@@ -55,10 +68,19 @@ fn random_stack(seed: u64, f: Formulation, keep: usize) -> (StackOfTasks, Vec<f6
                     let mask: [bool; 6] = std::array::from_fn(|_| rng.random_bool(0.6));
                     let mut t = FrameTask::new(frame, mask, kp, kd).unwrap();
                     let pose = data.o_m_f[model.frame_id(frame).unwrap()];
-                    let w = Vector3::new(rng.random_range(-0.3..0.3), rng.random_range(-0.3..0.3), rng.random_range(-0.3..0.3));
+                    let w = Vector3::new(
+                        rng.random_range(-0.3..0.3),
+                        rng.random_range(-0.3..0.3),
+                        rng.random_range(-0.3..0.3),
+                    );
                     let target = Se3::new(
                         exp3(&w) * pose.rotation,
-                        pose.translation + Vector3::new(rng.random_range(-0.2..0.2), rng.random_range(-0.2..0.2), rng.random_range(-0.2..0.2)),
+                        pose.translation
+                            + Vector3::new(
+                                rng.random_range(-0.2..0.2),
+                                rng.random_range(-0.2..0.2),
+                                rng.random_range(-0.2..0.2),
+                            ),
                     );
                     t.set_reference(FrameReference {
                         pose: target,
@@ -70,9 +92,14 @@ fn random_stack(seed: u64, f: Formulation, keep: usize) -> (StackOfTasks, Vec<f6
                 }
                 _ => {
                     let frame = FRAMES[rng.random_range(2..FRAMES.len())];
-                    let point = Vector3::new(rng.random_range(-0.1..0.1), 0.0, rng.random_range(-0.1..0.1));
+                    let point = Vector3::new(
+                        rng.random_range(-0.1..0.1),
+                        0.0,
+                        rng.random_range(-0.1..0.1),
+                    );
                     let mut t = VerticalPointTask::new(frame, point, kp, kd).unwrap();
-                    t.set_reference(rng.random_range(0.2..1.5), 0.0, 0.0).unwrap();
+                    t.set_reference(rng.random_range(0.2..1.5), 0.0, 0.0)
+                        .unwrap();
                     sot.add_task(&name, p, t).unwrap();
                 }
             }
@@ -121,5 +148,8 @@ fn lower_tasks_never_degrade_higher_ones_on_random_stacks() {
         }
     }
     // The random stacks do conflict (otherwise the test proves nothing).
-    assert!(degraded_somewhere > 5, "only {degraded_somewhere} conflicting levels");
+    assert!(
+        degraded_somewhere > 5,
+        "only {degraded_somewhere} conflicting levels"
+    );
 }

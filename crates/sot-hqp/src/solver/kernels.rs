@@ -8,18 +8,17 @@
 pub fn dot(a: &[f64], b: &[f64]) -> f64 {
     let n = a.len().min(b.len());
     let (a, b) = (&a[..n], &b[..n]);
-    let mut acc = [0.0f64; 4];
-    let chunks = n / 4;
-    for c in 0..chunks {
-        let i = 4 * c;
-        acc[0] += a[i] * b[i];
-        acc[1] += a[i + 1] * b[i + 1];
-        acc[2] += a[i + 2] * b[i + 2];
-        acc[3] += a[i + 3] * b[i + 3];
+    let mut acc = [0.0f64; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for j in 0..8 {
+            acc[j] += x[j] * y[j];
+        }
     }
-    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
-    for i in 4 * chunks..n {
-        s += a[i] * b[i];
+    let mut s = ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
+    for (x, y) in ra.iter().zip(rb) {
+        s += x * y;
     }
     s
 }
@@ -27,6 +26,8 @@ pub fn dot(a: &[f64], b: &[f64]) -> f64 {
 /// `y += alpha x` over the common length.
 #[inline]
 pub fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
+    let n = x.len().min(y.len());
+    let (x, y) = (&x[..n], &mut y[..n]);
     for (yi, xi) in y.iter_mut().zip(x) {
         *yi += alpha * xi;
     }
@@ -72,13 +73,8 @@ pub fn apply_householder(v: &[f64], beta: f64, r: &mut [f64]) {
 #[inline]
 pub fn apply_householder_tail_norm(v: &[f64], beta: f64, r: &mut [f64]) -> f64 {
     let s = beta * dot(r, v);
-    r[0] -= s * v[0];
-    let mut acc = 0.0;
-    for (ri, vi) in r[1..].iter_mut().zip(&v[1..]) {
-        *ri -= s * vi;
-        acc += *ri * *ri;
-    }
-    acc
+    axpy(-s, v, r);
+    dot(&r[1..], &r[1..])
 }
 
 #[cfg(test)]

@@ -5,11 +5,11 @@ use std::time::{Duration, Instant};
 use nalgebra::{DMatrix, Vector3};
 use sot_dynamics::{Data, Model, ReferenceFrame, algorithm};
 
+use super::StackError;
 use super::cod::KernelDecomposition;
 use super::contact::PointContact;
 use super::settings::{Capacity, Formulation, StackSettings};
 use super::task::{RowSpace, Task, TaskContext, TaskRows};
-use super::StackError;
 use crate::solver::{Level, Status, Workspace};
 
 /// What a level of the stack holds (for the per-level report of [`Output`]).

@@ -38,7 +38,10 @@ pub fn half_sitting(model: &Model) -> Vec<f64> {
         let mut data = Data::new(model);
         algorithm::forward_kinematics_placements(model, &mut data, &q).unwrap();
         let sole = model.frame_id("r_sole").unwrap();
-        let z = algorithm::frame_placement(model, &data, sole).unwrap().translation.z;
+        let z = algorithm::frame_placement(model, &data, sole)
+            .unwrap()
+            .translation
+            .z;
         q[2] -= z;
     }
     q
@@ -46,7 +49,13 @@ pub fn half_sitting(model: &Model) -> Vec<f64> {
 
 /// `q ⊕ δ` with `δ` uniform in `[-s, s]` on the joints (not on the free-flyer) and `v` uniform in
 /// `[-sv, sv]` on every dof.
-pub fn perturbed<R: Rng>(model: &Model, q: &[f64], s: f64, sv: f64, rng: &mut R) -> (Vec<f64>, Vec<f64>) {
+pub fn perturbed<R: Rng>(
+    model: &Model,
+    q: &[f64],
+    s: f64,
+    sv: f64,
+    rng: &mut R,
+) -> (Vec<f64>, Vec<f64>) {
     let mut dq = vec![0.0; model.nv];
     let off = model.nv - model.n_actuated();
     for d in dq.iter_mut().skip(off) {
@@ -102,7 +111,9 @@ pub fn walking_stack(
     sot.add_task("com", 0, com).unwrap();
     let mut waist =
         FrameTask::new("BODY", [false, false, true, true, true, false], 100.0, 20.0).unwrap();
-    waist.set_reference(FrameReference::at_rest(waist_pose)).unwrap();
+    waist
+        .set_reference(FrameReference::at_rest(waist_pose))
+        .unwrap();
     sot.add_task("waist", 1, waist).unwrap();
     if let Some(foot) = swing {
         let id = sot.model().frame_id(foot).unwrap();
@@ -126,14 +137,18 @@ pub fn point_terms(model: &Model, data: &Data, name: &str) -> (DMatrix<f64>, Vec
     let id = model.frame_id(name).unwrap();
     let mut j = DMatrix::zeros(6, model.nv);
     algorithm::frame_jacobian(model, data, id, ReferenceFrame::LocalWorldAligned, &mut j).unwrap();
-    let a = algorithm::frame_classical_acceleration(model, data, id, ReferenceFrame::LocalWorldAligned)
-        .unwrap();
+    let a =
+        algorithm::frame_classical_acceleration(model, data, id, ReferenceFrame::LocalWorldAligned)
+            .unwrap();
     (j.rows(0, 3).into_owned(), a.linear)
 }
 
 /// `max |x − y|`.
 pub fn max_diff(x: &[f64], y: &[f64]) -> f64 {
-    x.iter().zip(y).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max)
+    x.iter()
+        .zip(y)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max)
 }
 
 /// The dynamics residual `max |rnea(q, v, q̈) − J_cᵀ f − Sᵀ τ|` of the stack's last output,
@@ -143,7 +158,9 @@ pub fn dynamics_residual(sot: &StackOfTasks, q: &[f64], v: &[f64]) -> f64 {
     let out = sot.output();
     let mut data = Data::new(model);
     algorithm::compute_all_terms(model, &mut data, q, v).unwrap();
-    let mut r = algorithm::rnea(model, &mut data, q, v, &out.ddq).unwrap().clone();
+    let mut r = algorithm::rnea(model, &mut data, q, v, &out.ddq)
+        .unwrap()
+        .clone();
     algorithm::compute_all_terms(model, &mut data, q, v).unwrap();
     for (name, f) in sot.contact_names().zip(&out.contact_forces) {
         let c = sot.contact(name).unwrap();

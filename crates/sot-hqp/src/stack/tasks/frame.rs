@@ -41,7 +41,10 @@ impl FrameReference {
                 what: "frame reference pose".into(),
             });
         }
-        check_finite("frame reference velocity", self.velocity.to_vector().as_slice())?;
+        check_finite(
+            "frame reference velocity",
+            self.velocity.to_vector().as_slice(),
+        )?;
         check_finite(
             "frame reference acceleration",
             self.acceleration.to_vector().as_slice(),

@@ -105,7 +105,9 @@ impl Task for PostureTask {
                 .joint_id(name)
                 .ok_or_else(|| StackError::UnknownJoint(name.clone()))?;
             let unbounded = match model.joint_kind(j) {
-                Some(JointKind::FreeFlyer) | None => return Err(StackError::NotOneDof(name.clone())),
+                Some(JointKind::FreeFlyer) | None => {
+                    return Err(StackError::NotOneDof(name.clone()));
+                }
                 Some(JointKind::RevoluteUnbounded { .. }) => true,
                 Some(_) => false,
             };

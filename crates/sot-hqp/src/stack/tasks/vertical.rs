@@ -78,7 +78,9 @@ impl Task for VerticalPointTask {
         let (j, p) = (self.joint, &self.placement);
         self.height = d.o_m_i[j].mul(p).translation.z;
         let vz = algorithm::point_velocity(m, d, j, p, lwa)?.linear.z;
-        let drift = algorithm::point_classical_acceleration(m, d, j, p, lwa)?.linear.z;
+        let drift = algorithm::point_classical_acceleration(m, d, j, p, lwa)?
+            .linear
+            .z;
         algorithm::point_jacobian(m, d, j, p, lwa, &mut self.jac)?;
         let [z_ref, vz_ref, az_ref] = self.reference;
         let acc = az_ref - self.kp * (self.height - z_ref) - self.kd * (vz - vz_ref);
