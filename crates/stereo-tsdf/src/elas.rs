@@ -1108,6 +1108,23 @@ fn extrapolate_rows(d: &mut [f32], w: usize) {
     });
 }
 
+/// Median of nine values with the 19 compare-exchange network of Paeth / Devillard (`opt_med9`).
+#[inline(always)]
+fn median9(mut p: [f32; 9]) -> f32 {
+    let mut s = |a: usize, b: usize| {
+        let (x, y) = (p[a], p[b]);
+        p[a] = x.min(y);
+        p[b] = x.max(y);
+    };
+    for (a, b) in [
+        (1, 2), (4, 5), (7, 8), (0, 1), (3, 4), (6, 7), (1, 2), (4, 5), (7, 8), (0, 3),
+        (5, 8), (4, 7), (3, 6), (1, 4), (2, 5), (4, 7), (4, 2), (6, 4), (4, 2),
+    ] {
+        s(a, b);
+    }
+    p[4]
+}
+
 /// 3x3 median of the valid neighbours of each valid pixel.
 fn median3x3(d: &mut [f32], scratch: &mut Vec<f32>, w: usize, h: usize) {
     scratch.clear();
@@ -1132,7 +1149,11 @@ fn median3x3(d: &mut [f32], scratch: &mut Vec<f32>, w: usize, h: usize) {
                     }
                 }
             }
-            // insertion sort of at most 9 values (cheaper than a generic sort)
+            if n == 9 {
+                row[u] = median9(buf);
+                continue;
+            }
+            // insertion sort of the fewer valid values
             for i in 1..n {
                 let x = buf[i];
                 let mut j = i;
@@ -1181,6 +1202,21 @@ mod tests {
         remove_small_segments(&mut d, w, h, 1.0, 3, &mut a, &mut b, &mut c);
         assert!(d[55] < 0.0);
         assert_eq!(d.iter().filter(|&&x| x == 5.0).count(), 99);
+    }
+
+    #[test]
+    fn median9_network_matches_sorting() {
+        let mut x: u64 = 12345;
+        for _ in 0..2000 {
+            let mut v = [0f32; 9];
+            for e in v.iter_mut() {
+                x = x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                *e = ((x >> 40) % 17) as f32;
+            }
+            let mut sorted = v;
+            sorted.sort_by(f32::total_cmp);
+            assert_eq!(median9(v), sorted[4]);
+        }
     }
 
     #[test]
