@@ -25,7 +25,7 @@ pub enum ComplianceError {
         /// The range it must be in.
         why: &'static str,
     },
-    /// A footprint's times are not ordered (lift-off < touchdown) or lie in the past.
+    /// A footprint's times are not ordered (lift-off must come before touchdown).
     #[error("invalid footprint: {why}")]
     InvalidFootprint {
         /// What check failed.

@@ -344,9 +344,10 @@ pub struct CompliancePlan {
     pub swing: SwingCommand,
     /// Every support contact of this foot after this tick.
     pub contacts: FixedList<PlannedContact, MAX_SUPPORT>,
-    /// Contacts to add to the stack this tick.
+    /// Contacts to add to the stack this tick. A slot freed this tick may be reused by an
+    /// added contact: apply `contacts_removed` first.
     pub contacts_added: FixedList<PlannedContact, MAX_SUPPORT>,
-    /// Contacts to remove from the stack this tick.
+    /// Contacts to remove from the stack this tick (apply before `contacts_added`).
     pub contacts_removed: FixedList<ContactId, MAX_SUPPORT>,
     /// Every active extreme z-task after this tick.
     pub extreme_tasks: FixedList<ExtremeTask, EXTREMES>,
@@ -437,7 +438,6 @@ pub struct FootLanding {
     slots: [Option<SupportSlot>; MAX_SUPPORT],
     tasks: [Option<TaskState>; EXTREMES],
     exhausted: ExtremeSet,
-    max_count: ContactCount,
     first_contact_time: f64,
     plan: CompliancePlan,
 }
@@ -480,7 +480,6 @@ impl FootLanding {
             slots,
             tasks: [None; EXTREMES],
             exhausted: ExtremeSet::EMPTY,
-            max_count: ContactCount::None,
             first_contact_time: f64::NAN,
             plan,
         };
@@ -539,7 +538,7 @@ impl FootLanding {
         self.begin_tick(time);
         match self.phase {
             LandingPhase::Stance | LandingPhase::Aborted => match self.footprint {
-                Some(fp) if time >= fp.lift_off_time => self.lift_off(time, sole_pose, ground)?,
+                Some(fp) if time >= fp.lift_off_time => self.lift_off(sole_pose, ground)?,
                 _ => {
                     self.plan.reason = if self.phase == LandingPhase::Aborted {
                         PlanReason::Aborted
@@ -573,7 +572,6 @@ impl FootLanding {
 
     fn lift_off<G: GroundModel + ?Sized>(
         &mut self,
-        time: f64,
         pose: &Isometry3<f64>,
         ground: &G,
     ) -> Result<(), ComplianceError> {
@@ -588,7 +586,6 @@ impl FootLanding {
         }
         self.clear_tasks();
         self.exhausted = ExtremeSet::EMPTY;
-        self.max_count = ContactCount::None;
         self.first_contact_time = f64::NAN;
         self.descent = None;
         self.replan = false;
@@ -602,7 +599,6 @@ impl FootLanding {
         self.swing = Some(plan);
         self.phase = LandingPhase::SwingToMidpoint;
         self.plan.reason = PlanReason::LiftOff;
-        let _ = time;
         self.plan.swing = SwingCommand::Track(plan.phase1);
         Ok(())
     }
@@ -726,10 +722,9 @@ impl FootLanding {
         self.sync_contacts();
         let decision = decide(&self.sole, &self.reduced, self.settings.on_line_tolerance);
         self.plan.case = decision.case;
-        self.max_count = self.reduced.count();
         self.phase = LandingPhase::Complying;
         self.plan.reason = PlanReason::FirstContact;
-        if self.max_count == ContactCount::ThreeOrMore {
+        if self.reduced.count() == ContactCount::ThreeOrMore {
             self.support_check(time, pose);
             return Ok(());
         }
@@ -771,7 +766,6 @@ impl FootLanding {
                 self.plan.reason = PlanReason::NewContact;
             }
         }
-        self.max_count = self.max_count.max(count);
         if count == ContactCount::ThreeOrMore && self.support_check(time, pose) {
             return Ok(());
         }

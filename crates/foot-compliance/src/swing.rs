@@ -161,7 +161,9 @@ pub fn yaw_of(pose: &Isometry3<f64>) -> f64 {
     x.y.atan2(x.x)
 }
 
-/// Plans both swing phases (Sec. 3.3, Sec. 4.2): phase 1 ends halfway (in x, y and yaw) at
+/// Plans both swing phases (Sec. 3.3, Sec. 4.2). The sole stays flat (yaw only), as in the
+/// paper, whose method is limited to horizontal ground; the ground normal is not used for
+/// the target orientation. Phase 1 ends halfway (in x, y and yaw) at
 /// `step_height` above the higher of the lift-off and target heights, moving horizontally
 /// at the step's mean velocity; phase 2 ends on the target footprint, flat, at the ground
 /// model's highest point under the sole, moving down at `touchdown_speed`.

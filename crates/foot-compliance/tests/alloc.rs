@@ -4,6 +4,7 @@
 mod common;
 
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use common::{Bench, KnownTerrain, Terrain, run};
@@ -15,16 +16,27 @@ use nalgebra::Point3;
 struct Counting;
 static ALLOCS: AtomicUsize = AtomicUsize::new(0);
 
+thread_local! {
+    // Only this test's thread counts: the harness's own threads may allocate meanwhile.
+    static COUNT_HERE: Cell<bool> = const { Cell::new(false) };
+}
+
+fn count() {
+    if COUNT_HERE.try_with(Cell::get).unwrap_or(false) {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+    }
+}
+
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        count();
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        count();
         unsafe { System.realloc(ptr, layout, new_size) }
     }
 }
@@ -64,6 +76,11 @@ fn update_allocates_nothing_after_setup() {
     foot2.schedule_step(step).unwrap();
 
     let mut touchdowns = 0;
+    // The counter works: one allocation on this thread is seen.
+    COUNT_HERE.with(|c| c.set(true));
+    let probe = ALLOCS.load(Ordering::Relaxed);
+    drop(std::hint::black_box(vec![1u8; 16]));
+    assert_eq!(ALLOCS.load(Ordering::Relaxed) - probe, 1);
     let before = ALLOCS.load(Ordering::Relaxed);
     run(&mut foot, &mut bench, &ground, 0.0, 2000, |_, plan, _| {
         if let Some(LandingEvent::Touchdown(_)) = plan.event {
@@ -76,6 +93,7 @@ fn update_allocates_nothing_after_setup() {
         }
     });
     let after = ALLOCS.load(Ordering::Relaxed);
+    COUNT_HERE.with(|c| c.set(false));
     assert_eq!(touchdowns, 2);
     assert_eq!(after - before, 0, "allocations in 5000 ticks");
 }
