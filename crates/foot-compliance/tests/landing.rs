@@ -552,3 +552,90 @@ fn bad_inputs_are_typed_errors() {
         })
     ));
 }
+
+#[test]
+fn yawed_step_onto_a_stone_takes_the_same_case() {
+    // The whole stone landing turned by 0.8 rad about the world z axis (and the foot yawing
+    // from 0 to 0.8 during the swing): the heuristic sees the same sole-frame contact.
+    let yaw = 0.8f64;
+    let (s, c) = yaw.sin_cos();
+    let step = Footprint {
+        x: 0.25 * c,
+        y: 0.25 * s,
+        yaw,
+        ..STEP
+    };
+    let mut bench = Bench::new(Terrain::Flat(0.0), flat_pose(0.0, 0.0, 0.0, 0.0));
+    // Under the heel of the landed foot: sole point (-0.10, -0.02) at the footprint.
+    let local = (-0.10, -0.02);
+    bench.stone = Some(Point3::new(
+        step.x + c * local.0 - s * local.1,
+        step.y + s * local.0 + c * local.1,
+        0.015,
+    ));
+    let mut f = foot();
+    f.schedule_step(step).unwrap();
+    let mut first: Option<(ContactCase, Vec<usize>)> = None;
+    let mut td = None;
+    run(
+        &mut f,
+        &mut bench,
+        &FlatGround::new(0.0),
+        0.0,
+        2500,
+        |_, plan, _| {
+            if plan.reason == PlanReason::FirstContact {
+                first = Some((
+                    plan.case,
+                    plan.extreme_tasks.iter().map(|t| t.extreme).collect(),
+                ));
+            }
+            if let Some(e) = plan.touchdown() {
+                td = Some(*e);
+            }
+        },
+    );
+    let (case, driven) = first.expect("first contact");
+    assert!(
+        matches!(case, ContactCase::OneContact { edge: 1, .. }),
+        "{case:?}"
+    );
+    assert_eq!(driven, vec![1, 2]);
+    let td = td.expect("touchdown");
+    assert_eq!(td.fallback, None);
+    // Landed facing the footprint's yaw (the rotation tilts it about the stone only).
+    let x_axis = td.landed_pose.rotation * Vector3::x();
+    assert!((x_axis.y.atan2(x_axis.x) - yaw).abs() < 0.01);
+}
+
+#[test]
+fn swing_yaw_takes_the_short_way_round() {
+    let mut f = FootLanding::new(
+        "l",
+        SoleGeometry::hrp2(),
+        LandingSettings::default(),
+        &flat_pose(0.0, 0.0, 0.0, 3.0),
+    )
+    .unwrap();
+    f.schedule_step(Footprint { yaw: -3.0, ..STEP }).unwrap();
+    let plan = f
+        .update(
+            0.0,
+            &flat_pose(0.0, 0.0, 0.0, 3.0),
+            &[],
+            &FlatGround::new(0.0),
+        )
+        .unwrap();
+    let SwingCommand::Track(p1) = plan.swing else {
+        panic!()
+    };
+    // From 3.0 to −3.0 the short way is +0.283 rad through π: the mid-point is at 3.1416.
+    let x = p1.end_pose.rotation * Vector3::x();
+    let mid = x.y.atan2(x.x);
+    let expect = 3.0 + 0.5 * (2.0 * std::f64::consts::PI - 6.0);
+    assert!(
+        (foot_compliance::swing::wrap_angle(mid - expect)).abs() < 1e-9,
+        "{mid}"
+    );
+    assert!((p1.end_angular_velocity.z - (2.0 * std::f64::consts::PI - 6.0) / 0.8).abs() < 1e-9);
+}
