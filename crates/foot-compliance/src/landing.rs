@@ -432,6 +432,7 @@ pub struct FootLanding {
     reduced: ReducedContacts,
     phase: LandingPhase,
     footprint: Option<Footprint>,
+    queued: Option<Footprint>,
     swing: Option<SwingPlan>,
     replan: bool,
     descent: Option<SwingTarget>,
@@ -474,6 +475,7 @@ impl FootLanding {
             reduced: ReducedContacts::default(),
             phase: LandingPhase::Stance,
             footprint: None,
+            queued: None,
             swing: None,
             replan: false,
             descent: None,
@@ -510,14 +512,30 @@ impl FootLanding {
     /// Schedules (or updates, while swinging) the next step of this foot from the pattern
     /// generator. During the swing the phase targets are re-planned at the next update from
     /// the same lift-off pose; after the first contact the footprint no longer moves the foot.
+    /// A footprint whose lift-off time is at or after the current step's planned touchdown
+    /// is the step after: it is queued and scheduled once this step ends.
     pub fn schedule_step(&mut self, footprint: Footprint) -> Result<(), ComplianceError> {
         footprint.validate()?;
-        self.footprint = Some(footprint);
-        if matches!(
+        let in_step = matches!(
             self.phase,
-            LandingPhase::SwingToMidpoint | LandingPhase::SwingToTarget
-        ) {
-            self.replan = true;
+            LandingPhase::SwingToMidpoint
+                | LandingPhase::SwingToTarget
+                | LandingPhase::SlowDescent
+                | LandingPhase::Complying
+        );
+        match self.swing {
+            Some(s) if in_step && footprint.lift_off_time >= s.footprint.touchdown_time => {
+                self.queued = Some(footprint);
+            }
+            _ => {
+                self.footprint = Some(footprint);
+                if matches!(
+                    self.phase,
+                    LandingPhase::SwingToMidpoint | LandingPhase::SwingToTarget
+                ) {
+                    self.replan = true;
+                }
+            }
         }
         Ok(())
     }
@@ -696,7 +714,7 @@ impl FootLanding {
             pose: *pose,
             reason,
         });
-        self.footprint = None;
+        self.forget_current_step();
         self.clear_tasks();
     }
 
@@ -852,7 +870,13 @@ impl FootLanding {
             zmp_margin: margin,
             fallback: self.plan.fallback,
         }));
-        self.footprint = None;
+        self.forget_current_step();
+    }
+
+    /// The step that just ended is done: the queued next step, if any, becomes the one
+    /// scheduled.
+    fn forget_current_step(&mut self) {
+        self.footprint = self.queued.take();
     }
 
     /// Matches the reduced contacts to the support slots; removes slots no longer observed,

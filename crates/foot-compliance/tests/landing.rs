@@ -639,3 +639,63 @@ fn swing_yaw_takes_the_short_way_round() {
     );
     assert!((p1.end_angular_velocity.z - (2.0 * std::f64::consts::PI - 6.0) / 0.8).abs() < 1e-9);
 }
+
+#[test]
+fn a_next_step_scheduled_before_touchdown_is_kept() {
+    let mut bench = Bench::new(Terrain::Flat(0.0), flat_pose(0.0, 0.0, 0.0, 0.0));
+    let mut f = foot();
+    f.schedule_step(STEP).unwrap();
+    let next = Footprint {
+        x: 0.5,
+        lift_off_time: 1.6,
+        touchdown_time: 2.4,
+        ..STEP
+    };
+    let mut lift_offs = Vec::new();
+    let mut touchdowns = 0;
+    run(
+        &mut f,
+        &mut bench,
+        &FlatGround::new(0.0),
+        0.0,
+        2600,
+        |t, plan, _| {
+            if plan.reason == PlanReason::LiftOff {
+                lift_offs.push(t);
+            }
+            if plan.touchdown().is_some() {
+                touchdowns += 1;
+            }
+        },
+    );
+    // Without the next footprint: one step only.
+    assert_eq!((lift_offs.len(), touchdowns), (1, 1));
+
+    let mut bench = Bench::new(Terrain::Flat(0.0), flat_pose(0.0, 0.0, 0.0, 0.0));
+    let mut f = foot();
+    f.schedule_step(STEP).unwrap();
+    let mut lift_offs = Vec::new();
+    let mut touchdowns = 0;
+    let g = FlatGround::new(0.0);
+    for k in 0..2600 {
+        let t = k as f64 * common::DT;
+        if k == 500 {
+            // walk-mpc sends the step after, mid-swing.
+            f.schedule_step(next).unwrap();
+        }
+        let pose = bench.pose;
+        bench.sense();
+        let plan = f.update(t, &pose, &bench.observed, &g).unwrap();
+        if plan.reason == PlanReason::LiftOff {
+            lift_offs.push(t);
+        }
+        if plan.touchdown().is_some() {
+            touchdowns += 1;
+        }
+        bench.step(plan, t);
+    }
+    assert_eq!(touchdowns, 2);
+    assert_eq!(lift_offs.len(), 2);
+    assert!((lift_offs[1] - 1.6).abs() < 1e-9);
+    assert!((bench.pose.translation.vector.x - 0.5).abs() < 3e-3);
+}
