@@ -1,7 +1,7 @@
 //! QP build and solve per MPC iteration (N = 16, m = 2), warm, on the QPs of a steady walk.
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
-use walk_mpc::solver::{ClarabelSolver, HqpSolver};
+use walk_mpc::solver::{ClarabelSolver, DualActiveSetSolver, HqpSolver};
 use walk_mpc::*;
 
 /// A generator walking at 0.2 m/s for 3 s, and the QPs of its next 8 s (80 iterations).
@@ -41,6 +41,24 @@ fn bench(c: &mut Criterion) {
             black_box(hqp.solve(&qps[i], &mut x).unwrap())
         })
     });
+    let mut dual = DualActiveSetSolver::new(n, m);
+    g.bench_function("qp_solve_dual_active_set", |b| {
+        b.iter(|| {
+            i = (i + 1) % qps.len();
+            black_box(dual.solve(&qps[i], &mut x).unwrap())
+        })
+    });
+    // Build + solve of one MPC iteration at a steady-walk state, for each runtime solver.
+    let cfg = WalkConfig::default();
+    let mut pd = HerdtMpc::new(cfg.clone(), DualActiveSetSolver::new(n, m), 0.0, 0.0, 0.0).unwrap();
+    pd.set_command(VelocityCommand::new(0.2, 0.0, 0.1)).unwrap();
+    for _ in 0..3050 {
+        pd.tick().unwrap();
+    }
+    g.bench_function("mpc_iteration_dual_active_set", |b| {
+        b.iter(|| pd.replan().unwrap())
+    });
+    g.bench_function("mpc_iteration_hqp", |b| b.iter(|| pg.replan().unwrap()));
     let mut clar = ClarabelSolver::default();
     g.bench_function("qp_solve_clarabel", |b| {
         b.iter(|| {

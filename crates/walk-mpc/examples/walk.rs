@@ -52,7 +52,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     // Walk, then stop; give up 20 s after the stop command.
     loop {
         let r = *pg.tick()?;
-        if matches!(prev, SupportKind::Single { .. }) && !matches!(r.support.kind, SupportKind::Single { .. }) {
+        if matches!(prev, SupportKind::Single { .. })
+            && !matches!(r.support.kind, SupportKind::Single { .. })
+        {
             steps += 1;
             if steps == args.steps {
                 pg.set_command(VelocityCommand::default())?;
@@ -80,11 +82,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         last.support.kind
     );
     // Footprints: every pose a foot took on the ground.
-    let mut prints: Vec<(Side, FootPose)> = vec![(Side::Left, refs[0].feet[0]), (Side::Right, refs[0].feet[1])];
+    let mut prints: Vec<(Side, FootPose)> = vec![
+        (Side::Left, refs[0].feet[0]),
+        (Side::Right, refs[0].feet[1]),
+    ];
     for w in refs.windows(2) {
         for side in [Side::Left, Side::Right] {
             let (a, b) = (w[0].feet[side.index()], w[1].feet[side.index()]);
-            if a != b && !matches!(w[1].support.kind, SupportKind::Single { support } if support != side) {
+            if a != b
+                && !matches!(w[1].support.kind, SupportKind::Single { support } if support != side)
+            {
                 prints.push((side, b));
             }
         }
@@ -147,8 +154,14 @@ fn plot(
     let orange = RGBColor(230, 140, 20);
 
     // Top view, equal axes.
-    let xs = refs.iter().map(|r| r.com.pos[0]).chain(prints.iter().map(|p| p.1.x));
-    let ys = refs.iter().map(|r| r.com.pos[1]).chain(prints.iter().map(|p| p.1.y));
+    let xs = refs
+        .iter()
+        .map(|r| r.com.pos[0])
+        .chain(prints.iter().map(|p| p.1.x));
+    let ys = refs
+        .iter()
+        .map(|r| r.com.pos[1])
+        .chain(prints.iter().map(|p| p.1.y));
     let (x0, x1) = xs.fold((f64::MAX, f64::MIN), |(a, b), v| (a.min(v), b.max(v)));
     let (y0, y1) = ys.fold((f64::MAX, f64::MIN), |(a, b), v| (a.min(v), b.max(v)));
     let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
@@ -163,23 +176,36 @@ fn plot(
     ch.configure_mesh().x_desc("x (m)").y_desc("y (m)").draw()?;
     for (side, p) in prints {
         let c = if *side == Side::Left { green } else { orange };
-        let mut corners: Vec<(f64, f64)> = cfg.foot.corners(p).iter().map(|q| (q[0], q[1])).collect();
+        let mut corners: Vec<(f64, f64)> =
+            cfg.foot.corners(p).iter().map(|q| (q[0], q[1])).collect();
         corners.push(corners[0]);
-        ch.draw_series(std::iter::once(PathElement::new(corners, c.stroke_width(2))))?;
+        ch.draw_series(std::iter::once(PathElement::new(
+            corners,
+            c.stroke_width(2),
+        )))?;
     }
-    ch.draw_series(LineSeries::new(refs.iter().map(|r| (r.com.pos[0], r.com.pos[1])), blue.stroke_width(2)))?
-        .label("CoM")
-        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], blue.stroke_width(2)));
-    ch.draw_series(LineSeries::new(refs.iter().map(|r| (r.zmp[0], r.zmp[1])), red))?
-        .label("ZMP")
-        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], red));
+    ch.draw_series(LineSeries::new(
+        refs.iter().map(|r| (r.com.pos[0], r.com.pos[1])),
+        blue.stroke_width(2),
+    ))?
+    .label("CoM")
+    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], blue.stroke_width(2)));
+    ch.draw_series(LineSeries::new(
+        refs.iter().map(|r| (r.zmp[0], r.zmp[1])),
+        red,
+    ))?
+    .label("ZMP")
+    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], red));
     ch.draw_series(std::iter::once(PathElement::new(vec![], green)))?
         .label("left foot")
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], green.stroke_width(2)));
     ch.draw_series(std::iter::once(PathElement::new(vec![], orange)))?
         .label("right foot")
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], orange.stroke_width(2)));
-    ch.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
+    ch.configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()?;
 
     // Against time.
     let t1 = refs.last().map(|r| r.time).unwrap_or(1.0);
@@ -188,19 +214,34 @@ fn plot(
         let (lo, hi) = vals.fold((f64::MAX, f64::MIN), |(a, b), v| (a.min(v), b.max(v)));
         let pad = 0.05 * (hi - lo).max(0.05);
         let mut ch = ChartBuilder::on(area)
-            .caption(format!("{name}: CoM and ZMP against time"), ("sans-serif", 20))
+            .caption(
+                format!("{name}: CoM and ZMP against time"),
+                ("sans-serif", 20),
+            )
             .margin(10)
             .x_label_area_size(30)
             .y_label_area_size(55)
             .build_cartesian_2d(0.0..t1, lo - pad..hi + pad)?;
-        ch.configure_mesh().x_desc("t (s)").y_desc(format!("{name} (m)")).draw()?;
-        ch.draw_series(LineSeries::new(refs.iter().map(|r| (r.time, r.com.pos[ax])), blue.stroke_width(2)))?
-            .label("CoM")
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], blue.stroke_width(2)));
-        ch.draw_series(LineSeries::new(refs.iter().map(|r| (r.time, r.zmp[ax])), red))?
-            .label("ZMP")
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], red));
-        ch.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
+        ch.configure_mesh()
+            .x_desc("t (s)")
+            .y_desc(format!("{name} (m)"))
+            .draw()?;
+        ch.draw_series(LineSeries::new(
+            refs.iter().map(|r| (r.time, r.com.pos[ax])),
+            blue.stroke_width(2),
+        ))?
+        .label("CoM")
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], blue.stroke_width(2)));
+        ch.draw_series(LineSeries::new(
+            refs.iter().map(|r| (r.time, r.zmp[ax])),
+            red,
+        ))?
+        .label("ZMP")
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], red));
+        ch.configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()?;
     }
     root.present()?;
     Ok(())

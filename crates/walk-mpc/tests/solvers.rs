@@ -1,7 +1,7 @@
 //! The sot-hqp adapter against clarabel on the MPC's own QPs, and closed-loop walks with it.
 mod common;
 use common::*;
-use walk_mpc::solver::{ClarabelSolver, HqpSolver};
+use walk_mpc::solver::{ClarabelSolver, DualActiveSetSolver, HqpSolver};
 use walk_mpc::*;
 
 /// QPs of a walk with starts, turns, a reversal and a stop.
@@ -33,11 +33,21 @@ fn collect_qps() -> Vec<QpProblem> {
 
 #[test]
 fn hqp_matches_clarabel_on_the_mpc_qps() {
+    let (n, m) = WalkConfig::default().qp_dimensions();
+    matches_clarabel(&mut HqpSolver::new(n, m));
+}
+
+#[test]
+fn dual_active_set_matches_clarabel_on_the_mpc_qps() {
+    let (n, m) = WalkConfig::default().qp_dimensions();
+    matches_clarabel(&mut DualActiveSetSolver::new(n, m));
+}
+
+fn matches_clarabel(hqp: &mut impl QpSolver) {
     let qps = collect_qps();
     assert!(qps.len() > 100);
     let (n, m) = WalkConfig::default().qp_dimensions();
     assert_eq!((qps[0].n_vars(), qps[0].n_rows()), (n, m));
-    let mut hqp = HqpSolver::new(n, m);
     let mut clar = ClarabelSolver::default();
     let (mut worst_x, mut worst_f, mut active) = (0.0f64, 0.0f64, 0usize);
     for qp in &qps {
