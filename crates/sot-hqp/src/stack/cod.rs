@@ -195,20 +195,15 @@ impl KernelDecomposition {
                 }
             }
             for i in (0..r).rev() {
-                let mut s = w[i];
-                for j in i + 1..r {
-                    s -= self.rt[j * m + i] * w[j];
-                }
-                w[i] = s / self.rt[i * m + i];
+                let s: f64 = (i + 1..r).map(|j| self.rt[j * m + i] * w[j]).sum();
+                w[i] = (w[i] - s) / self.rt[i * m + i];
             }
         } else {
             // R₁ᵀ is square lower triangular: (R₁ᵀ)[i, j] = R[j, i] = a[i*n + j].
             for i in 0..r {
-                let mut s = w[i];
-                for j in 0..i {
-                    s -= self.a[i * n + j] * w[j];
-                }
-                w[i] = s / self.a[i * n + i];
+                let row = &self.a[i * n..i * n + i];
+                let s: f64 = row.iter().zip(&w[..i]).map(|(a, b)| a * b).sum();
+                w[i] = (w[i] - s) / self.a[i * n + i];
             }
         }
         z.fill(0.0);

@@ -108,7 +108,7 @@ impl PointContact {
         duration: f64,
         target: f64,
     ) -> Result<(), StackError> {
-        if !(target.is_finite() && target >= 0.0) || !t0.is_finite() {
+        if !(target.is_finite() && target >= 0.0 && t0.is_finite()) {
             return Err(StackError::InvalidParameter {
                 what: format!("ramp target {target} at t0 {t0} (need finite, ≥ 0)"),
             });

@@ -671,13 +671,13 @@ impl StackOfTasks {
             let buf = &mut self.row[..nv];
             buf.copy_from_slice(v);
             algorithm::cholesky::mul_b(m, d, buf)?;
-            for i in 0..nv {
-                self.bv[i * nv + j] = buf[i];
+            for (i, b) in buf.iter().enumerate() {
+                self.bv[i * nv + j] = *b;
             }
             buf.copy_from_slice(self.kd.q_col(r + j));
             algorithm::cholesky::mul_b_inv_t(m, d, buf)?;
-            for i in 0..nv {
-                self.bitv[i * nv + j] = buf[i];
+            for (i, b) in buf.iter().enumerate() {
+                self.bitv[i * nv + j] = *b;
             }
         }
         Ok(())
@@ -735,8 +735,8 @@ impl StackOfTasks {
         let (wt, wf) = (self.settings.torque_weight, self.settings.force_weight);
         for k in 0..na {
             row.fill(0.0);
-            for j in 0..nu {
-                row[j] = wt * self.bitv[(off + k) * nv + j];
+            for (r, b) in row[..nu].iter_mut().zip(&self.bitv[(off + k) * nv..]) {
+                *r = wt * b;
             }
             for c in 0..nc3 {
                 row[f0 + c] = -wt * self.jc[c * nv + off + k];

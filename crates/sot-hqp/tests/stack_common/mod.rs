@@ -31,7 +31,11 @@ pub fn half_sitting(model: &Model) -> Vec<f64> {
     for (arm, s) in [("RARM", -1.0), ("LARM", 1.0)] {
         set(&mut q, &format!("{arm}_JOINT0"), 0.261799);
         set(&mut q, &format!("{arm}_JOINT1"), 0.174533 * s);
-        set(&mut q, &format!("{arm}_JOINT3"), -0.523599);
+        set(
+            &mut q,
+            &format!("{arm}_JOINT3"),
+            -std::f64::consts::FRAC_PI_6,
+        );
         set(&mut q, &format!("{arm}_JOINT6"), 0.1);
     }
     if model.has_free_flyer() {
