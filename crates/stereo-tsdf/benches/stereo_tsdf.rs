@@ -4,8 +4,8 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 use stereo_tsdf::synthetic::{Appearance, Terrain, head_pose, render_depth, render_stereo};
 use stereo_tsdf::{
-    BilateralFilter, Elas, ElasSettings, Icp, IcpSettings, Image, PinholeCamera,
-    StereoCalibration, SurfacePrediction, TsdfSettings, TsdfVolume, disparity_to_depth,
+    BilateralFilter, Elas, ElasSettings, Icp, IcpSettings, Image, PinholeCamera, StereoCalibration,
+    SurfacePrediction, TsdfSettings, TsdfVolume, disparity_to_depth,
 };
 
 fn benches(c: &mut Criterion) {
@@ -13,10 +13,15 @@ fn benches(c: &mut Criterion) {
     let calib = StereoCalibration::new(cam, 0.12).unwrap();
     let terrain = Terrain::rough();
     let pose = head_pose(0.0, 0.0);
-    let frame = render_stereo(&terrain, &calib, &pose, &Appearance {
-        noise_sigma: 1.0,
-        ..Default::default()
-    });
+    let frame = render_stereo(
+        &terrain,
+        &calib,
+        &pose,
+        &Appearance {
+            noise_sigma: 1.0,
+            ..Default::default()
+        },
+    );
     let mut elas = Elas::new(ElasSettings::robotics().with_disparity_range(0, 64));
     c.bench_function("elas_disparity_640x480_d64", |b| {
         b.iter(|| {

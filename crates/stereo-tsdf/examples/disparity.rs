@@ -77,7 +77,10 @@ fn run(a: &Args) -> Result<(), String> {
         r.density,
         rayon::current_num_threads()
     );
-    println!("stages (last run, ms): descriptors, support, triangulation+grid, dense, post = {:.1?}", r.stage_ms);
+    println!(
+        "stages (last run, ms): descriptors, support, triangulation+grid, dense, post = {:.1?}",
+        r.stage_ms
+    );
     Ok(())
 }
 

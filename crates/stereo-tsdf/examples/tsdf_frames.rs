@@ -32,7 +32,9 @@ fn gauss(k: u64) -> f64 {
 }
 
 fn arg(args: &[String], name: &str) -> Option<String> {
-    args.iter().position(|a| a == name).and_then(|i| args.get(i + 1).cloned())
+    args.iter()
+        .position(|a| a == name)
+        .and_then(|i| args.get(i + 1).cloned())
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -47,8 +49,12 @@ fn main() -> Result<(), String> {
     match args.get(1).map(String::as_str) {
         Some("render") => {
             let out = arg(&args, "--out").ok_or("--out DIR missing")?;
-            let n: usize = arg(&args, "--frames").map_or(Ok(10), |s| s.parse()).map_err(|e| format!("{e}"))?;
-            let sigma_d: f64 = arg(&args, "--sigma-disp").map_or(Ok(0.15), |s| s.parse()).map_err(|e| format!("{e}"))?;
+            let n: usize = arg(&args, "--frames")
+                .map_or(Ok(10), |s| s.parse())
+                .map_err(|e| format!("{e}"))?;
+            let sigma_d: f64 = arg(&args, "--sigma-disp")
+                .map_or(Ok(0.15), |s| s.parse())
+                .map_err(|e| format!("{e}"))?;
             std::fs::create_dir_all(&out).map_err(|e| e.to_string())?;
             let mut poses = String::new();
             for k in 0..n {
@@ -58,7 +64,8 @@ fn main() -> Result<(), String> {
                 for (i, z) in d.data_mut().iter_mut().enumerate() {
                     if *z > 0.0 {
                         let zz = *z as f64;
-                        *z = (zz + zz * zz / fb * sigma_d * gauss((k * 1_000_000 + i) as u64)) as f32;
+                        *z = (zz + zz * zz / fb * sigma_d * gauss((k * 1_000_000 + i) as u64))
+                            as f32;
                     }
                 }
                 write_pfm(format!("{out}/depth_{k:03}.pfm"), &d).map_err(|e| e.to_string())?;
@@ -75,13 +82,15 @@ fn main() -> Result<(), String> {
         }
         Some("bench") => {
             let dir = arg(&args, "--dir").ok_or("--dir DIR missing")?;
-            let text = std::fs::read_to_string(format!("{dir}/poses.txt")).map_err(|e| e.to_string())?;
+            let text =
+                std::fs::read_to_string(format!("{dir}/poses.txt")).map_err(|e| e.to_string())?;
             let poses: Vec<Isometry3<f64>> = text
                 .lines()
                 .map(|l| {
                     let v: Vec<f64> = l.split_whitespace().map(|x| x.parse().unwrap()).collect();
                     let r = Matrix3::new(v[0], v[1], v[2], v[4], v[5], v[6], v[8], v[9], v[10]);
-                    let rot = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r));
+                    let rot =
+                        UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r));
                     Isometry3::from_parts(Translation3::new(v[3], v[7], v[11]), rot)
                 })
                 .collect();
@@ -151,7 +160,11 @@ fn main() -> Result<(), String> {
                 rayon::current_num_threads()
             );
         }
-        _ => return Err("usage: tsdf_frames render --out DIR [--frames N] | bench --dir DIR".into()),
+        _ => {
+            return Err(
+                "usage: tsdf_frames render --out DIR [--frames N] | bench --dir DIR".into(),
+            );
+        }
     }
     Ok(())
 }

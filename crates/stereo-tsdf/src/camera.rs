@@ -65,12 +65,7 @@ impl PinholeCamera {
     /// Projects a camera-frame point to `(u, v)`; `None` behind the camera.
     #[inline]
     pub fn project(&self, p: &Point3<f64>) -> Option<(f64, f64)> {
-        (p.z > 1e-9).then(|| {
-            (
-                self.fx * p.x / p.z + self.cx,
-                self.fy * p.y / p.z + self.cy,
-            )
-        })
+        (p.z > 1e-9).then(|| (self.fx * p.x / p.z + self.cx, self.fy * p.y / p.z + self.cy))
     }
 
     /// The same camera at `1 / factor` resolution (pixel centres kept consistent).

@@ -199,7 +199,11 @@ mod tests {
         assert!((out.at(12, 8) - 1.5).abs() < 0.011);
         // the noise is reduced
         let var = |img: &Image<f32>| {
-            let vals: Vec<f32> = (2..10).flat_map(|v| (2..10).map(move |u| (u, v))).filter(|&(u, v)| !(u == 3 && v == 3)).map(|(u, v)| img.at(u, v)).collect();
+            let vals: Vec<f32> = (2..10)
+                .flat_map(|v| (2..10).map(move |u| (u, v)))
+                .filter(|&(u, v)| !(u == 3 && v == 3))
+                .map(|(u, v)| img.at(u, v))
+                .collect();
             let m = vals.iter().sum::<f32>() / vals.len() as f32;
             vals.iter().map(|x| (x - m).powi(2)).sum::<f32>() / vals.len() as f32
         };

@@ -156,8 +156,7 @@ impl ElasSettings {
     }
 
     fn validate(&self, width: usize) -> Result<()> {
-        if self.disp_min < 0 || self.disp_max <= self.disp_min || self.disp_max as usize >= width
-        {
+        if self.disp_min < 0 || self.disp_max <= self.disp_min || self.disp_max as usize >= width {
             return Err(StereoTsdfError::DisparityRange {
                 min: self.disp_min,
                 max: self.disp_max,
@@ -165,11 +164,31 @@ impl ElasSettings {
             });
         }
         let checks: [(&'static str, f64, bool); 6] = [
-            ("support_threshold", self.support_threshold as f64, self.support_threshold > 0.0 && self.support_threshold <= 1.0),
-            ("beta", self.beta as f64, self.beta > 0.0 && self.beta.is_finite()),
-            ("gamma", self.gamma as f64, self.gamma > 0.0 && self.gamma.is_finite()),
-            ("sigma", self.sigma as f64, self.sigma > 0.0 && self.sigma.is_finite()),
-            ("candidate_stepsize", self.candidate_stepsize as f64, self.candidate_stepsize >= 1),
+            (
+                "support_threshold",
+                self.support_threshold as f64,
+                self.support_threshold > 0.0 && self.support_threshold <= 1.0,
+            ),
+            (
+                "beta",
+                self.beta as f64,
+                self.beta > 0.0 && self.beta.is_finite(),
+            ),
+            (
+                "gamma",
+                self.gamma as f64,
+                self.gamma > 0.0 && self.gamma.is_finite(),
+            ),
+            (
+                "sigma",
+                self.sigma as f64,
+                self.sigma > 0.0 && self.sigma.is_finite(),
+            ),
+            (
+                "candidate_stepsize",
+                self.candidate_stepsize as f64,
+                self.candidate_stepsize >= 1,
+            ),
             ("grid_size", self.grid_size as f64, self.grid_size >= 1),
         ];
         for (name, value, ok) in checks {
@@ -479,16 +498,13 @@ impl Elas {
                 let v = vc * step;
                 for (uc, slot) in row.iter_mut().enumerate().skip(1) {
                     let u = uc * step;
-                    if let Some(d) = support_match(u, v, dl, dr, w, h, s, false) {
-                        let ur = u as i32 - d;
-                        if ur >= 0 {
-                            if let Some(d2) = support_match(ur as usize, v, dr, dl, w, h, s, true)
-                            {
-                                if (d - d2).abs() as f32 <= s.lr_threshold {
-                                    *slot = d;
-                                }
-                            }
-                        }
+                    if let Some(d) = support_match(u, v, dl, dr, w, h, s, false)
+                        && u as i32 >= d
+                        && let Some(d2) =
+                            support_match((u as i32 - d) as usize, v, dr, dl, w, h, s, true)
+                        && (d - d2).abs() as f32 <= s.lr_threshold
+                    {
+                        *slot = d;
                     }
                 }
             });
@@ -612,7 +628,10 @@ fn sad(a: &[u8], b: &[u8]) -> u32 {
     let b: &[u8; DESC] = b.try_into().expect("descriptor");
     #[cfg(target_arch = "x86_64")]
     {
-        use std::arch::x86_64::{__m128i, _mm_cvtsi128_si32, _mm_loadu_si128, _mm_sad_epu8, _mm_srli_si128, _mm_add_epi64};
+        use std::arch::x86_64::{
+            __m128i, _mm_add_epi64, _mm_cvtsi128_si32, _mm_loadu_si128, _mm_sad_epu8,
+            _mm_srli_si128,
+        };
         // SAFETY: SSE2 is part of the x86-64 baseline; the loads are unaligned loads of
         // exactly 16 bytes from 16-byte arrays.
         unsafe {
@@ -705,13 +724,7 @@ fn support_match(
 }
 
 /// Drops support candidates with fewer than `incon_min_support` similar neighbours.
-fn remove_inconsistent(
-    c: &mut [i32],
-    tmp: &mut Vec<i32>,
-    cw: usize,
-    ch: usize,
-    s: &ElasSettings,
-) {
+fn remove_inconsistent(c: &mut [i32], tmp: &mut Vec<i32>, cw: usize, ch: usize, s: &ElasSettings) {
     tmp.clear();
     tmp.extend_from_slice(c);
     let r = s.incon_window_size as i64;
@@ -894,65 +907,69 @@ fn dense_match(
     view.disp.resize(w * h, INVALID_DISPARITY);
     let (planes, tri, grid) = (&view.planes, &view.tri_of_pixel, &view.grid);
     let gs = s.grid_size;
-    view.disp.par_chunks_mut(w).enumerate().for_each(|(v, row)| {
-        if v < WIN || v + WIN >= h {
-            return;
-        }
-        for u in WIN..w - WIN {
-            let t = tri[v * w + u];
-            if t == NO_TRIANGLE {
-                continue;
+    view.disp
+        .par_chunks_mut(w)
+        .enumerate()
+        .for_each(|(v, row)| {
+            if v < WIN || v + WIN >= h {
+                return;
             }
-            let c = desc_at(d1, w, u, v);
-            if texture(c) < s.match_texture {
-                continue;
-            }
-            let [pa, pb, pc] = planes[t as usize];
-            let d_plane = (pa * u as f32 + pb * v as f32 + pc).round() as i32;
-            let lo = (d_plane - s.sradius).max(s.disp_min);
-            let hi = (d_plane + s.sradius).min(s.disp_max);
-            let warp = |d: i32| -> Option<usize> {
-                let uw = if right_image {
-                    u as i32 + d
-                } else {
-                    u as i32 - d
-                };
-                (uw >= WIN as i32 && uw < (w - WIN) as i32).then_some(uw as usize)
-            };
-            let mut best_e = i32::MAX;
-            let mut best_d = -1i32;
-            let cell = (v / gs) * grid.width + u / gs;
-            let cands = &grid.disps[grid.offsets[cell] as usize..grid.offsets[cell + 1] as usize];
-            for &dc in cands {
-                let dc = dc as i32;
-                if dc >= lo && dc <= hi {
+            for u in WIN..w - WIN {
+                let t = tri[v * w + u];
+                if t == NO_TRIANGLE {
                     continue;
                 }
-                if let Some(uw) = warp(dc) {
-                    let e = sad(c, desc_at(d2, w, uw, v)) as i32;
-                    if e < best_e {
-                        best_e = e;
-                        best_d = dc;
+                let c = desc_at(d1, w, u, v);
+                if texture(c) < s.match_texture {
+                    continue;
+                }
+                let [pa, pb, pc] = planes[t as usize];
+                let d_plane = (pa * u as f32 + pb * v as f32 + pc).round() as i32;
+                let lo = (d_plane - s.sradius).max(s.disp_min);
+                let hi = (d_plane + s.sradius).min(s.disp_max);
+                let warp = |d: i32| -> Option<usize> {
+                    let uw = if right_image {
+                        u as i32 + d
+                    } else {
+                        u as i32 - d
+                    };
+                    (uw >= WIN as i32 && uw < (w - WIN) as i32).then_some(uw as usize)
+                };
+                let mut best_e = i32::MAX;
+                let mut best_d = -1i32;
+                let cell = (v / gs) * grid.width + u / gs;
+                let cands =
+                    &grid.disps[grid.offsets[cell] as usize..grid.offsets[cell + 1] as usize];
+                for &dc in cands {
+                    let dc = dc as i32;
+                    if dc >= lo && dc <= hi {
+                        continue;
+                    }
+                    if let Some(uw) = warp(dc) {
+                        let e = sad(c, desc_at(d2, w, uw, v)) as i32;
+                        if e < best_e {
+                            best_e = e;
+                            best_d = dc;
+                        }
                     }
                 }
-            }
-            for dc in lo..=hi {
-                if let Some(uw) = warp(dc) {
-                    let e = sad(c, desc_at(d2, w, uw, v)) as i32
-                        + prior[(dc - d_plane).unsigned_abs() as usize];
-                    if e < best_e {
-                        best_e = e;
-                        best_d = dc;
+                for dc in lo..=hi {
+                    if let Some(uw) = warp(dc) {
+                        let e = sad(c, desc_at(d2, w, uw, v)) as i32
+                            + prior[(dc - d_plane).unsigned_abs() as usize];
+                        if e < best_e {
+                            best_e = e;
+                            best_d = dc;
+                        }
                     }
                 }
-            }
-            if best_d < 0 {
-                continue;
-            }
-            let mut d = best_d as f32;
-            if s.subpixel {
-                if let (Some(um), Some(u0), Some(up)) =
-                    (warp(best_d - 1), warp(best_d), warp(best_d + 1))
+                if best_d < 0 {
+                    continue;
+                }
+                let mut d = best_d as f32;
+                if s.subpixel
+                    && let (Some(um), Some(u0), Some(up)) =
+                        (warp(best_d - 1), warp(best_d), warp(best_d + 1))
                 {
                     let em = sad(c, desc_at(d2, w, um, v)) as f32;
                     let e0 = sad(c, desc_at(d2, w, u0, v)) as f32;
@@ -962,10 +979,9 @@ fn dense_match(
                         d += (0.5 * (em - ep) / curv).clamp(-0.5, 0.5);
                     }
                 }
+                row[u] = d;
             }
-            row[u] = d;
-        }
-    });
+        });
 }
 
 /// Invalidates left disparities whose right counterpart differs by more than `threshold`.
@@ -973,8 +989,8 @@ fn left_right_check(dl: &mut [f32], dr: &[f32], w: usize, threshold: f32) {
     dl.par_chunks_mut(w)
         .zip(dr.par_chunks(w))
         .for_each(|(l, r)| {
-            for u in 0..w {
-                let d1 = l[u];
+            for (u, lu) in l.iter_mut().enumerate() {
+                let d1 = *lu;
                 if d1 < 0.0 {
                     continue;
                 }
@@ -984,7 +1000,7 @@ fn left_right_check(dl: &mut [f32], dr: &[f32], w: usize, threshold: f32) {
                     d2 >= 0.0 && (d1 - d2).abs() <= threshold
                 };
                 if !ok {
-                    l[u] = INVALID_DISPARITY;
+                    *lu = INVALID_DISPARITY;
                 }
             }
         });
@@ -1117,8 +1133,25 @@ fn median9(mut p: [f32; 9]) -> f32 {
         p[b] = x.max(y);
     };
     for (a, b) in [
-        (1, 2), (4, 5), (7, 8), (0, 1), (3, 4), (6, 7), (1, 2), (4, 5), (7, 8), (0, 3),
-        (5, 8), (4, 7), (3, 6), (1, 4), (2, 5), (4, 7), (4, 2), (6, 4), (4, 2),
+        (1, 2),
+        (4, 5),
+        (7, 8),
+        (0, 1),
+        (3, 4),
+        (6, 7),
+        (1, 2),
+        (4, 5),
+        (7, 8),
+        (0, 3),
+        (5, 8),
+        (4, 7),
+        (3, 6),
+        (1, 4),
+        (2, 5),
+        (4, 7),
+        (4, 2),
+        (6, 4),
+        (4, 2),
     ] {
         s(a, b);
     }
@@ -1210,7 +1243,9 @@ mod tests {
         for _ in 0..2000 {
             let mut v = [0f32; 9];
             for e in v.iter_mut() {
-                x = x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                x = x
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
                 *e = ((x >> 40) % 17) as f32;
             }
             let mut sorted = v;
@@ -1224,7 +1259,13 @@ mod tests {
         let mut e = Elas::new(ElasSettings::robotics().with_disparity_range(0, 64));
         let a = GrayImage::filled(64, 40, 0);
         let b = GrayImage::filled(60, 40, 0);
-        assert!(matches!(e.compute(&a, &b), Err(StereoTsdfError::SizeMismatch { .. })));
-        assert!(matches!(e.compute(&a, &a), Err(StereoTsdfError::DisparityRange { .. })));
+        assert!(matches!(
+            e.compute(&a, &b),
+            Err(StereoTsdfError::SizeMismatch { .. })
+        ));
+        assert!(matches!(
+            e.compute(&a, &a),
+            Err(StereoTsdfError::DisparityRange { .. })
+        ));
     }
 }

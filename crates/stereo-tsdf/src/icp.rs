@@ -13,7 +13,9 @@ use crate::camera::PinholeCamera;
 use crate::error::{Result, StereoTsdfError, positive};
 use crate::image::Image;
 use crate::tsdf::SurfacePrediction;
-use nalgebra::{Isometry3, Matrix6, Point3, SymmetricEigen, Translation3, UnitQuaternion, Vector3, Vector6};
+use nalgebra::{
+    Isometry3, Matrix6, Point3, SymmetricEigen, Translation3, UnitQuaternion, Vector3, Vector6,
+};
 use rayon::prelude::*;
 
 /// Settings of [`Icp`].
@@ -33,6 +35,10 @@ pub struct IcpSettings {
     pub stride: usize,
     /// Fewer correspondences fail the alignment.
     pub min_correspondences: usize,
+    /// Directions ICP may correct, `(ω_x, ω_y, ω_z, υ_x, υ_y, υ_z)` in world axes about the
+    /// camera centre; the others keep the kinematic prior (and count as degenerate). With
+    /// `[true, true, false, false, false, true]` only roll, pitch and height are estimated.
+    pub free_directions: [bool; 6],
 }
 
 impl Default for IcpSettings {
@@ -45,6 +51,7 @@ impl Default for IcpSettings {
             tolerance: 1e-5,
             stride: 1,
             min_correspondences: 100,
+            free_directions: [true; 6],
         }
     }
 }
@@ -156,7 +163,9 @@ impl Icp {
             });
         }
         if !initial.translation.vector.iter().all(|x| x.is_finite()) {
-            return Err(StereoTsdfError::NonFinite { what: "initial pose" });
+            return Err(StereoTsdfError::NonFinite {
+                what: "initial pose",
+            });
         }
         let s = &self.settings;
         let mut pose = *initial;
@@ -201,6 +210,15 @@ impl Icp {
                     a[(i, j)] *= scale[i] * scale[j];
                 }
                 b[i] *= scale[i];
+            }
+            for i in 0..6 {
+                if !s.free_directions[i] {
+                    for j in 0..6 {
+                        a[(i, j)] = 0.0;
+                        a[(j, i)] = 0.0;
+                    }
+                    b[i] = 0.0;
+                }
             }
             let eig = SymmetricEigen::new(a);
             let mut order: [usize; 6] = [0, 1, 2, 3, 4, 5];

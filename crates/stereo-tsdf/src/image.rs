@@ -111,7 +111,11 @@ impl GrayImage {
             .iter()
             .map(|&x| {
                 let y = x * scale;
-                if y.is_nan() { 0 } else { y.clamp(0.0, 255.0).round() as u8 }
+                if y.is_nan() {
+                    0
+                } else {
+                    y.clamp(0.0, 255.0).round() as u8
+                }
             })
             .collect();
         Ok(Self {

@@ -3,6 +3,8 @@
 //! block-sparse volume, ray casting, and ground-height queries for foot landing (Sec. 4.2).
 
 #![warn(missing_docs)]
+// `!(x > 0.0)` is used on purpose: it is also true for NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod camera;
 pub mod depth;
@@ -11,6 +13,7 @@ pub mod error;
 pub mod icp;
 pub mod image;
 pub mod pfm;
+pub mod pipeline;
 pub mod synthetic;
 pub mod tsdf;
 
@@ -18,9 +21,10 @@ pub use camera::{PinholeCamera, StereoCalibration};
 pub use depth::{BilateralFilter, disparity_to_depth};
 pub use elas::{DisparityMap, Elas, ElasReport, ElasSettings, INVALID_DISPARITY, SupportPoint};
 pub use error::{Result, StereoTsdfError};
+pub use icp::{Icp, IcpReport, IcpSettings, IcpStatus};
 pub use image::{GrayImage, Image};
+pub use pipeline::{FrameReport, GroundMapper, GroundMapperSettings};
 pub use tsdf::{
     FootprintHeight, IntegrationReport, SurfacePrediction, TsdfSettings, TsdfVolume, fuse,
     measurement_weight, psi,
 };
-pub use icp::{Icp, IcpReport, IcpSettings, IcpStatus};

@@ -63,10 +63,30 @@ impl Terrain {
                 width: 0.004,
             }],
             bumps: vec![
-                Bump { cx: 0.9, cy: 0.25, radius: 0.06, height: 0.04 },
-                Bump { cx: 1.1, cy: -0.3, radius: 0.08, height: 0.05 },
-                Bump { cx: 1.6, cy: 0.1, radius: 0.07, height: 0.04 },
-                Bump { cx: 0.7, cy: -0.05, radius: 0.05, height: 0.03 },
+                Bump {
+                    cx: 0.9,
+                    cy: 0.25,
+                    radius: 0.06,
+                    height: 0.04,
+                },
+                Bump {
+                    cx: 1.1,
+                    cy: -0.3,
+                    radius: 0.08,
+                    height: 0.05,
+                },
+                Bump {
+                    cx: 1.6,
+                    cy: 0.1,
+                    radius: 0.07,
+                    height: 0.04,
+                },
+                Bump {
+                    cx: 0.7,
+                    cy: -0.05,
+                    radius: 0.05,
+                    height: 0.03,
+                },
             ],
         }
     }
@@ -321,7 +341,11 @@ pub fn head_pose(x: f64, y: f64) -> Isometry3<f64> {
 }
 
 /// Exact z-depth of `camera` at `pose` (one ray per pixel centre, 0 = no ground).
-pub fn render_depth(terrain: &Terrain, camera: &PinholeCamera, pose: &Isometry3<f64>) -> Image<f32> {
+pub fn render_depth(
+    terrain: &Terrain,
+    camera: &PinholeCamera,
+    pose: &Isometry3<f64>,
+) -> Image<f32> {
     let (w, h) = (camera.width, camera.height);
     let o = Point3::from(pose.translation.vector);
     let inv = pose.inverse();

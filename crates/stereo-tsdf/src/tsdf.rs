@@ -301,7 +301,8 @@ impl<'a> Reader<'a> {
         );
         let (mut fs, mut ws) = ([0f32; 8], [0f32; 8]);
         for c in 0..8 {
-            let (tsdf, w) = self.voxel([g[0] + (c & 1), g[1] + ((c >> 1) & 1), g[2] + ((c >> 2) & 1)]);
+            let (tsdf, w) =
+                self.voxel([g[0] + (c & 1), g[1] + ((c >> 1) & 1), g[2] + ((c >> 2) & 1)]);
             if w <= 0.0 {
                 return None;
             }
@@ -317,9 +318,21 @@ impl<'a> Reader<'a> {
         let (c, _, f) = self.cell(p)?;
         let lerp = |a: f32, b: f32, t: f32| a + (b - a) * t;
         // d/dx: differences along x, interpolated in y and z; likewise for y and z
-        let gx = lerp(lerp(c[1] - c[0], c[3] - c[2], f.y), lerp(c[5] - c[4], c[7] - c[6], f.y), f.z);
-        let gy = lerp(lerp(c[2] - c[0], c[3] - c[1], f.x), lerp(c[6] - c[4], c[7] - c[5], f.x), f.z);
-        let gz = lerp(lerp(c[4] - c[0], c[5] - c[1], f.x), lerp(c[6] - c[2], c[7] - c[3], f.x), f.y);
+        let gx = lerp(
+            lerp(c[1] - c[0], c[3] - c[2], f.y),
+            lerp(c[5] - c[4], c[7] - c[6], f.y),
+            f.z,
+        );
+        let gy = lerp(
+            lerp(c[2] - c[0], c[3] - c[1], f.x),
+            lerp(c[6] - c[4], c[7] - c[5], f.x),
+            f.z,
+        );
+        let gz = lerp(
+            lerp(c[4] - c[0], c[5] - c[1], f.x),
+            lerp(c[6] - c[2], c[7] - c[3], f.x),
+            f.y,
+        );
         let g = Vector3::new(gx as f64, gy as f64, gz as f64);
         let n = g.norm();
         (n > 1e-12).then(|| g / n)
@@ -451,7 +464,9 @@ impl TsdfVolume {
         if !pose.translation.vector.iter().all(|x| x.is_finite())
             || !pose.rotation.coords.iter().all(|x| x.is_finite())
         {
-            return Err(StereoTsdfError::NonFinite { what: "camera pose" });
+            return Err(StereoTsdfError::NonFinite {
+                what: "camera pose",
+            });
         }
         self.frame += 1;
         let frame = self.frame;
@@ -471,7 +486,13 @@ impl TsdfVolume {
                     if !(z >= zmin && z <= zmax) {
                         continue;
                     }
-                    let at = |uu: usize, vv: usize| if uu < w && vv < h { d[vv * w + uu] } else { 0.0 };
+                    let at = |uu: usize, vv: usize| {
+                        if uu < w && vv < h {
+                            d[vv * w + uu]
+                        } else {
+                            0.0
+                        }
+                    };
                     let (zl, zr, zu, zd) = (
                         at(u.wrapping_sub(1), v),
                         at(u + 1, v),
@@ -525,11 +546,7 @@ impl TsdfVolume {
                         continue;
                     }
                     let p = pose * Point3::from(ray * zz);
-                    let key = [
-                        ifloor(p.x / bs),
-                        ifloor(p.y / bs),
-                        ifloor(p.z / bs),
-                    ];
+                    let key = [ifloor(p.x / bs), ifloor(p.y / bs), ifloor(p.z / bs)];
                     if key == last_key {
                         continue;
                     }
@@ -623,7 +640,8 @@ impl TsdfVolume {
                 let bc = (Vector3::new(b.key[0] as f64, b.key[1] as f64, b.key[2] as f64)
                     + Vector3::repeat(0.5))
                     * bs;
-                self.evict_scratch.push(((bc - c).norm_squared() as f32, i as u32));
+                self.evict_scratch
+                    .push(((bc - c).norm_squared() as f32, i as u32));
             }
             let excess = self.blocks.len() - s.max_blocks;
             self.evict_scratch
@@ -661,7 +679,10 @@ impl TsdfVolume {
         let mu = self.settings.truncation;
         let bs = vs * BLOCK_SIDE as f64;
         let o = pose.translation.vector;
-        let (near, far) = (self.settings.min_depth as f64, self.settings.max_depth as f64 * 1.5);
+        let (near, far) = (
+            self.settings.min_depth as f64,
+            self.settings.max_depth as f64 * 1.5,
+        );
         out.vertices
             .par_chunks_mut(w)
             .zip(out.normals.par_chunks_mut(w))
@@ -768,7 +789,12 @@ impl TsdfVolume {
 fn bilinear_depth(d: &[f32], w: usize, h: usize, u: f32, v: f32) -> Option<f32> {
     let (u0, v0) = (u as usize, v as usize); // u, v >= 0
     let (u1, v1) = ((u0 + 1).min(w - 1), (v0 + 1).min(h - 1));
-    let (a, b, c, e) = (d[v0 * w + u0], d[v0 * w + u1], d[v1 * w + u0], d[v1 * w + u1]);
+    let (a, b, c, e) = (
+        d[v0 * w + u0],
+        d[v0 * w + u1],
+        d[v1 * w + u0],
+        d[v1 * w + u1],
+    );
     let lo = a.min(b).min(c).min(e);
     let hi = a.max(b).max(c).max(e);
     if !(lo > 0.0) || hi - lo > 0.02 * lo {
@@ -843,16 +869,15 @@ fn march(
                 Some((tp, _)) => tp - 0.5 * vs,
                 None => t - mu - vs,
             };
-            if let Some((tp, _)) = prev {
-                if let (Some((fa, _)), Some((fb, _))) =
+            if let Some((tp, _)) = prev
+                && let (Some((fa, _)), Some((fb, _))) =
                     (rd.trilinear(&(o + dir * tp)), rd.trilinear(&p))
-                {
-                    if fa > 0.0 && fb < 0.0 {
-                        let ts = tp + (t - tp) * fa as f64 / (fa as f64 - fb as f64);
-                        let ps = o + dir * ts;
-                        return rd.normal(&ps).map(|n| (ps, n));
-                    }
-                }
+                && fa > 0.0
+                && fb < 0.0
+            {
+                let ts = tp + (t - tp) * fa as f64 / (fa as f64 - fb as f64);
+                let ps = o + dir * ts;
+                return rd.normal(&ps).map(|n| (ps, n));
             }
             let mut tb = t;
             let mut fb: Option<f64> = None;
@@ -876,10 +901,8 @@ fn march(
                 }
                 tb -= 0.5 * vs;
             }
-            if prev.is_none() {
-                // entered behind a surface: a back face, stop
-                return None;
-            }
+            // no previous positive sample: entered behind a surface (a back face), stop
+            prev?;
             prev = None;
             t += 0.5 * vs;
             continue;

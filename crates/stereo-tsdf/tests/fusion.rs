@@ -57,8 +57,67 @@ fn fusing_a_noisy_stereo_sequence_beats_one_frame_and_reaches_5mm() {
     }
     let (rms1, bias1, cov1) = single.unwrap();
     let (rms, bias, cov) = height_rms(&vol, &terrain);
-    eprintln!("one frame: rms {rms1:.4} bias {bias1:.4} coverage {cov1:.3}; {frames} frames: rms {rms:.4} bias {bias:.4} coverage {cov:.3}");
+    eprintln!(
+        "one frame: rms {rms1:.4} bias {bias1:.4} coverage {cov1:.3}; {frames} frames: rms {rms:.4} bias {bias:.4} coverage {cov:.3}"
+    );
     assert!(cov > 0.95, "coverage {cov}");
     assert!(rms <= 0.005, "fused RMS {rms}");
     assert!(rms < rms1, "fused {rms} vs single {rms1}");
+}
+
+#[test]
+fn ground_mapper_corrects_a_kinematic_height_error_with_icp() {
+    use nalgebra::{Translation3, UnitQuaternion, Vector3};
+    use stereo_tsdf::{GroundMapper, GroundMapperSettings};
+    let cam = PinholeCamera::new(240.0, 240.0, 127.5, 95.5, 256, 192).unwrap();
+    let calib = StereoCalibration::new(cam, 0.12).unwrap();
+    let terrain = Terrain::rough();
+    let settings = GroundMapperSettings {
+        elas: ElasSettings::robotics().with_disparity_range(0, 48),
+        ..Default::default()
+    };
+    let mut mapper = GroundMapper::new(calib, settings).unwrap();
+    for k in 0..3 {
+        let truth = head_pose(0.04 * k as f64, 0.0);
+        // the kinematic estimate of later frames is 15 mm low and pitched by 0.5 degree
+        let kin = if k == 0 {
+            truth
+        } else {
+            nalgebra::Isometry3::from_parts(
+                Translation3::from(truth.translation.vector - Vector3::new(0.0, 0.0, 0.015)),
+                UnitQuaternion::from_scaled_axis(Vector3::new(0.0, 0.0087, 0.0)) * truth.rotation,
+            )
+        };
+        let frame = render_stereo(
+            &terrain,
+            &calib,
+            &truth,
+            &Appearance {
+                noise_sigma: 1.0,
+                noise_seed: 7 + k as u64,
+                ..Default::default()
+            },
+        );
+        let r = mapper.process(&frame.left, &frame.right, &kin).unwrap();
+        if k > 0 {
+            let icp = r.icp.expect("ICP runs after the first frame");
+            let dz = r.pose.translation.vector.z - truth.translation.vector.z;
+            let ang = (r.pose.rotation.inverse() * truth.rotation)
+                .angle()
+                .to_degrees();
+            eprintln!(
+                "frame {k}: {:?} corr {} dz {dz:.4} angle {ang:.3} deg icp pose err {:?} deg {} eig {:?}",
+                icp.status,
+                icp.correspondences,
+                (icp.pose.translation.vector - truth.translation.vector).as_slice(),
+                icp.degenerate,
+                icp.eigenvalues.as_slice()
+            );
+            assert!(dz.abs() < 3e-3, "height after ICP off by {dz}");
+            assert!(ang < 0.2, "rotation after ICP off by {ang} deg");
+        }
+    }
+    let (h, n, c) = mapper.height_at(1.1, -0.3).unwrap();
+    assert!((h - terrain.height(1.1, -0.3)).abs() < 5e-3, "{h}");
+    assert!(n.z > 0.9 && c > 0.0);
 }

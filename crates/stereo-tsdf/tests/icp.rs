@@ -23,7 +23,8 @@ fn setup(terrain: &Terrain) -> (TsdfVolume, Isometry3<f64>, stereo_tsdf::Image<f
     let mut vol = TsdfVolume::new(TsdfSettings::default()).unwrap();
     for x in [0.0, 0.05] {
         let p = head_pose(x, 0.0);
-        vol.integrate(&render_depth(terrain, &cam(), &p), &cam(), &p).unwrap();
+        vol.integrate(&render_depth(terrain, &cam(), &p), &cam(), &p)
+            .unwrap();
     }
     let truth = head_pose(0.1, 0.03);
     let depth = render_depth(terrain, &cam(), &truth);
@@ -42,18 +43,36 @@ fn error(a: &Isometry3<f64>, b: &Isometry3<f64>) -> (f64, Vector3<f64>) {
 fn icp_recovers_all_six_on_rough_ground() {
     let terrain = Terrain::rough();
     let (vol, truth, depth) = setup(&terrain);
-    let kin = perturb(&truth, Vector3::new(0.012, -0.01, 0.015), Vector3::new(0.02, -0.015, 0.01));
+    let kin = perturb(
+        &truth,
+        Vector3::new(0.012, -0.01, 0.015),
+        Vector3::new(0.02, -0.015, 0.01),
+    );
     let mut pred = SurfacePrediction::new(cam());
     vol.raycast(&cam(), &kin, &mut pred);
     let icp = Icp::new(IcpSettings::default()).unwrap();
     let r = icp.align(&depth, &cam(), &pred, &kin).unwrap();
     let (ang0, tr0) = error(&kin, &truth);
     let (ang, tr) = error(&r.pose, &truth);
-    eprintln!("rough: {:?} it {} corr {} rms {:.2e} eig {:?} deg {}; err {:.4} deg {:?} (from {:.3} deg {:?})",
-        r.status, r.iterations, r.correspondences, r.rms_residual, r.eigenvalues.as_slice(), r.degenerate,
-        ang.to_degrees(), tr.as_slice(), ang0.to_degrees(), tr0.as_slice());
+    eprintln!(
+        "rough: {:?} it {} corr {} rms {:.2e} eig {:?} deg {}; err {:.4} deg {:?} (from {:.3} deg {:?})",
+        r.status,
+        r.iterations,
+        r.correspondences,
+        r.rms_residual,
+        r.eigenvalues.as_slice(),
+        r.degenerate,
+        ang.to_degrees(),
+        tr.as_slice(),
+        ang0.to_degrees(),
+        tr0.as_slice()
+    );
     assert_eq!(r.degenerate, 0, "all six directions observable");
-    assert!(ang.to_degrees() < 0.05, "rotation error {} deg", ang.to_degrees());
+    assert!(
+        ang.to_degrees() < 0.05,
+        "rotation error {} deg",
+        ang.to_degrees()
+    );
     assert!(tr.norm() < 2e-3, "translation error {tr:?}");
     assert!(r.rms_residual < 2e-3);
     assert_ne!(r.status, IcpStatus::TooFewCorrespondences);
@@ -64,22 +83,42 @@ fn icp_on_flat_ground_fixes_height_roll_pitch_and_keeps_the_prior_elsewhere() {
     let terrain = Terrain::flat(0.0);
     let (vol, truth, depth) = setup(&terrain);
     // error in every direction
-    let kin = perturb(&truth, Vector3::new(0.01, -0.012, 0.02), Vector3::new(0.02, -0.015, 0.012));
+    let kin = perturb(
+        &truth,
+        Vector3::new(0.01, -0.012, 0.02),
+        Vector3::new(0.02, -0.015, 0.012),
+    );
     let mut pred = SurfacePrediction::new(cam());
     vol.raycast(&cam(), &kin, &mut pred);
     let icp = Icp::new(IcpSettings::default()).unwrap();
     let r = icp.align(&depth, &cam(), &pred, &kin).unwrap();
-    eprintln!("flat: {:?} it {} eig {:?} deg {}", r.status, r.iterations, r.eigenvalues.as_slice(), r.degenerate);
+    eprintln!(
+        "flat: {:?} it {} eig {:?} deg {}",
+        r.status,
+        r.iterations,
+        r.eigenvalues.as_slice(),
+        r.degenerate
+    );
     assert_eq!(r.degenerate, 3, "yaw, x, y unobservable on a plane");
     // height recovered, horizontal position kept at the prior
     let t = r.pose.translation.vector;
-    assert!((t.z - truth.translation.vector.z).abs() < 1e-3, "height {}", t.z);
-    assert!((t.x - kin.translation.vector.x).abs() < 1e-3 && (t.y - kin.translation.vector.y).abs() < 1e-3);
+    assert!(
+        (t.z - truth.translation.vector.z).abs() < 1e-3,
+        "height {}",
+        t.z
+    );
+    assert!(
+        (t.x - kin.translation.vector.x).abs() < 1e-3
+            && (t.y - kin.translation.vector.y).abs() < 1e-3
+    );
     // the optical axis' tilt w.r.t. the ground (roll and pitch) is recovered: the camera's
     // world z axis components match the truth
     let up_est = r.pose.rotation.inverse() * Vector3::z();
     let up_true = truth.rotation.inverse() * Vector3::z();
-    assert!((up_est - up_true).norm() < 1e-3, "{up_est:?} vs {up_true:?}");
+    assert!(
+        (up_est - up_true).norm() < 1e-3,
+        "{up_est:?} vs {up_true:?}"
+    );
     // yaw stays at the prior: the applied rotation has no vertical component
     let applied = (r.pose.rotation * kin.rotation.inverse()).scaled_axis();
     assert!(applied.z.abs() < 1e-4, "applied rotation {applied:?}");
@@ -93,7 +132,10 @@ fn icp_reports_too_few_correspondences() {
     let pose = head_pose(0.0, 0.0);
     vol.raycast(&cam(), &pose, &mut pred);
     let depth = render_depth(&Terrain::flat(0.0), &cam(), &pose);
-    let r = Icp::new(IcpSettings::default()).unwrap().align(&depth, &cam(), &pred, &pose).unwrap();
+    let r = Icp::new(IcpSettings::default())
+        .unwrap()
+        .align(&depth, &cam(), &pred, &pose)
+        .unwrap();
     assert_eq!(r.status, IcpStatus::TooFewCorrespondences);
     assert_eq!(r.pose, pose);
 }

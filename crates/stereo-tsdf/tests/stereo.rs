@@ -37,10 +37,15 @@ fn score(est: &[f32], gt: &[f32], w: usize) -> (f64, f64, f64) {
 #[test]
 fn elas_on_rough_ground_is_accurate_and_dense() {
     let c = calib();
-    let frame = render_stereo(&Terrain::rough(), &c, &head_pose(0.0, 0.0), &Appearance {
-        noise_sigma: 1.0,
-        ..Default::default()
-    });
+    let frame = render_stereo(
+        &Terrain::rough(),
+        &c,
+        &head_pose(0.0, 0.0),
+        &Appearance {
+            noise_sigma: 1.0,
+            ..Default::default()
+        },
+    );
     let mut elas = Elas::new(ElasSettings::robotics().with_disparity_range(0, 64));
     let t = std::time::Instant::now();
     let d = elas.compute(&frame.left, &frame.right).unwrap().clone();

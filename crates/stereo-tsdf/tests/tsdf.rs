@@ -27,20 +27,32 @@ fn psi_sign_and_band_on_a_plane() {
         let (f, w) = vol.voxel_at(&Point3::new(x, y, z));
         // along the ray η ≈ (z / sin(elevation)) i.e. |η| ≥ z: positive above, negative below
         if z > 0.0 && w > 0.0 {
-            assert!(f > 0.0, "free space above the plane must be positive (z = {z}, F = {f})");
+            assert!(
+                f > 0.0,
+                "free space above the plane must be positive (z = {z}, F = {f})"
+            );
             seen_pos += 1;
         }
         if z < 0.0 && w > 0.0 {
-            assert!(f < 0.0, "behind the plane must be negative (z = {z}, F = {f})");
+            assert!(
+                f < 0.0,
+                "behind the plane must be negative (z = {z}, F = {f})"
+            );
             assert!(f >= -1.0);
             seen_neg += 1;
         }
         if z < -mu {
             // |η| ≥ |z| > μ behind the surface: no update at all
-            assert_eq!(w, 0.0, "no update deeper than μ behind the surface (z = {z})");
+            assert_eq!(
+                w, 0.0,
+                "no update deeper than μ behind the surface (z = {z})"
+            );
         }
         if z > mu {
-            assert!(w == 0.0 || f == 1.0, "truncated to 1 in front (z = {z}, F = {f})");
+            assert!(
+                w == 0.0 || f == 1.0,
+                "truncated to 1 in front (z = {z}, F = {f})"
+            );
         }
     }
     assert!(seen_pos >= 3 && seen_neg >= 1, "{seen_pos} {seen_neg}");
@@ -58,7 +70,11 @@ fn psi_sign_and_band_on_a_plane() {
 fn step_edge_has_both_levels_and_the_foot_sees_the_top() {
     let terrain = Terrain {
         base: 0.0,
-        steps: vec![Step { x0: 1.3, height: 0.06, width: 0.002 }],
+        steps: vec![Step {
+            x0: 1.3,
+            height: 0.06,
+            width: 0.002,
+        }],
         bumps: vec![],
     };
     let pose = head_pose(0.0, 0.0);
@@ -72,7 +88,10 @@ fn step_edge_has_both_levels_and_the_foot_sees_the_top() {
     // the riser faces the camera: F changes sign across it horizontally at mid height
     let (f_front, w1) = vol.voxel_at(&Point3::new(1.275, 0.005, 0.035));
     let (f_back, w2) = vol.voxel_at(&Point3::new(1.315, 0.005, 0.035));
-    assert!(w1 > 0.0 && w2 > 0.0 && f_front > 0.0 && f_back < 0.0, "{f_front} {f_back}");
+    assert!(
+        w1 > 0.0 && w2 > 0.0 && f_front > 0.0 && f_back < 0.0,
+        "{f_front} {f_back}"
+    );
     // foot rectangles: across the edge it reads the top, before the edge the floor
     let across = vol.max_height_under([1.3, 0.0], 0.0, [0.12, 0.06]).unwrap();
     assert!((across.max_height - 0.06).abs() < 2e-3, "{across:?}");
@@ -121,7 +140,10 @@ fn raycast_reproduces_the_depth_it_was_built_from() {
             facing += 1;
         }
     }
-    assert!(facing as f64 > 0.999 * total as f64, "{facing} of {total} normals face the camera");
+    assert!(
+        facing as f64 > 0.999 * total as f64,
+        "{facing} of {total} normals face the camera"
+    );
 }
 
 #[test]
