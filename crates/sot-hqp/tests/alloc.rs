@@ -1,6 +1,7 @@
 //! Pushing rows within capacity and solving within the sized shape allocate nothing.
 
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use sot_hqp::solver::{Level, Settings, Workspace};
@@ -8,16 +9,27 @@ use sot_hqp::solver::{Level, Settings, Workspace};
 struct Counting;
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
 
+thread_local! {
+    /// Only the test's own thread is counted (the test harness allocates on others).
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+}
+
+fn count() {
+    if COUNTING.with(|c| c.get()) {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+    }
+}
+
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        count();
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        count();
         unsafe { System.realloc(ptr, layout, new_size) }
     }
 }
@@ -65,6 +77,7 @@ fn solve_and_push_allocate_nothing() {
     fill(&mut levels, 1, &mut row);
     ws.solve(&levels, &settings).unwrap();
 
+    COUNTING.with(|c| c.set(true));
     let before = ALLOCATIONS.load(Ordering::SeqCst);
     let mut iterations = 0;
     for seed in 2..20 {
@@ -78,6 +91,7 @@ fn solve_and_push_allocate_nothing() {
         iterations += ws.solve(&levels, &settings).unwrap().iterations;
     }
     let after = ALLOCATIONS.load(Ordering::SeqCst);
+    COUNTING.with(|c| c.set(false));
     assert!(
         iterations > 72,
         "the solves did work: {iterations} iterations"

@@ -202,6 +202,32 @@ impl Level {
         }
     }
 
+    /// `v += alpha a_i` (a single update for a bound row).
+    #[inline]
+    pub(crate) fn add_row_to(&self, i: usize, alpha: f64, v: &mut [f64]) {
+        match self.kind[i] {
+            RowKind::Bound(var) => v[var] += alpha,
+            _ => super::kernels::axpy(alpha, self.row(i), v),
+        }
+    }
+
+    /// `out[..f] = a_i Z` for a row-major `Z` (`n × f`, row stride `stride`).
+    #[inline]
+    pub(crate) fn times(&self, i: usize, z: &[f64], stride: usize, f: usize, out: &mut [f64]) {
+        let out = &mut out[..f];
+        match self.kind[i] {
+            RowKind::Bound(var) => out.copy_from_slice(&z[var * stride..var * stride + f]),
+            _ => {
+                out.fill(0.0);
+                for (q, &a) in self.row(i).iter().enumerate() {
+                    if a != 0.0 {
+                        super::kernels::axpy(a, &z[q * stride..q * stride + f], out);
+                    }
+                }
+            }
+        }
+    }
+
     /// Squared distance of `a_i·x` to `[lower_i, upper_i]`.
     #[inline]
     pub(crate) fn violation(&self, i: usize, ax: f64) -> f64 {

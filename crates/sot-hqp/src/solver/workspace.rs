@@ -76,25 +76,37 @@ impl RowState {
     }
 }
 
-/// The HCOD block of one level (Eq. 19), stored row-major.
+/// The HCOD block of one level (Eq. 19) in the level's own null-space coordinates, row-major with
+/// row stride `n`.
 #[derive(Debug, Clone)]
 struct Factor {
     cap: usize,
-    /// Active rows, rank, first column of the level's block `Y_k` in `y`.
+    /// Active rows, rank, free dimension `f = n − Σ_{j<k} r_j` before the level.
     m: usize,
     rank: usize,
-    offset: usize,
+    free: usize,
     /// Whether `W_k` has reflectors (`m > r > 0`); then `T_k` is upper, else lower triangular.
     left_qr: bool,
+    /// Whether `Z_{k−1}` is the identity (no rank above).
+    z_identity: bool,
     /// Local row index of each active row, in factor order.
     act: Vec<usize>,
-    /// `W_kᵀ A_k Q`, `cap × n`.
+    /// `W_kᵀ A_k Z_{k−1} H_k = [T_k 0; 0 0]` (`m × f`).
     t: Vec<f64>,
-    /// `W_kᵀ b_k`.
+    /// `W_kᵀ (b_k − A_k x_{k−1})`.
     tgt: Vec<f64>,
+    /// Right reflectors `H_k` (reflector j on columns `j..f`, stored at `hv[j*n + j..]`).
+    hv: Vec<f64>,
+    hbeta: Vec<f64>,
     /// Reflector j of `W_k` in `wv[j*cap ..][.. m-j]`.
     wv: Vec<f64>,
     wbeta: Vec<f64>,
+    /// Orthonormal basis `Z_{k−1}` (`n × f`) of the null space of the active rows above, and
+    /// the solution `x_{k−1}` of the levels above.
+    z: Vec<f64>,
+    x_in: Vec<f64>,
+    /// The level's coordinates `y_k` (length r).
+    y: Vec<f64>,
     /// Residual `W_kᵀ(A_k x* − b_k)` of the eHQP solution.
     res: Vec<f64>,
     /// Scratch: residuals or multipliers in factor (active) order.
@@ -106,17 +118,24 @@ struct Factor {
 
 impl Factor {
     fn new(n: usize, cap: usize) -> Self {
+        let rmax = cap.min(n);
         Self {
             cap,
             m: 0,
             rank: 0,
-            offset: 0,
+            free: n,
             left_qr: false,
+            z_identity: true,
             act: vec![0; cap],
             t: vec![0.0; cap * n],
             tgt: vec![0.0; cap],
-            wv: vec![0.0; cap * cap.min(n)],
-            wbeta: vec![0.0; cap.min(n)],
+            hv: vec![0.0; rmax * n],
+            hbeta: vec![0.0; rmax],
+            wv: vec![0.0; cap * rmax],
+            wbeta: vec![0.0; rmax],
+            z: vec![0.0; n * n],
+            x_in: vec![0.0; n],
+            y: vec![0.0; rmax],
             res: vec![0.0; cap],
             mult: vec![0.0; cap],
             rem: vec![0.0; cap],
@@ -148,6 +167,24 @@ impl Factor {
             );
         }
     }
+
+    /// `u[..f] ← H_kᵀ Z_{k−1}ᵀ v`; its first r entries are `Y_kᵀ v`.
+    fn project(&self, n: usize, v: &[f64], u: &mut [f64]) {
+        let f = self.free;
+        if self.z_identity {
+            u[..n].copy_from_slice(&v[..n]);
+        } else {
+            u[..f].fill(0.0);
+            for (q, &vq) in v.iter().enumerate().take(n) {
+                if vq != 0.0 {
+                    axpy(vq, &self.z[q * n..q * n + f], &mut u[..f]);
+                }
+            }
+        }
+        for j in 0..self.rank {
+            apply_householder(&self.hv[j * n + j..j * n + f], self.hbeta[j], &mut u[j..f]);
+        }
+    }
 }
 
 /// Everything the solver needs, sized once by [`Workspace::new`]; [`Workspace::solve`] on levels
@@ -163,13 +200,11 @@ pub struct Workspace {
     ax_star: Vec<f64>,
     unlocked: Vec<usize>,
     factors: Vec<Factor>,
-    hv: Vec<f64>,
-    hbeta: Vec<f64>,
-    total_rank: usize,
-    y: Vec<f64>,
+
     x: Vec<f64>,
     xs: Vec<f64>,
-    g: Vec<f64>,
+    v: Vec<f64>,
+    u: Vec<f64>,
     colbuf: Vec<f64>,
     gram: Vec<f64>,
     rhs: Vec<f64>,
@@ -216,13 +251,11 @@ impl Workspace {
             locked: vec![false; total],
             ax: vec![0.0; total],
             ax_star: vec![0.0; total],
-            hv: vec![0.0; n * n],
-            hbeta: vec![0.0; n],
-            total_rank: 0,
-            y: vec![0.0; n],
+
             x: vec![0.0; n],
             xs: vec![0.0; n],
-            g: vec![0.0; n],
+            v: vec![0.0; n],
+            u: vec![0.0; n],
             colbuf: vec![0.0; n],
             gram: vec![0.0; n * n],
             rhs: vec![0.0; n],
@@ -246,7 +279,6 @@ impl Workspace {
     pub fn solution(&self) -> &Solution {
         &self.solution
     }
-
     /// Solves the lexicographic hierarchy `levels[0] ≺ levels[1] ≺ …` (level 0 has the highest
     /// priority). Warm-starts from the previous call's active set when the number of levels and
     /// of rows per level match and [`Settings::warm_start`] is on.
@@ -356,7 +388,6 @@ impl Workspace {
         let ptol = settings.primal_tolerance;
         let mut iterations = 1;
         self.factorize(levels, 0, settings);
-        self.compose_x();
         self.x.copy_from_slice(&self.xs);
         // Slack-feasible start: every row violated at x joins the active set at its violated bound.
         let mut dirty = p;
@@ -384,7 +415,6 @@ impl Workspace {
                     return (Status::IterationLimit, iterations);
                 }
                 self.factorize(levels, dirty, settings);
-                self.compose_x();
                 iterations += 1;
             }
             // Primal step x → x*, stopped by the first inactive row it would violate.
@@ -449,46 +479,39 @@ impl Workspace {
         }
     }
 
-    /// `x* = Q y`.
-    fn compose_x(&mut self) {
-        let n = self.n;
-        let r = self.total_rank;
-        self.xs[..r].copy_from_slice(&self.y[..r]);
-        self.xs[r..].fill(0.0);
-        for p in (0..r).rev() {
-            apply_householder(
-                &self.hv[p * n + p..(p + 1) * n],
-                self.hbeta[p],
-                &mut self.xs[p..],
-            );
-        }
-    }
-
-    /// Recomputes the HCOD and the eHQP solution `y` of levels `from..` (the blocks of the levels
-    /// above `from` do not depend on the rows below and are kept).
+    /// Recomputes the HCOD and the eHQP solution of levels `from..` (the blocks of the levels above
+    /// `from` do not depend on the rows below and are kept). Level k works in the coordinates of
+    /// `Z_{k−1}`: `F = A_k Z_{k−1}`, a row-pivoted LQ `F H_k` (reflectors from the right) reveals
+    /// the rank, `W_k` (left QR) separates the dependent rows, one triangular solve gives `y_k`,
+    /// then `x_k = x_{k−1} + Z_{k−1} H_k [y_k; 0]` and `Z_k = (Z_{k−1} H_k)[:, r_k..]`.
     fn factorize(&mut self, levels: &[Level], from: usize, settings: &Settings) {
         let n = self.n;
+        let p = levels.len();
         let Workspace {
             factors,
-            hv,
-            hbeta,
-            y,
             state,
             base,
             colbuf,
             gram,
             rhs,
+            xs,
+            u,
             ..
         } = self;
-        let mut c = if from == 0 {
-            0
-        } else {
-            factors[from - 1].offset + factors[from - 1].rank
-        };
+        if p == 0 {
+            xs.fill(0.0);
+            return;
+        }
+        if from == 0 {
+            factors[0].z_identity = true;
+            factors[0].free = n;
+            factors[0].x_in.fill(0.0);
+        }
         let rtol2 = settings.rank_tolerance * settings.rank_tolerance;
         for (k, level) in levels.iter().enumerate().skip(from) {
-            let f = &mut factors[k];
-            f.offset = c;
+            let (cur, rest) = factors.split_at_mut(k + 1);
+            let f = &mut cur[k];
+            let nf = f.free;
             let mut m = 0;
             for i in 0..level.rows() {
                 let st = state[base[k] + i];
@@ -496,35 +519,28 @@ impl Workspace {
                     continue;
                 }
                 f.act[m] = i;
-                f.t[m * n..(m + 1) * n].copy_from_slice(level.row(i));
-                f.tgt[m] = if st == RowState::Upper {
+                let row = &mut f.t[m * n..(m + 1) * n];
+                if f.z_identity {
+                    row.copy_from_slice(level.row(i));
+                } else {
+                    level.times(i, &f.z, n, nf, row);
+                }
+                let target = if st == RowState::Upper {
                     level.upper(i)
                 } else {
                     level.lower(i)
                 };
+                f.tgt[m] = target - level.dot(i, &f.x_in);
                 let s = level.norm(i).max(1.0);
                 f.thr[m] = rtol2 * s * s;
+                let row = &f.t[m * n..m * n + nf];
+                f.rem[m] = dot(row, row);
                 m += 1;
             }
             f.m = m;
-            // Project onto the null space of the levels above: rows ← rows·Q_{<k}.
-            for p in 0..c {
-                let b = hbeta[p];
-                if b == 0.0 {
-                    continue;
-                }
-                let v = &hv[p * n + p..(p + 1) * n];
-                for s in 0..m {
-                    apply_householder(v, b, &mut f.t[s * n + p..(s + 1) * n]);
-                }
-            }
-            for s in 0..m {
-                let r = &f.t[s * n + c..(s + 1) * n];
-                f.rem[s] = dot(r, r);
-            }
-            // Row-pivoted LQ of the projected rows: Householders from the right (new columns of Q).
+            // Row-pivoted LQ of the projected rows.
             let mut r = 0;
-            while r < m && c + r < n {
+            while r < m && r < nf {
                 let mut best = None;
                 let mut bv = 0.0;
                 for s in r..m {
@@ -537,36 +553,82 @@ impl Workspace {
                 if s != r {
                     f.swap_rows(r, s, n);
                 }
-                let col = c + r;
-                let v = &mut hv[col * n + col..(col + 1) * n];
-                v.copy_from_slice(&f.t[r * n + col..(r + 1) * n]);
+                let v = &mut f.hv[r * n + r..r * n + nf];
+                v.copy_from_slice(&f.t[r * n + r..r * n + nf]);
                 let (beta, alpha) = make_householder(v);
-                hbeta[col] = beta;
-                f.t[r * n + col] = alpha;
-                f.t[r * n + col + 1..(r + 1) * n].fill(0.0);
-                let v = &hv[col * n + col..(col + 1) * n];
+                f.hbeta[r] = beta;
+                f.t[r * n + r] = alpha;
+                f.t[r * n + r + 1..r * n + nf].fill(0.0);
+                let v = &f.hv[r * n + r..r * n + nf];
                 for s in r + 1..m {
+                    let row = &mut f.t[s * n + r..s * n + nf];
                     f.rem[s] = if beta == 0.0 {
-                        let row = &f.t[s * n + col + 1..(s + 1) * n];
-                        dot(row, row)
+                        dot(&row[1..], &row[1..])
                     } else {
-                        apply_householder_tail_norm(v, beta, &mut f.t[s * n + col..(s + 1) * n])
+                        apply_householder_tail_norm(v, beta, row)
                     };
                 }
                 r += 1;
             }
             f.rank = r;
             for s in r..m {
-                f.t[s * n + c + r..(s + 1) * n].fill(0.0);
+                f.t[s * n + r..s * n + nf].fill(0.0);
             }
             f.left_qr = m > r && r > 0;
             if f.left_qr {
-                left_qr(f, n, c, colbuf);
+                left_qr(f, n, colbuf);
             }
-            solve_level(f, n, y, settings.damping, gram, rhs);
-            c += r;
+            solve_level(f, n, settings.damping, gram, rhs);
+            // x_k = x_{k−1} + Z_{k−1} H_k [y_k; 0].
+            let du = &mut u[..nf];
+            du[..r].copy_from_slice(&f.y[..r]);
+            du[r..].fill(0.0);
+            for j in (0..r).rev() {
+                apply_householder(&f.hv[j * n + j..j * n + nf], f.hbeta[j], &mut du[j..]);
+            }
+            let last = k + 1 == p;
+            let x_out: &mut [f64] = if last { xs } else { &mut rest[0].x_in };
+            x_out.copy_from_slice(&f.x_in);
+            if f.z_identity {
+                axpy(1.0, du, x_out);
+            } else {
+                for (q, xq) in x_out.iter_mut().enumerate() {
+                    *xq += dot(&f.z[q * n..q * n + nf], du);
+                }
+            }
+            if last {
+                break;
+            }
+            // Z_k = (Z_{k−1} H_k)[:, r..].
+            let next = &mut rest[0];
+            next.free = nf - r;
+            next.z_identity = f.z_identity && r == 0;
+            if next.z_identity {
+                continue;
+            }
+            let e = &mut colbuf[..nf];
+            if f.z_identity {
+                // Columns r.. of H_k: reflectors applied to unit vectors, in reverse order.
+                for i in 0..nf - r {
+                    e.fill(0.0);
+                    e[r + i] = 1.0;
+                    for j in (0..r).rev() {
+                        apply_householder(&f.hv[j * n + j..j * n + nf], f.hbeta[j], &mut e[j..]);
+                    }
+                    for (q, &eq) in e.iter().enumerate() {
+                        next.z[q * n + i] = eq;
+                    }
+                }
+            } else {
+                for q in 0..n {
+                    e.copy_from_slice(&f.z[q * n..q * n + nf]);
+                    for j in 0..r {
+                        apply_householder(&f.hv[j * n + j..j * n + nf], f.hbeta[j], &mut e[j..]);
+                    }
+                    next.z[q * n..q * n + nf - r].copy_from_slice(&e[r..]);
+                }
+            }
         }
-        self.total_rank = c;
     }
 
     /// Lexicographic multipliers (Eq. 31–33): level by level, the multipliers of every active row
@@ -608,25 +670,23 @@ impl Workspace {
                     &mut cand,
                 );
             }
-            if let Some(jmin) = (0..k.min(p)).find(|&j| self.unlocked[j] > 0) {
-                // Gradient of level k's objective in y coordinates.
+            if let Some(jmin) = (0..k).find(|&j| self.unlocked[j] > 0) {
+                // Gradient of level k's objective in x coordinates.
                 if k < p {
                     let f = &self.factors[k];
-                    let c = f.offset;
-                    self.g[..c].fill(0.0);
+                    self.v.fill(0.0);
                     for s in 0..f.m {
-                        let w = f.res[s];
+                        let w = f.mult[s];
                         if w != 0.0 {
-                            axpy(w, &f.t[s * n..s * n + c], &mut self.g[..c]);
+                            levels[k].add_row_to(f.act[s], w, &mut self.v);
                         }
                     }
                 } else {
-                    let c = self.total_rank;
-                    self.g[..c].copy_from_slice(&self.y[..c]);
+                    self.v.copy_from_slice(&self.x);
                 }
                 for j in (jmin..k).rev() {
                     let f = &mut self.factors[j];
-                    back_substitute(f, n, &mut self.g);
+                    back_substitute(f, &levels[j], n, &mut self.v, &mut self.u);
                     judge(
                         f,
                         j,
@@ -648,74 +708,62 @@ impl Workspace {
     }
 }
 
-/// Left QR of the level's `m × r` block (columns `c..c+r`): `W_kᵀ [L; B] = [R; 0]`, applied to the
-/// whole rows and to the targets, so the dependent rows are zero in the level's own columns.
-fn left_qr(f: &mut Factor, n: usize, c: usize, colbuf: &mut [f64]) {
+/// Left QR of the level's `m × r` block: `W_kᵀ [L; B] = [R; 0]`, applied to the targets too, so
+/// the dependent rows are zero in the level's own coordinates.
+fn left_qr(f: &mut Factor, n: usize, colbuf: &mut [f64]) {
     let (m, r, cap) = (f.m, f.rank, f.cap);
-    let w = c + r;
     for j in 0..r {
-        let col = c + j;
         let len = m - j;
         let v = &mut f.wv[j * cap..j * cap + len];
         for (i, vi) in v.iter_mut().enumerate() {
-            *vi = f.t[(j + i) * n + col];
+            *vi = f.t[(j + i) * n + j];
         }
         let (beta, alpha) = make_householder(v);
         f.wbeta[j] = beta;
         if beta != 0.0 {
             let v = &f.wv[j * cap..j * cap + len];
-            let acc = &mut colbuf[..w];
+            let acc = &mut colbuf[..r];
             acc.fill(0.0);
             let mut st = 0.0;
             for (i, &vi) in v.iter().enumerate() {
-                axpy(vi, &f.t[(j + i) * n..(j + i) * n + w], acc);
+                axpy(vi, &f.t[(j + i) * n..(j + i) * n + r], acc);
                 st += vi * f.tgt[j + i];
             }
             for (i, &vi) in v.iter().enumerate() {
-                axpy(-beta * vi, acc, &mut f.t[(j + i) * n..(j + i) * n + w]);
+                axpy(-beta * vi, acc, &mut f.t[(j + i) * n..(j + i) * n + r]);
                 f.tgt[j + i] -= beta * vi * st;
             }
         }
-        f.t[j * n + col] = alpha;
+        f.t[j * n + j] = alpha;
         for i in 1..len {
-            f.t[(j + i) * n + col] = 0.0;
+            f.t[(j + i) * n + j] = 0.0;
         }
     }
 }
 
-/// The level's part `y[c..c+r]` of the eHQP solution (Eq. 23) and its residual `W_kᵀ(A x − b)`:
-/// zero on the `r` pivot rows (undamped), fixed by the higher levels on the dependent rows.
-fn solve_level(
-    f: &mut Factor,
-    n: usize,
-    y: &mut [f64],
-    damping: f64,
-    gram: &mut [f64],
-    rhs: &mut [f64],
-) {
-    let (m, r, c) = (f.m, f.rank, f.offset);
+/// The level's coordinates `y_k` (Eq. 23) and its residual `W_kᵀ(A x − b)`: zero on the `r`
+/// pivot rows (undamped), fixed by the higher levels on the dependent rows.
+fn solve_level(f: &mut Factor, n: usize, damping: f64, gram: &mut [f64], rhs: &mut [f64]) {
+    let (m, r) = (f.m, f.rank);
     if damping > 0.0 && r > 0 {
-        // min ‖T z − s‖² + μ²‖z‖², s = b − N y_prev, by Cholesky of TᵀT + μ²I (r × r).
-        for s in 0..r {
-            rhs[s] = f.tgt[s] - dot(&f.t[s * n..s * n + c], &y[..c]);
-        }
+        // min ‖T y − s‖² + μ²‖y‖² by Cholesky of TᵀT + μ²I (r × r).
+        rhs[..r].copy_from_slice(&f.tgt[..r]);
         let mu2 = damping * damping;
         for a in 0..r {
             for b in 0..=a {
                 let mut acc = if a == b { mu2 } else { 0.0 };
                 for s in 0..r {
-                    acc += f.t[s * n + c + a] * f.t[s * n + c + b];
+                    acc += f.t[s * n + a] * f.t[s * n + b];
                 }
                 gram[a * r + b] = acc;
             }
         }
-        // z_rhs = Tᵀ s
         for a in 0..r {
             let mut acc = 0.0;
             for s in 0..r {
-                acc += f.t[s * n + c + a] * rhs[s];
+                acc += f.t[s * n + a] * rhs[s];
             }
-            y[c + a] = acc;
+            f.y[a] = acc;
         }
         for a in 0..r {
             for b in 0..=a {
@@ -731,62 +779,66 @@ fn solve_level(
             }
         }
         for a in 0..r {
-            let mut acc = y[c + a];
+            let mut acc = f.y[a];
             for q in 0..a {
-                acc -= gram[a * r + q] * y[c + q];
+                acc -= gram[a * r + q] * f.y[q];
             }
-            y[c + a] = acc / gram[a * r + a];
+            f.y[a] = acc / gram[a * r + a];
         }
         for a in (0..r).rev() {
-            let mut acc = y[c + a];
+            let mut acc = f.y[a];
             for q in a + 1..r {
-                acc -= gram[q * r + a] * y[c + q];
+                acc -= gram[q * r + a] * f.y[q];
             }
-            y[c + a] = acc / gram[a * r + a];
+            f.y[a] = acc / gram[a * r + a];
         }
         for s in 0..r {
-            f.res[s] = dot(&f.t[s * n + c..s * n + c + r], &y[c..c + r]) - rhs[s];
+            f.res[s] = dot(&f.t[s * n..s * n + r], &f.y[..r]) - rhs[s];
         }
     } else if f.left_qr {
         for s in (0..r).rev() {
-            let acc = dot(&f.t[s * n..s * n + c], &y[..c])
-                + dot(&f.t[s * n + c + s + 1..s * n + c + r], &y[c + s + 1..c + r]);
-            y[c + s] = (f.tgt[s] - acc) / f.t[s * n + c + s];
+            let acc = dot(&f.t[s * n + s + 1..s * n + r], &f.y[s + 1..r]);
+            f.y[s] = (f.tgt[s] - acc) / f.t[s * n + s];
             f.res[s] = 0.0;
         }
     } else {
         for s in 0..r {
-            let acc = dot(&f.t[s * n..s * n + c + s], &y[..c + s]);
-            y[c + s] = (f.tgt[s] - acc) / f.t[s * n + c + s];
+            let acc = dot(&f.t[s * n..s * n + s], &f.y[..s]);
+            f.y[s] = (f.tgt[s] - acc) / f.t[s * n + s];
             f.res[s] = 0.0;
         }
     }
     for s in r..m {
-        f.res[s] = dot(&f.t[s * n..s * n + c], &y[..c]) - f.tgt[s];
+        f.res[s] = -f.tgt[s];
     }
 }
 
-/// Multipliers of level j's active rows cancelling the level-j block of the gradient `g`
-/// (`T_jᵀ λ̃ = −g_j`, dependent rows get 0), then `g ← g + (W_jᵀA_jQ)ᵀ λ̃`; `f.mult = W_j λ̃`.
-fn back_substitute(f: &mut Factor, n: usize, g: &mut [f64]) {
-    let (m, r, c) = (f.m, f.rank, f.offset);
+/// Multipliers of level j's active rows cancelling the level-j block of the gradient `v`
+/// (`T_jᵀ λ̃ = −Y_jᵀ v`, dependent rows get 0); `f.mult = W_j λ̃`, then `v ← v + A_jᵀ λ`.
+fn back_substitute(f: &mut Factor, level: &Level, n: usize, v: &mut [f64], u: &mut [f64]) {
+    let (m, r) = (f.m, f.rank);
+    f.project(n, v, u);
     f.mult[r..m].fill(0.0);
     if f.left_qr {
         for s in 0..r {
-            let lt = -g[c + s] / f.t[s * n + c + s];
+            let lt = -u[s] / f.t[s * n + s];
             f.mult[s] = lt;
-            axpy(lt, &f.t[s * n..s * n + c], &mut g[..c]);
-            axpy(lt, &f.t[s * n + c + s..s * n + c + r], &mut g[c + s..c + r]);
+            axpy(lt, &f.t[s * n + s + 1..s * n + r], &mut u[s + 1..r]);
         }
     } else {
         for s in (0..r).rev() {
-            let lt = -g[c + s] / f.t[s * n + c + s];
+            let lt = -u[s] / f.t[s * n + s];
             f.mult[s] = lt;
-            axpy(lt, &f.t[s * n..s * n + c + s + 1], &mut g[..c + s + 1]);
+            axpy(lt, &f.t[s * n..s * n + s], &mut u[..s]);
         }
     }
     let mut mult = std::mem::take(&mut f.mult);
     f.apply_w(&mut mult);
+    for s in 0..m {
+        if mult[s] != 0.0 {
+            level.add_row_to(f.act[s], mult[s], v);
+        }
+    }
     f.mult = mult;
 }
 
