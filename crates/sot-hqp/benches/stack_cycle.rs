@@ -50,10 +50,26 @@ fn cycle(c: &mut Criterion) {
                     sot.compute(t, &q, &v).unwrap().tau[0]
                 })
             });
-            let out = sot.compute(t, &q, &v).unwrap();
+            // Per-cycle times measured inside `compute` (min and median over 2000 cycles): on a
+            // loaded machine the minimum is the least disturbed figure.
+            let (mut total, mut solve) = (Vec::with_capacity(2000), Vec::with_capacity(2000));
+            let mut last = None;
+            for _ in 0..2000 {
+                t += 1e-6;
+                let out = sot.compute(t, &q, &v).unwrap();
+                total.push(out.total_time.as_secs_f64() * 1e6);
+                solve.push(out.solve_time.as_secs_f64() * 1e6);
+                last = Some((out.status, out.iterations));
+            }
+            total.sort_by(f64::total_cmp);
+            solve.sort_by(f64::total_cmp);
             eprintln!(
-                "{name}: status {:?}, iterations {}, solve {:?} of total {:?}",
-                out.status, out.iterations, out.solve_time, out.total_time
+                "{name}: {:?}; cycle min {:.1} µs, median {:.1} µs; solve min {:.1} µs, median {:.1} µs",
+                last.unwrap(),
+                total[0],
+                total[1000],
+                solve[0],
+                solve[1000]
             );
         }
     }

@@ -81,6 +81,19 @@ fn control_cycles_allocate_nothing() {
             ARMED.store(false, Ordering::Relaxed);
             let n = ALLOCS.load(Ordering::Relaxed);
             assert_eq!(n, 0, "{f:?} {support:?}: {n} allocations in 199 cycles");
+            // Contacts change between cycles (may allocate); the cycles after do not.
+            remove_foot(&mut sot, "l_sole");
+            add_foot(&mut sot, "l_sole");
+            ARMED.store(true, Ordering::Relaxed);
+            for i in 200..250 {
+                sot.compute(i as f64 * 1e-3, &q, &v).unwrap();
+            }
+            ARMED.store(false, Ordering::Relaxed);
+            let n = ALLOCS.load(Ordering::Relaxed);
+            assert_eq!(
+                n, 0,
+                "{f:?} {support:?}: {n} allocations after a contact change"
+            );
         }
     }
 }

@@ -274,3 +274,62 @@ fn contacts_and_tasks_change_by_name_between_cycles() {
     assert!(dynamics_residual(&sot, &q, &v) < 1e-8);
     assert_eq!(sot.contact_names().last(), Some("r_sole_c4"));
 }
+
+#[test]
+fn rank_deficient_contact_sets_use_a_padded_problem_and_still_agree() {
+    // Two contacts at one point (rank 3, predicted 5) and three collinear points on the other
+    // foot (rank 5, predicted 6): the problem size differs from the prediction.
+    let model = hrp2(RootJoint::FreeFlyer);
+    let q = half_sitting(&model);
+    let v = vec![0.0; model.nv];
+    let mut outs = Vec::new();
+    for f in [Formulation::Full, Formulation::Condensed] {
+        let mut sot = walking_stack(&q, settings(f), &[], None, Vector3::new(0.01, 0.0, 0.0));
+        let n = Vector3::z();
+        for (name, frame, p) in [
+            ("a", "r_sole_c1", Vector3::zeros()),
+            ("b", "r_sole_c1", Vector3::zeros()),
+            ("c", "l_sole_c1", Vector3::zeros()),
+            ("d", "l_sole_c4", Vector3::zeros()),
+            ("e", "l_sole_c1", Vector3::new(-0.05, 0.0, 0.0)),
+        ] {
+            sot.add_contact(name, PointContact::new(frame, p, n).unwrap())
+                .unwrap();
+        }
+        let out = sot.compute(0.0, &q, &v).unwrap().clone();
+        assert_eq!(out.status, Status::Optimal);
+        // The helper assumes contacts at frame origins; check (1) by hand here.
+        let mut data = Data::new(&model);
+        let mut r = algorithm::rnea(&model, &mut data, &q, &v, &out.ddq)
+            .unwrap()
+            .clone();
+        algorithm::compute_all_terms(&model, &mut data, &q, &v).unwrap();
+        for name in ["a", "b", "c", "d", "e"] {
+            let c = sot.contact(name).unwrap();
+            let fr = &model.frames()[model.frame_id(c.frame()).unwrap()];
+            let placement = fr
+                .placement
+                .mul(&sot_dynamics::spatial::Se3::from_translation(c.point()));
+            let mut j = nalgebra::DMatrix::zeros(6, model.nv);
+            algorithm::point_jacobian(
+                &model,
+                &data,
+                fr.parent_joint,
+                &placement,
+                ReferenceFrame::LocalWorldAligned,
+                &mut j,
+            )
+            .unwrap();
+            r -= j.rows(0, 3).transpose() * sot.contact_force(name).unwrap();
+        }
+        for (k, t) in out.tau.iter().enumerate() {
+            r[6 + k] -= t;
+        }
+        assert!(r.amax() < 1e-8, "{f:?}: residual {:e}", r.amax());
+        // The regularisation splits the shared point's force evenly.
+        assert!((out.contact_forces[0] - out.contact_forces[1]).amax() < 1e-8);
+        outs.push(out);
+    }
+    assert!(max_diff(&outs[0].tau, &outs[1].tau) < 1e-6);
+    assert!(max_diff(&outs[0].ddq, &outs[1].ddq) < 1e-6);
+}

@@ -91,6 +91,43 @@ impl Assembly {
     }
 }
 
+/// The assemblies of one formulation, one per problem size `n`. An exactly sized problem is
+/// solved faster; when the size of a cycle has no assembly yet (the rank of `J_c B` differs from
+/// the prediction), the smallest larger one is used, padded with zero columns (whose least-norm
+/// value is 0). Sizes are added between cycles, when contacts change; `compute` never allocates.
+struct Pool {
+    caps: Vec<usize>,
+    by_size: Vec<Assembly>,
+}
+
+impl Pool {
+    fn new(max_n: usize, caps: Vec<usize>) -> Self {
+        let by_size = vec![Assembly::new(max_n, &caps)];
+        Self { caps, by_size }
+    }
+
+    fn max_n(&self) -> usize {
+        self.by_size[0].n
+    }
+
+    fn ensure(&mut self, n: usize) {
+        if n <= self.max_n() && !self.by_size.iter().any(|a| a.n == n) {
+            self.by_size.push(Assembly::new(n, &self.caps));
+        }
+    }
+
+    /// The smallest assembly with at least `n` variables.
+    fn pick(&self, n: usize) -> usize {
+        let mut best = 0;
+        for (i, a) in self.by_size.iter().enumerate() {
+            if a.n >= n && a.n < self.by_size[best].n {
+                best = i;
+            }
+        }
+        best
+    }
+}
+
 /// The inverse-dynamics stack of tasks (Sec. 2 and 3.3): point contacts and tasks added and
 /// removed by name between cycles, levels `dynamics ≺ contacts ≺ forces ≺ tasks by priority ≺
 /// regularisation`, solved by the HQP in the full `(q̈, τ, f)` or the condensed `(u, f)` variables.
@@ -110,8 +147,8 @@ pub struct StackOfTasks {
     jc: Vec<f64>,
     drift: Vec<f64>,
     jac6: DMatrix<f64>,
-    full: Assembly,
-    cond: Assembly,
+    full: Pool,
+    cond: Pool,
     kd: KernelDecomposition,
     bv: Vec<f64>,
     bitv: Vec<f64>,
@@ -164,7 +201,7 @@ impl StackOfTasks {
         let n_cond = nv + mc;
         let data = Data::new(&model);
         let max_levels = full_caps.len();
-        Ok(Self {
+        let mut sot = Self {
             data,
             settings,
             cap: capacity,
@@ -177,8 +214,8 @@ impl StackOfTasks {
             jc: vec![0.0; mc * nv],
             drift: vec![0.0; mc],
             jac6: DMatrix::zeros(6, nv),
-            full: Assembly::new(n_full, &full_caps),
-            cond: Assembly::new(n_cond, &cond_caps),
+            full: Pool::new(n_full, full_caps),
+            cond: Pool::new(n_cond, cond_caps),
             kd: KernelDecomposition::new(nv, mc),
             bv: vec![0.0; nv * nv],
             bitv: vec![0.0; nv * nv],
@@ -200,7 +237,40 @@ impl StackOfTasks {
                 total_time: Duration::ZERO,
             },
             model,
-        })
+        };
+        sot.ensure_sizes();
+        Ok(sot)
+    }
+
+    /// Rank of `J_c` predicted from the contact points per body: 3 for one point, 5 for two,
+    /// 6 for three or more (not collinear), at most nv.
+    fn predicted_contact_rank(&self) -> usize {
+        let mut rank = 0;
+        for (i, s) in self.contacts.iter().enumerate() {
+            let joint = s.contact.joint;
+            if self.contacts[..i].iter().any(|o| o.contact.joint == joint) {
+                continue;
+            }
+            let k = self
+                .contacts
+                .iter()
+                .filter(|o| o.contact.joint == joint)
+                .count();
+            rank += match k {
+                1 => 3,
+                2 => 5,
+                _ => 6,
+            };
+        }
+        rank.min(self.nv)
+    }
+
+    /// Adds the exactly sized assemblies for the current contact set (between cycles).
+    fn ensure_sizes(&mut self) {
+        let nc3 = self.nc3();
+        self.full.ensure(self.nv + self.na + nc3);
+        let r = self.predicted_contact_rank();
+        self.cond.ensure(self.nv - r + nc3);
     }
 
     /// The model.
@@ -409,6 +479,7 @@ impl StackOfTasks {
             name: name.to_string(),
             contact,
         });
+        self.ensure_sizes();
         Ok(())
     }
 
@@ -425,7 +496,9 @@ impl StackOfTasks {
     /// Removes the contact `name` and returns it.
     pub fn remove_contact(&mut self, name: &str) -> Result<PointContact, StackError> {
         let i = self.contact_index(name)?;
-        Ok(self.contacts.remove(i).contact)
+        let slot = self.contacts.remove(i);
+        self.ensure_sizes();
+        Ok(slot.contact)
     }
 
     /// The contact `name`.
@@ -538,7 +611,8 @@ impl StackOfTasks {
     fn solve_full(&mut self, t: f64) -> Result<Duration, StackError> {
         let (nv, na, off) = (self.nv, self.na, self.off);
         let nc3 = self.nc3();
-        let a = &mut self.full;
+        let idx = self.full.pick(nv + na + nc3);
+        let a = &mut self.full.by_size[idx];
         let n = a.n;
         let f0 = nv + na;
         let row = &mut self.row[..n];
@@ -688,9 +762,10 @@ impl StackOfTasks {
         self.condense()?;
         let (nv, na, off, nu) = (self.nv, self.na, self.off, self.nu);
         let nc3 = self.nc3();
-        let a = &mut self.cond;
+        let idx = self.cond.pick(nu + nc3);
+        let a = &mut self.cond.by_size[idx];
         let n = a.n;
-        let f0 = nv;
+        let f0 = nu;
         let row = &mut self.row[..n];
         for l in &mut a.levels {
             l.clear();
