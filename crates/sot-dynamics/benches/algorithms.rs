@@ -11,28 +11,41 @@ use std::hint::black_box;
 
 fn bench(c: &mut Criterion) {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let model = Model::from_urdf_file(root.join("models/hrp2/hrp2.urdf"), RootJoint::FreeFlyer).unwrap();
+    let model =
+        Model::from_urdf_file(root.join("models/hrp2/hrp2.urdf"), RootJoint::FreeFlyer).unwrap();
     let mut data = Data::new(&model);
     let mut rng = ChaCha8Rng::seed_from_u64(42);
     let q = configuration::random_configuration(&model, &mut rng, &RandomBounds::default());
-    let v: Vec<f64> = (0..model.nv).map(|i| ((i * 7) % 11) as f64 * 0.1 - 0.5).collect();
-    let a: Vec<f64> = (0..model.nv).map(|i| ((i * 5) % 13) as f64 * 0.1 - 0.6).collect();
+    let v: Vec<f64> = (0..model.nv)
+        .map(|i| ((i * 7) % 11) as f64 * 0.1 - 0.5)
+        .collect();
+    let a: Vec<f64> = (0..model.nv)
+        .map(|i| ((i * 5) % 13) as f64 * 0.1 - 0.6)
+        .collect();
     let mut g = c.benchmark_group("hrp2");
     g.bench_function("forward_kinematics_q_v_a", |b| {
         b.iter(|| algorithm::forward_kinematics(&model, &mut data, black_box(&q), &v, &a).unwrap())
     });
     g.bench_function("forward_kinematics_q", |b| {
-        b.iter(|| algorithm::forward_kinematics_placements(&model, &mut data, black_box(&q)).unwrap())
+        b.iter(|| {
+            algorithm::forward_kinematics_placements(&model, &mut data, black_box(&q)).unwrap()
+        })
     });
-    g.bench_function("rnea", |b| b.iter(|| {
-        algorithm::rnea(&model, &mut data, black_box(&q), &v, &a).unwrap();
-    }));
-    g.bench_function("crba", |b| b.iter(|| {
-        algorithm::crba(&model, &mut data, black_box(&q)).unwrap();
-    }));
-    g.bench_function("aba", |b| b.iter(|| {
-        algorithm::aba(&model, &mut data, black_box(&q), &v, &a).unwrap();
-    }));
+    g.bench_function("rnea", |b| {
+        b.iter(|| {
+            algorithm::rnea(&model, &mut data, black_box(&q), &v, &a).unwrap();
+        })
+    });
+    g.bench_function("crba", |b| {
+        b.iter(|| {
+            algorithm::crba(&model, &mut data, black_box(&q)).unwrap();
+        })
+    });
+    g.bench_function("aba", |b| {
+        b.iter(|| {
+            algorithm::aba(&model, &mut data, black_box(&q), &v, &a).unwrap();
+        })
+    });
     g.bench_function("compute_joint_jacobians", |b| {
         b.iter(|| algorithm::compute_joint_jacobians(&model, &mut data, black_box(&q)).unwrap())
     });
@@ -43,18 +56,38 @@ fn bench(c: &mut Criterion) {
     g.bench_function("frame_jacobian_lwa_x89", |b| {
         b.iter(|| {
             for _ in 0..89 {
-                algorithm::frame_jacobian(&model, &data, sole, ReferenceFrame::LocalWorldAligned, &mut j).unwrap();
+                algorithm::frame_jacobian(
+                    &model,
+                    &data,
+                    sole,
+                    ReferenceFrame::LocalWorldAligned,
+                    &mut j,
+                )
+                .unwrap();
             }
         })
     });
     g.bench_function("frame_jacobian_lwa", |b| {
-        b.iter(|| algorithm::frame_jacobian(&model, &data, black_box(sole), ReferenceFrame::LocalWorldAligned, &mut j).unwrap())
+        b.iter(|| {
+            algorithm::frame_jacobian(
+                &model,
+                &data,
+                black_box(sole),
+                ReferenceFrame::LocalWorldAligned,
+                &mut j,
+            )
+            .unwrap()
+        })
     });
-    g.bench_function("com_jacobian", |b| b.iter(|| {
-        algorithm::com_jacobian(&model, &mut data, black_box(&q)).unwrap();
-    }));
+    g.bench_function("com_jacobian", |b| {
+        b.iter(|| {
+            algorithm::com_jacobian(&model, &mut data, black_box(&q)).unwrap();
+        })
+    });
     algorithm::crba(&model, &mut data, &q).unwrap();
-    g.bench_function("cholesky_decompose", |b| b.iter(|| algorithm::cholesky::decompose(&model, black_box(&mut data)).unwrap()));
+    g.bench_function("cholesky_decompose", |b| {
+        b.iter(|| algorithm::cholesky::decompose(&model, black_box(&mut data)).unwrap())
+    });
     g.bench_function("compute_all_terms", |b| {
         b.iter(|| algorithm::compute_all_terms(&model, &mut data, black_box(&q), &v).unwrap())
     });

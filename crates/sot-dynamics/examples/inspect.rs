@@ -39,28 +39,49 @@ struct State {
 }
 
 fn rows(m: &DMatrix<f64>) -> Vec<f64> {
-    (0..m.nrows()).flat_map(|r| (0..m.ncols()).map(move |c| m[(r, c)])).collect()
+    (0..m.nrows())
+        .flat_map(|r| (0..m.ncols()).map(move |c| m[(r, c)]))
+        .collect()
 }
 
 fn run(args: &Args) -> Result<Value, String> {
-    let root = if args.free_flyer { RootJoint::FreeFlyer } else { RootJoint::Fixed };
+    let root = if args.free_flyer {
+        RootJoint::FreeFlyer
+    } else {
+        RootJoint::Fixed
+    };
     let model = Model::from_urdf_file(&args.urdf, root).map_err(|e| e.to_string())?;
-    let text = std::fs::read_to_string(&args.state).map_err(|e| format!("cannot read {}: {e}", args.state.display()))?;
-    let s: State = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", args.state.display()))?;
+    let text = std::fs::read_to_string(&args.state)
+        .map_err(|e| format!("cannot read {}: {e}", args.state.display()))?;
+    let s: State =
+        serde_json::from_str(&text).map_err(|e| format!("{}: {e}", args.state.display()))?;
     let mut data = Data::new(&model);
     let e = |e: sot_dynamics::DynamicsError| e.to_string();
     let mass_matrix = rows(&algorithm::crba(&model, &mut data, &s.q).map_err(e)?.clone());
-    let nle = algorithm::nonlinear_effects(&model, &mut data, &s.q, &s.v).map_err(e)?.as_slice().to_vec();
-    let rnea = algorithm::rnea(&model, &mut data, &s.q, &s.v, &s.a).map_err(e)?.as_slice().to_vec();
-    let aba = algorithm::aba(&model, &mut data, &s.q, &s.v, &s.tau).map_err(e)?.as_slice().to_vec();
+    let nle = algorithm::nonlinear_effects(&model, &mut data, &s.q, &s.v)
+        .map_err(e)?
+        .as_slice()
+        .to_vec();
+    let rnea = algorithm::rnea(&model, &mut data, &s.q, &s.v, &s.a)
+        .map_err(e)?
+        .as_slice()
+        .to_vec();
+    let aba = algorithm::aba(&model, &mut data, &s.q, &s.v, &s.tau)
+        .map_err(e)?
+        .as_slice()
+        .to_vec();
     algorithm::compute_all_terms(&model, &mut data, &s.q, &s.v).map_err(e)?;
-    let jcom: Vec<f64> = (0..3).flat_map(|r| (0..model.nv).map(move |c| (r, c))).map(|(r, c)| data.jcom[(r, c)]).collect();
+    let jcom: Vec<f64> = (0..3)
+        .flat_map(|r| (0..model.nv).map(move |c| (r, c)))
+        .map(|(r, c)| data.jcom[(r, c)])
+        .collect();
     let mut frames = serde_json::Map::new();
     let mut j = DMatrix::zeros(6, model.nv);
     for (id, f) in model.frames().iter().enumerate() {
         let m = data.o_m_f[id];
         let qn = m.quaternion();
-        algorithm::frame_jacobian(&model, &data, id, ReferenceFrame::LocalWorldAligned, &mut j).map_err(e)?;
+        algorithm::frame_jacobian(&model, &data, id, ReferenceFrame::LocalWorldAligned, &mut j)
+            .map_err(e)?;
         let key = format!("{}@{:?}", f.name, f.kind);
         frames.insert(
             key,

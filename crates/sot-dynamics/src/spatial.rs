@@ -402,19 +402,29 @@ pub fn exp3(w: &Vector3<f64>) -> Matrix3<f64> {
 /// The logarithm of SO(3): the rotation vector of `r` (angle in [0, π]).
 pub fn log3(r: &Matrix3<f64>) -> Vector3<f64> {
     // s = sin θ · axis from the skew part; cos θ from the trace: accurate for small angles.
-    let s = Vector3::new(r[(2, 1)] - r[(1, 2)], r[(0, 2)] - r[(2, 0)], r[(1, 0)] - r[(0, 1)]) * 0.5;
+    let s = Vector3::new(
+        r[(2, 1)] - r[(1, 2)],
+        r[(0, 2)] - r[(2, 0)],
+        r[(1, 0)] - r[(0, 1)],
+    ) * 0.5;
     let c = ((r.trace() - 1.0) * 0.5).clamp(-1.0, 1.0);
     let sn = s.norm();
     let theta = sn.atan2(c);
     if c > -0.99 {
         // Away from π: θ / sin θ, by its series for tiny angles.
-        let k = if sn < 1e-8 { 1.0 + theta * theta / 6.0 } else { theta / sn };
+        let k = if sn < 1e-8 {
+            1.0 + theta * theta / 6.0
+        } else {
+            theta / sn
+        };
         return s * k;
     }
     // Near π the skew part vanishes: take the axis from the symmetric part
     // (R + Rᵀ)/2 = c I + (1 − c) a aᵀ, its sign from s.
     let b = (r + r.transpose()) * 0.5;
-    let k = (0..3).max_by(|&i, &j| b[(i, i)].total_cmp(&b[(j, j)])).unwrap_or(0);
+    let k = (0..3)
+        .max_by(|&i, &j| b[(i, i)].total_cmp(&b[(j, j)]))
+        .unwrap_or(0);
     let mut a: Vector3<f64> = (b.column(k) - Vector3::ith(k, c)) / (1.0 - c);
     let n = a.norm();
     if n > 0.0 {
@@ -479,8 +489,10 @@ mod tests {
         assert!((back.linear - small.linear).norm() < 1e-15);
         assert!((back.angular - small.angular).norm() < 1e-18);
         // Near π the axis comes from the symmetric part.
-        for w in [Vector3::new(0.0, 0.0, 3.14159), Vector3::new(1.8, -1.2, 2.0).normalize() * 3.1]
-        {
+        for w in [
+            Vector3::new(0.0, 0.0, std::f64::consts::PI - 1e-5),
+            Vector3::new(1.8, -1.2, 2.0).normalize() * 3.1,
+        ] {
             assert!((log3(&exp3(&w)) - w).norm() < 1e-9, "{w:?}");
         }
     }

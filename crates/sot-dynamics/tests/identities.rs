@@ -53,19 +53,28 @@ fn rnea_inverts_aba_and_gives_b_at_zero_acceleration() {
             let q = configuration::random_configuration(&model, &mut rng, &RandomBounds::default());
             let v = randn(&mut rng, model.nv);
             let tau: Vec<f64> = randn(&mut rng, model.nv).iter().map(|x| x * 10.0).collect();
-            let qdd = algorithm::aba(&model, &mut data, &q, &v, &tau).unwrap().clone();
+            let qdd = algorithm::aba(&model, &mut data, &q, &v, &tau)
+                .unwrap()
+                .clone();
             let back = algorithm::rnea(&model, &mut data, &q, &v, qdd.as_slice()).unwrap();
             for (b, t) in back.iter().zip(&tau) {
-                assert!((b - t).abs() < 1e-9 * (1.0 + t.abs()), "rnea(aba(tau)) {b} != {t}");
+                assert!(
+                    (b - t).abs() < 1e-9 * (1.0 + t.abs()),
+                    "rnea(aba(tau)) {b} != {t}"
+                );
             }
             let zero = vec![0.0; model.nv];
-            let b = algorithm::rnea(&model, &mut data, &q, &v, &zero).unwrap().clone();
+            let b = algorithm::rnea(&model, &mut data, &q, &v, &zero)
+                .unwrap()
+                .clone();
             let nle = algorithm::nonlinear_effects(&model, &mut data, &q, &v).unwrap();
             assert!((&b - nle).amax() < 1e-12);
             // And A a + b = rnea(a).
             let a = randn(&mut rng, model.nv);
             let m = algorithm::crba(&model, &mut data, &q).unwrap().clone();
-            let t = algorithm::rnea(&model, &mut data, &q, &v, &a).unwrap().clone();
+            let t = algorithm::rnea(&model, &mut data, &q, &v, &a)
+                .unwrap()
+                .clone();
             let lhs = &m * DVector::from_column_slice(&a) + &b;
             assert!((lhs - t).amax() < 1e-9);
         }
@@ -86,11 +95,20 @@ fn frame_jacobians_match_finite_differences_of_kinematics() {
             let frames: Vec<usize> = (0..model.frames().len()).step_by(3).collect();
             let base: Vec<_> = frames.iter().map(|&f| data.o_m_f[f]).collect();
             for (fi, &f) in frames.iter().enumerate() {
-                algorithm::frame_jacobian(&model, &data, f, ReferenceFrame::LocalWorldAligned, &mut j).unwrap();
+                algorithm::frame_jacobian(
+                    &model,
+                    &data,
+                    f,
+                    ReferenceFrame::LocalWorldAligned,
+                    &mut j,
+                )
+                .unwrap();
                 let mut jl = DMatrix::zeros(6, model.nv);
-                algorithm::frame_jacobian(&model, &data, f, ReferenceFrame::Local, &mut jl).unwrap();
+                algorithm::frame_jacobian(&model, &data, f, ReferenceFrame::Local, &mut jl)
+                    .unwrap();
                 let mut jw = DMatrix::zeros(6, model.nv);
-                algorithm::frame_jacobian(&model, &data, f, ReferenceFrame::World, &mut jw).unwrap();
+                algorithm::frame_jacobian(&model, &data, f, ReferenceFrame::World, &mut jw)
+                    .unwrap();
                 for k in 0..model.nv {
                     let mut e = vec![0.0; model.nv];
                     e[k] = 1.0;
@@ -104,7 +122,12 @@ fn frame_jacobians_match_finite_differences_of_kinematics() {
                     let dp = (mp.translation - mm.translation) / (2.0 * h);
                     let w = spatial::log3(&(mp.rotation * mm.rotation.transpose())) / (2.0 * h);
                     for r in 0..3 {
-                        assert!((j[(r, k)] - dp[r]).abs() < 1e-6, "LWA linear col {k}: {} vs {}", j[(r, k)], dp[r]);
+                        assert!(
+                            (j[(r, k)] - dp[r]).abs() < 1e-6,
+                            "LWA linear col {k}: {} vs {}",
+                            j[(r, k)],
+                            dp[r]
+                        );
                         assert!((j[(r + 3, k)] - w[r]).abs() < 1e-6, "LWA angular col {k}");
                     }
                     // LOCAL is LWA rotated into the frame; WORLD's linear part is the velocity of
@@ -140,18 +163,35 @@ fn classical_drift_matches_second_difference_along_a_trajectory() {
         algorithm::forward_kinematics(&model, &mut data, &q, &v, &zero).unwrap();
         let mut d2 = Data::new(&model);
         for f in (0..model.frames().len()).step_by(4) {
-            let acc = algorithm::frame_classical_acceleration(&model, &data, f, ReferenceFrame::LocalWorldAligned).unwrap();
+            let acc = algorithm::frame_classical_acceleration(
+                &model,
+                &data,
+                f,
+                ReferenceFrame::LocalWorldAligned,
+            )
+            .unwrap();
             let mut pos = [Vector3::zeros(); 3];
             for (i, t) in [-h, 0.0, h].iter().enumerate() {
                 let qt = integrate(&model, &q, &v, *t);
                 algorithm::forward_kinematics_placements(&model, &mut d2, &qt).unwrap();
-                pos[i] = algorithm::frame_placement(&model, &d2, f).unwrap().translation;
+                pos[i] = algorithm::frame_placement(&model, &d2, f)
+                    .unwrap()
+                    .translation;
             }
             let fd = (pos[0] - 2.0 * pos[1] + pos[2]) / (h * h);
-            assert!((acc.linear - fd).norm() < 1e-4 * (1.0 + fd.norm()), "frame {f}: {:?} vs {:?}", acc.linear, fd);
+            assert!(
+                (acc.linear - fd).norm() < 1e-4 * (1.0 + fd.norm()),
+                "frame {f}: {:?} vs {:?}",
+                acc.linear,
+                fd
+            );
             // The spatial drift differs from it by ω × v.
-            let sp = algorithm::frame_acceleration(&model, &data, f, ReferenceFrame::LocalWorldAligned).unwrap();
-            let vel = algorithm::frame_velocity(&model, &data, f, ReferenceFrame::LocalWorldAligned).unwrap();
+            let sp =
+                algorithm::frame_acceleration(&model, &data, f, ReferenceFrame::LocalWorldAligned)
+                    .unwrap();
+            let vel =
+                algorithm::frame_velocity(&model, &data, f, ReferenceFrame::LocalWorldAligned)
+                    .unwrap();
             assert!((sp.linear + vel.angular.cross(&vel.linear) - acc.linear).norm() < 1e-9);
         }
     }
@@ -164,13 +204,19 @@ fn com_jacobian_and_velocity_match_finite_differences() {
     for model in models() {
         let mut data = Data::new(&model);
         let q = configuration::random_configuration(&model, &mut rng, &RandomBounds::default());
-        let jc = algorithm::com_jacobian(&model, &mut data, &q).unwrap().clone();
+        let jc = algorithm::com_jacobian(&model, &mut data, &q)
+            .unwrap()
+            .clone();
         let mut d2 = Data::new(&model);
         for k in 0..model.nv {
             let mut e = vec![0.0; model.nv];
             e[k] = 1.0;
-            let cp = algorithm::center_of_mass(&model, &mut d2, &integrate(&model, &q, &e, h), None).unwrap();
-            let cm = algorithm::center_of_mass(&model, &mut d2, &integrate(&model, &q, &e, -h), None).unwrap();
+            let cp =
+                algorithm::center_of_mass(&model, &mut d2, &integrate(&model, &q, &e, h), None)
+                    .unwrap();
+            let cm =
+                algorithm::center_of_mass(&model, &mut d2, &integrate(&model, &q, &e, -h), None)
+                    .unwrap();
             let fd = (cp - cm) / (2.0 * h);
             assert!((jc.column(k) - fd).norm() < 1e-7, "Jcom column {k}");
         }
@@ -208,7 +254,10 @@ fn cholesky_factor_gives_the_inverse_mass_matrix() {
         let binv = b.clone().try_inverse().unwrap();
         let mut y = x.clone();
         algorithm::cholesky::mul_b_inv_t(&model, &data, &mut y).unwrap();
-        assert!((DVector::from_column_slice(&y) - binv.transpose() * &xv).amax() < 1e-8 * (1.0 + binv.amax()));
+        assert!(
+            (DVector::from_column_slice(&y) - binv.transpose() * &xv).amax()
+                < 1e-8 * (1.0 + binv.amax())
+        );
         let mut y = x.clone();
         algorithm::cholesky::mul_b_inv(&model, &data, &mut y).unwrap();
         assert!((DVector::from_column_slice(&y) - &binv * &xv).amax() < 1e-8 * (1.0 + binv.amax()));
@@ -220,7 +269,8 @@ fn integrate_and_difference_are_inverse() {
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     for model in models() {
         for _ in 0..10 {
-            let q0 = configuration::random_configuration(&model, &mut rng, &RandomBounds::default());
+            let q0 =
+                configuration::random_configuration(&model, &mut rng, &RandomBounds::default());
             let v = randn(&mut rng, model.nv);
             let q1 = integrate(&model, &q0, &v, 1.0);
             let mut d = vec![0.0; model.nv];

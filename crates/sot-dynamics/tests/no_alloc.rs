@@ -29,7 +29,8 @@ static A: Counting = Counting;
 #[test]
 fn algorithms_do_not_allocate() {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let model = Model::from_urdf_file(root.join("models/hrp2/hrp2.urdf"), RootJoint::FreeFlyer).unwrap();
+    let model =
+        Model::from_urdf_file(root.join("models/hrp2/hrp2.urdf"), RootJoint::FreeFlyer).unwrap();
     let mut data = Data::new(&model);
     let q = configuration::neutral(&model);
     let v: Vec<f64> = (0..model.nv).map(|i| 0.01 * i as f64).collect();
@@ -50,7 +51,11 @@ fn algorithms_do_not_allocate() {
         algorithm::center_of_mass(&model, &mut data, &q, Some(&v)).unwrap();
         algorithm::com_jacobian(&model, &mut data, &q).unwrap();
         algorithm::compute_all_terms(&model, &mut data, &q, &v).unwrap();
-        for rf in [ReferenceFrame::Local, ReferenceFrame::World, ReferenceFrame::LocalWorldAligned] {
+        for rf in [
+            ReferenceFrame::Local,
+            ReferenceFrame::World,
+            ReferenceFrame::LocalWorldAligned,
+        ] {
             algorithm::frame_jacobian(&model, &data, frame, rf, &mut j).unwrap();
             algorithm::frame_classical_acceleration(&model, &data, frame, rf).unwrap();
         }
@@ -60,5 +65,9 @@ fn algorithms_do_not_allocate() {
         algorithm::cholesky::mul_b_inv_t(&model, &data, &mut x).unwrap();
         configuration::integrate(&model, &q, &v, &mut qn).unwrap();
     }
-    assert_eq!(ALLOCS.load(Ordering::SeqCst) - before, 0, "an algorithm allocated");
+    assert_eq!(
+        ALLOCS.load(Ordering::SeqCst) - before,
+        0,
+        "an algorithm allocated"
+    );
 }

@@ -36,8 +36,13 @@ pub(crate) fn rnea_from_kinematics(model: &Model, data: &mut Data, a: Option<&[f
             }
         }
         if let Some(a) = a {
-            for d in iv..iv + kind.nv() {
-                data.tau[d] += model.armature[d] * a[d];
+            let dofs = iv..iv + kind.nv();
+            for ((t, arm), acc) in data.tau.as_mut_slice()[dofs.clone()]
+                .iter_mut()
+                .zip(&model.armature[dofs.clone()])
+                .zip(&a[dofs])
+            {
+                *t += arm * acc;
             }
         }
         let p = model.parents[j];
