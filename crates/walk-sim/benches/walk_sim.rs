@@ -15,7 +15,12 @@ fn urdf() -> PathBuf {
 fn bench_steps(c: &mut Criterion) {
     let mut group = c.benchmark_group("step_standing");
     for terrain in ["flat", "gravel"] {
-        let (mut sim, pd) = standing_hrp2(urdf(), Terrain::by_name(terrain, 3).unwrap(), SimSettings::default()).unwrap();
+        let (mut sim, pd) = standing_hrp2(
+            urdf(),
+            Terrain::by_name(terrain, 3).unwrap(),
+            SimSettings::default(),
+        )
+        .unwrap();
         let mut tau = vec![0.0; sim.n_actuated()];
         // Settle 0.5 s so the contact set is the standing one.
         for _ in 0..500 {
@@ -37,7 +42,12 @@ fn bench_stereo(c: &mut Criterion) {
     let mut group = c.benchmark_group("stereo_pair_640x480");
     group.sample_size(10);
     for terrain in ["flat", "gravel"] {
-        let (sim, _) = standing_hrp2(urdf(), Terrain::by_name(terrain, 3).unwrap(), SimSettings::default()).unwrap();
+        let (sim, _) = standing_hrp2(
+            urdf(),
+            Terrain::by_name(terrain, 3).unwrap(),
+            SimSettings::default(),
+        )
+        .unwrap();
         let head = StereoHead::default();
         group.bench_function(terrain, |b| b.iter(|| sim.render_stereo(&head).unwrap()));
     }

@@ -42,7 +42,10 @@ fn main() {
     let mut heights = Vec::with_capacity(nx * ny);
     for iy in 0..ny {
         for ix in 0..nx {
-            heights.push(sim.terrain().height(x0 + dx * ix as f64, y0 + dx * iy as f64));
+            heights.push(
+                sim.terrain()
+                    .height(x0 + dx * ix as f64, y0 + dx * iy as f64),
+            );
         }
     }
     let out = serde_json::json!({

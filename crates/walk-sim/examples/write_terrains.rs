@@ -5,7 +5,9 @@
 use walk_sim::terrain::{TERRAIN_NAMES, TerrainSpec};
 
 fn main() {
-    let dir = std::env::args().nth(1).unwrap_or_else(|| "datasets/terrains".into());
+    let dir = std::env::args()
+        .nth(1)
+        .unwrap_or_else(|| "datasets/terrains".into());
     if let Err(e) = std::fs::create_dir_all(&dir) {
         eprintln!("cannot create {dir}: {e}");
         std::process::exit(1);

@@ -36,7 +36,14 @@ impl Intrinsics {
     /// A camera of the given size with horizontal field of view `hfov_deg` and square pixels.
     pub fn from_fov(width: usize, height: usize, hfov_deg: f64) -> Self {
         let fx = 0.5 * width as f64 / (0.5 * hfov_deg.to_radians()).tan();
-        Self { width, height, fx, fy: fx, cx: 0.5 * (width as f64 - 1.0), cy: 0.5 * (height as f64 - 1.0) }
+        Self {
+            width,
+            height,
+            fx,
+            fy: fx,
+            cx: 0.5 * (width as f64 - 1.0),
+            cy: 0.5 * (height as f64 - 1.0),
+        }
     }
 }
 
@@ -118,9 +125,18 @@ pub struct StereoPair {
 }
 
 /// Renders one view of a terrain from a camera pose.
-pub fn render_view(terrain: &Terrain, pose: &Isometry3<f64>, head: &StereoHead, seed: u64) -> CameraView {
+pub fn render_view(
+    terrain: &Terrain,
+    pose: &Isometry3<f64>,
+    head: &StereoHead,
+    seed: u64,
+) -> CameraView {
     let k = head.intrinsics;
-    let light = if head.light.norm() > 0.0 { head.light.normalize() } else { Vector3::z() };
+    let light = if head.light.norm() > 0.0 {
+        head.light.normalize()
+    } else {
+        Vector3::z()
+    };
     let mut image = vec![0u8; k.width * k.height];
     let mut depth = vec![f32::INFINITY; k.width * k.height];
     let origin = pose.translation.vector;
@@ -129,7 +145,8 @@ pub fn render_view(terrain: &Terrain, pose: &Isometry3<f64>, head: &StereoHead, 
         .zip(depth.par_chunks_mut(k.width.max(1)))
         .enumerate()
         .for_each(|(v, (row, drow))| {
-            let mut rng = ChaCha8Rng::seed_from_u64(seed ^ (v as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+            let mut rng =
+                ChaCha8Rng::seed_from_u64(seed ^ (v as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
             for u in 0..k.width {
                 let d_cam = Vector3::new((u as f64 - k.cx) / k.fx, (v as f64 - k.cy) / k.fy, 1.0);
                 let dir = pose.rotation * d_cam;
@@ -147,12 +164,22 @@ pub fn render_view(terrain: &Terrain, pose: &Isometry3<f64>, head: &StereoHead, 
                 if head.noise_std > 0.0 {
                     let u1: f64 = rng.random_range(f64::MIN_POSITIVE..1.0);
                     let u2: f64 = rng.random();
-                    g += head.noise_std * (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos();
+                    g += head.noise_std
+                        * (-2.0 * u1.ln()).sqrt()
+                        * (std::f64::consts::TAU * u2).cos();
                 }
                 row[u] = g.round().clamp(0.0, 255.0) as u8;
             }
         });
-    CameraView { image: GrayImage { width: k.width, height: k.height, data: image }, depth, pose: *pose }
+    CameraView {
+        image: GrayImage {
+            width: k.width,
+            height: k.height,
+            data: image,
+        },
+        depth,
+        pose: *pose,
+    }
 }
 
 impl Simulator {
@@ -160,7 +187,10 @@ impl Simulator {
     pub fn render_stereo(&self, head: &StereoHead) -> Result<StereoPair, SimError> {
         let lp = self.frame_placement(&head.left_frame)?;
         let rp = self.frame_placement(&head.right_frame)?;
-        let seed = self.steps().wrapping_mul(2).wrapping_add(self.settings().noise.seed);
+        let seed = self
+            .steps()
+            .wrapping_mul(2)
+            .wrapping_add(self.settings().noise.seed);
         let (left, right) = rayon::join(
             || render_view(self.terrain(), &lp, head, seed),
             || render_view(self.terrain(), &rp, head, seed ^ 0xA5A5_A5A5),

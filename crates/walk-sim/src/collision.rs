@@ -7,7 +7,9 @@
 
 use nalgebra::{Isometry3, Vector3};
 use parry3d_f64::math::Pose;
-use parry3d_f64::query::{ContactManifold, ContactManifoldsWorkspace, DefaultQueryDispatcher, PersistentQueryDispatcher};
+use parry3d_f64::query::{
+    ContactManifold, ContactManifoldsWorkspace, DefaultQueryDispatcher, PersistentQueryDispatcher,
+};
 use parry3d_f64::shape::Cuboid;
 
 use crate::terrain::{Terrain, from_parry, pose_to_parry, to_parry};
@@ -73,7 +75,12 @@ impl CollisionWorld {
 
     /// Appends the reduced contact candidates of all boxes to `out`.
     /// `placement(joint)` gives the world placement of a joint frame.
-    pub fn detect(&mut self, terrain: &Terrain, placement: impl Fn(usize) -> Isometry3<f64>, out: &mut Vec<Candidate>) {
+    pub fn detect(
+        &mut self,
+        terrain: &Terrain,
+        placement: impl Fn(usize) -> Isometry3<f64>,
+        out: &mut Vec<Candidate>,
+    ) {
         let dispatcher = DefaultQueryDispatcher;
         let top = terrain.z_max();
         for (ci, col) in self.colliders.iter().enumerate() {
@@ -101,7 +108,14 @@ impl CollisionWorld {
                 let pos12 = part.pose.inv_mul(&pose2);
                 let manifolds = &mut self.manifolds[slot];
                 if dispatcher
-                    .contact_manifolds(&pos12, &*part.shape, &col.cuboid, self.prediction, manifolds, &mut self.workspaces[slot])
+                    .contact_manifolds(
+                        &pos12,
+                        &*part.shape,
+                        &col.cuboid,
+                        self.prediction,
+                        manifolds,
+                        &mut self.workspaces[slot],
+                    )
                     .is_err()
                 {
                     continue;
@@ -117,7 +131,12 @@ impl CollisionWorld {
                             continue;
                         }
                         let p = from_parry(frame2.transform_point(c.local_p2));
-                        self.raw.push(Candidate { collider: ci, point: p, normal: n, dist: c.dist });
+                        self.raw.push(Candidate {
+                            collider: ci,
+                            point: p,
+                            normal: n,
+                            dist: c.dist,
+                        });
                     }
                 }
             }
@@ -153,11 +172,25 @@ fn reduce(raw: &mut Vec<Candidate>, hull: &mut Vec<(f64, f64, usize)>, out: &mut
         return;
     }
     let mean = raw.iter().fold(Vector3::zeros(), |a, c| a + c.normal);
-    let n = if mean.norm() > 1e-9 { mean.normalize() } else { Vector3::z() };
-    let e1 = n.cross(&if n.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() }).normalize();
+    let n = if mean.norm() > 1e-9 {
+        mean.normalize()
+    } else {
+        Vector3::z()
+    };
+    let e1 = n
+        .cross(&if n.x.abs() < 0.9 {
+            Vector3::x()
+        } else {
+            Vector3::y()
+        })
+        .normalize();
     let e2 = n.cross(&e1);
     hull.clear();
-    hull.extend(raw.iter().enumerate().map(|(i, c)| (c.point.dot(&e1), c.point.dot(&e2), i)));
+    hull.extend(
+        raw.iter()
+            .enumerate()
+            .map(|(i, c)| (c.point.dot(&e1), c.point.dot(&e2), i)),
+    );
     convex_hull_2d(hull);
     while hull.len() > MAX_POINTS_PER_BOX - 1 {
         // Drop the vertex whose triangle with its neighbours has the least area.
@@ -172,7 +205,9 @@ fn reduce(raw: &mut Vec<Candidate>, hull: &mut Vec<(f64, f64, usize)>, out: &mut
         }
         hull.remove(best.1);
     }
-    let deepest = (0..raw.len()).min_by(|&a, &b| raw[a].dist.total_cmp(&raw[b].dist)).unwrap_or(0);
+    let deepest = (0..raw.len())
+        .min_by(|&a, &b| raw[a].dist.total_cmp(&raw[b].dist))
+        .unwrap_or(0);
     let mut has_deepest = false;
     for &(_, _, i) in hull.iter() {
         has_deepest |= i == deepest;
@@ -190,7 +225,9 @@ fn convex_hull_2d(pts: &mut Vec<(f64, f64, usize)>) {
     if n < 3 {
         return;
     }
-    let cross = |o: (f64, f64, usize), a: (f64, f64, usize), b: (f64, f64, usize)| (a.0 - o.0) * (b.1 - o.1) - (a.1 - o.1) * (b.0 - o.0);
+    let cross = |o: (f64, f64, usize), a: (f64, f64, usize), b: (f64, f64, usize)| {
+        (a.0 - o.0) * (b.1 - o.1) - (a.1 - o.1) * (b.0 - o.0)
+    };
     let mut h: Vec<(f64, f64, usize)> = Vec::with_capacity(2 * n);
     for &p in pts.iter() {
         while h.len() >= 2 && cross(h[h.len() - 2], h[h.len() - 1], p) <= 1e-12 {
@@ -215,7 +252,9 @@ mod tests {
 
     #[test]
     fn hull_keeps_corners_of_a_grid() {
-        let mut pts: Vec<(f64, f64, usize)> = (0..25).map(|i| ((i % 5) as f64, (i / 5) as f64, i)).collect();
+        let mut pts: Vec<(f64, f64, usize)> = (0..25)
+            .map(|i| ((i % 5) as f64, (i / 5) as f64, i))
+            .collect();
         convex_hull_2d(&mut pts);
         let mut ids: Vec<usize> = pts.iter().map(|p| p.2).collect();
         ids.sort();

@@ -27,7 +27,10 @@ pub struct PgsSettings {
 
 impl Default for PgsSettings {
     fn default() -> Self {
-        Self { max_iterations: 100, tolerance: 1e-6 }
+        Self {
+            max_iterations: 100,
+            tolerance: 1e-6,
+        }
     }
 }
 
@@ -124,7 +127,10 @@ pub fn solve_pgs(
             return SolveStatus::Converged { iterations: it };
         }
     }
-    SolveStatus::MaxIterations { iterations: settings.max_iterations, change }
+    SolveStatus::MaxIterations {
+        iterations: settings.max_iterations,
+        change,
+    }
 }
 
 /// The tangential impulse of one contact under Coulomb's law, given the 2×2 tangential block
@@ -158,7 +164,17 @@ fn coulomb_tangent(a: f64, b: f64, d: f64, u1: f64, u2: f64, r: f64) -> (f64, f6
     let mut alpha = 0.0_f64;
     for _ in 0..50 {
         let (d1, d2) = (e1 + alpha, e2 + alpha);
-        let n2 = if d1 > 0.0 { p1 * p1 / (d1 * d1) } else { f64::INFINITY } + if d2 > 0.0 { p2 * p2 / (d2 * d2) } else if p2 == 0.0 { 0.0 } else { f64::INFINITY };
+        let n2 = if d1 > 0.0 {
+            p1 * p1 / (d1 * d1)
+        } else {
+            f64::INFINITY
+        } + if d2 > 0.0 {
+            p2 * p2 / (d2 * d2)
+        } else if p2 == 0.0 {
+            0.0
+        } else {
+            f64::INFINITY
+        };
         if !n2.is_finite() {
             alpha = alpha.max(1e-12 * (1.0 + tr)) * 2.0 + 1e-12;
             continue;
@@ -176,7 +192,11 @@ fn coulomb_tangent(a: f64, b: f64, d: f64, u1: f64, u2: f64, r: f64) -> (f64, f6
     // Back to the contact tangents, scaled exactly onto the circle.
     let (l1, l2) = (c * q1 - s * q2, s * q1 + c * q2);
     let n = (l1 * l1 + l2 * l2).sqrt();
-    if n > 0.0 { (l1 * r / n, l2 * r / n) } else { (0.0, 0.0) }
+    if n > 0.0 {
+        (l1 * r / n, l2 * r / n)
+    } else {
+        (0.0, 0.0)
+    }
 }
 
 #[inline]

@@ -6,7 +6,9 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum TerrainError {
     /// The name is not one of the generators (`flat`, `gravel`, `rough`, `obstacles`, `slope`, `stairs`).
-    #[error("unknown terrain `{0}` (expected one of flat, gravel, rough, obstacles, slope, stairs)")]
+    #[error(
+        "unknown terrain `{0}` (expected one of flat, gravel, rough, obstacles, slope, stairs)"
+    )]
     UnknownTerrain(String),
     /// The TOML text of a spec could not be parsed.
     #[error("malformed terrain spec: {0}")]

@@ -12,7 +12,9 @@ pub(crate) fn se3_to_iso(m: &sot_dynamics::spatial::Se3) -> Isometry3<f64> {
     Isometry3::from_parts(
         Translation3::from(m.translation),
         // Closed-form (Shepperd) conversion: the rotation is orthonormal to rounding.
-        UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(m.rotation)),
+        UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(
+            m.rotation,
+        )),
     )
 }
 
@@ -51,11 +53,21 @@ impl Robot {
             dofs.extend(iv..iv + nvj);
             dofs_of_joint[j] = dofs;
         }
-        Self { model, data, dof_parent, l: DMatrix::zeros(nv, nv), dofs_of_joint }
+        Self {
+            model,
+            data,
+            dof_parent,
+            l: DMatrix::zeros(nv, nv),
+            dofs_of_joint,
+        }
     }
 
     /// Kinematics, world joint Jacobians, mass matrix (with armature) and nonlinear effects.
-    pub fn compute_terms(&mut self, q: &[f64], v: &[f64]) -> Result<(), sot_dynamics::DynamicsError> {
+    pub fn compute_terms(
+        &mut self,
+        q: &[f64],
+        v: &[f64],
+    ) -> Result<(), sot_dynamics::DynamicsError> {
         algorithm::compute_all_terms(&self.model, &mut self.data, q, v)
     }
 
@@ -74,7 +86,14 @@ impl Robot {
     /// point of `joint`'s body currently at world position `p`, rotated by `r_t` (3×3, rows =
     /// contact-frame axes in world coordinates). Only supporting columns are written; the caller
     /// zeroes the rest once.
-    pub fn point_jacobian_rows(&self, joint: usize, p: &Vector3<f64>, r_t: &Matrix3<f64>, out: &mut DMatrix<f64>, row: usize) {
+    pub fn point_jacobian_rows(
+        &self,
+        joint: usize,
+        p: &Vector3<f64>,
+        r_t: &Matrix3<f64>,
+        out: &mut DMatrix<f64>,
+        row: usize,
+    ) {
         let j = &self.data.j;
         for &c in &self.dofs_of_joint[joint] {
             let lin = Vector3::new(j[(0, c)], j[(1, c)], j[(2, c)]);
@@ -192,10 +211,22 @@ impl Robot {
     }
 
     /// q_out = q ⊕ v·dt on the configuration manifold.
-    pub fn integrate(&self, q: &DVector<f64>, v: &DVector<f64>, dt: f64, scratch: &mut DVector<f64>, out: &mut DVector<f64>) {
+    pub fn integrate(
+        &self,
+        q: &DVector<f64>,
+        v: &DVector<f64>,
+        dt: f64,
+        scratch: &mut DVector<f64>,
+        out: &mut DVector<f64>,
+    ) {
         scratch.copy_from(v);
         *scratch *= dt;
         // Sizes are checked by the simulator; the call cannot fail on finite input.
-        let _ = sot_dynamics::configuration::integrate(&self.model, q.as_slice(), scratch.as_slice(), out.as_mut_slice());
+        let _ = sot_dynamics::configuration::integrate(
+            &self.model,
+            q.as_slice(),
+            scratch.as_slice(),
+            out.as_mut_slice(),
+        );
     }
 }

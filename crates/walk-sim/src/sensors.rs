@@ -134,7 +134,10 @@ impl Simulator {
 
     /// Allocating convenience form of [`Self::read_encoders`].
     pub fn encoders(&mut self) -> Encoders {
-        let mut e = Encoders { q: DVector::zeros(0), v: DVector::zeros(0) };
+        let mut e = Encoders {
+            q: DVector::zeros(0),
+            v: DVector::zeros(0),
+        };
         self.read_encoders(&mut e);
         e
     }
@@ -165,17 +168,35 @@ impl Simulator {
         let fid = self.imu_frame_id()?;
         let robot = self.robot();
         let frame = &robot.model.frames()[fid];
-        let pose = robot.joint_placement(frame.parent_joint) * crate::robot::se3_to_iso(&frame.placement);
-        let vel = sot_dynamics::algorithm::frame_velocity(&robot.model, &robot.data, fid, sot_dynamics::algorithm::ReferenceFrame::Local)
-            .map(|m| m.angular)
-            .unwrap_or_else(|_| Vector3::zeros());
+        let pose =
+            robot.joint_placement(frame.parent_joint) * crate::robot::se3_to_iso(&frame.placement);
+        let vel = sot_dynamics::algorithm::frame_velocity(
+            &robot.model,
+            &robot.data,
+            fid,
+            sot_dynamics::algorithm::ReferenceFrame::Local,
+        )
+        .map(|m| m.angular)
+        .unwrap_or_else(|_| Vector3::zeros());
         let g = self.settings().gravity;
         let specific = pose.rotation.inverse() * (self.imu_accel_world() - g);
         let n = self.settings().noise;
         let rng = self.rng();
-        let w = vel + Vector3::from(n.gyro_bias) + Vector3::new(noisy(rng, n.gyro), noisy(rng, n.gyro), noisy(rng, n.gyro));
-        let a = specific + Vector3::from(n.accel_bias) + Vector3::new(noisy(rng, n.accel), noisy(rng, n.accel), noisy(rng, n.accel));
-        let dr = Vector3::new(noisy(rng, n.orientation), noisy(rng, n.orientation), noisy(rng, n.orientation));
+        let w = vel
+            + Vector3::from(n.gyro_bias)
+            + Vector3::new(noisy(rng, n.gyro), noisy(rng, n.gyro), noisy(rng, n.gyro));
+        let a = specific
+            + Vector3::from(n.accel_bias)
+            + Vector3::new(
+                noisy(rng, n.accel),
+                noisy(rng, n.accel),
+                noisy(rng, n.accel),
+            );
+        let dr = Vector3::new(
+            noisy(rng, n.orientation),
+            noisy(rng, n.orientation),
+            noisy(rng, n.orientation),
+        );
         Some(ImuReading {
             orientation: pose.rotation * UnitQuaternion::from_scaled_axis(dr),
             angular_velocity: w,

@@ -76,8 +76,14 @@ impl Default for SimSettings {
             joint_damping: true,
             torque_limits: true,
             feet: vec![
-                FootSpec { name: "right".into(), sole_frame: "r_sole".into() },
-                FootSpec { name: "left".into(), sole_frame: "l_sole".into() },
+                FootSpec {
+                    name: "right".into(),
+                    sole_frame: "r_sole".into(),
+                },
+                FootSpec {
+                    name: "left".into(),
+                    sole_frame: "l_sole".into(),
+                },
             ],
             imu_frame: "imu".into(),
             noise: SensorNoise::default(),
@@ -138,7 +144,13 @@ impl SimSettings {
     }
 
     fn validate(&self) -> Result<(), SimError> {
-        let bad = |name, value, reason| Err(SimError::InvalidSetting { name, value, reason });
+        let bad = |name, value, reason| {
+            Err(SimError::InvalidSetting {
+                name,
+                value,
+                reason,
+            })
+        };
         if !(self.dt > 0.0 && self.dt <= 0.01) {
             return bad("dt", self.dt, "in (0, 0.01] s");
         }
@@ -226,14 +238,22 @@ pub const MAX_CONTACTS: usize = 256;
 impl Simulator {
     /// Loads a URDF with a free-flyer root (and its sidecar armature/damping file, if present),
     /// and builds a simulator on `terrain`.
-    pub fn from_urdf(path: impl AsRef<Path>, terrain: Terrain, settings: SimSettings) -> Result<Self, SimError> {
+    pub fn from_urdf(
+        path: impl AsRef<Path>,
+        terrain: Terrain,
+        settings: SimSettings,
+    ) -> Result<Self, SimError> {
         let model = Model::from_urdf_file(path, RootJoint::FreeFlyer)?;
         Self::new(model, terrain, settings)
     }
 
     /// Builds a simulator for a model (any root joint) on a terrain; the robot starts at the
     /// model's neutral configuration with zero velocity.
-    pub fn new(mut model: Model, terrain: Terrain, settings: SimSettings) -> Result<Self, SimError> {
+    pub fn new(
+        mut model: Model,
+        terrain: Terrain,
+        settings: SimSettings,
+    ) -> Result<Self, SimError> {
         settings.validate()?;
         model.gravity = settings.gravity;
         let nv = model.nv;
@@ -254,13 +274,17 @@ impl Simulator {
         // Feet: the sole frame must lie on the bottom face of a box of its body.
         let mut feet = Vec::new();
         for (fi, f) in settings.feet.iter().enumerate() {
-            let fid = model.frame_id(&f.sole_frame).ok_or_else(|| SimError::UnknownFoot(f.sole_frame.clone()))?;
+            let fid = model
+                .frame_id(&f.sole_frame)
+                .ok_or_else(|| SimError::UnknownFoot(f.sole_frame.clone()))?;
             let frame = &model.frames()[fid];
             let joint = frame.parent_joint;
             let sole = se3_to_iso(&frame.placement);
             let mut found = false;
             for col in colliders.iter_mut().filter(|c| c.joint == joint) {
-                let p = col.local.inverse_transform_point(&sole.translation.vector.into());
+                let p = col
+                    .local
+                    .inverse_transform_point(&sole.translation.vector.into());
                 let h = col.cuboid.half_extents;
                 if (p.z + h.z).abs() < 1e-3 && p.x.abs() <= h.x + 1e-6 && p.y.abs() <= h.y + 1e-6 {
                     col.foot = Some(fi);
@@ -270,12 +294,20 @@ impl Simulator {
             if !found {
                 return Err(SimError::MissingFootCollision(f.sole_frame.clone()));
             }
-            feet.push(Foot { name: f.name.clone(), joint, sole });
+            feet.push(Foot {
+                name: f.name.clone(),
+                joint,
+                sole,
+            });
         }
         let imu_frame = if settings.imu_frame.is_empty() {
             None
         } else {
-            Some(model.frame_id(&settings.imu_frame).ok_or_else(|| SimError::UnknownFrame(settings.imu_frame.clone()))?)
+            Some(
+                model
+                    .frame_id(&settings.imu_frame)
+                    .ok_or_else(|| SimError::UnknownFrame(settings.imu_frame.clone()))?,
+            )
         };
         let damping = if settings.joint_damping {
             model.damping().iter().map(|d| d * settings.dt).collect()
@@ -284,7 +316,13 @@ impl Simulator {
         };
         let q = DVector::from_vec(sot_dynamics::configuration::neutral(&model));
         let collision = CollisionWorld::new(colliders, &terrain, settings.prediction);
-        let reports = feet.iter().map(|f| FootContacts { foot: f.name.clone(), points: Vec::with_capacity(32) }).collect();
+        let reports = feet
+            .iter()
+            .map(|f| FootContacts {
+                foot: f.name.clone(),
+                points: Vec::with_capacity(32),
+            })
+            .collect();
         let seed = settings.noise.seed;
         let robot = Robot::new(model);
         let mut sim = Self {
@@ -373,7 +411,11 @@ impl Simulator {
     }
 
     fn root_nv(&self) -> usize {
-        if self.robot.model.has_free_flyer() { 6 } else { 0 }
+        if self.robot.model.has_free_flyer() {
+            6
+        } else {
+            0
+        }
     }
 
     /// Sets the state (checked for size and finiteness; the quaternion is normalised) and clears
@@ -384,9 +426,14 @@ impl Simulator {
         check("v", v, m.nv)?;
         self.q.copy_from_slice(q);
         if m.has_free_flyer() {
-            let n = (self.q[3].powi(2) + self.q[4].powi(2) + self.q[5].powi(2) + self.q[6].powi(2)).sqrt();
+            let n = (self.q[3].powi(2) + self.q[4].powi(2) + self.q[5].powi(2) + self.q[6].powi(2))
+                .sqrt();
             if n < 1e-9 {
-                return Err(SimError::InvalidSetting { name: "q quaternion", value: n, reason: "non-zero norm" });
+                return Err(SimError::InvalidSetting {
+                    name: "q quaternion",
+                    value: n,
+                    reason: "non-zero norm",
+                });
             }
             for k in 3..7 {
                 self.q[k] /= n;
@@ -436,7 +483,8 @@ impl Simulator {
     }
 
     fn refresh(&mut self) -> Result<(), SimError> {
-        self.robot.compute_terms(self.q.as_slice(), self.v.as_slice())?;
+        self.robot
+            .compute_terms(self.q.as_slice(), self.v.as_slice())?;
         self.update_imu(false);
         Ok(())
     }
@@ -444,7 +492,11 @@ impl Simulator {
     /// Advances by one step with actuated-joint torques `tau` (length [`Self::n_actuated`]).
     pub fn step(&mut self, tau: &[f64]) -> Result<(), SimError> {
         if let Some(report) = &self.diverged {
-            return Err(SimError::Diverged { step: self.steps, time: self.time, report: report.clone() });
+            return Err(SimError::Diverged {
+                step: self.steps,
+                time: self.time,
+                report: report.clone(),
+            });
         }
         let na = self.n_actuated();
         check("tau", tau, na)?;
@@ -452,7 +504,11 @@ impl Simulator {
         let limits = self.robot.model.effort_limit();
         for k in 0..na {
             let lim = limits[off + k];
-            self.tau[off + k] = if self.settings.torque_limits { tau[k].clamp(-lim, lim) } else { tau[k] };
+            self.tau[off + k] = if self.settings.torque_limits {
+                tau[k].clamp(-lim, lim)
+            } else {
+                tau[k]
+            };
         }
         let dt = self.settings.dt;
         // Invariant: `robot.data` holds the terms of the current state.
@@ -460,26 +516,42 @@ impl Simulator {
         self.candidates.clear();
         {
             let robot = &self.robot;
-            self.collision.detect(&self.terrain, |j| robot.joint_placement(j), &mut self.candidates);
+            self.collision.detect(
+                &self.terrain,
+                |j| robot.joint_placement(j),
+                &mut self.candidates,
+            );
         }
-        let advanced = if self.candidates.is_empty() && self.settings.integrator == Integrator::RungeKutta4 {
-            self.active.clear();
-            self.status = SolveStatus::NoContact;
-            self.rk4_step()
-        } else {
-            self.contact_step()
-        };
+        let advanced =
+            if self.candidates.is_empty() && self.settings.integrator == Integrator::RungeKutta4 {
+                self.active.clear();
+                self.status = SolveStatus::NoContact;
+                self.rk4_step()
+            } else {
+                self.contact_step()
+            };
         // Divergence check: a non-finite intermediate (rejected by the dynamics) or result.
         let failure = match advanced {
-            Err(e @ (SimError::Dynamics(_) | SimError::SingularMassMatrix(_))) => Some(format!("{e} inside the step")),
+            Err(e @ (SimError::Dynamics(_) | SimError::SingularMassMatrix(_))) => {
+                Some(format!("{e} inside the step"))
+            }
             Err(e) => return Err(e),
             Ok(()) => None,
         };
-        if let Some(report) = failure.map(|f| self.state_summary(&f)).or_else(|| self.non_finite_report()) {
+        if let Some(report) = failure
+            .map(|f| self.state_summary(&f))
+            .or_else(|| self.non_finite_report())
+        {
             // Restore the terms of the last finite state.
-            let _ = self.robot.compute_terms(self.q.as_slice(), self.v.as_slice());
+            let _ = self
+                .robot
+                .compute_terms(self.q.as_slice(), self.v.as_slice());
             self.diverged = Some(report.clone());
-            return Err(SimError::Diverged { step: self.steps, time: self.time, report });
+            return Err(SimError::Diverged {
+                step: self.steps,
+                time: self.time,
+                report,
+            });
         }
         // Contact reports use the start-of-step kinematics (where the contacts were detected).
         self.update_contact_reports();
@@ -487,7 +559,8 @@ impl Simulator {
         std::mem::swap(&mut self.v, &mut self.v_next);
         self.steps += 1;
         self.time += dt;
-        self.robot.compute_terms(self.q.as_slice(), self.v.as_slice())?;
+        self.robot
+            .compute_terms(self.q.as_slice(), self.v.as_slice())?;
         self.update_imu(true);
         Ok(())
     }
@@ -541,12 +614,23 @@ impl Simulator {
             let cand = self.candidates[i];
             let joint = self.collision.colliders[cand.collider].joint;
             let n = cand.normal;
-            let t1 = n.cross(&if n.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() }).normalize();
+            let t1 = n
+                .cross(&if n.x.abs() < 0.9 {
+                    Vector3::x()
+                } else {
+                    Vector3::y()
+                })
+                .normalize();
             let t2 = n.cross(&t1);
             let frame = Matrix3::from_rows(&[n.transpose(), t1.transpose(), t2.transpose()]);
             let (r, t) = self.robot.joint_rt(joint);
             let local = r.transpose() * (cand.point - t);
-            self.active.push(Active { cand, frame, local, joint });
+            self.active.push(Active {
+                cand,
+                frame,
+                local,
+                joint,
+            });
             self.mu.push(self.settings.friction);
         }
         let m = 3 * nc;
@@ -556,7 +640,8 @@ impl Simulator {
             for r in 0..3 {
                 self.jac.row_mut(rows + r).fill(0.0);
             }
-            self.robot.point_jacobian_rows(a.joint, &a.cand.point, &a.frame, &mut self.jac, rows);
+            self.robot
+                .point_jacobian_rows(a.joint, &a.cand.point, &a.frame, &mut self.jac, rows);
             // c = J v_free + stabilisation.
             for r in 0..3 {
                 let mut s = 0.0;
@@ -566,7 +651,11 @@ impl Simulator {
                 self.c[rows + r] = s;
             }
             let d = a.cand.dist;
-            self.c[rows] += if d >= 0.0 { d / dt } else { self.settings.erp * d / dt };
+            self.c[rows] += if d >= 0.0 {
+                d / dt
+            } else {
+                self.settings.erp * d / dt
+            };
             for r in 0..3 {
                 let mut zc = self.z.column_mut(rows + r);
                 zc.fill(0.0);
@@ -574,7 +663,8 @@ impl Simulator {
                     zc[k] = self.jac[(rows + r, k)];
                 }
                 // Lᵀ z = Jᵀ row: the solution stays on the body's supporting dofs.
-                self.robot.solve_lt_on(&self.robot.dofs_of_joint[a.joint], zc.as_mut_slice());
+                self.robot
+                    .solve_lt_on(&self.robot.dofs_of_joint[a.joint], zc.as_mut_slice());
             }
         }
         // W = Zᵀ Z over common supporting dofs (a common prefix of the root-first dof lists).
@@ -622,7 +712,13 @@ impl Simulator {
             SolveStatus::NoContact
         } else {
             // Solve on the leading m×m block without copying: the solver indexes only i, j < m.
-            solve_pgs(&self.w, &self.c, &self.mu, &mut self.lambda, &self.settings.pgs)
+            solve_pgs(
+                &self.w,
+                &self.c,
+                &self.mu,
+                &mut self.lambda,
+                &self.settings.pgs,
+            )
         };
         let _ = m;
         // v⁺ = v_free + L⁻¹ (Z λ).
@@ -648,15 +744,30 @@ impl Simulator {
         self.prev_active.clear();
         for i in 0..nc {
             let a = &self.active[i];
-            self.prev_active.push((a.joint, a.local, [self.lambda[3 * i], self.lambda[3 * i + 1], self.lambda[3 * i + 2]]));
+            self.prev_active.push((
+                a.joint,
+                a.local,
+                [
+                    self.lambda[3 * i],
+                    self.lambda[3 * i + 1],
+                    self.lambda[3 * i + 2],
+                ],
+            ));
         }
-        self.robot.integrate(&self.q, &self.v_next, dt, &mut self.scratch, &mut self.q_next);
+        self.robot.integrate(
+            &self.q,
+            &self.v_next,
+            dt,
+            &mut self.scratch,
+            &mut self.q_next,
+        );
         Ok(())
     }
 
     /// Accelerations M⁻¹(τ − b − D v) at (`rk_q`, `rk_v[stage]`) into `rk_a[stage]`.
     fn stage_acceleration(&mut self, stage: usize) -> Result<(), SimError> {
-        self.robot.compute_terms(self.rk_q.as_slice(), self.rk_v[stage].as_slice())?;
+        self.robot
+            .compute_terms(self.rk_q.as_slice(), self.rk_v[stage].as_slice())?;
         if !self.robot.factorize_undamped() {
             return Err(SimError::SingularMassMatrix(self.steps));
         }
@@ -680,7 +791,13 @@ impl Simulator {
             let (head, tail) = self.rk_v.split_at_mut(s);
             tail[0].copy_from(&self.v);
             tail[0].axpy(c * dt, &self.rk_a[s - 1], 1.0);
-            self.robot.integrate(&self.q, &head[s - 1], c * dt, &mut self.scratch, &mut self.rk_q);
+            self.robot.integrate(
+                &self.q,
+                &head[s - 1],
+                c * dt,
+                &mut self.scratch,
+                &mut self.rk_q,
+            );
             self.stage_acceleration(s)?;
         }
         let w = [1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0];
@@ -690,7 +807,8 @@ impl Simulator {
             self.v_next.axpy(w[s] * dt, &self.rk_a[s], 1.0);
             self.rhs.axpy(w[s], &self.rk_v[s], 1.0);
         }
-        self.robot.integrate(&self.q, &self.rhs, dt, &mut self.scratch, &mut self.q_next);
+        self.robot
+            .integrate(&self.q, &self.rhs, dt, &mut self.scratch, &mut self.q_next);
         Ok(())
     }
 
@@ -702,8 +820,14 @@ impl Simulator {
         }
         {
             for (i, a) in self.active.iter().enumerate() {
-                let Some(fi) = self.collision.colliders[a.cand.collider].foot else { continue };
-                let l = [self.lambda[3 * i], self.lambda[3 * i + 1], self.lambda[3 * i + 2]];
+                let Some(fi) = self.collision.colliders[a.cand.collider].foot else {
+                    continue;
+                };
+                let l = [
+                    self.lambda[3 * i],
+                    self.lambda[3 * i + 1],
+                    self.lambda[3 * i + 2],
+                ];
                 if l[0] <= 0.0 {
                     continue;
                 }
@@ -742,15 +866,22 @@ impl Simulator {
     }
 
     fn frame_linear_velocity_world(&self, fid: usize) -> Vector3<f64> {
-        sot_dynamics::algorithm::frame_velocity(&self.robot.model, &self.robot.data, fid, sot_dynamics::algorithm::ReferenceFrame::LocalWorldAligned)
-            .map(|m| m.linear)
-            .unwrap_or_else(|_| Vector3::zeros())
+        sot_dynamics::algorithm::frame_velocity(
+            &self.robot.model,
+            &self.robot.data,
+            fid,
+            sot_dynamics::algorithm::ReferenceFrame::LocalWorldAligned,
+        )
+        .map(|m| m.linear)
+        .unwrap_or_else(|_| Vector3::zeros())
     }
 
     /// World placement of an operational frame at the current state.
     pub fn frame_placement(&self, name: &str) -> Result<Isometry3<f64>, SimError> {
         let m = &self.robot.model;
-        let fid = m.frame_id(name).ok_or_else(|| SimError::UnknownFrame(name.into()))?;
+        let fid = m
+            .frame_id(name)
+            .ok_or_else(|| SimError::UnknownFrame(name.into()))?;
         let f = &m.frames()[fid];
         Ok(self.robot_placement(f.parent_joint) * se3_to_iso(&f.placement))
     }
@@ -789,7 +920,9 @@ impl Simulator {
     /// Base orientation quaternion (world from base) of the current state, if free-flying.
     pub fn base_orientation(&self) -> UnitQuaternion<f64> {
         if self.robot.model.has_free_flyer() {
-            UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(self.q[6], self.q[3], self.q[4], self.q[5]))
+            UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                self.q[6], self.q[3], self.q[4], self.q[5],
+            ))
         } else {
             UnitQuaternion::identity()
         }
@@ -798,10 +931,18 @@ impl Simulator {
 
 pub(crate) fn check(what: &'static str, x: &[f64], expected: usize) -> Result<(), SimError> {
     if x.len() != expected {
-        return Err(SimError::DimensionMismatch { what, got: x.len(), expected });
+        return Err(SimError::DimensionMismatch {
+            what,
+            got: x.len(),
+            expected,
+        });
     }
     if let Some(index) = x.iter().position(|v| !v.is_finite()) {
-        return Err(SimError::NonFiniteInput { what, index, value: x[index] });
+        return Err(SimError::NonFiniteInput {
+            what,
+            index,
+            value: x[index],
+        });
     }
     Ok(())
 }

@@ -20,7 +20,7 @@ pub fn half_sitting(model: &Model) -> Vec<f64> {
         set(&format!("{side}LEG_JOINT3"), 0.8727);
         set(&format!("{side}LEG_JOINT4"), -0.4189);
         set(&format!("{side}ARM_JOINT0"), 0.2618);
-        set(&format!("{side}ARM_JOINT3"), -0.5236);
+        set(&format!("{side}ARM_JOINT3"), -std::f64::consts::FRAC_PI_6);
     }
     set("RARM_JOINT1", -0.1745);
     set("LARM_JOINT1", 0.1745);
@@ -57,7 +57,11 @@ impl JointPd {
     /// Torques for the simulator's current state into `tau` (actuated joints).
     pub fn torques(&self, sim: &Simulator, tau: &mut [f64]) {
         let (q, v) = (sim.q(), sim.v());
-        let (oq, ov) = if sim.model().has_free_flyer() { (7, 6) } else { (0, 0) };
+        let (oq, ov) = if sim.model().has_free_flyer() {
+            (7, 6)
+        } else {
+            (0, 0)
+        };
         for (k, t) in tau.iter_mut().enumerate() {
             *t = self.kp[k] * (self.q_ref[oq + k] - q[oq + k]) - self.kd[k] * v[ov + k];
         }
@@ -65,7 +69,11 @@ impl JointPd {
 }
 
 /// Builds HRP-2 standing in half-sitting on `terrain`, placed on the ground, with its PD.
-pub fn standing_hrp2(urdf: impl AsRef<std::path::Path>, terrain: crate::terrain::Terrain, settings: crate::sim::SimSettings) -> Result<(Simulator, JointPd), SimError> {
+pub fn standing_hrp2(
+    urdf: impl AsRef<std::path::Path>,
+    terrain: crate::terrain::Terrain,
+    settings: crate::sim::SimSettings,
+) -> Result<(Simulator, JointPd), SimError> {
     let mut sim = Simulator::from_urdf(urdf, terrain, settings)?;
     let q_ref = half_sitting(sim.model());
     let nv = sim.model().nv;

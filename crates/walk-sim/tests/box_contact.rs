@@ -18,7 +18,10 @@ const HALF_Z: f64 = 0.05;
 
 fn box_sim(spec: TerrainSpec, mu: f64) -> Simulator {
     let model = Model::from_urdf_str(BOX_URDF, RootJoint::FreeFlyer).unwrap();
-    let settings = SimSettings::default().feet(vec![]).imu_frame("").friction(mu);
+    let settings = SimSettings::default()
+        .feet(vec![])
+        .imu_frame("")
+        .friction(mu);
     Simulator::new(model, Terrain::new(&spec).unwrap(), settings).unwrap()
 }
 
@@ -28,7 +31,10 @@ fn on_plane(theta: f64, gap: f64) -> (Vec<f64>, Vec<f64>) {
     let n = Vector3::new(-theta.sin(), 0.0, theta.cos());
     let p = n * (HALF_Z + gap);
     let half = -0.5 * theta;
-    (vec![p.x, p.y, p.z, 0.0, half.sin(), 0.0, half.cos()], vec![0.0; 6])
+    (
+        vec![p.x, p.y, p.z, 0.0, half.sin(), 0.0, half.cos()],
+        vec![0.0; 6],
+    )
 }
 
 fn zero_tau(sim: &Simulator) -> Vec<f64> {
@@ -62,7 +68,14 @@ fn box_rests_on_flat_ground_without_creep() {
 
 fn slope_run(mu: f64, seconds: f64) -> (Simulator, Vec<(f64, Vector3<f64>)>) {
     let theta = 15f64.to_radians();
-    let mut sim = box_sim(TerrainSpec::Slope { seed: 0, angle_deg: 15.0, start_x: None }, mu);
+    let mut sim = box_sim(
+        TerrainSpec::Slope {
+            seed: 0,
+            angle_deg: 15.0,
+            start_x: None,
+        },
+        mu,
+    );
     let (q, v) = on_plane(theta, 0.0);
     sim.set_state(&q, &v).unwrap();
     let tau = zero_tau(&sim);
@@ -80,7 +93,10 @@ fn box_sticks_on_15_degree_slope_with_mu_0_8() {
     let (sim, _) = slope_run(0.8, 2.0);
     let theta = 15f64.to_radians();
     let (q0, _) = on_plane(theta, 0.0);
-    let d = ((sim.q()[0] - q0[0]).powi(2) + (sim.q()[1] - q0[1]).powi(2) + (sim.q()[2] - q0[2]).powi(2)).sqrt();
+    let d = ((sim.q()[0] - q0[0]).powi(2)
+        + (sim.q()[1] - q0[1]).powi(2)
+        + (sim.q()[2] - q0[2]).powi(2))
+    .sqrt();
     println!("slope mu=0.8: displacement after 2 s {d:.3e} m");
     assert!(d <= 1e-3, "box moved {d} m on a slope it should stick to");
 }
@@ -95,7 +111,10 @@ fn box_slides_on_15_degree_slope_with_mu_0_2_at_coulomb_acceleration() {
     let (t1, v1) = traj[1499];
     let a = (v1 - v0).dot(&down) / (t1 - t0);
     println!("slope mu=0.2: acceleration {a:.5} m/s², expected {expected:.5}");
-    assert!((a - expected).abs() <= 0.02 * expected, "a = {a}, expected {expected}");
+    assert!(
+        (a - expected).abs() <= 0.02 * expected,
+        "a = {a}, expected {expected}"
+    );
     // It slides in the plane: no hopping (normal velocity ~ 0).
     let n = Vector3::new(-theta.sin(), 0.0, theta.cos());
     assert!(v1.dot(&n).abs() < 1e-3);
@@ -108,26 +127,50 @@ fn dropped_box_comes_to_rest_without_energy_gain() {
     let (a, b) = (0.2f64, 0.3f64);
     let qx = (a / 2.0).sin();
     let qy = (b / 2.0).sin() * (a / 2.0).cos();
-    let qw = ((1.0 - qx * qx - qy * qy) as f64).sqrt();
-    sim.set_state(&[0.0, 0.0, 0.35, qx, qy, 0.0, qw], &[0.3, 0.0, 0.0, 1.0, -2.0, 0.5]).unwrap();
+    let qw = (1.0 - qx * qx - qy * qy).sqrt();
+    sim.set_state(
+        &[0.0, 0.0, 0.35, qx, qy, 0.0, qw],
+        &[0.3, 0.0, 0.0, 1.0, -2.0, 0.5],
+    )
+    .unwrap();
     let tau = zero_tau(&sim);
     let e0 = sim.kinetic_energy() + sim.potential_energy();
-    let mut e_prev_max = e0;
+    // Free flight (RK4) conserves energy to ~1e-9 J. A contact step is semi-implicit Euler,
+    // whose gravity work is off by at most m·g·|v|·dt; beyond that, contact may only remove
+    // energy: the energy never rises above its running minimum by more than that bound, and
+    // after the first impact the box never bounces higher than where it touched.
+    let mut running_min = e0;
     let mut touched = false;
+    let mut touch_height = f64::INFINITY;
     for _ in 0..3000 {
+        let speed =
+            sim.base_pose().linear_velocity.norm() + 0.15 * sim.base_pose().angular_velocity.norm();
         sim.step(&tau).unwrap();
         let e = sim.kinetic_energy() + sim.potential_energy();
-        touched |= sim.num_contacts() > 0;
-        // Allow the free-flight integration error only (semi-implicit Euler, O(dt·g·v·m)).
-        assert!(e <= e_prev_max + 2e-3, "energy rose to {e} from {e_prev_max} at t = {}", sim.time());
-        if sim.num_contacts() > 0 {
-            e_prev_max = e_prev_max.min(e.max(e_prev_max - 10.0)).max(e);
-            e_prev_max = e_prev_max.min(e0);
+        if sim.num_contacts() > 0 && !touched {
+            touched = true;
+            touch_height = sim.q()[2];
         }
+        let bound = 2.0 * 9.81 * speed * 1e-3;
+        // 1e-5 J: removing sub-micrometre penetrations (erp) lifts the 2 kg box by < 0.5 µm.
+        assert!(
+            e <= running_min + bound + 1e-5,
+            "energy rose to {e} from {running_min} at t = {}",
+            sim.time()
+        );
+        assert!(
+            sim.q()[2] <= touch_height + 1e-9,
+            "bounced to {} above the impact height {touch_height}",
+            sim.q()[2]
+        );
+        running_min = running_min.min(e);
     }
     assert!(touched);
     let ke = sim.kinetic_energy();
-    println!("drop: kinetic energy after 3 s {ke:.3e} J, base z {:.5}", sim.q()[2]);
+    println!(
+        "drop: kinetic energy after 3 s {ke:.3e} J, base z {:.5}",
+        sim.q()[2]
+    );
     assert!(ke < 1e-6, "still moving: {ke} J");
     assert!((sim.q()[2] - HALF_Z).abs() < 2e-3);
 }

@@ -24,7 +24,11 @@ fn half_sitting(model: &Model) -> Vec<f64> {
         set(&mut q, &format!("{side}LEG_JOINT3"), 0.8727);
         set(&mut q, &format!("{side}LEG_JOINT4"), -0.4189);
         set(&mut q, &format!("{side}ARM_JOINT0"), 0.2618);
-        set(&mut q, &format!("{side}ARM_JOINT3"), -0.5236);
+        set(
+            &mut q,
+            &format!("{side}ARM_JOINT3"),
+            -std::f64::consts::FRAC_PI_6,
+        );
     }
     set(&mut q, "RARM_JOINT1", -0.1745);
     set(&mut q, "LARM_JOINT1", 0.1745);
@@ -55,7 +59,10 @@ fn stand(terrain: &str, seconds: f64) -> (f64, f64, f64, usize) {
     let na = sim.n_actuated();
     let mut tau = vec![0.0; na];
     let soles = |sim: &Simulator| -> Vec<Vector3<f64>> {
-        ["r_sole", "l_sole"].iter().map(|f| sim.frame_placement(f).unwrap().translation.vector).collect()
+        ["r_sole", "l_sole"]
+            .iter()
+            .map(|f| sim.frame_placement(f).unwrap().translation.vector)
+            .collect()
     };
     let mut start = soles(&sim);
     let mut max_contacts = 0;
@@ -74,9 +81,17 @@ fn stand(terrain: &str, seconds: f64) -> (f64, f64, f64, usize) {
         }
     }
     let end = soles(&sim);
-    let drift = start.iter().zip(&end).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
+    let drift = start
+        .iter()
+        .zip(&end)
+        .map(|(a, b)| (a - b).norm())
+        .fold(0.0, f64::max);
     let base_z = sim.q()[2];
-    let forces: f64 = sim.foot_contacts().iter().map(|f| f.total_force_world().z).sum();
+    let forces: f64 = sim
+        .foot_contacts()
+        .iter()
+        .map(|f| f.total_force_world().z)
+        .sum();
     let weight = model.total_mass() * 9.81;
     println!(
         "standing: base z {base_z:.4} m, feet drift {drift:.3e} m, vertical contact force {forces:.1} N (weight {weight:.1} N), up to {max_contacts} contacts"
@@ -89,7 +104,10 @@ fn hrp2_stands_10_s_on_flat_ground() {
     let (drift, base_z, force_ratio, _) = stand("flat", 10.0);
     assert!(drift <= 2e-3, "feet drift {drift}");
     assert!(base_z > 0.5, "fell: base at {base_z}");
-    assert!((force_ratio - 1.0).abs() < 0.02, "contact forces / weight = {force_ratio}");
+    assert!(
+        (force_ratio - 1.0).abs() < 0.02,
+        "contact forces / weight = {force_ratio}"
+    );
 }
 
 #[test]
@@ -97,6 +115,9 @@ fn hrp2_stands_10_s_on_gravel() {
     let (drift, base_z, force_ratio, contacts) = stand("gravel", 10.0);
     assert!(drift <= 2e-3, "feet drift {drift}");
     assert!(base_z > 0.5, "fell: base at {base_z}");
-    assert!((force_ratio - 1.0).abs() < 0.05, "contact forces / weight = {force_ratio}");
+    assert!(
+        (force_ratio - 1.0).abs() < 0.05,
+        "contact forces / weight = {force_ratio}"
+    );
     assert!(contacts >= 4);
 }

@@ -15,7 +15,12 @@ fn urdf() -> PathBuf {
 
 #[test]
 fn standing_contacts_imu_and_encoders_are_consistent() {
-    let (mut sim, pd) = standing_hrp2(urdf(), Terrain::by_name("flat", 0).unwrap(), SimSettings::default()).unwrap();
+    let (mut sim, pd) = standing_hrp2(
+        urdf(),
+        Terrain::by_name("flat", 0).unwrap(),
+        SimSettings::default(),
+    )
+    .unwrap();
     let mut tau = vec![0.0; sim.n_actuated()];
     for _ in 0..3000 {
         pd.torques(&sim, &mut tau);
@@ -26,12 +31,25 @@ fn standing_contacts_imu_and_encoders_are_consistent() {
     assert_eq!(contacts.len(), 2);
     let mut total = Vector3::zeros();
     for foot in contacts {
-        assert_eq!(foot.points.len(), 4, "{}: 4 sole corners on flat ground", foot.foot);
-        let sole = sim.frame_placement(if foot.foot == "right" { "r_sole" } else { "l_sole" }).unwrap();
+        assert_eq!(
+            foot.points.len(),
+            4,
+            "{}: 4 sole corners on flat ground",
+            foot.foot
+        );
+        let sole = sim
+            .frame_placement(if foot.foot == "right" {
+                "r_sole"
+            } else {
+                "l_sole"
+            })
+            .unwrap();
         for p in &foot.points {
             // On the sole plane, inside the 24 × 13.6 cm rectangle, on the ground.
             assert!(p.position_sole.z.abs() < 1e-6, "{:?}", p.position_sole);
-            assert!(p.position_sole.x.abs() <= 0.12 + 1e-9 && p.position_sole.y.abs() <= 0.068 + 1e-9);
+            assert!(
+                p.position_sole.x.abs() <= 0.12 + 1e-9 && p.position_sole.y.abs() <= 0.068 + 1e-9
+            );
             assert!(p.position_world.z.abs() < 1e-3);
             assert!(p.force_world.z > 0.0);
             // The sole-frame quantities are the world ones rotated into the (current) sole frame.
@@ -41,14 +59,22 @@ fn standing_contacts_imu_and_encoders_are_consistent() {
         }
         total += foot.total_force_world();
     }
-    assert!((total.z - weight).abs() < 2e-3 * weight, "{} vs {weight}", total.z);
+    assert!(
+        (total.z - weight).abs() < 2e-3 * weight,
+        "{} vs {weight}",
+        total.z
+    );
     // The upper body still sways slowly under the PD (base speed ~1e-4 m/s), so the net
     // horizontal force m·a_com is small but not zero.
     assert!(total.xy().norm() < 1e-2 * weight, "{total:?}");
     // IMU while standing (the body sways slowly, ~0.2 m/s² at most): close to +g upwards.
     let imu = sim.imu().unwrap();
     let up = imu.orientation.inverse() * Vector3::z();
-    assert!((imu.linear_acceleration - up * 9.81).norm() < 0.5, "{:?}", imu.linear_acceleration);
+    assert!(
+        (imu.linear_acceleration - up * 9.81).norm() < 0.5,
+        "{:?}",
+        imu.linear_acceleration
+    );
     assert!(imu.angular_velocity.norm() < 0.05);
     // Encoders: exact without noise.
     let enc = sim.encoders();
@@ -62,8 +88,19 @@ fn standing_contacts_imu_and_encoders_are_consistent() {
 
 #[test]
 fn sensor_noise_has_the_configured_statistics() {
-    let noise = SensorNoise { seed: 1, encoder_position: 1e-3, gyro: 0.01, gyro_bias: [0.02, 0.0, 0.0], ..SensorNoise::default() };
-    let (mut sim, _) = standing_hrp2(urdf(), Terrain::by_name("flat", 0).unwrap(), SimSettings::default().noise(noise)).unwrap();
+    let noise = SensorNoise {
+        seed: 1,
+        encoder_position: 1e-3,
+        gyro: 0.01,
+        gyro_bias: [0.02, 0.0, 0.0],
+        ..SensorNoise::default()
+    };
+    let (mut sim, _) = standing_hrp2(
+        urdf(),
+        Terrain::by_name("flat", 0).unwrap(),
+        SimSettings::default().noise(noise),
+    )
+    .unwrap();
     let n = 2000;
     let (mut s_enc, mut m_gyro, mut s_gyro) = (0.0, 0.0, 0.0);
     for _ in 0..n {
@@ -83,7 +120,12 @@ fn sensor_noise_has_the_configured_statistics() {
 
 #[test]
 fn imu_reads_zero_specific_force_in_free_fall() {
-    let (mut sim, _) = standing_hrp2(urdf(), Terrain::by_name("flat", 0).unwrap(), SimSettings::default()).unwrap();
+    let (mut sim, _) = standing_hrp2(
+        urdf(),
+        Terrain::by_name("flat", 0).unwrap(),
+        SimSettings::default(),
+    )
+    .unwrap();
     let mut q = sim.q().as_slice().to_vec();
     q[2] = 30.0;
     let mut v = vec![0.0; sim.model().nv];
@@ -95,7 +137,11 @@ fn imu_reads_zero_specific_force_in_free_fall() {
         sim.step(&tau).unwrap();
     }
     let imu = sim.imu().unwrap();
-    assert!(imu.linear_acceleration.norm() < 0.05, "{:?}", imu.linear_acceleration);
+    assert!(
+        imu.linear_acceleration.norm() < 0.05,
+        "{:?}",
+        imu.linear_acceleration
+    );
     // The IMU is on the base: its angular velocity is the base's, in the IMU frame.
     let w_world = sim.base_pose().angular_velocity;
     assert!((imu.orientation * imu.angular_velocity - w_world).norm() < 1e-9);

@@ -10,13 +10,22 @@ use walk_sim::terrain::Terrain;
 
 fn sim_on(terrain: &str) -> Simulator {
     let urdf = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../models/hrp2/hrp2.urdf");
-    let mut sim = Simulator::from_urdf(urdf, Terrain::by_name(terrain, 2).unwrap(), SimSettings::default()).unwrap();
+    let mut sim = Simulator::from_urdf(
+        urdf,
+        Terrain::by_name(terrain, 2).unwrap(),
+        SimSettings::default(),
+    )
+    .unwrap();
     sim.place_on_ground().unwrap();
     sim
 }
 
 fn head(noise: f64) -> StereoHead {
-    StereoHead { intrinsics: Intrinsics::from_fov(160, 120, 65.0), noise_std: noise, ..StereoHead::default() }
+    StereoHead {
+        intrinsics: Intrinsics::from_fov(160, 120, 65.0),
+        noise_std: noise,
+        ..StereoHead::default()
+    }
 }
 
 #[test]
@@ -32,10 +41,18 @@ fn depth_back_projects_onto_the_terrain_surface() {
                 if !z.is_finite() {
                     continue;
                 }
-                let p_cam = Point3::new((u as f64 - k.cx) / k.fx * z, (v as f64 - k.cy) / k.fy * z, z);
+                let p_cam = Point3::new(
+                    (u as f64 - k.cx) / k.fx * z,
+                    (v as f64 - k.cy) / k.fy * z,
+                    z,
+                );
                 let p = view.pose * p_cam;
                 let h = sim.terrain().height(p.x, p.y);
-                assert!((p.z - h).abs() < 1e-5 * (1.0 + z), "pixel ({u}, {v}): z {} vs terrain {h}", p.z);
+                assert!(
+                    (p.z - h).abs() < 1e-5 * (1.0 + z),
+                    "pixel ({u}, {v}): z {} vs terrain {h}",
+                    p.z
+                );
                 hits += 1;
             }
         }
@@ -45,7 +62,11 @@ fn depth_back_projects_onto_the_terrain_surface() {
     // Optical axis tilted towards the ground; baseline as in the model.
     let axis = pair.left.pose.rotation * Vector3::z();
     assert!(axis.z < -0.3, "optical axis {axis:?}");
-    assert!((pair.baseline - 0.144).abs() < 1e-9, "baseline {}", pair.baseline);
+    assert!(
+        (pair.baseline - 0.144).abs() < 1e-9,
+        "baseline {}",
+        pair.baseline
+    );
 }
 
 #[test]
@@ -61,11 +82,22 @@ fn left_and_right_views_agree_on_corresponding_pixels() {
             if !z.is_finite() {
                 continue;
             }
-            let p = pair.left.pose * Point3::new((u as f64 - k.cx) / k.fx * z, (v as f64 - k.cy) / k.fy * z, z);
+            let p = pair.left.pose
+                * Point3::new(
+                    (u as f64 - k.cx) / k.fx * z,
+                    (v as f64 - k.cy) / k.fy * z,
+                    z,
+                );
             let pr = right_inv * p;
             let (ur, vr) = (k.fx * pr.x / pr.z + k.cx, k.fy * pr.y / pr.z + k.cy);
             let (ui, vi) = (ur.round() as isize, vr.round() as isize);
-            if ui < 0 || vi < 0 || ui >= k.width as isize || vi >= k.height as isize || (ur - ui as f64).abs() > 0.1 || (vr - vi as f64).abs() > 0.1 {
+            if ui < 0
+                || vi < 0
+                || ui >= k.width as isize
+                || vi >= k.height as isize
+                || (ur - ui as f64).abs() > 0.1
+                || (vr - vi as f64).abs() > 0.1
+            {
                 continue;
             }
             let idx = vi as usize * k.width + ui as usize;
@@ -74,13 +106,17 @@ fn left_and_right_views_agree_on_corresponding_pixels() {
                 continue; // occluded in the right view
             }
             depth_err = depth_err.max((zr - pr.z).abs());
-            diff += (pair.left.image.data[v * k.width + u] as f64 - pair.right.image.data[idx] as f64).abs();
+            diff += (pair.left.image.data[v * k.width + u] as f64
+                - pair.right.image.data[idx] as f64)
+                .abs();
             n += 1;
         }
     }
     assert!(n > 50, "only {n} correspondences");
     let mean = diff / n as f64;
-    println!("stereo: {n} correspondences, mean |I_L − I_R| = {mean:.2}, max depth error {depth_err:.2e}");
+    println!(
+        "stereo: {n} correspondences, mean |I_L − I_R| = {mean:.2}, max depth error {depth_err:.2e}"
+    );
     // Lambertian shading is view-independent; only sub-pixel offsets (≤ 0.1 px) differ.
     assert!(mean < 4.0, "mean intensity difference {mean}");
 }
@@ -100,7 +136,15 @@ fn photometric_noise_has_the_configured_level() {
     let std = (s2 / n as f64).sqrt();
     assert!((std - 3.0).abs() < 0.3, "noise std {std}");
     // The image has texture for matching.
-    let mean = clean.left.image.data.iter().map(|&x| x as f64).sum::<f64>() / clean.left.image.data.len() as f64;
-    let var = clean.left.image.data.iter().map(|&x| (x as f64 - mean).powi(2)).sum::<f64>() / clean.left.image.data.len() as f64;
+    let mean = clean.left.image.data.iter().map(|&x| x as f64).sum::<f64>()
+        / clean.left.image.data.len() as f64;
+    let var = clean
+        .left
+        .image
+        .data
+        .iter()
+        .map(|&x| (x as f64 - mean).powi(2))
+        .sum::<f64>()
+        / clean.left.image.data.len() as f64;
     assert!(var.sqrt() > 15.0, "texture contrast {}", var.sqrt());
 }

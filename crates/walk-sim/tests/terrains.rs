@@ -18,12 +18,21 @@ fn every_generator_builds_and_knows_its_ground() {
 fn flat_and_slope_heights_are_analytic() {
     let flat = Terrain::by_name("flat", 0).unwrap();
     assert_eq!(flat.height(1.3, -0.4), 0.0);
-    let slope = Terrain::new(&TerrainSpec::Slope { seed: 0, angle_deg: 12.0, start_x: Some(0.5) }).unwrap();
+    let slope = Terrain::new(&TerrainSpec::Slope {
+        seed: 0,
+        angle_deg: 12.0,
+        start_x: Some(0.5),
+    })
+    .unwrap();
     let t = 12f64.to_radians().tan();
     for x in [-1.0, 0.2, 0.5, 0.9, 2.5] {
         let expected = (t * (x - 0.5)).max(0.0);
         let g = slope.ground(x, 0.3);
-        assert!((g.height - expected).abs() < 1e-12, "x = {x}: {} vs {expected}", g.height);
+        assert!(
+            (g.height - expected).abs() < 1e-12,
+            "x = {x}: {} vs {expected}",
+            g.height
+        );
         if x > 0.6 {
             assert!((g.normal.x + 12f64.to_radians().sin()).abs() < 1e-12);
         }
@@ -32,9 +41,22 @@ fn flat_and_slope_heights_are_analytic() {
 
 #[test]
 fn stairs_have_the_specified_risers() {
-    let spec = TerrainSpec::Stairs { seed: 0, start_x: 1.0, step_height: 0.08, step_depth: 0.25, steps: 3, width: 1.0 };
+    let spec = TerrainSpec::Stairs {
+        seed: 0,
+        start_x: 1.0,
+        step_height: 0.08,
+        step_depth: 0.25,
+        steps: 3,
+        width: 1.0,
+    };
     let t = Terrain::new(&spec).unwrap();
-    for (x, h) in [(0.9, 0.0), (1.1, 0.08), (1.3, 0.16), (1.6, 0.24), (3.0, 0.24)] {
+    for (x, h) in [
+        (0.9, 0.0),
+        (1.1, 0.08),
+        (1.3, 0.16),
+        (1.6, 0.24),
+        (3.0, 0.24),
+    ] {
         assert!((t.height(x, 0.0) - h).abs() < 1e-12, "x = {x}");
         assert!((t.ground(x, 0.0).normal.z - 1.0).abs() < 1e-12);
     }
@@ -46,7 +68,10 @@ fn rough_heightfield_matches_its_data_at_grid_vertices_and_amplitude() {
     std::fs::create_dir_all(&dir).unwrap();
     let spec = TerrainSpec::Rough {
         seed: 5,
-        extent: Extent { x: [-0.5, 0.5], y: [-0.3, 0.3] },
+        extent: Extent {
+            x: [-0.5, 0.5],
+            y: [-0.3, 0.3],
+        },
         amplitude: 0.02,
         wavelength: 0.3,
         resolution: 0.02,
@@ -57,7 +82,10 @@ fn rough_heightfield_matches_its_data_at_grid_vertices_and_amplitude() {
     let loaded = Terrain::load(&path).unwrap();
     let generated = Terrain::new(&spec).unwrap();
     let text = std::fs::read_to_string(dir.join("rough.heights")).unwrap();
-    let rows: Vec<Vec<f64>> = text.lines().map(|l| l.split_whitespace().map(|v| v.parse().unwrap()).collect()).collect();
+    let rows: Vec<Vec<f64>> = text
+        .lines()
+        .map(|l| l.split_whitespace().map(|v| v.parse().unwrap()).collect())
+        .collect();
     assert_eq!(rows.len(), 31);
     assert_eq!(rows[0].len(), 51);
     let mut peak: f64 = 0.0;
@@ -66,7 +94,11 @@ fn rough_heightfield_matches_its_data_at_grid_vertices_and_amplitude() {
             let (x, y) = (-0.5 + 0.02 * ix as f64, -0.3 + 0.02 * iy as f64);
             // Interior vertices only (the border is shared with the floor).
             if ix > 0 && iy > 0 && ix < 50 && iy < 30 {
-                assert!((loaded.height(x, y) - h).abs() < 1e-9, "({x}, {y}): {} vs {h}", loaded.height(x, y));
+                assert!(
+                    (loaded.height(x, y) - h).abs() < 1e-9,
+                    "({x}, {y}): {} vs {h}",
+                    loaded.height(x, y)
+                );
                 assert!((generated.height(x, y) - h).abs() < 2e-6);
             }
             peak = peak.max(h.abs());
@@ -80,7 +112,10 @@ fn rough_heightfield_matches_its_data_at_grid_vertices_and_amplitude() {
 fn gravel_stones_are_within_spec_and_seeded() {
     let spec = TerrainSpec::Gravel {
         seed: 9,
-        extent: Extent { x: [0.0, 0.5], y: [0.0, 0.5] },
+        extent: Extent {
+            x: [0.0, 0.5],
+            y: [0.0, 0.5],
+        },
         stone_min: 0.005,
         stone_max: 0.03,
         coverage: 0.35,
@@ -91,7 +126,10 @@ fn gravel_stones_are_within_spec_and_seeded() {
     let n = 60;
     for i in 0..n {
         for j in 0..n {
-            let (x, y) = (0.5 * (i as f64 + 0.5) / n as f64, 0.5 * (j as f64 + 0.5) / n as f64);
+            let (x, y) = (
+                0.5 * (i as f64 + 0.5) / n as f64,
+                0.5 * (j as f64 + 0.5) / n as f64,
+            );
             let h = a.height(x, y);
             assert_eq!(h, b.height(x, y));
             // Stones protrude at most half their 3 cm size.
@@ -115,7 +153,11 @@ fn obstacles_are_on_the_walking_line_and_2_to_5_cm_high() {
     let mut tallest: f64 = 0.0;
     let mut x = 0.0;
     while x < 4.0 {
-        tallest = tallest.max(t.height(x, 0.0).max(t.height(x, 0.05)).max(t.height(x, -0.05)));
+        tallest = tallest.max(
+            t.height(x, 0.0)
+                .max(t.height(x, 0.05))
+                .max(t.height(x, -0.05)),
+        );
         assert!(t.height(x, 0.6) == 0.0);
         x += 0.002;
     }
@@ -133,18 +175,37 @@ fn specs_round_trip_through_toml() {
 
 #[test]
 fn bad_specs_are_typed_errors() {
-    assert!(matches!(Terrain::by_name("lava", 0), Err(TerrainError::UnknownTerrain(n)) if n == "lava"));
-    assert!(matches!(TerrainSpec::from_toml_str("kind = \"flat\"\nseed = \"x\""), Err(TerrainError::MalformedSpec(_))));
-    assert!(matches!(TerrainSpec::from_toml_str("kind = \"volcano\"\nseed = 1"), Err(TerrainError::MalformedSpec(_))));
+    assert!(
+        matches!(Terrain::by_name("lava", 0), Err(TerrainError::UnknownTerrain(n)) if n == "lava")
+    );
+    assert!(matches!(
+        TerrainSpec::from_toml_str("kind = \"flat\"\nseed = \"x\""),
+        Err(TerrainError::MalformedSpec(_))
+    ));
+    assert!(matches!(
+        TerrainSpec::from_toml_str("kind = \"volcano\"\nseed = 1"),
+        Err(TerrainError::MalformedSpec(_))
+    ));
     assert!(matches!(
         TerrainSpec::from_toml_str("kind = \"slope\"\nseed = 1\nangle_deg = 45.0"),
-        Err(TerrainError::InvalidParameter { name: "angle_deg", .. })
+        Err(TerrainError::InvalidParameter {
+            name: "angle_deg",
+            ..
+        })
     ));
     assert!(matches!(
-        TerrainSpec::from_toml_str("kind = \"stairs\"\nseed = 1\nstart_x = 0.0\nstep_height = 0.2\nstep_depth = 0.3\nsteps = 3\nwidth = 1.0"),
-        Err(TerrainError::InvalidParameter { name: "step_height", .. })
+        TerrainSpec::from_toml_str(
+            "kind = \"stairs\"\nseed = 1\nstart_x = 0.0\nstep_height = 0.2\nstep_depth = 0.3\nsteps = 3\nwidth = 1.0"
+        ),
+        Err(TerrainError::InvalidParameter {
+            name: "step_height",
+            ..
+        })
     ));
-    assert!(matches!(Terrain::load("/nonexistent/terrain.toml"), Err(TerrainError::Io { .. })));
+    assert!(matches!(
+        Terrain::load("/nonexistent/terrain.toml"),
+        Err(TerrainError::Io { .. })
+    ));
 }
 
 #[test]
@@ -165,7 +226,13 @@ fn committed_datasets_load() {
 #[test]
 fn mesh_samples_the_true_height() {
     let t = Terrain::by_name("stairs", 0).unwrap();
-    let m = t.mesh(&Extent { x: [0.0, 2.0], y: [-0.2, 0.2] }, 0.05);
+    let m = t.mesh(
+        &Extent {
+            x: [0.0, 2.0],
+            y: [-0.2, 0.2],
+        },
+        0.05,
+    );
     assert_eq!(m.vertices.len(), 41 * 9);
     assert_eq!(m.triangles.len(), 2 * 40 * 8);
     for v in &m.vertices {

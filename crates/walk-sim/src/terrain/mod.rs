@@ -61,7 +61,10 @@ impl Terrain {
     /// Builds the terrain of a validated spec.
     pub fn new(spec: &TerrainSpec) -> Result<Self, TerrainError> {
         spec.validate()?;
-        Ok(Self::from_parts(spec.clone(), generate::build_parts(spec, None)))
+        Ok(Self::from_parts(
+            spec.clone(),
+            generate::build_parts(spec, None),
+        ))
     }
 
     /// Builds the default terrain of a generator name (`flat`, `gravel`, ...) with a seed.
@@ -91,7 +94,12 @@ impl Terrain {
                 z_max = z_max.max(aabb.maxs.z);
             }
         }
-        Self { spec, parts, z_min, z_max }
+        Self {
+            spec,
+            parts,
+            z_min,
+            z_max,
+        }
     }
 
     /// The spec this terrain was built from.
@@ -109,11 +117,18 @@ impl Terrain {
     }
 
     /// Casts a ray against the terrain: (distance along `dir`, outward normal) of the first hit.
-    pub fn cast_ray(&self, origin: Vector3<f64>, dir: Vector3<f64>, max_dist: f64) -> Option<(f64, Vector3<f64>)> {
+    pub fn cast_ray(
+        &self,
+        origin: Vector3<f64>,
+        dir: Vector3<f64>,
+        max_dist: f64,
+    ) -> Option<(f64, Vector3<f64>)> {
         let ray = Ray::new(to_parry(origin), to_parry(dir));
         let mut best: Option<(f64, Vector)> = None;
         for p in &self.parts {
-            if let Some(hit) = p.shape.cast_ray_and_get_normal(&p.pose, &ray, best.map_or(max_dist, |b| b.0), true)
+            if let Some(hit) =
+                p.shape
+                    .cast_ray_and_get_normal(&p.pose, &ray, best.map_or(max_dist, |b| b.0), true)
                 && best.is_none_or(|b| hit.time_of_impact < b.0)
             {
                 best = Some((hit.time_of_impact, hit.normal));
@@ -127,9 +142,19 @@ impl Terrain {
         // Start above everything: bounded parts are below z_max; inclined planes rise at most
         // tan(30°)·|x| (spec limit), which the margin covers.
         let top = self.z_max.max(0.0) + 1.0 + 0.6 * (x.abs() + y.abs());
-        match self.cast_ray(Vector3::new(x, y, top), Vector3::new(0.0, 0.0, -1.0), f64::MAX) {
-            Some((t, n)) => GroundSample { height: top - t, normal: n },
-            None => GroundSample { height: f64::NEG_INFINITY, normal: Vector3::z() },
+        match self.cast_ray(
+            Vector3::new(x, y, top),
+            Vector3::new(0.0, 0.0, -1.0),
+            f64::MAX,
+        ) {
+            Some((t, n)) => GroundSample {
+                height: top - t,
+                normal: n,
+            },
+            None => GroundSample {
+                height: f64::NEG_INFINITY,
+                normal: Vector3::z(),
+            },
         }
     }
 
@@ -231,8 +256,16 @@ pub(crate) fn albedo(seed: u64, p: Vector3<f64>, footprint: f64) -> f64 {
     let mut v = 0.0;
     for (k, (l, w)) in WAVELENGTHS.iter().zip(WEIGHTS).enumerate() {
         // Fade from full weight at λ = 8 footprints to the octave's mean (0.5) at λ = 4.
-        let keep = if footprint > 0.0 { ((l / footprint - 4.0) / 4.0).clamp(0.0, 1.0) } else { 1.0 };
-        let n = if keep > 0.0 { value_noise(seed.wrapping_add(k as u64 * 7919), p / *l) } else { 0.5 };
+        let keep = if footprint > 0.0 {
+            ((l / footprint - 4.0) / 4.0).clamp(0.0, 1.0)
+        } else {
+            1.0
+        };
+        let n = if keep > 0.0 {
+            value_noise(seed.wrapping_add(k as u64 * 7919), p / *l)
+        } else {
+            0.5
+        };
         v += w * (0.5 + keep * (n - 0.5));
     }
     // Stretch the (roughly bell-shaped) sum so the texture has contrast.

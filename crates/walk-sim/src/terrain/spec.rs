@@ -197,58 +197,165 @@ impl TerrainSpec {
 
     /// Checks every parameter range.
     pub fn validate(&self) -> Result<(), TerrainError> {
-        fn check(name: &'static str, v: f64, ok: bool, reason: &'static str) -> Result<(), TerrainError> {
+        fn check(
+            name: &'static str,
+            v: f64,
+            ok: bool,
+            reason: &'static str,
+        ) -> Result<(), TerrainError> {
             if v.is_finite() && ok {
                 Ok(())
             } else {
-                Err(TerrainError::InvalidParameter { name, value: v, reason })
+                Err(TerrainError::InvalidParameter {
+                    name,
+                    value: v,
+                    reason,
+                })
             }
         }
         fn extent(e: &Extent) -> Result<(), TerrainError> {
             for (name, r) in [("extent.x", e.x), ("extent.y", e.y)] {
                 check(name, r[0], r[0].is_finite(), "finite bounds")?;
-                check(name, r[1], r[1] > r[0] && r[1] - r[0] <= 200.0, "max > min, span ≤ 200 m")?;
+                check(
+                    name,
+                    r[1],
+                    r[1] > r[0] && r[1] - r[0] <= 200.0,
+                    "max > min, span ≤ 200 m",
+                )?;
             }
             Ok(())
         }
         match self {
             Self::Flat { .. } => Ok(()),
-            Self::Gravel { extent: e, stone_min, stone_max, coverage, .. } => {
+            Self::Gravel {
+                extent: e,
+                stone_min,
+                stone_max,
+                coverage,
+                ..
+            } => {
                 extent(e)?;
                 check("stone_min", *stone_min, *stone_min >= 0.005, "≥ 0.005 m")?;
-                check("stone_max", *stone_max, *stone_max >= *stone_min && *stone_max <= 0.03, "stone_min ≤ stone_max ≤ 0.03 m")?;
-                check("coverage", *coverage, *coverage > 0.0 && *coverage <= 0.9, "in (0, 0.9]")?;
+                check(
+                    "stone_max",
+                    *stone_max,
+                    *stone_max >= *stone_min && *stone_max <= 0.03,
+                    "stone_min ≤ stone_max ≤ 0.03 m",
+                )?;
+                check(
+                    "coverage",
+                    *coverage,
+                    *coverage > 0.0 && *coverage <= 0.9,
+                    "in (0, 0.9]",
+                )?;
                 let area = (e.x[1] - e.x[0]) * (e.y[1] - e.y[0]);
-                check("extent", area, area * coverage / (stone_min * stone_min * 0.5) <= 2.0e6, "at most 2e6 stones")
+                check(
+                    "extent",
+                    area,
+                    area * coverage / (stone_min * stone_min * 0.5) <= 2.0e6,
+                    "at most 2e6 stones",
+                )
             }
-            Self::Rough { extent: e, amplitude, wavelength, resolution, .. } => {
+            Self::Rough {
+                extent: e,
+                amplitude,
+                wavelength,
+                resolution,
+                ..
+            } => {
                 extent(e)?;
-                check("amplitude", *amplitude, *amplitude >= 0.0 && *amplitude <= 0.1, "in [0, 0.1] m")?;
+                check(
+                    "amplitude",
+                    *amplitude,
+                    *amplitude >= 0.0 && *amplitude <= 0.1,
+                    "in [0, 0.1] m",
+                )?;
                 check("wavelength", *wavelength, *wavelength >= 0.05, "≥ 0.05 m")?;
-                check("resolution", *resolution, *resolution >= 0.005 && *resolution <= *wavelength, "in [0.005 m, wavelength]")?;
+                check(
+                    "resolution",
+                    *resolution,
+                    *resolution >= 0.005 && *resolution <= *wavelength,
+                    "in [0.005 m, wavelength]",
+                )?;
                 let n = ((e.x[1] - e.x[0]) / resolution) * ((e.y[1] - e.y[0]) / resolution);
-                check("resolution", *resolution, n <= 4.0e6, "at most 4e6 grid points")
+                check(
+                    "resolution",
+                    *resolution,
+                    n <= 4.0e6,
+                    "at most 4e6 grid points",
+                )
             }
-            Self::Obstacles { count, x_range, lane, height_min, height_max, .. } => {
+            Self::Obstacles {
+                count,
+                x_range,
+                lane,
+                height_min,
+                height_max,
+                ..
+            } => {
                 check("count", *count as f64, *count <= 1000, "≤ 1000")?;
-                check("x_range", x_range[1], x_range[1] > x_range[0] && x_range[0].is_finite(), "x_end > x_start")?;
+                check(
+                    "x_range",
+                    x_range[1],
+                    x_range[1] > x_range[0] && x_range[0].is_finite(),
+                    "x_end > x_start",
+                )?;
                 check("lane", *lane, *lane >= 0.0 && *lane <= 10.0, "in [0, 10] m")?;
                 check("height_min", *height_min, *height_min >= 0.02, "≥ 0.02 m")?;
-                check("height_max", *height_max, *height_max >= *height_min && *height_max <= 0.05, "height_min ≤ height_max ≤ 0.05 m")
+                check(
+                    "height_max",
+                    *height_max,
+                    *height_max >= *height_min && *height_max <= 0.05,
+                    "height_min ≤ height_max ≤ 0.05 m",
+                )
             }
-            Self::Slope { angle_deg, start_x, .. } => {
-                check("angle_deg", *angle_deg, (0.0..=30.0).contains(angle_deg), "in [0, 30] degrees")?;
+            Self::Slope {
+                angle_deg, start_x, ..
+            } => {
+                check(
+                    "angle_deg",
+                    *angle_deg,
+                    (0.0..=30.0).contains(angle_deg),
+                    "in [0, 30] degrees",
+                )?;
                 if let Some(x) = start_x {
                     check("start_x", *x, x.is_finite(), "finite")?;
                 }
                 Ok(())
             }
-            Self::Stairs { start_x, step_height, step_depth, steps, width, .. } => {
+            Self::Stairs {
+                start_x,
+                step_height,
+                step_depth,
+                steps,
+                width,
+                ..
+            } => {
                 check("start_x", *start_x, start_x.is_finite(), "finite")?;
-                check("step_height", *step_height, (0.05..=0.10).contains(step_height), "in [0.05, 0.10] m")?;
-                check("step_depth", *step_depth, *step_depth >= 0.1 && *step_depth <= 2.0, "in [0.1, 2] m")?;
-                check("steps", *steps as f64, (1..=50).contains(steps), "in [1, 50]")?;
-                check("width", *width, *width > 0.0 && *width <= 20.0, "in (0, 20] m")
+                check(
+                    "step_height",
+                    *step_height,
+                    (0.05..=0.10).contains(step_height),
+                    "in [0.05, 0.10] m",
+                )?;
+                check(
+                    "step_depth",
+                    *step_depth,
+                    *step_depth >= 0.1 && *step_depth <= 2.0,
+                    "in [0.1, 2] m",
+                )?;
+                check(
+                    "steps",
+                    *steps as f64,
+                    (1..=50).contains(steps),
+                    "in [1, 50]",
+                )?;
+                check(
+                    "width",
+                    *width,
+                    *width > 0.0 && *width <= 20.0,
+                    "in (0, 20] m",
+                )
             }
         }
     }
@@ -262,7 +369,12 @@ impl TerrainSpec {
         })?;
         let spec = Self::from_toml_str(&text)?;
         let heights = match &spec {
-            Self::Rough { heights_file: Some(file), extent, resolution, .. } => {
+            Self::Rough {
+                heights_file: Some(file),
+                extent,
+                resolution,
+                ..
+            } => {
                 let data_path = path.parent().unwrap_or(Path::new(".")).join(file);
                 let (nx, ny) = super::generate::rough_grid(extent, *resolution);
                 Some(read_heights(&data_path, nx, ny)?)
@@ -277,9 +389,16 @@ impl TerrainSpec {
     pub fn save(&self, path: impl AsRef<Path>) -> Result<(), TerrainError> {
         let path = path.as_ref();
         self.validate()?;
-        let io = |source| TerrainError::Io { path: path.to_owned(), source };
+        let io = |source| TerrainError::Io {
+            path: path.to_owned(),
+            source,
+        };
         std::fs::write(path, self.to_toml_string()).map_err(io)?;
-        if let Self::Rough { heights_file: Some(file), .. } = self {
+        if let Self::Rough {
+            heights_file: Some(file),
+            ..
+        } = self
+        {
             let data_path = path.parent().unwrap_or(Path::new(".")).join(file);
             let (nx, _ny, h) = super::generate::rough_heights(self);
             let mut text = String::with_capacity(h.len() * 10);
@@ -311,7 +430,10 @@ fn read_heights(path: &PathBuf, nx: usize, ny: usize) -> Result<Vec<f64>, Terrai
         path: path.clone(),
         source,
     })?;
-    let bad = |reason: String| TerrainError::MalformedHeightfield { path: path.clone(), reason };
+    let bad = |reason: String| TerrainError::MalformedHeightfield {
+        path: path.clone(),
+        reason,
+    };
     let mut h = Vec::with_capacity(nx * ny);
     let mut rows = 0;
     for (i, line) in text.lines().filter(|l| !l.trim().is_empty()).enumerate() {
@@ -326,7 +448,11 @@ fn read_heights(path: &PathBuf, nx: usize, ny: usize) -> Result<Vec<f64>, Terrai
             h.push(v);
         }
         if h.len() - before != nx {
-            return Err(bad(format!("line {} has {} values, expected {nx}", i + 1, h.len() - before)));
+            return Err(bad(format!(
+                "line {} has {} values, expected {nx}",
+                i + 1,
+                h.len() - before
+            )));
         }
         rows += 1;
     }
