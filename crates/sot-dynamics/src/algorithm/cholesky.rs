@@ -2,7 +2,7 @@
 //! factor B of Sec. 2.4 with A⁻¹ = B Bᵀ, B = L⁻¹ D^{-1/2}.
 //!
 //! L is unit lower triangular with non-zeros only between a dof and its ancestors, so every
-//! product below costs O(nv · depth). Call [`crba`](super::crba) (or `compute_all_terms`)
+//! product below costs O(nv · depth). Call [`crba`](super::crba()) (or `compute_all_terms`)
 //! first, then [`decompose`].
 
 use nalgebra::DMatrix;

@@ -1,6 +1,6 @@
 //! Rigid-body algorithms as free functions over `(model, data, q, v, a)`, one algorithm per
 //! module as in Pinocchio. Every function validates input sizes and finiteness and returns a
-//! [`DynamicsError`](crate::DynamicsError) instead of panicking; none allocates.
+//! [`crate::DynamicsError`] instead of panicking; none allocates.
 
 pub mod aba;
 pub mod cholesky;
