@@ -333,3 +333,64 @@ fn rank_deficient_contact_sets_use_a_padded_problem_and_still_agree() {
     assert!(max_diff(&outs[0].tau, &outs[1].tau) < 1e-6);
     assert!(max_diff(&outs[0].ddq, &outs[1].ddq) < 1e-6);
 }
+
+#[test]
+fn full_and_condensed_agree_with_active_friction_and_torque_limits() {
+    let model = hrp2(RootJoint::FreeFlyer);
+    let q = half_sitting(&model);
+    let v = vec![0.0; model.nv];
+    let mut outs = Vec::new();
+    for f in [Formulation::Full, Formulation::Condensed] {
+        let mut sot = walking_stack(&q, settings(f), &[], None, Vector3::zeros());
+        for foot in FEET {
+            for k in 1..=4 {
+                let name = format!("{foot}_c{k}");
+                let c = PointContact::new(&name, Vector3::zeros(), Vector3::z())
+                    .unwrap()
+                    .with_friction(0.2, 6)
+                    .unwrap();
+                sot.add_contact(&name, c).unwrap();
+            }
+        }
+        let mut data = Data::new(&model);
+        algorithm::compute_all_terms(&model, &mut data, &q, &v).unwrap();
+        let com = sot.task_mut::<sot_hqp::stack::ComTask>("com").unwrap();
+        com.mask = [true; 3];
+        com.set_reference(data.com, Vector3::zeros(), Vector3::new(3.0, -2.0, 0.0))
+            .unwrap();
+        // Torque limits at 20 % of the effort limits, above the posture task.
+        sot.add_task(
+            "torque",
+            2,
+            sot_hqp::stack::TorqueLimitsTask::new(0.2).unwrap(),
+        )
+        .unwrap();
+        let out = sot.compute(0.0, &q, &v).unwrap().clone();
+        assert_eq!(out.status, Status::Optimal);
+        assert!(dynamics_residual(&sot, &q, &v) < 1e-8);
+        let lim = model.effort_limit();
+        let saturated = out
+            .tau
+            .iter()
+            .enumerate()
+            .filter(|(k, t)| t.abs() > 0.2 * lim[6 + k] - 1e-6)
+            .count();
+        let torque_level = out
+            .levels
+            .iter()
+            .find(|l| l.kind == LevelKind::Task { priority: 2 });
+        assert!(torque_level.unwrap().violation_sq < 1e-12);
+        assert!(saturated > 0, "{f:?}: no torque limit active");
+        outs.push(out);
+    }
+    let (a, b) = (&outs[0], &outs[1]);
+    assert!(
+        max_diff(&a.tau, &b.tau) < 1e-6,
+        "τ {:e}",
+        max_diff(&a.tau, &b.tau)
+    );
+    assert!(max_diff(&a.ddq, &b.ddq) < 1e-6);
+    for (x, y) in a.contact_forces.iter().zip(&b.contact_forces) {
+        assert!((x - y).amax() < 1e-6);
+    }
+}
