@@ -100,7 +100,10 @@ impl Terrain {
         }
         for b in &self.bumps {
             let r2 = (x - b.cx).powi(2) + (y - b.cy).powi(2);
-            z += b.height * (-r2 / (2.0 * b.radius * b.radius)).exp();
+            let q = r2 / (2.0 * b.radius * b.radius);
+            if q < 40.0 {
+                z += b.height * (-q).exp();
+            }
         }
         z
     }
@@ -127,7 +130,7 @@ impl Terrain {
         }
         let top = self.max_height() + 1e-3;
         let mut t = if o.z > top { (o.z - top) / -r.z } else { 0.0 };
-        let dt = 0.005 / r.norm();
+        let dt = 0.002 / r.norm();
         let f = |t: f64| {
             let p = o + r * t;
             p.z - self.height(p.x, p.y)
@@ -136,12 +139,15 @@ impl Terrain {
         if prev < 0.0 {
             return None;
         }
+        // step by a fraction of the clearance above the ground (at least 2 mm along the ray):
+        // the terrain's slopes are moderate except at step risers, which are half-spaces
+        let vert = -r.z;
         for _ in 0..200_000 {
-            let t2 = t + dt;
+            let t2 = t + (0.3 * prev / vert).max(dt);
             let cur = f(t2);
             if cur <= 0.0 {
                 let (mut a, mut b) = (t, t2);
-                for _ in 0..40 {
+                for _ in 0..24 {
                     let m = 0.5 * (a + b);
                     if f(m) > 0.0 { a = m } else { b = m }
                 }
