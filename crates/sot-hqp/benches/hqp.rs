@@ -3,8 +3,8 @@
 //! clarabel cascade on the same data; and the dense-kernel choice (our HCOD vs nalgebra).
 
 #[path = "../tests/common/mod.rs"]
-#[allow(dead_code)]
 mod common;
+#[path = "shared/problems.rs"]
 mod problems;
 
 use criterion::{Criterion, criterion_group, criterion_main};

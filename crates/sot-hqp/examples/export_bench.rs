@@ -3,7 +3,7 @@
 //!
 //! `cargo run --release -p sot-hqp --example export_bench -- OUT_DIR`
 
-#[path = "../benches/problems.rs"]
+#[path = "../benches/shared/problems.rs"]
 mod problems;
 
 use serde_json::{Value, json};

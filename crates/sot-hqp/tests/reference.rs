@@ -14,7 +14,7 @@ use sot_hqp::solver::{Settings, Status, Workspace};
 
 #[test]
 fn matches_clarabel_cascade_on_random_hierarchies() {
-    let mut rng = ChaCha8Rng::seed_from_u64(0x5eed_4a9);
+    let mut rng = ChaCha8Rng::seed_from_u64(0x05ee_d4a9);
     let settings = Settings::default();
     let (mut checked, mut skipped, mut infeasible, mut loose) = (0, 0, 0, 0);
     let mut worst = 0.0f64;

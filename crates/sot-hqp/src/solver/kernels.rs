@@ -68,15 +68,6 @@ pub fn apply_householder(v: &[f64], beta: f64, r: &mut [f64]) {
     axpy(-s, v, r);
 }
 
-/// As [`apply_householder`], returning `Σ_{q ≥ 1} r_q²` of the result (the remaining norm² of a
-/// row after a pivot step of the row-pivoted LQ).
-#[inline]
-pub fn apply_householder_tail_norm(v: &[f64], beta: f64, r: &mut [f64]) -> f64 {
-    let s = beta * dot(r, v);
-    axpy(-s, v, r);
-    dot(&r[1..], &r[1..])
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

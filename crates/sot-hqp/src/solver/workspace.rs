@@ -11,7 +11,7 @@
 //! backwards through the levels (Eq. 31–33). A virtual last level `x ≈ 0` makes the solution the
 //! least-norm one among the lexicographic optima.
 
-use super::kernels::{apply_householder, apply_householder_tail_norm, axpy, dot, make_householder};
+use super::kernels::{apply_householder, axpy, dot, make_householder};
 use super::{HqpError, Level, RowKind, Settings};
 
 /// Outcome of a solve.
@@ -113,6 +113,7 @@ struct Factor {
     mult: Vec<f64>,
     /// Remaining squared norms and rank thresholds of the row-pivoted LQ.
     rem: Vec<f64>,
+    remref: Vec<f64>,
     thr: Vec<f64>,
 }
 
@@ -139,6 +140,7 @@ impl Factor {
             res: vec![0.0; cap],
             mult: vec![0.0; cap],
             rem: vec![0.0; cap],
+            remref: vec![0.0; cap],
             thr: vec![0.0; cap],
         }
     }
@@ -150,6 +152,7 @@ impl Factor {
         self.tgt.swap(a, b);
         self.act.swap(a, b);
         self.rem.swap(a, b);
+        self.remref.swap(a, b);
         self.thr.swap(a, b);
     }
 
@@ -535,6 +538,7 @@ impl Workspace {
                 f.thr[m] = rtol2 * s * s;
                 let row = &f.t[m * n..m * n + nf];
                 f.rem[m] = dot(row, row);
+                f.remref[m] = f.rem[m];
                 m += 1;
             }
             f.m = m;
@@ -562,10 +566,16 @@ impl Workspace {
                 let v = &f.hv[r * n + r..r * n + nf];
                 for s in r + 1..m {
                     let row = &mut f.t[s * n + r..s * n + nf];
-                    f.rem[s] = if beta == 0.0 {
-                        dot(&row[1..], &row[1..])
+                    apply_householder(v, beta, row);
+                    // Downdate the remaining norm (LAPACK xLAQP2 style); recompute when
+                    // cancellation would make it inaccurate.
+                    let down = f.rem[s] - row[0] * row[0];
+                    f.rem[s] = if down > 1e-6 * f.remref[s] {
+                        down
                     } else {
-                        apply_householder_tail_norm(v, beta, row)
+                        let exact = dot(&row[1..], &row[1..]);
+                        f.remref[s] = exact;
+                        exact
                     };
                 }
                 r += 1;
@@ -759,11 +769,11 @@ fn solve_level(f: &mut Factor, n: usize, damping: f64, gram: &mut [f64], rhs: &m
             }
         }
         for a in 0..r {
-            let mut acc = 0.0;
-            for s in 0..r {
-                acc += f.t[s * n + a] * rhs[s];
-            }
-            f.y[a] = acc;
+            f.y[a] = rhs[..r]
+                .iter()
+                .enumerate()
+                .map(|(s, rs)| f.t[s * n + a] * rs)
+                .sum();
         }
         for a in 0..r {
             for b in 0..=a {
@@ -792,8 +802,8 @@ fn solve_level(f: &mut Factor, n: usize, damping: f64, gram: &mut [f64], rhs: &m
             }
             f.y[a] = acc / gram[a * r + a];
         }
-        for s in 0..r {
-            f.res[s] = dot(&f.t[s * n..s * n + r], &f.y[..r]) - rhs[s];
+        for (s, rs) in rhs[..r].iter().enumerate() {
+            f.res[s] = dot(&f.t[s * n..s * n + r], &f.y[..r]) - rs;
         }
     } else if f.left_qr {
         for s in (0..r).rev() {
@@ -834,9 +844,9 @@ fn back_substitute(f: &mut Factor, level: &Level, n: usize, v: &mut [f64], u: &m
     }
     let mut mult = std::mem::take(&mut f.mult);
     f.apply_w(&mut mult);
-    for s in 0..m {
-        if mult[s] != 0.0 {
-            level.add_row_to(f.act[s], mult[s], v);
+    for (&i, &l) in f.act[..m].iter().zip(&mult[..m]) {
+        if l != 0.0 {
+            level.add_row_to(i, l, v);
         }
     }
     f.mult = mult;

@@ -1,4 +1,4 @@
-//! The benchmark problems of issue 3, shared by `benches/hqp.rs` and `examples/export_bench.rs`
+//! The benchmark problems of issue 3, shared by `benches/hqp.rs` and `examples/export_bench.rs` (kept under `benches/shared/` so cargo does not take it for a bench target)
 //! (which writes them as PROBLEM.json for the DAQP side-by-side).
 #![allow(dead_code)]
 
@@ -12,7 +12,7 @@ impl Lcg {
         Self(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(1))
     }
     /// Uniform in [-1, 1].
-    pub fn next(&mut self) -> f64 {
+    pub fn uniform(&mut self) -> f64 {
         self.0 = self
             .0
             .wrapping_mul(6364136223846793005)
@@ -30,23 +30,28 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 pub fn tsid_shape(seed: u64) -> Vec<Level> {
     let (n, neq, nin) = (60, 36, 40);
     let mut rng = Lcg::new(seed);
-    let x0: Vec<f64> = (0..n).map(|_| rng.next()).collect();
+    let x0: Vec<f64> = (0..n).map(|_| rng.uniform()).collect();
     let mut a = vec![0.0; n];
     let mut hard = Level::with_capacity(n, neq + nin);
     for _ in 0..neq {
-        a.iter_mut().for_each(|v| *v = rng.next());
+        a.iter_mut().for_each(|v| *v = rng.uniform());
         hard.push_eq(&a, dot(&a, &x0)).unwrap();
     }
     for _ in 0..nin {
-        a.iter_mut().for_each(|v| *v = rng.next());
+        a.iter_mut().for_each(|v| *v = rng.uniform());
         let s = dot(&a, &x0);
-        hard.push_ineq(&a, s - 1.0 - rng.next().abs(), s + 0.2 * rng.next().abs())
-            .unwrap();
+        hard.push_ineq(
+            &a,
+            s - 1.0 - rng.uniform().abs(),
+            s + 0.2 * rng.uniform().abs(),
+        )
+        .unwrap();
     }
     let mut cost = Level::with_capacity(n, n);
     for _ in 0..n {
-        a.iter_mut().for_each(|v| *v = rng.next());
-        cost.push_eq(&a, dot(&a, &x0) + 3.0 * rng.next()).unwrap();
+        a.iter_mut().for_each(|v| *v = rng.uniform());
+        cost.push_eq(&a, dot(&a, &x0) + 3.0 * rng.uniform())
+            .unwrap();
     }
     vec![hard, cost]
 }
@@ -68,8 +73,8 @@ pub fn inverse_dynamics(seed: u64, t: f64) -> Vec<Level> {
     let n = NVAR;
     let (iq, itau, if_) = (0, NQ, NQ + NTAU);
     // M = B Bᵀ / NQ + I (SPD), J_c and task Jacobians dense random, slowly varying with t.
-    let wobble = |rng: &mut Lcg| 1.0 + 0.01 * (t * (1.0 + 0.3 * rng.next())).sin();
-    let b: Vec<f64> = (0..NQ * NQ).map(|_| rng.next()).collect();
+    let wobble = |rng: &mut Lcg| 1.0 + 0.01 * (t * (1.0 + 0.3 * rng.uniform())).sin();
+    let b: Vec<f64> = (0..NQ * NQ).map(|_| rng.uniform()).collect();
     let mut m = vec![0.0; NQ * NQ];
     for i in 0..NQ {
         for j in 0..NQ {
@@ -78,17 +83,17 @@ pub fn inverse_dynamics(seed: u64, t: f64) -> Vec<Level> {
         }
     }
     let jc: Vec<f64> = (0..NF * NQ)
-        .map(|_| rng.next() * wobble(&mut rng))
+        .map(|_| rng.uniform() * wobble(&mut rng))
         .collect();
     // A nominal consistent state: f_n ≈ weight / 8 inside the cones.
-    let qdd0: Vec<f64> = (0..NQ).map(|_| 0.1 * rng.next()).collect();
-    let tau0: Vec<f64> = (0..NTAU).map(|_| rng.next()).collect();
+    let qdd0: Vec<f64> = (0..NQ).map(|_| 0.1 * rng.uniform()).collect();
+    let tau0: Vec<f64> = (0..NTAU).map(|_| rng.uniform()).collect();
     let mu = 0.7;
-    let mut f0 = vec![0.0; NF];
+    let mut f0 = [0.0; NF];
     for c in 0..NCONTACT {
-        f0[3 * c + 2] = 1.0 + 0.3 * rng.next();
-        f0[3 * c] = 0.3 * mu * f0[3 * c + 2] * rng.next();
-        f0[3 * c + 1] = 0.3 * mu * f0[3 * c + 2] * rng.next();
+        f0[3 * c + 2] = 1.0 + 0.3 * rng.uniform();
+        f0[3 * c] = 0.3 * mu * f0[3 * c + 2] * rng.uniform();
+        f0[3 * c + 1] = 0.3 * mu * f0[3 * c + 2] * rng.uniform();
     }
     let mut row = vec![0.0; n];
     let mut hard = Level::with_capacity(n, NQ + NF);
@@ -137,9 +142,9 @@ pub fn inverse_dynamics(seed: u64, t: f64) -> Vec<Level> {
     for i in 0..9 {
         row.fill(0.0);
         for j in 0..NQ {
-            row[iq + j] = rng.next() * wobble(&mut rng);
+            row[iq + j] = rng.uniform() * wobble(&mut rng);
         }
-        let rhs = dot(&row[..NQ], &qdd0) + 4.0 * rng.next() + 0.2 * (t + i as f64).sin();
+        let rhs = dot(&row[..NQ], &qdd0) + 4.0 * rng.uniform() + 0.2 * (t + i as f64).sin();
         task.push_eq(&row, rhs).unwrap();
     }
     let mut posture = Level::with_capacity(n, NTAU);
@@ -147,7 +152,10 @@ pub fn inverse_dynamics(seed: u64, t: f64) -> Vec<Level> {
         row.fill(0.0);
         row[iq + 6 + j] = 1.0;
         posture
-            .push_eq(&row, 0.3 * rng.next() + 0.05 * (0.7 * t + j as f64).cos())
+            .push_eq(
+                &row,
+                0.3 * rng.uniform() + 0.05 * (0.7 * t + j as f64).cos(),
+            )
             .unwrap();
     }
     vec![hard, contact, task, posture]
