@@ -91,7 +91,8 @@ pub struct Data {
     pub f: Vec<Force>,
     /// Placement of each operational frame in the world.
     pub o_m_f: Vec<Se3>,
-    /// Composite rigid-body inertia of each subtree, in the world frame.
+    /// Composite rigid-body inertia of each subtree, in the world frame (complete after `crba`
+    /// or `compute_all_terms`; `com_jacobian` refreshes only masses and first moments).
     pub o_ycrb: Vec<Inertia>,
     /// World-frame motion subspaces of all joints (6 × nv): column k is the spatial velocity,
     /// at the world origin, that a unit velocity of dof k gives its body.
@@ -127,9 +128,11 @@ pub struct Data {
     pub(crate) ff_dinv: Matrix6<f64>,
     pub(crate) ff_tau: nalgebra::Vector6<f64>,
     pub(crate) v_j: Vec<Motion>,
-    // Tree-sparse LTDL factor of A: `chol_l` holds L (unit lower, nonzeros only at ancestors).
+    // Tree-sparse factor A = Lᵀ D L: `chol_l` holds U = Lᵀ row-major (U(i, k) at i·nv + k,
+    // non-zero only for i an ancestor of k), i.e. L column-major.
     pub(crate) chol_l: Vec<f64>,
     pub(crate) chol_d: DVector<f64>,
+    pub(crate) chol_tmp: Vec<f64>,
     pub(crate) chol_sqrt_d: DVector<f64>,
     pub(crate) chol_ready: bool,
 }
@@ -172,6 +175,7 @@ impl Data {
             v_j: vec![Motion::zero(); nj],
             chol_l: vec![0.0; nv * nv],
             chol_d: DVector::zeros(nv),
+            chol_tmp: vec![0.0; nv],
             chol_sqrt_d: DVector::zeros(nv),
             chol_ready: false,
         }

@@ -161,6 +161,8 @@ pub struct Model {
     pub(crate) supports: Vec<Vec<JointId>>,
     pub(crate) subtree_end: Vec<JointId>,
     pub(crate) dof_parent: Vec<Option<usize>>,
+    /// Number of dofs in the subtree of each dof, itself included (contiguous in depth-first order).
+    pub(crate) nv_subtree: Vec<usize>,
     pub(crate) dof_joint: Vec<JointId>,
     pub(crate) frames: Vec<Frame>,
     pub(crate) lower_position: Vec<f64>,

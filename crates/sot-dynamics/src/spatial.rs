@@ -12,6 +12,32 @@ pub fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
     Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
 }
 
+/// `a b` for 3×3 matrices, written out (nalgebra's generic product is slower at this size).
+#[inline(always)]
+fn mat3_mul(a: &Matrix3<f64>, b: &Matrix3<f64>) -> Matrix3<f64> {
+    let a = a.as_slice(); // column-major
+    let b = b.as_slice();
+    let mut out = [0.0; 9];
+    for c in 0..3 {
+        let (b0, b1, b2) = (b[3 * c], b[3 * c + 1], b[3 * c + 2]);
+        for r in 0..3 {
+            out[3 * c + r] = a[r] * b0 + a[3 + r] * b1 + a[6 + r] * b2;
+        }
+    }
+    Matrix3::from_column_slice(&out)
+}
+
+/// `a v` for a 3×3 matrix, written out.
+#[inline(always)]
+fn mat3_vec(a: &Matrix3<f64>, v: &Vector3<f64>) -> Vector3<f64> {
+    let a = a.as_slice();
+    Vector3::new(
+        a[0] * v.x + a[3] * v.y + a[6] * v.z,
+        a[1] * v.x + a[4] * v.y + a[7] * v.z,
+        a[2] * v.x + a[5] * v.y + a[8] * v.z,
+    )
+}
+
 /// A rigid transform (element of SE(3)): `x_a = rotation * x_b + translation`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Se3 {
@@ -67,8 +93,8 @@ impl Se3 {
     #[inline]
     pub fn mul(&self, other: &Se3) -> Se3 {
         Se3 {
-            rotation: self.rotation * other.rotation,
-            translation: self.rotation * other.translation + self.translation,
+            rotation: mat3_mul(&self.rotation, &other.rotation),
+            translation: mat3_vec(&self.rotation, &other.translation) + self.translation,
         }
     }
 

@@ -477,6 +477,13 @@ fn finish(b: Builder, name: String, sidecar: Option<(&Path, &str)>) -> Result<Mo
             };
         }
     }
+    let nv_subtree: Vec<usize> = (0..nv)
+        .map(|d| {
+            let end = subtree_end[dof_joint[d]];
+            let end_dof = if end < nj { idx_v[end] } else { nv };
+            end_dof - d
+        })
+        .collect();
     let mut lower = vec![f64::NEG_INFINITY; nq];
     let mut upper = vec![f64::INFINITY; nq];
     let mut vel = vec![f64::INFINITY; nv];
@@ -569,6 +576,7 @@ fn finish(b: Builder, name: String, sidecar: Option<(&Path, &str)>) -> Result<Mo
         supports,
         subtree_end,
         dof_parent,
+        nv_subtree,
         dof_joint,
         frames: b.frames,
         lower_position: lower,

@@ -14,34 +14,42 @@ use crate::model::Model;
 /// Factorises `data.mass_matrix` in place of the factor buffers.
 pub fn decompose(model: &Model, data: &mut Data) -> Result<(), DynamicsError> {
     let nv = model.nv;
-    // Row-major lower triangle: h[k * nv + i] = H(k, i) for i ≤ k.
-    let h = &mut data.chol_l;
-    let m = data.mass_matrix.as_slice(); // column-major; A is symmetric
-    h.copy_from_slice(m);
-    for k in (0..nv).rev() {
-        let dk = h[k * nv + k];
-        if !(dk > 0.0 && dk.is_finite()) {
+    // U = Lᵀ row-major: u[i * nv + k] = U(i, k). A = U D Uᵀ, so for i ≤ j
+    // A(i, j) = U(i, j) D(j) + Σ_{k in subtree(j), k > j} U(i, k) D(k) U(j, k): the sums run
+    // over contiguous ranges (depth-first numbering), as in Pinocchio's cholesky::decompose.
+    let u = &mut data.chol_l;
+    u.copy_from_slice(data.mass_matrix.as_slice()); // A symmetric: column- = row-major
+    let d = data.chol_d.as_mut_slice();
+    let tmp = &mut data.chol_tmp;
+    for j in (0..nv).rev() {
+        let range = j + 1..j + model.nv_subtree[j];
+        let row_j = &u[j * nv..(j + 1) * nv];
+        let mut djj = row_j[j];
+        for k in range.clone() {
+            tmp[k] = row_j[k] * d[k];
+            djj -= row_j[k] * tmp[k];
+        }
+        if !(djj > 0.0 && djj.is_finite()) {
             data.chol_ready = false;
             return Err(DynamicsError::NonFinite {
                 what: "mass matrix pivot (not positive definite)",
-                index: k,
+                index: j,
             });
         }
-        let mut i = model.dof_parent[k];
+        d[j] = djj;
+        let mut i = model.dof_parent[j];
         while let Some(ii) = i {
-            let a = h[k * nv + ii] / dk;
-            let mut j = Some(ii);
-            while let Some(jj) = j {
-                h[ii * nv + jj] -= a * h[k * nv + jj];
-                j = model.dof_parent[jj];
+            let row_i = &u[ii * nv..(ii + 1) * nv];
+            let mut s = row_i[j];
+            for k in range.clone() {
+                s -= row_i[k] * tmp[k];
             }
-            h[k * nv + ii] = a;
+            u[ii * nv + j] = s / djj;
             i = model.dof_parent[ii];
         }
     }
     for k in 0..nv {
-        data.chol_d[k] = h[k * nv + k];
-        data.chol_sqrt_d[k] = h[k * nv + k].sqrt();
+        data.chol_sqrt_d[k] = d[k].sqrt();
     }
     data.chol_ready = true;
     Ok(())
@@ -70,7 +78,7 @@ fn l_inv(model: &Model, l: &[f64], x: &mut [f64]) {
         let mut s = x[k];
         let mut i = model.dof_parent[k];
         while let Some(ii) = i {
-            s -= l[k * model.nv + ii] * x[ii];
+            s -= l[ii * model.nv + k] * x[ii];
             i = model.dof_parent[ii];
         }
         x[k] = s;
@@ -83,7 +91,7 @@ fn lt_inv(model: &Model, l: &[f64], x: &mut [f64]) {
         let xk = x[k];
         let mut i = model.dof_parent[k];
         while let Some(ii) = i {
-            x[ii] -= l[k * model.nv + ii] * xk;
+            x[ii] -= l[ii * model.nv + k] * xk;
             i = model.dof_parent[ii];
         }
     }
@@ -95,7 +103,7 @@ fn l_mul(model: &Model, l: &[f64], x: &mut [f64]) {
         let mut s = x[k];
         let mut i = model.dof_parent[k];
         while let Some(ii) = i {
-            s += l[k * model.nv + ii] * x[ii];
+            s += l[ii * model.nv + k] * x[ii];
             i = model.dof_parent[ii];
         }
         x[k] = s;
@@ -108,7 +116,7 @@ fn lt_mul(model: &Model, l: &[f64], x: &mut [f64]) {
         let xk = x[k];
         let mut i = model.dof_parent[k];
         while let Some(ii) = i {
-            x[ii] += l[k * model.nv + ii] * xk;
+            x[ii] += l[ii * model.nv + k] * xk;
             i = model.dof_parent[ii];
         }
     }
@@ -192,7 +200,7 @@ pub fn compute_b(model: &Model, data: &Data, out: &mut DMatrix<f64>) -> Result<(
                 if ii < c {
                     break;
                 }
-                s -= data.chol_l[k * model.nv + ii] * out[(ii, c)];
+                s -= data.chol_l[ii * model.nv + k] * out[(ii, c)];
                 i = model.dof_parent[ii];
             }
             out[(k, c)] = s;

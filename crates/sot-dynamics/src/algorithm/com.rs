@@ -2,7 +2,6 @@
 
 use nalgebra::Vector3;
 
-use super::crba::composite_inertias;
 use super::jacobian::fill_world_jacobian;
 use super::kinematics::forward_pass;
 use crate::Data;
@@ -85,7 +84,20 @@ pub fn com_jacobian<'d>(
 ) -> Result<&'d nalgebra::Matrix3xX<f64>, DynamicsError> {
     forward_pass(model, data, q, None, None)?;
     fill_world_jacobian(model, data);
-    composite_inertias(model, data);
+    // Only subtree masses and first moments are needed; the rotational parts of o_ycrb are
+    // left as they were.
+    for j in 0..model.njoints() {
+        let y = &model.inertias[j];
+        let o = &data.o_m_i[j];
+        data.o_ycrb[j].mass = y.mass;
+        data.o_ycrb[j].first_moment = o.rotation * y.first_moment + o.translation * y.mass;
+    }
+    for j in (1..model.njoints()).rev() {
+        let (m, h) = (data.o_ycrb[j].mass, data.o_ycrb[j].first_moment);
+        let p = &mut data.o_ycrb[model.parents[j]];
+        p.mass += m;
+        p.first_moment += h;
+    }
     com_jacobian_from_crba(model, data);
     Ok(&data.jcom)
 }
