@@ -48,8 +48,8 @@ pub fn decompose(model: &Model, data: &mut Data) -> Result<(), DynamicsError> {
             i = model.dof_parent[ii];
         }
     }
-    for k in 0..nv {
-        data.chol_sqrt_d[k] = d[k].sqrt();
+    for (sq, dk) in data.chol_sqrt_d.iter_mut().zip(d.iter()) {
+        *sq = dk.sqrt();
     }
     data.chol_ready = true;
     Ok(())
