@@ -394,3 +394,23 @@ fn full_and_condensed_agree_with_active_friction_and_torque_limits() {
         assert!((x - y).amax() < 1e-6);
     }
 }
+
+#[test]
+fn contact_map_rank_is_revealed() {
+    let model = hrp2(RootJoint::FreeFlyer);
+    let q = half_sitting(&model);
+    let v = vec![0.0; model.nv];
+    let settings = settings(Formulation::Condensed);
+    let mut sot = walking_stack(&q, settings.clone(), &FEET, None, Vector3::zeros());
+    // Eight coplanar corners: 24 rows of rank 12.
+    assert_eq!(sot.compute(0.0, &q, &v).unwrap().contact_rank, Some(12));
+    remove_foot(&mut sot, "r_sole");
+    assert_eq!(sot.compute(0.0, &q, &v).unwrap().contact_rank, Some(6));
+    for k in [1, 2, 3] {
+        sot.remove_contact(&format!("l_sole_c{k}")).unwrap();
+    }
+    assert_eq!(sot.compute(0.0, &q, &v).unwrap().contact_rank, Some(3));
+    let c = PointContact::new("l_sole_c1", Vector3::zeros(), Vector3::z()).unwrap();
+    sot.add_contact("l_sole_c1", c).unwrap();
+    assert_eq!(sot.compute(0.0, &q, &v).unwrap().contact_rank, Some(5));
+}

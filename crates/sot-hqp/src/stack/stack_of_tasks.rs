@@ -50,6 +50,9 @@ pub struct Output {
     pub contact_forces: Vec<Vector3<f64>>,
     /// Per-level violation in priority order.
     pub levels: Vec<LevelOutcome>,
+    /// Numerical rank of `J_c B` (condensed formulation; `None` for the full one): eight
+    /// coplanar sole corners give 24 rows of rank 12.
+    pub contact_rank: Option<usize>,
     /// Solver status.
     pub status: Status,
     /// Solver iterations.
@@ -231,6 +234,7 @@ impl StackOfTasks {
                 ddq: vec![0.0; nv],
                 contact_forces: Vec::with_capacity(capacity.max_contacts),
                 levels: Vec::with_capacity(max_levels + 1),
+                contact_rank: None,
                 status: Status::Optimal,
                 iterations: 0,
                 solve_time: Duration::ZERO,
@@ -689,6 +693,7 @@ impl StackOfTasks {
         }
         out.status = sol.status;
         out.iterations = sol.iterations;
+        out.contact_rank = None;
         out.levels.clear();
         for (k, rep) in sol.levels.iter().enumerate() {
             let kind = match k {
@@ -850,6 +855,7 @@ impl StackOfTasks {
         }
         out.status = sol.status;
         out.iterations = sol.iterations;
+        out.contact_rank = Some(self.kd.rank());
         out.levels.clear();
         // The contact residual ‖J_c q̈ + J̇_c q̇‖², solved in closed form by δ_c.
         let mut contact_sq = 0.0;
