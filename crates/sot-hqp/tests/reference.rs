@@ -81,3 +81,32 @@ fn matches_clarabel_cascade_on_random_hierarchies() {
         "too few infeasible first levels: {infeasible}"
     );
 }
+
+#[path = "../benches/shared/problems.rs"]
+mod problems;
+
+/// The benchmark problems (a) and (b) against the clarabel cascade.
+#[test]
+fn benchmark_problems_match_clarabel_cascade() {
+    for (name, levels) in [
+        ("a", problems::tsid_shape(1)),
+        ("b", problems::inverse_dynamics(2, 0.0)),
+    ] {
+        let mut ws = Workspace::new(levels[0].n_vars(), &problems::capacities(&levels));
+        let sol = ws.solve(&levels, &Settings::default()).unwrap();
+        assert_eq!(sol.status, Status::Optimal);
+        // (b) is degenerate for an interior point method (clarabel stops at "almost solved"):
+        // accept that, at a looser tolerance.
+        let (reference, tol) = match common::clarabel_cascade(&levels, 1e-9) {
+            Some(r) => (r, 1e-7),
+            None => (
+                common::clarabel_cascade_with(&levels, 1e-9, true).expect("clarabel almost solved"),
+                1e-5,
+            ),
+        };
+        for (k, (ours, r)) in sol.violations().zip(&reference).enumerate() {
+            eprintln!("({name}) level {k}: ours {ours:e}, clarabel {r:e}");
+            assert!((ours - r).abs() <= tol * (1.0 + r), "({name}) level {k}");
+        }
+    }
+}

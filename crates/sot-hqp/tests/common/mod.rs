@@ -14,6 +14,11 @@ use sot_hqp::solver::{Level, RowKind};
 /// in v) within `±margin`.
 /// Returns the squared violation of each level, or `None` if clarabel did not converge.
 pub fn clarabel_cascade(levels: &[Level], margin: f64) -> Option<Vec<f64>> {
+    clarabel_cascade_with(levels, margin, false)
+}
+
+/// [`clarabel_cascade`], optionally accepting clarabel's "almost solved" (reduced accuracy).
+pub fn clarabel_cascade_with(levels: &[Level], margin: f64, almost: bool) -> Option<Vec<f64>> {
     let n = levels.first().map_or(0, |l| l.n_vars());
     let mut w: Vec<f64> = Vec::with_capacity(levels.len());
     let mut vstar: Vec<Vec<f64>> = vec![Vec::new(); levels.len()];
@@ -102,7 +107,7 @@ pub fn clarabel_cascade(levels: &[Level], margin: f64) -> Option<Vec<f64>> {
         let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).ok()?;
         solver.solve();
         let st = solver.solution.status;
-        if st != SolverStatus::Solved {
+        if st != SolverStatus::Solved && !(almost && st == SolverStatus::AlmostSolved) {
             return None;
         }
         let z = &solver.solution.x;
