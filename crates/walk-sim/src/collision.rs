@@ -54,6 +54,7 @@ pub(crate) struct CollisionWorld {
     nparts: usize,
     raw: Vec<Candidate>,
     hull: Vec<(f64, f64, usize)>,
+    hull_out: Vec<(f64, f64, usize)>,
     /// Speculative distance: points closer than this are handed to the solver.
     pub prediction: f64,
 }
@@ -69,6 +70,7 @@ impl CollisionWorld {
             nparts,
             raw: Vec::with_capacity(256),
             hull: Vec::with_capacity(256),
+            hull_out: Vec::with_capacity(512),
             prediction,
         }
     }
@@ -140,13 +142,18 @@ impl CollisionWorld {
                     }
                 }
             }
-            reduce(&mut self.raw, &mut self.hull, out);
+            reduce(&mut self.raw, &mut self.hull, &mut self.hull_out, out);
         }
     }
 }
 
 /// Reduces one box's raw points (see the module doc) and appends them to `out`.
-fn reduce(raw: &mut Vec<Candidate>, hull: &mut Vec<(f64, f64, usize)>, out: &mut Vec<Candidate>) {
+fn reduce(
+    raw: &mut Vec<Candidate>,
+    hull: &mut Vec<(f64, f64, usize)>,
+    scratch: &mut Vec<(f64, f64, usize)>,
+    out: &mut Vec<Candidate>,
+) {
     if raw.len() <= 4 {
         out.extend_from_slice(raw);
         return;
@@ -191,7 +198,7 @@ fn reduce(raw: &mut Vec<Candidate>, hull: &mut Vec<(f64, f64, usize)>, out: &mut
             .enumerate()
             .map(|(i, c)| (c.point.dot(&e1), c.point.dot(&e2), i)),
     );
-    convex_hull_2d(hull);
+    convex_hull_2d(hull, scratch);
     while hull.len() > MAX_POINTS_PER_BOX - 1 {
         // Drop the vertex whose triangle with its neighbours has the least area.
         let m = hull.len();
@@ -219,8 +226,8 @@ fn reduce(raw: &mut Vec<Candidate>, hull: &mut Vec<(f64, f64, usize)>, out: &mut
 }
 
 /// Andrew's monotone chain; keeps strictly convex vertices, counter-clockwise.
-fn convex_hull_2d(pts: &mut Vec<(f64, f64, usize)>) {
-    pts.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+fn convex_hull_2d(pts: &mut Vec<(f64, f64, usize)>, h: &mut Vec<(f64, f64, usize)>) {
+    pts.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
     let n = pts.len();
     if n < 3 {
         return;
@@ -228,7 +235,7 @@ fn convex_hull_2d(pts: &mut Vec<(f64, f64, usize)>) {
     let cross = |o: (f64, f64, usize), a: (f64, f64, usize), b: (f64, f64, usize)| {
         (a.0 - o.0) * (b.1 - o.1) - (a.1 - o.1) * (b.0 - o.0)
     };
-    let mut h: Vec<(f64, f64, usize)> = Vec::with_capacity(2 * n);
+    h.clear();
     for &p in pts.iter() {
         while h.len() >= 2 && cross(h[h.len() - 2], h[h.len() - 1], p) <= 1e-12 {
             h.pop();
@@ -243,19 +250,78 @@ fn convex_hull_2d(pts: &mut Vec<(f64, f64, usize)>) {
         h.push(p);
     }
     h.pop();
-    *pts = h;
+    pts.clear();
+    pts.extend_from_slice(h);
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::alloc::{GlobalAlloc, Layout, System};
+    use std::sync::atomic::{AtomicUsize, Ordering};
+
+    struct Counting;
+    static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+    unsafe impl GlobalAlloc for Counting {
+        unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+            unsafe { System.alloc(layout) }
+        }
+        unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+            unsafe { System.dealloc(ptr, layout) }
+        }
+    }
+    #[global_allocator]
+    static GLOBAL: Counting = Counting;
+
+    /// Allocations per `detect` of one HRP-2-sized foot box pressed 1 mm into the terrain.
+    fn allocations_per_detect(terrain: &Terrain) -> (f64, usize) {
+        let foot = Collider {
+            joint: 0,
+            local: Isometry3::identity(),
+            cuboid: Cuboid::new(parry3d_f64::math::Vector::new(0.12, 0.068, 0.0175)),
+            foot: Some(0),
+            radius: 0.14,
+        };
+        let mut world = CollisionWorld::new(vec![foot], terrain, 0.005);
+        let z = terrain.height(0.0, 0.0).max(terrain.z_max()) + 0.0175 - 0.001;
+        let pose = Isometry3::translation(0.0, 0.0, z);
+        let mut out = Vec::with_capacity(64);
+        for _ in 0..3 {
+            out.clear();
+            world.detect(terrain, |_| pose, &mut out);
+        }
+        let n = 100;
+        let before = ALLOCS.load(Ordering::Relaxed);
+        for _ in 0..n {
+            out.clear();
+            world.detect(terrain, |_| pose, &mut out);
+        }
+        (
+            (ALLOCS.load(Ordering::Relaxed) - before) as f64 / n as f64,
+            out.len(),
+        )
+    }
+
+    #[test]
+    fn allocations_come_from_parry_manifolds() {
+        // One half-space manifold rebuilds its point list once per call; on gravel every
+        // touched stone's manifold does. walk-sim's own buffers are reused.
+        let (flat, nf) = allocations_per_detect(&Terrain::by_name("flat", 0).unwrap());
+        let (gravel, ng) = allocations_per_detect(&Terrain::by_name("gravel", 3).unwrap());
+        println!(
+            "allocations per detect of one foot: flat {flat} ({nf} points), gravel {gravel} ({ng} points)"
+        );
+        assert_eq!(flat, 1.0);
+        assert!(gravel >= 1.0);
+    }
 
     #[test]
     fn hull_keeps_corners_of_a_grid() {
         let mut pts: Vec<(f64, f64, usize)> = (0..25)
             .map(|i| ((i % 5) as f64, (i / 5) as f64, i))
             .collect();
-        convex_hull_2d(&mut pts);
+        convex_hull_2d(&mut pts, &mut Vec::new());
         let mut ids: Vec<usize> = pts.iter().map(|p| p.2).collect();
         ids.sort();
         assert_eq!(ids, vec![0, 4, 20, 24]);
