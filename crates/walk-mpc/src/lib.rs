@@ -8,7 +8,8 @@
 //! * [`geometry`]: feet, support polygons as half-planes (Eq. 16), the double-support inner
 //!   approximation, footstep reachability.
 //! * [`qp`]: the dense QP ([`QpProblem`]) the MPC builds, and the narrow [`QpSolver`] trait.
-//! * [`solver`]: solver adapters (clarabel).
+//! * [`solver`]: the solvers: sot-hqp's hierarchical active set (default), a dense dual
+//!   active set (Goldfarb-Idnani, about 5x faster here), clarabel (the reference).
 //! * [`mpc`]: [`HerdtMpc`], the pattern generator (cost 13 with Eq. 14-15, touchdown-driven
 //!   support switches, start and stop, control-rate interpolation).
 //!
@@ -16,10 +17,10 @@
 //! touchdown events in, a [`WalkReference`] per control tick out.
 //!
 //! ```
-//! use walk_mpc::{HerdtMpc, PatternGenerator, VelocityCommand, WalkConfig};
-//! use walk_mpc::solver::ClarabelSolver;
+//! use walk_mpc::{DefaultMpc, PatternGenerator, VelocityCommand, WalkConfig};
 //!
-//! let mut pg = HerdtMpc::new(WalkConfig::default(), ClarabelSolver::default(), 0.0, 0.0, 0.0)?;
+//! // Standing at the origin, heading along x; the QP solver is sot-hqp's active set.
+//! let mut pg = DefaultMpc::standing(WalkConfig::default(), 0.0, 0.0, 0.0)?;
 //! pg.set_command(VelocityCommand::new(0.2, 0.0, 0.0))?;
 //! for _ in 0..3000 {
 //!     pg.tick()?; // 1 kHz: the MPC itself runs every 0.1 s
@@ -49,7 +50,7 @@ pub use mpc::{
     ComReference, CommandStatus, DefaultMpc, HerdtMpc, MpcStatus, PlannedStep, SupportKind,
     SupportPhase, WalkReference,
 };
-pub use qp::{QpOutcome, QpProblem, QpSolver, QpStatus};
+pub use qp::{QpOutcome, QpProblem, QpSolver, QpStatus, SizedQpSolver};
 
 /// A foot landed: which one and where it really is (early, late, higher or rotated landings
 /// are all reported the same way, at the tick they happen).

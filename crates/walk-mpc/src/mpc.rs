@@ -6,7 +6,7 @@ use crate::config::{TouchdownMode, VelocityCommand, WalkConfig};
 use crate::error::WalkError;
 use crate::geometry::{FootPose, HalfPlane, Side, double_support_edges};
 use crate::lipm::{AxisState, Prediction, dot3};
-use crate::qp::{QpOutcome, QpProblem, QpSolver, QpStatus};
+use crate::qp::{QpOutcome, QpProblem, QpSolver, QpStatus, SizedQpSolver};
 use crate::solver::HqpSolver;
 use crate::{PatternGenerator, Touchdown};
 
@@ -177,11 +177,12 @@ impl WalkConfig {
 /// The pattern generator with the default solver (sot-hqp).
 pub type DefaultMpc = HerdtMpc<HqpSolver>;
 
-impl HerdtMpc<HqpSolver> {
-    /// A standing robot (as [`HerdtMpc::new`]) with the default solver, sized for `cfg`.
+impl<S: SizedQpSolver> HerdtMpc<S> {
+    /// A standing robot (as [`HerdtMpc::new`]) with a solver sized for `cfg`'s QP, e.g.
+    /// `DefaultMpc::standing(..)` or `HerdtMpc::<DualActiveSetSolver>::standing(..)`.
     pub fn standing(cfg: WalkConfig, x: f64, y: f64, yaw: f64) -> Result<Self, WalkError> {
         let (n, m) = cfg.qp_dimensions();
-        HerdtMpc::new(cfg, HqpSolver::new(n, m), x, y, yaw)
+        HerdtMpc::new(cfg, S::for_dimensions(n, m), x, y, yaw)
     }
 }
 

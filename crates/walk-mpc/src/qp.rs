@@ -120,6 +120,12 @@ pub trait QpSolver {
     fn name(&self) -> &'static str;
 }
 
+/// A solver whose workspace is sized once for QPs of `n` variables and `m` rows.
+pub trait SizedQpSolver: QpSolver {
+    /// A solver for QPs of `n_vars` variables and `n_rows` rows.
+    fn for_dimensions(n_vars: usize, n_rows: usize) -> Self;
+}
+
 impl<S: QpSolver + ?Sized> QpSolver for Box<S> {
     fn solve(&mut self, qp: &QpProblem, x: &mut [f64]) -> Result<QpOutcome, QpError> {
         (**self).solve(qp, x)

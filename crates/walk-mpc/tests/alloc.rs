@@ -45,7 +45,8 @@ fn walk_without_allocating<S: QpSolver>(mut pg: HerdtMpc<S>) {
     let mut iterations = 0;
     for k in 0..6000 {
         if k == 2000 {
-            pg.set_command(VelocityCommand::new(0.1, 0.05, -0.2)).unwrap();
+            pg.set_command(VelocityCommand::new(0.1, 0.05, -0.2))
+                .unwrap();
         }
         let r = *pg.tick().unwrap();
         if let SupportKind::Single { support } = r.support.kind
@@ -69,7 +70,9 @@ fn walk_without_allocating<S: QpSolver>(mut pg: HerdtMpc<S>) {
 fn control_loop_allocates_nothing() {
     let cfg = WalkConfig::default().with_touchdown(TouchdownMode::External);
     let (n, m) = cfg.qp_dimensions();
-    walk_without_allocating(HerdtMpc::new(cfg.clone(), HqpSolver::new(n, m), 0.0, 0.0, 0.0).unwrap());
+    walk_without_allocating(
+        HerdtMpc::new(cfg.clone(), HqpSolver::new(n, m), 0.0, 0.0, 0.0).unwrap(),
+    );
     walk_without_allocating(
         HerdtMpc::new(cfg, DualActiveSetSolver::new(n, m), 0.0, 0.0, 0.0).unwrap(),
     );

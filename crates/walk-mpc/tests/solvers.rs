@@ -80,19 +80,29 @@ fn matches_clarabel(hqp: &mut impl QpSolver) {
 }
 
 #[test]
-fn closed_loop_walk_with_hqp_equals_walk_with_clarabel() {
+fn closed_loop_walks_with_hqp_and_dual_equal_the_walk_with_clarabel() {
     let cfg = WalkConfig::default();
     let mut a = mpc_clarabel(cfg.clone());
     let mut b = DefaultMpc::standing(cfg.clone(), 0.0, 0.0, 0.0).unwrap();
+    let mut c = HerdtMpc::<DualActiveSetSolver>::standing(cfg.clone(), 0.0, 0.0, 0.0).unwrap();
     let cmd = VelocityCommand::new(0.25, 0.03, 0.15);
     a.set_command(cmd).unwrap();
     b.set_command(cmd).unwrap();
+    c.set_command(cmd).unwrap();
     let mut worst = 0.0f64;
     let mut viol = f64::NEG_INFINITY;
     for _ in 0..12000 {
         let ra = *a.tick().unwrap();
         let rb = *b.tick().unwrap();
+        let rc = *c.tick().unwrap();
         assert_eq!(rb.status.qp.status, QpStatus::Solved);
+        assert_eq!(rc.status.qp.status, QpStatus::Solved);
+        worst = worst.max(
+            (ra.com.pos[0] - rc.com.pos[0])
+                .abs()
+                .max((ra.com.pos[1] - rc.com.pos[1]).abs()),
+        );
+        viol = viol.max(zmp_violation(&cfg, &rc));
         viol = viol.max(zmp_violation(&cfg, &rb));
         worst = worst.max(
             (ra.com.pos[0] - rb.com.pos[0])
@@ -103,4 +113,58 @@ fn closed_loop_walk_with_hqp_equals_walk_with_clarabel() {
     }
     assert!(viol <= 1e-9, "{viol}");
     assert!(worst < 1e-5, "CoM paths differ by {worst} m");
+}
+
+#[test]
+fn dual_active_set_refactors_when_the_hessian_changes_and_reports_infeasibility() {
+    let qps = collect_qps();
+    let (n, m) = WalkConfig::default().qp_dimensions();
+    let mut warm = DualActiveSetSolver::new(n, m);
+    let mut x = vec![0.0; n];
+    warm.solve(&qps[10], &mut x).unwrap();
+    // A QP whose whole Hessian differs (the cached factorisation must not be reused).
+    let mut other = qps[20].clone();
+    for (k, v) in other.h.iter_mut().enumerate() {
+        let (i, j) = (k / n, k % n);
+        *v *= 2.0;
+        if i == j {
+            *v += 1e-3;
+        }
+    }
+    let mut xw = vec![0.0; n];
+    let mut xf = vec![0.0; n];
+    let mut xc = vec![0.0; n];
+    assert_eq!(
+        warm.solve(&other, &mut xw).unwrap().status,
+        QpStatus::Solved
+    );
+    DualActiveSetSolver::new(n, m)
+        .solve(&other, &mut xf)
+        .unwrap();
+    ClarabelSolver::default().solve(&other, &mut xc).unwrap();
+    for i in 0..n {
+        assert!((xw[i] - xf[i]).abs() < 1e-12 && (xw[i] - xc[i]).abs() < 1e-5);
+    }
+    // Contradictory bounds on one footstep coordinate: infeasible, reported as a status.
+    let mut bad = qps[5].clone();
+    let f = 2 * WalkConfig::default().horizon;
+    let row = bad.n_rows() - 1;
+    for v in &mut bad.a[row * n..(row + 1) * n] {
+        *v = 0.0;
+    }
+    bad.a[row * n + f] = 1.0;
+    bad.lower[row] = 100.0;
+    bad.upper[row] = 100.0;
+    let mut r2 = bad.clone();
+    let row2 = row - 1;
+    for v in &mut r2.a[row2 * n..(row2 + 1) * n] {
+        *v = 0.0;
+    }
+    r2.a[row2 * n + f] = 1.0;
+    r2.lower[row2] = f64::NEG_INFINITY;
+    r2.upper[row2] = 0.0;
+    let out = warm.solve(&r2, &mut xw).unwrap();
+    assert_eq!(out.status, QpStatus::Infeasible);
+    let out = ClarabelSolver::default().solve(&r2, &mut xc).unwrap();
+    assert_eq!(out.status, QpStatus::Infeasible);
 }

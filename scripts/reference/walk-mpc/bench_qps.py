@@ -41,7 +41,7 @@ def main(path, repeats=20):
     print(f"{len(qps)} QPs, {n} variables, {m} rows")
     sense = np.zeros(m, dtype=np.int32)
     worst = 0.0
-    c_cold, c_warm, w_daqp, w_qp = [], [], [], []
+    c_cold, c_warm, w_daqp, w_qp, c_setup = [], [], [], [], []
     for _ in range(repeats):
         lam_prev = None
         for q in qps:
@@ -50,6 +50,7 @@ def main(path, repeats=20):
             w_daqp.append(time.perf_counter() - t0)
             assert flag == 1, flag
             c_cold.append(info["solve_time"])
+            c_setup.append(info["setup_time"])
             worst = max(worst, float(np.max(np.abs(x - q["x"]))))
             if lam_prev is not None:
                 x2, _, flag2, info2 = daqp.solve(q["H"], q["g"], q["A"], q["up"], q["lo"], sense,
@@ -64,9 +65,16 @@ def main(path, repeats=20):
             xq = quadprog.solve_qp(q["H"], -q["g"], C, b, 0)[0]
             w_qp.append(time.perf_counter() - t0)
             worst = max(worst, float(np.max(np.abs(xq - q["x"]))))
+    k = len(qps)
+    per_qp_min = lambda v: 1e6 * float(np.median(np.min(np.array(v).reshape(repeats, k), axis=0)))
+    print("median over the QPs of each QP's fastest of the repeats (less sensitive to load):")
+    print(f"  DAQP C setup + solve:   {per_qp_min(np.add(c_setup, c_cold)):.2f} us")
+    print(f"  quadprog python call:   {per_qp_min(w_qp):.2f} us")
     print(f"max |x - x_walk_mpc| over DAQP and quadprog: {worst:.2e}")
     print(f"DAQP C solve_time, cold:  median {median_us(c_cold):.2f} us")
     print(f"DAQP C solve_time, warm:  median {median_us(c_warm):.2f} us")
+    print(f"DAQP C setup_time:        median {median_us(c_setup):.2f} us")
+    print(f"DAQP C setup + solve:     median {median_us(np.add(c_setup, c_cold)):.2f} us")
     print(f"DAQP python call, cold:   median {median_us(w_daqp):.2f} us")
     print(f"quadprog python call:     median {median_us(w_qp):.2f} us")
 

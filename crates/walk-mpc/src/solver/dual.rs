@@ -7,7 +7,7 @@
 //! `L⁻¹ N = Q [R; 0]` through `J = L⁻ᵀ Q` (H = L Lᵀ), updated by Givens rotations.
 
 use crate::error::QpError;
-use crate::qp::{QpOutcome, QpProblem, QpSolver, QpStatus};
+use crate::qp::{QpOutcome, QpProblem, QpSolver, QpStatus, SizedQpSolver};
 
 /// Goldfarb-Idnani dual active set behind [`QpSolver`]. Every buffer is sized at construction;
 /// a solve allocates nothing. H must be positive definite (it is for the walking MPC).
@@ -20,6 +20,12 @@ pub struct DualActiveSetSolver {
     /// Violation (relative to the row norm) below which a constraint counts as satisfied.
     pub tolerance: f64,
     l: Vec<f64>,
+    /// L⁻¹ (row-major) of the cached factorisation, and the H it factors: only the rows of H
+    /// that changed since the last solve are refactored (for the walking MPC, the footstep
+    /// rows; the jerk block is constant).
+    linv: Vec<f64>,
+    h_cache: Vec<f64>,
+    cached: bool,
     j: Vec<f64>,
     r: Vec<f64>,
     d: Vec<f64>,
@@ -42,6 +48,9 @@ impl DualActiveSetSolver {
             max_iterations: 10 * (n + n_rows),
             tolerance: 1e-10,
             l: vec![0.0; n * n],
+            linv: vec![0.0; n * n],
+            h_cache: vec![0.0; n * n],
+            cached: false,
             j: vec![0.0; n * n],
             r: vec![0.0; n * n],
             d: vec![0.0; n],
@@ -69,17 +78,6 @@ impl DualActiveSetSolver {
         }
     }
 
-    /// Slack `nᵀx − b` of constraint `c` (no copy).
-    fn slack(qp: &QpProblem, m: usize, c: usize, x: &[f64]) -> f64 {
-        let row = if c < m { c } else { c - m };
-        let ax: f64 = qp.a_row(row).iter().zip(x).map(|(a, b)| a * b).sum();
-        if c < m {
-            qp.upper[c] - ax
-        } else {
-            ax - qp.lower[c - m]
-        }
-    }
-
     /// Adds the constraint whose `d = Jᵀ n` is in `self.d` at position `iq`; false when it is
     /// linearly dependent on the active ones.
     fn add_constraint(&mut self, iq: usize) -> bool {
@@ -101,12 +99,12 @@ impl DualActiveSetSolver {
                 self.d[jj - 1] = h;
             }
             let xny = ss / (1.0 + cc);
-            for k in 0..n {
-                let t1 = self.j[k * n + jj - 1];
-                let t2 = self.j[k * n + jj];
+            let (lo, hi) = self.j.split_at_mut(jj * n);
+            for (p, q) in lo[(jj - 1) * n..].iter_mut().zip(&mut hi[..n]) {
+                let (t1, t2) = (*p, *q);
                 let a = t1 * cc + t2 * ss;
-                self.j[k * n + jj - 1] = a;
-                self.j[k * n + jj] = xny * (t1 + a) - t2;
+                *p = a;
+                *q = xny * (t1 + a) - t2;
             }
         }
         for i in 0..=iq {
@@ -163,12 +161,12 @@ impl DualActiveSetSolver {
                 self.r[jj * n + k] = a;
                 self.r[(jj + 1) * n + k] = xny * (t1 + a) - t2;
             }
-            for k in 0..n {
-                let t1 = self.j[k * n + jj];
-                let t2 = self.j[k * n + jj + 1];
+            let (lo, hi) = self.j.split_at_mut((jj + 1) * n);
+            for (p, q) in lo[jj * n..].iter_mut().zip(&mut hi[..n]) {
+                let (t1, t2) = (*p, *q);
                 let a = t1 * cc + t2 * ss;
-                self.j[k * n + jj] = a;
-                self.j[k * n + jj + 1] = xny * (a + t1) - t2;
+                *p = a;
+                *q = xny * (a + t1) - t2;
             }
         }
     }
@@ -191,53 +189,59 @@ impl QpSolver for DualActiveSetSolver {
                 iterations: 0,
             })
         };
-        // H = L Lᵀ.
+        // H = L Lᵀ, refactoring only from the first row whose lower triangle changed.
         let h = &qp.h;
-        for c in 0..n {
-            let mut dd = h[c * n + c];
-            for k in 0..c {
-                dd -= self.l[c * n + k] * self.l[c * n + k];
-            }
-            if !(dd > 0.0 && dd.is_finite()) {
-                return fail(QpStatus::NumericalError);
-            }
-            let dd = dd.sqrt();
-            self.l[c * n + c] = dd;
-            for i in c + 1..n {
+        let c0 = if self.cached {
+            (0..n)
+                .find(|&i| h[i * n..i * n + i + 1] != self.h_cache[i * n..i * n + i + 1])
+                .unwrap_or(n)
+        } else {
+            0
+        };
+        for i in c0..n {
+            for c in 0..=i {
                 let mut s = h[i * n + c];
                 for k in 0..c {
                     s -= self.l[i * n + k] * self.l[c * n + k];
                 }
-                self.l[i * n + c] = s / dd;
+                if i == c {
+                    if !(s > 0.0 && s.is_finite()) {
+                        self.cached = false;
+                        return fail(QpStatus::NumericalError);
+                    }
+                    self.l[i * n + i] = s.sqrt();
+                } else {
+                    self.l[i * n + c] = s / self.l[c * n + c];
+                }
             }
-        }
-        // J = L⁻ᵀ (upper triangular): column c of J is row c of L⁻¹.
-        self.j.fill(0.0);
-        for c in 0..n {
-            // Solve L y = e_c; y = column c of L⁻¹ = row c of J.
-            for i in c..n {
+            // Row i of L⁻¹.
+            for c in 0..=i {
                 let mut s = if i == c { 1.0 } else { 0.0 };
                 for k in c..i {
-                    s -= self.l[i * n + k] * self.j[c * n + k];
+                    s -= self.l[i * n + k] * self.linv[k * n + c];
                 }
-                self.j[c * n + i] = s / self.l[i * n + i];
+                self.linv[i * n + c] = s / self.l[i * n + i];
             }
+            self.h_cache[i * n..i * n + i + 1].copy_from_slice(&h[i * n..i * n + i + 1]);
         }
-        // Row-major J[c][i] now holds (L⁻¹)[i][c], i.e. J = L⁻ᵀ as stored J[row c][col i].
+        self.cached = true;
+        // J = L⁻ᵀ, stored transposed (`j` holds Jᵀ row-major, so the columns of J that the
+        // Givens rotations mix are contiguous): Jᵀ = L⁻¹.
+        self.j.copy_from_slice(&self.linv);
         // x = −H⁻¹ g = −J Jᵀ g.
         for i in 0..n {
-            let mut s = 0.0;
-            for k in 0..n {
-                s += self.j[k * n + i] * qp.g[k];
-            }
-            self.d[i] = s;
+            self.d[i] = self.j[i * n..(i + 1) * n]
+                .iter()
+                .zip(&qp.g)
+                .map(|(a, b)| a * b)
+                .sum();
         }
-        for i in 0..n {
-            let mut s = 0.0;
-            for k in 0..n {
-                s += self.j[i * n + k] * self.d[k];
+        x.fill(0.0);
+        for k in 0..n {
+            let dk = self.d[k];
+            for (xi, jk) in x.iter_mut().zip(&self.j[k * n..(k + 1) * n]) {
+                *xi -= dk * jk;
             }
-            x[i] = -s;
         }
         for i in 0..m {
             self.row_norm[i] = qp
@@ -256,18 +260,22 @@ impl QpSolver for DualActiveSetSolver {
             // Step 1: the most violated constraint (relative to its row norm).
             let mut p = usize::MAX;
             let mut worst = -self.tolerance;
-            for c in 0..2 * m {
-                if self.is_active[c] {
-                    continue;
+            for i in 0..m {
+                let ax: f64 = qp.a_row(i).iter().zip(x.iter()).map(|(a, b)| a * b).sum();
+                let inv = 1.0 / self.row_norm[i];
+                if !self.is_active[i] && qp.upper[i].is_finite() {
+                    let s = (qp.upper[i] - ax) * inv;
+                    if s < worst {
+                        worst = s;
+                        p = i;
+                    }
                 }
-                let bound = if c < m { qp.upper[c] } else { qp.lower[c - m] };
-                if !bound.is_finite() {
-                    continue;
-                }
-                let s = Self::slack(qp, m, c, x) / self.row_norm[c % m];
-                if s < worst {
-                    worst = s;
-                    p = c;
+                if !self.is_active[m + i] && qp.lower[i].is_finite() {
+                    let s = (ax - qp.lower[i]) * inv;
+                    if s < worst {
+                        worst = s;
+                        p = m + i;
+                    }
                 }
             }
             if p == usize::MAX {
@@ -296,18 +304,18 @@ impl QpSolver for DualActiveSetSolver {
                     });
                 }
                 for i in 0..n {
-                    let mut s = 0.0;
-                    for k in 0..n {
-                        s += self.j[k * n + i] * self.np[k];
-                    }
-                    self.d[i] = s;
+                    self.d[i] = self.j[i * n..(i + 1) * n]
+                        .iter()
+                        .zip(&self.np)
+                        .map(|(a, b)| a * b)
+                        .sum();
                 }
-                for i in 0..n {
-                    let mut s = 0.0;
-                    for k in iq..n {
-                        s += self.j[i * n + k] * self.d[k];
+                self.z.fill(0.0);
+                for k in iq..n {
+                    let dk = self.d[k];
+                    for (zi, jk) in self.z.iter_mut().zip(&self.j[k * n..(k + 1) * n]) {
+                        *zi += dk * jk;
                     }
-                    self.z[i] = s;
                 }
                 for i in (0..iq).rev() {
                     let mut s = self.d[i];
@@ -384,5 +392,11 @@ impl QpSolver for DualActiveSetSolver {
 
     fn name(&self) -> &'static str {
         "dual-active-set"
+    }
+}
+
+impl SizedQpSolver for DualActiveSetSolver {
+    fn for_dimensions(n_vars: usize, n_rows: usize) -> Self {
+        DualActiveSetSolver::new(n_vars, n_rows)
     }
 }

@@ -8,7 +8,7 @@
 use sot_hqp::solver::{Level, Settings, Status, Workspace};
 
 use crate::error::QpError;
-use crate::qp::{QpOutcome, QpProblem, QpSolver, QpStatus};
+use crate::qp::{QpOutcome, QpProblem, QpSolver, QpStatus, SizedQpSolver};
 
 /// sot-hqp behind [`QpSolver`], warm-started from the previous active set. All buffers are
 /// sized at construction; a solve allocates nothing.
@@ -151,5 +151,11 @@ impl QpSolver for HqpSolver {
 
     fn name(&self) -> &'static str {
         "sot-hqp"
+    }
+}
+
+impl SizedQpSolver for HqpSolver {
+    fn for_dimensions(n_vars: usize, n_rows: usize) -> Self {
+        HqpSolver::new(n_vars, n_rows)
     }
 }
