@@ -1,7 +1,8 @@
 //! Ground reconstruction from a stereo head (Ramos et al. 2014, Sec. 4.1): ELAS disparity,
 //! depth with a bilateral filter, projective point-to-plane ICP, KinectFusion TSDF fusion in a
 //! block-sparse volume, ray casting, and ground-height queries for foot landing (Sec. 4.2).
-
+//!
+#![doc = include_str!("../README.md")]
 #![warn(missing_docs)]
 // `!(x > 0.0)` is used on purpose: it is also true for NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]

@@ -56,7 +56,8 @@ pub struct TsdfSettings {
     pub min_depth: f32,
     /// See `min_depth`.
     pub max_depth: f32,
-    /// Pixel stride of the block allocation pass.
+    /// Pixel stride of the block allocation pass; 0 = automatic (a quarter of a block's
+    /// footprint at `max_depth`, at least 1).
     pub allocation_stride: usize,
 }
 
@@ -71,7 +72,7 @@ impl Default for TsdfSettings {
             max_blocks: 40_000,
             min_depth: 0.2,
             max_depth: 5.0,
-            allocation_stride: 4,
+            allocation_stride: 0,
         }
     }
 }
@@ -107,9 +108,9 @@ impl TsdfSettings {
                 reason: "must be > 0",
             });
         }
-        if self.max_blocks == 0 || self.allocation_stride == 0 {
+        if self.max_blocks == 0 {
             return Err(StereoTsdfError::InvalidParameter {
-                name: "max_blocks/allocation_stride",
+                name: "max_blocks",
                 value: 0.0,
                 reason: "must be >= 1",
             });
@@ -530,8 +531,12 @@ impl TsdfVolume {
         let bs = vs * BLOCK_SIDE as f64;
         let mu = s.truncation;
         let mut report = IntegrationReport::default();
-        let stride = s.allocation_stride;
-        let samples = ((2.0 * mu) / (0.5 * bs)).ceil().max(1.0) as usize;
+        let stride = if s.allocation_stride == 0 {
+            ((cam.fx.min(cam.fy) * bs / (4.0 * s.max_depth as f64)) as usize).max(1)
+        } else {
+            s.allocation_stride
+        };
+        let samples = ((2.0 * mu) / (0.25 * bs)).ceil().max(1.0) as usize;
         let mut last_key = [i32::MIN; 3];
         for v in (0..h).step_by(stride) {
             for u in (0..w).step_by(stride) {
@@ -708,7 +713,7 @@ impl TsdfVolume {
                     if t0 >= t1 {
                         continue;
                     }
-                    if let Some((p, n)) = march(&mut rd, &o, &dir, t0, t1, vs, mu, bs) {
+                    if let Some((p, n)) = march(&mut rd, &o, &dir, t0, t1, vs, mu, bs, true) {
                         vrow[u] = [p.x as f32, p.y as f32, p.z as f32];
                         nrow[u] = [n.x as f32, n.y as f32, n.z as f32];
                     }
@@ -728,8 +733,32 @@ impl TsdfVolume {
         if !x.is_finite() || !y.is_finite() {
             return None;
         }
+        let vs = self.settings.voxel_size;
+        let (z, wgt) = self.surface_height(rd, x, y)?;
+        // the normal of the height field from the neighbouring heights (2 voxels away), more
+        // robust on a noisy surface than the TSDF gradient
+        let e = 2.0 * vs;
+        let mut hz = |dx: f64, dy: f64| self.surface_height(rd, x + dx, y + dy).map(|c| c.0);
+        let gx = match (hz(e, 0.0), hz(-e, 0.0)) {
+            (Some(a), Some(b)) => (a - b) / (2.0 * e),
+            (Some(a), None) => (a - z) / e,
+            (None, Some(b)) => (z - b) / e,
+            _ => 0.0,
+        };
+        let gy = match (hz(0.0, e), hz(0.0, -e)) {
+            (Some(a), Some(b)) => (a - b) / (2.0 * e),
+            (Some(a), None) => (a - z) / e,
+            (None, Some(b)) => (z - b) / e,
+            _ => 0.0,
+        };
+        Some((z, Vector3::new(-gx, -gy, 1.0).normalize(), wgt))
+    }
+
+    /// Height and weight of the first + → − crossing going down at `(x, y)`: the trilinear
+    /// zero crossing, or where a trilinear corner is unobserved, the column of voxel centres.
+    fn surface_height(&self, rd: &mut Reader<'_>, x: f64, y: f64) -> Option<(f64, f64)> {
         let (lo, hi) = self.bounds()?;
-        if x < lo.x || x > hi.x || y < lo.y || y > hi.y {
+        if !(x >= lo.x && x <= hi.x && y >= lo.y && y <= hi.y) {
             return None;
         }
         let vs = self.settings.voxel_size;
@@ -737,10 +766,12 @@ impl TsdfVolume {
         let bs = vs * BLOCK_SIDE as f64;
         let o = Vector3::new(x, y, hi.z);
         let dir = -Vector3::z();
-        let (p, n) = march(rd, &o, &dir, 0.0, hi.z - lo.z, vs, mu, bs)?;
-        let (_, wgt) = rd.trilinear(&p)?;
-        let n = if n.z < 0.0 { -n } else { n };
-        Some((p.z, n, wgt as f64))
+        if let Some((p, _)) = march(rd, &o, &dir, 0.0, hi.z - lo.z, vs, mu, bs, false)
+            && let Some((_, wgt)) = rd.trilinear(&p)
+        {
+            return Some((p.z, wgt as f64));
+        }
+        column_crossing(rd, x, y, lo.z, hi.z, vs)
     }
 
     /// Highest reconstructed point under a foot rectangle centred at world `center = (x, y)`,
@@ -804,6 +835,38 @@ fn bilinear_depth(d: &[f32], w: usize, h: usize, u: f32, v: f32) -> Option<f32> 
     Some((a * (1.0 - fu) + b * fu) * (1.0 - fv) + (c * (1.0 - fu) + e * fu) * fv)
 }
 
+/// First observed + → − crossing going down the column of voxel centres at `(x, y)`, linearly
+/// interpolated; returns the height and the weight there.
+fn column_crossing(
+    rd: &mut Reader<'_>,
+    x: f64,
+    y: f64,
+    z_lo: f64,
+    z_hi: f64,
+    vs: f64,
+) -> Option<(f64, f64)> {
+    let (gx, gy) = (ifloor(x / vs), ifloor(y / vs));
+    let (k_lo, k_hi) = (ifloor(z_lo / vs), ifloor(z_hi / vs));
+    let mut above: Option<(i32, f32, f32)> = None;
+    for k in (k_lo..=k_hi).rev() {
+        let (f, w) = rd.voxel([gx, gy, k]);
+        if w <= 0.0 {
+            above = None;
+            continue;
+        }
+        if f < 0.0 {
+            if let Some((ka, fa, wa)) = above {
+                let za = (ka as f64 + 0.5) * vs;
+                let z = za - vs * fa as f64 / (fa as f64 - f as f64);
+                return Some((z, 0.5 * (wa + w) as f64));
+            }
+        } else {
+            above = Some((k, f, w));
+        }
+    }
+    None
+}
+
 /// `floor(x)` as an integer without a libm call (x86-64 baseline has no `roundsd`).
 #[inline(always)]
 fn ifloor(x: f64) -> i32 {
@@ -836,6 +899,7 @@ fn march(
     vs: f64,
     mu: f64,
     bs: f64,
+    stop_at_back_face: bool,
 ) -> Option<(Vector3<f64>, Vector3<f64>)> {
     let inv_vs = 1.0 / vs;
     let shift = BLOCK_SIDE.trailing_zeros();
@@ -901,8 +965,14 @@ fn march(
                 }
                 tb -= 0.5 * vs;
             }
-            // no previous positive sample: entered behind a surface (a back face), stop
-            prev?;
+            // no previous positive sample: entered behind a surface (a back face)
+            if prev.is_none() {
+                if stop_at_back_face {
+                    return None;
+                }
+                t += 0.5 * vs;
+                continue;
+            }
             prev = None;
             t += 0.5 * vs;
             continue;
