@@ -401,6 +401,11 @@ impl Simulator {
     pub fn num_contacts(&self) -> usize {
         self.active.len()
     }
+    /// Contact candidates beyond [`MAX_CONTACTS`] dropped in the last step (0 in normal use:
+    /// a standing HRP-2 has 8–16).
+    pub fn dropped_contacts(&self) -> usize {
+        self.candidates.len().saturating_sub(MAX_CONTACTS)
+    }
     /// Joint torques (nv entries, zeros on the root) applied in the last step, after saturation.
     pub fn applied_torques(&self) -> &DVector<f64> {
         &self.tau
