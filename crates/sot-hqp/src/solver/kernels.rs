@@ -1,11 +1,33 @@
 //! Small dense kernels on contiguous slices (row-major buffers): dot, axpy, Householder reflectors.
 //!
 //! Hand-written because every operation of the HCOD is a level-2 update of one contiguous row
-//! segment; four accumulators let the compiler vectorise without `-ffast-math`.
+//! segment; several accumulators let the compiler vectorise without `-ffast-math`, and an
+//! AVX2 + FMA build of `dot` and `axpy` is selected at run time where the CPU has it.
 
 /// `Σ a_i b_i` over the common length.
 #[inline]
 pub fn dot(a: &[f64], b: &[f64]) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU supports the features `avx2_fma::dot` is compiled for.
+        return unsafe { avx2_fma::dot(a, b) };
+    }
+    dot_portable(a, b)
+}
+
+/// `y += alpha x` over the common length.
+#[inline]
+pub fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU supports the features `avx2_fma::axpy` is compiled for.
+        return unsafe { avx2_fma::axpy(alpha, x, y) };
+    }
+    axpy_portable(alpha, x, y)
+}
+
+#[inline(always)]
+fn dot_portable(a: &[f64], b: &[f64]) -> f64 {
     let n = a.len().min(b.len());
     let (a, b) = (&a[..n], &b[..n]);
     let mut acc = [0.0f64; 8];
@@ -23,13 +45,48 @@ pub fn dot(a: &[f64], b: &[f64]) -> f64 {
     s
 }
 
-/// `y += alpha x` over the common length.
-#[inline]
-pub fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
+#[inline(always)]
+fn axpy_portable(alpha: f64, x: &[f64], y: &mut [f64]) {
     let n = x.len().min(y.len());
     let (x, y) = (&x[..n], &mut y[..n]);
     for (yi, xi) in y.iter_mut().zip(x) {
         *yi += alpha * xi;
+    }
+}
+
+/// The same kernels compiled for AVX2 + FMA (the default x86-64 target is SSE2 only), chosen at
+/// run time.
+#[cfg(target_arch = "x86_64")]
+mod avx2_fma {
+    #[target_feature(enable = "avx2,fma")]
+    pub fn dot(a: &[f64], b: &[f64]) -> f64 {
+        let n = a.len().min(b.len());
+        let (a, b) = (&a[..n], &b[..n]);
+        let mut acc = [0.0f64; 16];
+        let (ca, cb) = (a.chunks_exact(16), b.chunks_exact(16));
+        let (ra, rb) = (ca.remainder(), cb.remainder());
+        for (x, y) in ca.zip(cb) {
+            for j in 0..16 {
+                acc[j] = x[j].mul_add(y[j], acc[j]);
+            }
+        }
+        let mut s = 0.0;
+        for j in 0..4 {
+            s += (acc[j] + acc[j + 4]) + (acc[j + 8] + acc[j + 12]);
+        }
+        for (x, y) in ra.iter().zip(rb) {
+            s = x.mul_add(*y, s);
+        }
+        s
+    }
+
+    #[target_feature(enable = "avx2,fma")]
+    pub fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
+        let n = x.len().min(y.len());
+        let (x, y) = (&x[..n], &mut y[..n]);
+        for (yi, xi) in y.iter_mut().zip(x) {
+            *yi = alpha.mul_add(*xi, *yi);
+        }
     }
 }
 
