@@ -303,3 +303,37 @@ fn bad_inputs_are_typed_errors() {
     };
     assert!(matches!(pg.touchdown(td), Err(WalkError::NonFinite { .. })));
 }
+
+#[test]
+fn impossible_landing_is_reported_not_a_panic() {
+    // The swing foot "lands" 0.6 m away sideways, far outside where the CoM can be caught:
+    // the QPs become infeasible; the generator reports it (and follows its last plan) instead
+    // of panicking, on both runtime solvers.
+    fn check<S: SizedQpSolver>() {
+        let mut pg = HerdtMpc::<S>::standing(external_cfg(), 0.0, 0.0, 0.0).unwrap();
+        pg.set_command(VelocityCommand::new(0.2, 0.0, 0.0)).unwrap();
+        let mut driver = external_touchdowns(
+            |_| 0.0,
+            |k, mut p| {
+                if k == 2 {
+                    p.y += 0.6 * p.y.signum();
+                }
+                p
+            },
+        );
+        let mut failed = 0;
+        for _ in 0..4000 {
+            let t = pg.reference().time;
+            driver(t, &mut pg);
+            let r = *pg.tick().unwrap();
+            if r.status.fallback {
+                failed += 1;
+                assert_ne!(r.status.qp.status, QpStatus::Solved);
+            }
+            assert!(r.com.pos.iter().all(|v| v.is_finite()));
+        }
+        assert!(failed > 0, "an impossible landing went unnoticed");
+    }
+    check::<walk_mpc::solver::HqpSolver>();
+    check::<walk_mpc::solver::DualActiveSetSolver>();
+}

@@ -96,12 +96,12 @@ pub fn all_solved(log: &Log) -> bool {
 /// Touchdown driver for `TouchdownMode::External`: lands the swing foot `delay(k)` seconds
 /// after its planned time (negative: early) at the planned pose modified by `modify(k, pose)`,
 /// `k` counting touchdowns.
-pub fn external_touchdowns(
+pub fn external_touchdowns<S: QpSolver>(
     mut delay: impl FnMut(usize) -> f64,
     mut modify: impl FnMut(usize, FootPose) -> FootPose,
-) -> impl FnMut(f64, &mut Mpc) {
+) -> impl FnMut(f64, &mut HerdtMpc<S>) {
     let mut k = 0usize;
-    move |_t, pg: &mut Mpc| {
+    move |_t, pg: &mut HerdtMpc<S>| {
         let r = *pg.reference();
         if let SupportKind::Single { support } = r.support.kind {
             let d = r.support.duration.unwrap();
