@@ -1,0 +1,840 @@
+//! The whole-body walking controller of Fig. 3: pattern generator (walk-mpc) every 0.1 s,
+//! foot compliance (foot-compliance) every tick for the swing phases and the landings, and the
+//! inverse-dynamics stack of tasks (sot-hqp) that turns it all into torques. It reads only
+//! sensors (encoders, IMU, foot contact points and forces) and writes only torques.
+
+use std::time::{Duration, Instant};
+
+use foot_compliance::{
+    ContactCase, ContactObservation, FootLanding, Footprint, GroundModel, LandingEvent,
+    LandingPhase, LandingSettings, SoleGeometry, SwingCommand,
+};
+use nalgebra::{Isometry3, Point3, Vector3};
+use sot_dynamics::spatial::{Motion, Se3};
+use sot_dynamics::{Data, Model, algorithm};
+use sot_hqp::solver::Status;
+use sot_hqp::stack::{
+    Capacity, ComTask, FrameReference, FrameTask, InterpolationTarget, InterpolationTask,
+    PointContact, PostureTask, StackOfTasks, StackSettings, VerticalPointTask,
+};
+use walk_mpc::{
+    DefaultMpc, FootPose, PatternGenerator, Side, SupportKind, Touchdown, TouchdownMode,
+    VelocityCommand, WalkConfig, WalkReference,
+};
+use walk_sim::sensors::{Encoders, FootContacts, ImuReading};
+
+use crate::error::RoughWalkError;
+use crate::estimator::{BaseEstimator, EstimatorSettings, to_iso, to_se3};
+
+/// Names of the robot frames the controller uses.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RobotFrames {
+    /// Sole frames `[left, right]`.
+    pub soles: [String; 2],
+    /// Names the simulator gives the feet's contact reports `[left, right]`.
+    pub sim_feet: [String; 2],
+    /// The waist (base) frame of the partial waist task.
+    pub waist: String,
+    /// The IMU frame.
+    pub imu: String,
+}
+
+impl Default for RobotFrames {
+    fn default() -> Self {
+        Self {
+            soles: ["l_sole".into(), "r_sole".into()],
+            sim_feet: ["left".into(), "right".into()],
+            waist: "BODY".into(),
+            imu: "imu".into(),
+        }
+    }
+}
+
+/// Proportional and derivative gains of a task.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Gains {
+    /// Stiffness (1/s²).
+    pub kp: f64,
+    /// Damping (1/s).
+    pub kd: f64,
+}
+
+impl Gains {
+    /// Critically damped gains of natural frequency `omega` (rad/s).
+    pub fn critical(omega: f64) -> Self {
+        Self {
+            kp: omega * omega,
+            kd: 2.0 * omega,
+        }
+    }
+}
+
+/// Settings of the controller (builder-style public fields; `Default` walks HRP-2).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ControllerSettings {
+    /// Read the base state from the simulator instead of estimating it.
+    pub ground_truth_base: bool,
+    /// Foot compliance (Sec. 3.2): off follows the pattern generator in open loop, the foot
+    /// being declared landed at its planned time.
+    pub compliance: bool,
+    /// Control period (s): 1 ms (default) or 5 ms like the paper.
+    pub control_period: f64,
+    /// CoM x-y task.
+    pub com: Gains,
+    /// Waist z + roll + pitch (+ yaw) task.
+    pub waist: Gains,
+    /// Extreme z-tasks of foot compliance.
+    pub extreme: Gains,
+    /// Posture task.
+    pub posture: Gains,
+    /// Friction coefficient assumed by the contacts.
+    pub friction: f64,
+    /// Time over which a new contact's maximum normal force ramps up from 0 (s).
+    pub contact_ramp: f64,
+    /// Pattern generator configuration (the CoM height and control period are set from the
+    /// robot and `control_period`).
+    pub walk: WalkConfig,
+    /// Landing state machine settings.
+    pub landing: LandingSettings,
+    /// Estimator settings.
+    pub estimator: EstimatorSettings,
+    /// Frame names.
+    pub frames: RobotFrames,
+}
+
+impl Default for ControllerSettings {
+    fn default() -> Self {
+        Self {
+            ground_truth_base: false,
+            compliance: true,
+            control_period: 1e-3,
+            com: Gains::critical(12.0),
+            waist: Gains::critical(15.0),
+            extreme: Gains::critical(30.0),
+            posture: Gains::critical(6.0),
+            friction: 0.7,
+            contact_ramp: 0.02,
+            walk: WalkConfig::default().with_touchdown(TouchdownMode::External),
+            landing: LandingSettings::default(),
+            estimator: EstimatorSettings::default(),
+            frames: RobotFrames::default(),
+        }
+    }
+}
+
+/// What the controller reads in one cycle.
+pub struct Sensors<'a> {
+    /// Joint encoders.
+    pub encoders: &'a Encoders,
+    /// IMU.
+    pub imu: &'a ImuReading,
+    /// Per-foot contact points and forces (force-sensing soles).
+    pub feet: &'a [FootContacts],
+    /// Ground-truth (q, v), used only when [`ControllerSettings::ground_truth_base`] is set.
+    pub ground_truth: Option<(&'a [f64], &'a [f64])>,
+}
+
+/// A landing as the controller saw it (for reports and logs).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepRecord {
+    /// Which foot.
+    pub side: Side,
+    /// Lift-off time (s).
+    pub lift_off: f64,
+    /// First contact time (s), when compliance saw one.
+    pub first_contact: Option<f64>,
+    /// Time the support was established (s).
+    pub touchdown: f64,
+    /// The heuristic's case at the first contact.
+    pub case: ContactCase,
+    /// Number of support contacts at touchdown.
+    pub contacts: usize,
+    /// Landed sole pose (estimated world frame).
+    pub pose: Isometry3<f64>,
+    /// The planned footprint.
+    pub planned: Option<Footprint>,
+    /// ZMP margin of the support polygon at touchdown (m).
+    pub zmp_margin: f64,
+    /// Whether the landing was aborted.
+    pub aborted: bool,
+}
+
+/// Something that happened this cycle (for the event log).
+#[derive(Clone, Debug, PartialEq)]
+pub enum ControlEvent {
+    /// A foot left the ground.
+    LiftOff {
+        /// Which foot.
+        side: Side,
+    },
+    /// First contact of a landing foot with the case the heuristic took.
+    FirstContact {
+        /// Which foot.
+        side: Side,
+        /// The case.
+        case: ContactCase,
+    },
+    /// A foot is supported again.
+    Touchdown(StepRecord),
+    /// A stack task was added or removed.
+    Task {
+        /// Its name.
+        name: String,
+        /// Added (true) or removed.
+        added: bool,
+    },
+    /// A compliance fallback.
+    Fallback {
+        /// Which foot.
+        side: Side,
+        /// The fallback, in words.
+        what: String,
+    },
+}
+
+/// Per-cycle timing of the controller's stages.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct CycleTiming {
+    /// Estimator.
+    pub estimator: Duration,
+    /// Pattern generator tick (includes the MPC solve every 0.1 s).
+    pub pattern_generator: Duration,
+    /// Foot compliance and the stack edits it asks for.
+    pub compliance: Duration,
+    /// The stack of tasks (dynamics, tasks, HQP).
+    pub stack: Duration,
+    /// Of which the HQP solve.
+    pub hqp: Duration,
+}
+
+struct Foot {
+    side: Side,
+    sole_frame: String,
+    landing: FootLanding,
+    scheduled: Option<Footprint>,
+    swing_task: String,
+    swing_on: bool,
+    extremes_on: [bool; 4],
+    extreme_ref: [f64; 4],
+    lift_off: f64,
+    first_contact: Option<f64>,
+    case: ContactCase,
+    force_z: f64,
+}
+
+/// The controller.
+pub struct Controller {
+    settings: ControllerSettings,
+    sot: StackOfTasks,
+    pg: DefaultMpc,
+    estimator: BaseEstimator,
+    feet: [Foot; 2],
+    time: f64,
+    waist_height: f64,
+    com_height: f64,
+    reference: WalkReference,
+    tau: Vec<f64>,
+    events: Vec<ControlEvent>,
+    observations: Vec<ContactObservation>,
+    timing: CycleTiming,
+    status: Status,
+    command: VelocityCommand,
+    com: Vector3<f64>,
+    com_vel: Vector3<f64>,
+}
+
+fn side_of(i: usize) -> Side {
+    if i == 0 { Side::Left } else { Side::Right }
+}
+
+fn foot_pose(p: &Isometry3<f64>) -> FootPose {
+    let (_, _, yaw) = p.rotation.euler_angles();
+    FootPose::new(p.translation.x, p.translation.y, p.translation.z, yaw)
+}
+
+impl Controller {
+    /// A controller for `model` (free-flyer) starting from the robot's state (q0, v0) standing
+    /// in double support; `posture` is the posture task's reference (nq).
+    pub fn new(
+        model: &Model,
+        q0: &[f64],
+        v0: &[f64],
+        posture: &[f64],
+        settings: ControllerSettings,
+    ) -> Result<Self, RoughWalkError> {
+        if !(settings.control_period > 0.0 && settings.control_period <= 0.01) {
+            return Err(RoughWalkError::InvalidSetting {
+                what: format!(
+                    "control period {} s (need 0 < T ≤ 0.01)",
+                    settings.control_period
+                ),
+            });
+        }
+        let fr = &settings.frames;
+        let estimator = BaseEstimator::new(
+            model,
+            [&fr.soles[0], &fr.soles[1]],
+            &fr.imu,
+            q0,
+            v0,
+            settings.estimator,
+        )?;
+        let mut data = Data::new(model);
+        algorithm::forward_kinematics_placements(model, &mut data, q0)?;
+        algorithm::update_frame_placements(model, &mut data);
+        let com = algorithm::center_of_mass(model, &mut data, q0, None)?;
+        let frame = |n: &str| {
+            model
+                .frame_id(n)
+                .ok_or_else(|| RoughWalkError::MissingFrame(n.into()))
+        };
+        let soles = [
+            to_iso(&data.o_m_f[frame(&fr.soles[0])?]),
+            to_iso(&data.o_m_f[frame(&fr.soles[1])?]),
+        ];
+        let waist = data.o_m_f[frame(&fr.waist)?];
+        let ground = 0.5 * (soles[0].translation.z + soles[1].translation.z);
+        let com_height = com.z - ground;
+        let waist_height = waist.translation.z - ground;
+
+        let capacity = Capacity {
+            max_contacts: 16,
+            max_tasks: 24,
+            max_task_levels: 6,
+            max_rows_per_task_level: 64,
+            ..Capacity::default()
+        };
+        let mut sot = StackOfTasks::new(model.clone(), capacity, StackSettings::default())?;
+        let mut com_task = ComTask::new([true, true, false], settings.com.kp, settings.com.kd)?;
+        com_task.set_reference(com, Vector3::zeros(), Vector3::zeros())?;
+        sot.add_task("com", 0, com_task)?;
+        let mut waist_task = FrameTask::new(
+            &fr.waist,
+            [false, false, true, true, true, true],
+            settings.waist.kp,
+            settings.waist.kd,
+        )?;
+        let (_, _, yaw0) = to_iso(&waist).rotation.euler_angles();
+        waist_task.set_reference(FrameReference::at_rest(Se3::new(
+            *nalgebra::Rotation3::from_euler_angles(0.0, 0.0, yaw0).matrix(),
+            waist.translation,
+        )))?;
+        sot.add_task("waist", 1, waist_task)?;
+        sot.add_task(
+            "posture",
+            3,
+            PostureTask::all_joints(model, posture, settings.posture.kp, settings.posture.kd)?,
+        )?;
+
+        let mut feet: Vec<Foot> = Vec::with_capacity(2);
+        for (i, sole) in soles.iter().enumerate() {
+            let name = fr.soles[i].clone();
+            let landing = FootLanding::new(&name, SoleGeometry::hrp2(), settings.landing, sole)?;
+            feet.push(Foot {
+                side: side_of(i),
+                swing_task: format!("{name}/swing"),
+                sole_frame: name,
+                landing,
+                scheduled: None,
+                swing_on: false,
+                extremes_on: [false; 4],
+                extreme_ref: [0.0; 4],
+                lift_off: 0.0,
+                first_contact: None,
+                case: ContactCase::NoContact,
+                force_z: 0.0,
+            });
+        }
+        let feet: [Foot; 2] = feet
+            .try_into()
+            .map_err(|_| RoughWalkError::InvalidSetting {
+                what: "two feet".into(),
+            })?;
+
+        let cfg = settings
+            .walk
+            .clone()
+            .with_com_height(com_height)
+            .with_control_period(settings.control_period)
+            .with_touchdown(TouchdownMode::External);
+        let (n, m) = cfg.qp_dimensions();
+        let mut pg = DefaultMpc::with_feet(
+            cfg,
+            walk_mpc::solver::HqpSolver::new(n, m),
+            foot_pose(&soles[0]),
+            foot_pose(&soles[1]),
+        )?;
+        pg.reset_com(
+            walk_mpc::lipm::AxisState {
+                pos: com.x,
+                vel: 0.0,
+                acc: 0.0,
+            },
+            walk_mpc::lipm::AxisState {
+                pos: com.y,
+                vel: 0.0,
+                acc: 0.0,
+            },
+        )?;
+        let reference = *pg.reference();
+        let mut me = Self {
+            tau: vec![0.0; model.n_actuated()],
+            sot,
+            pg,
+            estimator,
+            feet,
+            time: 0.0,
+            waist_height,
+            com_height,
+            reference,
+            events: Vec::with_capacity(16),
+            observations: Vec::with_capacity(64),
+            timing: CycleTiming::default(),
+            status: Status::Optimal,
+            command: VelocityCommand::default(),
+            com,
+            com_vel: Vector3::zeros(),
+            settings,
+        };
+        // The four stance contacts of each foot.
+        for i in 0..2 {
+            me.apply_plan(i, 0.0)?;
+        }
+        me.events.clear();
+        Ok(me)
+    }
+
+    /// Sets the walking velocity command (robot frame).
+    pub fn set_command(&mut self, c: VelocityCommand) -> Result<(), RoughWalkError> {
+        self.command = c;
+        self.pg.set_command(c)?;
+        Ok(())
+    }
+
+    /// One control cycle at time `t`: returns the actuated-joint torques.
+    pub fn step(
+        &mut self,
+        t: f64,
+        sensors: &Sensors<'_>,
+        ground: &dyn GroundModel,
+    ) -> Result<&[f64], RoughWalkError> {
+        self.events.clear();
+        self.time = t;
+        let dt = self.settings.control_period;
+        // 1. Base state.
+        let t0 = Instant::now();
+        let mut normal = [0.0; 2];
+        for (i, f) in self.feet.iter_mut().enumerate() {
+            let name = &self.settings.frames.sim_feet[i];
+            f.force_z = sensors
+                .feet
+                .iter()
+                .filter(|c| &c.foot == name)
+                .map(|c| c.total_force_world().z)
+                .sum();
+            normal[i] = f.force_z;
+        }
+        match (self.settings.ground_truth_base, sensors.ground_truth) {
+            (true, Some((q, v))) => self.estimator.set_state(q, v)?,
+            _ => self.estimator.update(
+                sensors.encoders,
+                sensors.imu,
+                normal,
+                self.sot.model().gravity,
+                dt,
+            )?,
+        }
+        let t1 = Instant::now();
+        // 2. Pattern generator.
+        self.reference = *self.pg.tick()?;
+        let t2 = Instant::now();
+        // 3. Foot compliance.
+        let swing = match self.reference.support.kind {
+            SupportKind::Single { support } => Some(support.other()),
+            SupportKind::Double { next_support } => Some(next_support.other()),
+            SupportKind::Standing => None,
+        };
+        for i in 0..2 {
+            let side = side_of(i);
+            if swing == Some(side)
+                && let Some(step) = self
+                    .reference
+                    .planned_steps()
+                    .iter()
+                    .find(|s| s.side == Some(side))
+            {
+                let fp = Footprint {
+                    x: step.pose.x,
+                    y: step.pose.y,
+                    yaw: step.pose.yaw,
+                    lift_off_time: step.liftoff_time,
+                    touchdown_time: step.touchdown_time,
+                };
+                let phase = self.feet[i].landing.phase();
+                let movable = matches!(
+                    phase,
+                    LandingPhase::Stance
+                        | LandingPhase::Aborted
+                        | LandingPhase::SwingToMidpoint
+                        | LandingPhase::SwingToTarget
+                );
+                if movable
+                    && self.feet[i].scheduled != Some(fp)
+                    && fp.touchdown_time > fp.lift_off_time
+                {
+                    self.feet[i].landing.schedule_step(fp)?;
+                    self.feet[i].scheduled = Some(fp);
+                }
+            }
+            // Observed contacts of this foot, in the estimated world frame.
+            let sole = self.estimator.sole_pose(i);
+            self.observations.clear();
+            let name = &self.settings.frames.sim_feet[i];
+            for fc in sensors.feet.iter().filter(|c| &c.foot == name) {
+                for p in &fc.points {
+                    let pt = sole * Point3::from(p.position_sole);
+                    let f = sole.rotation * p.force_sole;
+                    self.observations.push(ContactObservation::new(pt, f));
+                }
+            }
+            let compliance = self.settings.compliance;
+            let foot = &mut self.feet[i];
+            let prev = foot.landing.phase();
+            if compliance {
+                foot.landing.update(t, &sole, &self.observations, ground)?;
+            } else {
+                // Open loop: no contact is looked at; the foot lands at its planned time.
+                foot.landing.update(t, &sole, &[], ground)?;
+                let due = foot.scheduled.is_some_and(|fp| t >= fp.touchdown_time);
+                if due
+                    && matches!(
+                        foot.landing.phase(),
+                        LandingPhase::SwingToTarget | LandingPhase::SlowDescent
+                    )
+                {
+                    self.land_open_loop(i, t, &sole)?;
+                    continue;
+                }
+            }
+            let now = self.feet[i].landing.phase();
+            if prev == LandingPhase::Stance && now == LandingPhase::SwingToMidpoint {
+                self.feet[i].lift_off = t;
+                self.feet[i].first_contact = None;
+                self.events.push(ControlEvent::LiftOff { side });
+            }
+            self.apply_plan(i, t)?;
+        }
+        let t3 = Instant::now();
+        // 4. Task references.
+        let r = &self.reference;
+        let c = &r.com;
+        self.sot.task_mut::<ComTask>("com")?.set_reference(
+            Vector3::new(c.pos[0], c.pos[1], 0.0),
+            Vector3::new(c.vel[0], c.vel[1], 0.0),
+            Vector3::new(c.acc[0], c.acc[1], 0.0),
+        )?;
+        let ground_z = 0.5 * (r.feet[0].z + r.feet[1].z);
+        let waist = self.sot.task_mut::<FrameTask>("waist")?;
+        let mut wr = *waist.reference();
+        wr.pose = Se3::new(
+            *nalgebra::Rotation3::from_euler_angles(0.0, 0.0, r.waist_yaw).matrix(),
+            Vector3::new(c.pos[0], c.pos[1], ground_z + self.waist_height),
+        );
+        waist.set_reference(wr)?;
+        // 5. Stack of tasks.
+        let (q, v) = (self.estimator.q(), self.estimator.v());
+        let out = self.sot.compute(t, q, v)?;
+        self.tau.copy_from_slice(&out.tau);
+        self.status = out.status;
+        let hqp = out.solve_time;
+        self.com = self.sot.data().com;
+        self.com_vel = self.sot.data().vcom;
+        let t4 = Instant::now();
+        self.timing = CycleTiming {
+            estimator: t1 - t0,
+            pattern_generator: t2 - t1,
+            compliance: t3 - t2,
+            stack: t4 - t3,
+            hqp,
+        };
+        Ok(&self.tau)
+    }
+
+    /// Open-loop landing (`--no-compliance`): the foot is declared supported on its four
+    /// corners at the planned time wherever it is.
+    fn land_open_loop(
+        &mut self,
+        i: usize,
+        t: f64,
+        sole: &Isometry3<f64>,
+    ) -> Result<(), RoughWalkError> {
+        // Remove whatever the swing had in the stack.
+        self.clear_foot_tasks(i)?;
+        let name = self.feet[i].sole_frame.clone();
+        let landing = FootLanding::new(&name, SoleGeometry::hrp2(), self.settings.landing, sole)?;
+        self.feet[i].landing = landing;
+        self.apply_plan(i, t)?;
+        let record = StepRecord {
+            side: side_of(i),
+            lift_off: self.feet[i].lift_off,
+            first_contact: None,
+            touchdown: t,
+            case: ContactCase::NoContact,
+            contacts: 4,
+            pose: *sole,
+            planned: self.feet[i].scheduled.take(),
+            zmp_margin: f64::NAN,
+            aborted: false,
+        };
+        self.pg.touchdown(Touchdown {
+            side: side_of(i),
+            pose: foot_pose(sole),
+        })?;
+        self.events.push(ControlEvent::Touchdown(record));
+        Ok(())
+    }
+
+    fn clear_foot_tasks(&mut self, i: usize) -> Result<(), RoughWalkError> {
+        let foot = &mut self.feet[i];
+        if foot.swing_on {
+            self.sot.remove_task(&foot.swing_task)?;
+            foot.swing_on = false;
+        }
+        for e in 0..4 {
+            if foot.extremes_on[e] {
+                let n = foot.landing.plan().extreme_task_name(e).to_string();
+                self.sot.remove_task(&n)?;
+                foot.extremes_on[e] = false;
+            }
+        }
+        let names: Vec<String> = self
+            .sot
+            .contact_names()
+            .filter(|n| n.starts_with(&format!("{}/", foot.sole_frame)))
+            .map(str::to_string)
+            .collect();
+        for n in names {
+            self.sot.remove_contact(&n)?;
+        }
+        Ok(())
+    }
+
+    /// Turns foot `i`'s compliance plan into stack contacts and tasks.
+    fn apply_plan(&mut self, i: usize, t: f64) -> Result<(), RoughWalkError> {
+        let dt = self.settings.control_period;
+        let side = side_of(i);
+        let foot = &mut self.feet[i];
+        let plan = foot.landing.plan();
+        for id in plan.contacts_removed.iter() {
+            let n = plan.contact_name(*id);
+            if self.sot.has_contact(n) {
+                self.sot.remove_contact(n)?;
+            }
+        }
+        let sole_rot = self.estimator.sole_pose(i).rotation;
+        for c in plan.contacts_added.iter() {
+            let n = plan.contact_name(c.id);
+            if self.sot.has_contact(n) {
+                self.sot.remove_contact(n)?;
+            }
+            let normal = sole_rot * Vector3::z();
+            let mut contact = PointContact::new(&foot.sole_frame, c.sole_point.coords, normal)?
+                .with_friction(self.settings.friction, 4)?;
+            if t > 0.0 && self.settings.contact_ramp > 0.0 {
+                contact = contact.with_max_normal_force(0.0)?;
+                contact.ramp_max_normal_force(
+                    t,
+                    self.settings.contact_ramp,
+                    4.0 * self.sot.model().total_mass() * 9.81,
+                )?;
+            }
+            self.sot.add_contact(n, contact)?;
+        }
+        // Swing interpolation task (App. A).
+        let target = match plan.swing {
+            SwingCommand::Off => None,
+            SwingCommand::Track(s) => Some(InterpolationTarget {
+                pose: to_se3(&s.end_pose),
+                velocity: Motion::new(s.end_linear_velocity, s.end_angular_velocity),
+                end_time: s.end_time,
+            }),
+            SwingCommand::Hold(p) => Some(InterpolationTarget {
+                pose: to_se3(&p),
+                velocity: Motion::zero(),
+                end_time: t + 0.2,
+            }),
+        };
+        match target {
+            Some(tg) => {
+                if !foot.swing_on {
+                    self.sot.add_task(
+                        &foot.swing_task,
+                        2,
+                        InterpolationTask::new(&foot.sole_frame, [true; 6], 0.01)?,
+                    )?;
+                    foot.swing_on = true;
+                    self.events.push(ControlEvent::Task {
+                        name: foot.swing_task.clone(),
+                        added: true,
+                    });
+                }
+                self.sot
+                    .task_mut::<InterpolationTask>(&foot.swing_task)?
+                    .set_target(tg)?;
+            }
+            None => {
+                if foot.swing_on {
+                    self.sot.remove_task(&foot.swing_task)?;
+                    foot.swing_on = false;
+                    self.events.push(ControlEvent::Task {
+                        name: foot.swing_task.clone(),
+                        added: false,
+                    });
+                }
+            }
+        }
+        // Extreme z-tasks (Sec. 3.2).
+        for e in plan.extreme_tasks_removed.iter() {
+            if foot.extremes_on[*e] {
+                let n = plan.extreme_task_name(*e);
+                self.sot.remove_task(n)?;
+                foot.extremes_on[*e] = false;
+                self.events.push(ControlEvent::Task {
+                    name: n.to_string(),
+                    added: false,
+                });
+            }
+        }
+        for x in plan.extreme_tasks.iter() {
+            let n = plan.extreme_task_name(x.extreme);
+            if !foot.extremes_on[x.extreme] {
+                let g = self.settings.extreme;
+                self.sot.add_task(
+                    n,
+                    2,
+                    VerticalPointTask::new(&foot.sole_frame, x.sole_point.coords, g.kp, g.kd)?,
+                )?;
+                foot.extremes_on[x.extreme] = true;
+                foot.extreme_ref[x.extreme] = x.current_z;
+                self.events.push(ControlEvent::Task {
+                    name: n.to_string(),
+                    added: true,
+                });
+            }
+            let z = &mut foot.extreme_ref[x.extreme];
+            let (zr, vz) = if *z - x.max_descent_speed * dt > x.target_z {
+                *z -= x.max_descent_speed * dt;
+                (*z, -x.max_descent_speed)
+            } else {
+                *z = x.target_z;
+                (x.target_z, 0.0)
+            };
+            self.sot
+                .task_mut::<VerticalPointTask>(n)?
+                .set_reference(zr, vz, 0.0)?;
+        }
+        // Events.
+        if plan.case != ContactCase::NoContact
+            && foot.first_contact.is_none()
+            && foot.landing.phase() != LandingPhase::Stance
+        {
+            foot.first_contact = Some(t);
+            foot.case = plan.case;
+            self.events.push(ControlEvent::FirstContact {
+                side,
+                case: plan.case,
+            });
+        }
+        if let Some(f) = plan.fallback
+            && plan.reason != foot_compliance::PlanReason::Standing
+            && t > 0.0
+            && matches!(plan.event, Some(_))
+        {
+            self.events.push(ControlEvent::Fallback {
+                side,
+                what: format!("{f:?}"),
+            });
+        }
+        match plan.event {
+            Some(LandingEvent::Touchdown(ev)) => {
+                let record = StepRecord {
+                    side,
+                    lift_off: foot.lift_off,
+                    first_contact: Some(ev.first_contact_time),
+                    touchdown: ev.time,
+                    case: ev.case,
+                    contacts: ev.support_polygon.len(),
+                    pose: ev.landed_pose,
+                    planned: ev.footprint,
+                    zmp_margin: ev.zmp_margin,
+                    aborted: false,
+                };
+                foot.scheduled = None;
+                foot.first_contact = None;
+                self.pg.touchdown(Touchdown {
+                    side,
+                    pose: foot_pose(&ev.landed_pose),
+                })?;
+                self.events.push(ControlEvent::Touchdown(record));
+            }
+            Some(LandingEvent::Aborted { time, pose, reason }) => {
+                self.events.push(ControlEvent::Fallback {
+                    side,
+                    what: format!("landing aborted at {time:.3} s: {reason:?}"),
+                });
+                let _ = pose;
+            }
+            None => {}
+        }
+        Ok(())
+    }
+
+    /// The pattern generator's reference of this cycle.
+    pub fn reference(&self) -> &WalkReference {
+        &self.reference
+    }
+    /// Events of the last cycle.
+    pub fn events(&self) -> &[ControlEvent] {
+        &self.events
+    }
+    /// Stage timings of the last cycle.
+    pub fn timing(&self) -> CycleTiming {
+        self.timing
+    }
+    /// Status of the last HQP solve.
+    pub fn status(&self) -> Status {
+        self.status
+    }
+    /// The stack of tasks (tasks, contacts, last output).
+    pub fn stack(&self) -> &StackOfTasks {
+        &self.sot
+    }
+    /// The base estimator.
+    pub fn estimator(&self) -> &BaseEstimator {
+        &self.estimator
+    }
+    /// Estimated CoM and its velocity of the last cycle.
+    pub fn com(&self) -> (Vector3<f64>, Vector3<f64>) {
+        (self.com, self.com_vel)
+    }
+    /// CoM height above the feet used by the pattern generator (m).
+    pub fn com_height(&self) -> f64 {
+        self.com_height
+    }
+    /// Landing phase of foot `i` (0 left, 1 right).
+    pub fn landing_phase(&self, i: usize) -> LandingPhase {
+        self.feet[i].landing.phase()
+    }
+    /// The compliance plan of foot `i`.
+    pub fn landing(&self, i: usize) -> &FootLanding {
+        &self.feet[i].landing
+    }
+    /// The control period (s).
+    pub fn control_period(&self) -> f64 {
+        self.settings.control_period
+    }
+    /// The settings.
+    pub fn settings(&self) -> &ControllerSettings {
+        &self.settings
+    }
+}

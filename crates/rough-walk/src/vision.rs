@@ -1,0 +1,246 @@
+//! The vision loop of Sec. 4: the simulated stereo head renders a pair, ELAS gives the
+//! disparity, depth is bilateral-filtered, the kinematic camera pose (in the estimator's world
+//! frame) is refined by ICP against the TSDF's ray-cast prediction, the frame is fused, and the
+//! fused surface is the [`GroundModel`] that sets the landing height (Sec. 4.2).
+
+use foot_compliance::{GroundModel, GroundSample};
+use nalgebra::Isometry3;
+use stereo_tsdf::{
+    BilateralFilter, Elas, ElasSettings, GrayImage, Icp, IcpSettings, IcpStatus, Image,
+    PinholeCamera, StereoCalibration, SurfacePrediction, TsdfSettings, TsdfVolume,
+    disparity_to_depth,
+};
+use walk_sim::camera::{Intrinsics, StereoHead, StereoPair};
+use walk_sim::sim::Simulator;
+
+use crate::controller::Controller;
+use crate::error::RoughWalkError;
+
+/// Settings of the vision loop.
+#[derive(Clone, Debug, PartialEq)]
+pub struct VisionSettings {
+    /// Image width (px); default 320.
+    pub width: usize,
+    /// Image height (px); default 240.
+    pub height: usize,
+    /// Horizontal field of view (degrees); default 65.
+    pub hfov_deg: f64,
+    /// Frame rate (Hz); default 5.
+    pub rate: f64,
+    /// Largest disparity searched (px).
+    pub max_disparity: i32,
+    /// TSDF voxel size (m).
+    pub voxel_size: f64,
+    /// TSDF truncation (m).
+    pub truncation: f64,
+    /// Refine the kinematic camera pose by ICP once the map holds a surface.
+    pub icp: bool,
+    /// Fused weight at which the confidence reaches 1/2.
+    pub half_confidence_weight: f64,
+}
+
+impl Default for VisionSettings {
+    fn default() -> Self {
+        Self {
+            width: 320,
+            height: 240,
+            hfov_deg: 65.0,
+            rate: 5.0,
+            max_disparity: 64,
+            voxel_size: 0.01,
+            truncation: 0.04,
+            icp: true,
+            half_confidence_weight: 0.5,
+        }
+    }
+}
+
+/// The fused map as a ground model: height and normal from the TSDF, confidence from its weight.
+pub struct TsdfGround {
+    volume: TsdfVolume,
+    half_weight: f64,
+}
+
+impl GroundModel for TsdfGround {
+    fn sample(&self, x: f64, y: f64) -> Option<GroundSample> {
+        let (h, n, w) = self.volume.height_at(x, y)?;
+        Some(GroundSample {
+            height: h,
+            normal: n,
+            confidence: w / (w + self.half_weight),
+        })
+    }
+}
+
+impl TsdfGround {
+    /// The TSDF volume.
+    pub fn volume(&self) -> &TsdfVolume {
+        &self.volume
+    }
+}
+
+/// One processed frame (for the log).
+pub struct VisionFrame<'a> {
+    /// The rendered pair.
+    pub pair: &'a StereoPair,
+    /// Kinematic camera pose (estimated world frame).
+    pub kinematic_pose: Isometry3<f64>,
+    /// Camera pose used for fusion (after ICP).
+    pub fused_pose: Isometry3<f64>,
+    /// ICP status, if it ran.
+    pub icp: Option<IcpStatus>,
+    /// Fraction of pixels with a valid depth.
+    pub valid_depth: f64,
+}
+
+/// The vision pipeline and its buffers.
+pub struct Vision {
+    head: StereoHead,
+    camera: PinholeCamera,
+    calib: StereoCalibration,
+    elas: Elas,
+    filter: BilateralFilter,
+    icp: Icp,
+    use_icp: bool,
+    depth: Image<f32>,
+    filtered: Image<f32>,
+    prediction: SurfacePrediction,
+    ground: TsdfGround,
+    period: f64,
+    next: f64,
+    left_frame: usize,
+    pair: Option<StereoPair>,
+    frames: u64,
+    /// Largest distance between the kinematic and the ICP camera pose (m).
+    pub max_icp_correction: f64,
+}
+
+impl Vision {
+    /// Sets the pipeline up for the simulator's stereo head.
+    pub fn new(s: &VisionSettings, sim: &Simulator) -> Result<Self, RoughWalkError> {
+        if !(s.rate.is_finite() && s.rate > 0.0 && s.rate <= 100.0) {
+            return Err(RoughWalkError::InvalidSetting {
+                what: format!("vision rate {} Hz (need 0 < rate ≤ 100)", s.rate),
+            });
+        }
+        let intrinsics = Intrinsics::from_fov(s.width, s.height, s.hfov_deg);
+        let head = StereoHead {
+            intrinsics,
+            ..StereoHead::default()
+        };
+        let lp = sim.frame_placement(&head.left_frame)?;
+        let rp = sim.frame_placement(&head.right_frame)?;
+        let baseline = (lp.translation.vector - rp.translation.vector).norm();
+        let k = intrinsics;
+        let camera = PinholeCamera::new(k.fx, k.fy, k.cx, k.cy, k.width, k.height)?;
+        let calib = StereoCalibration::new(camera, baseline)?;
+        let left_frame = sim
+            .model()
+            .frame_id(&head.left_frame)
+            .ok_or_else(|| RoughWalkError::MissingFrame(head.left_frame.clone()))?;
+        let tsdf = TsdfSettings::default().with_resolution(s.voxel_size, s.truncation);
+        Ok(Self {
+            head,
+            camera,
+            calib,
+            elas: Elas::new(ElasSettings::robotics().with_disparity_range(0, s.max_disparity)),
+            filter: BilateralFilter::new(1.5, 0.02)?,
+            icp: Icp::new(IcpSettings::default())?,
+            use_icp: s.icp,
+            depth: Image::filled(s.width, s.height, 0.0),
+            filtered: Image::filled(s.width, s.height, 0.0),
+            prediction: SurfacePrediction::new(camera),
+            ground: TsdfGround {
+                volume: TsdfVolume::new(tsdf)?,
+                half_weight: s.half_confidence_weight,
+            },
+            period: 1.0 / s.rate,
+            next: 0.0,
+            left_frame,
+            pair: None,
+            frames: 0,
+            max_icp_correction: 0.0,
+        })
+    }
+
+    /// The fused ground model.
+    pub fn ground(&self) -> &TsdfGround {
+        &self.ground
+    }
+
+    /// The camera model.
+    pub fn camera(&self) -> &PinholeCamera {
+        &self.camera
+    }
+
+    /// Frames fused so far.
+    pub fn frames(&self) -> u64 {
+        self.frames
+    }
+
+    /// Captures and fuses a frame when one is due; returns it for logging.
+    pub fn maybe_capture(
+        &mut self,
+        sim: &Simulator,
+        controller: &Controller,
+    ) -> Result<Option<VisionFrame<'_>>, RoughWalkError> {
+        let t = sim.time();
+        if t + 1e-9 < self.next {
+            return Ok(None);
+        }
+        self.next += self.period;
+        let pair = sim.render_stereo(&self.head)?;
+        let left = GrayImage::from_vec(
+            pair.left.image.width,
+            pair.left.image.height,
+            pair.left.image.data.clone(),
+        )?;
+        let right = GrayImage::from_vec(
+            pair.right.image.width,
+            pair.right.image.height,
+            pair.right.image.data.clone(),
+        )?;
+        let disparity = self.elas.compute(&left, &right)?;
+        disparity_to_depth(disparity, &self.calib, &mut self.depth)?;
+        self.filter.apply(&self.depth, &mut self.filtered);
+        let valid = self.filtered.data().iter().filter(|d| **d > 0.0).count() as f64
+            / self.filtered.data().len().max(1) as f64;
+        // Kinematic camera pose in the controller's (estimated) world frame.
+        let kinematic = crate::estimator::to_iso(&controller.stack().data().o_m_f[self.left_frame]);
+        let mut pose = kinematic;
+        let mut status = None;
+        if self.use_icp && self.frames > 0 {
+            self.ground
+                .volume
+                .raycast(&self.camera, &kinematic, &mut self.prediction);
+            if self.prediction.density() > 0.05 {
+                let r =
+                    self.icp
+                        .align(&self.filtered, &self.camera, &self.prediction, &kinematic)?;
+                status = Some(r.status);
+                if r.status == IcpStatus::Converged {
+                    pose = r.pose;
+                    self.max_icp_correction = self
+                        .max_icp_correction
+                        .max((pose.translation.vector - kinematic.translation.vector).norm());
+                }
+            }
+        }
+        self.ground
+            .volume
+            .integrate(&self.filtered, &self.camera, &pose)?;
+        self.ground
+            .volume
+            .retain_within(&nalgebra::Point3::from(pose.translation.vector), 4.0);
+        self.frames += 1;
+        self.pair = Some(pair);
+        let pair = self.pair.as_ref().expect("just set");
+        Ok(Some(VisionFrame {
+            pair,
+            kinematic_pose: kinematic,
+            fused_pose: pose,
+            icp: status,
+            valid_depth: valid,
+        }))
+    }
+}
