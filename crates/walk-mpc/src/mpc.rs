@@ -46,16 +46,28 @@ pub struct SupportPhase {
 }
 
 /// A footstep the MPC plans: where and when.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PlannedStep {
     /// Which foot.
-    pub side: Option<Side>,
+    pub side: Side,
     /// Landing pose (z: height of the current support foot; the MPC is planar).
     pub pose: FootPose,
     /// Planned (or, for the swinging foot, actual) lift-off time (s).
     pub liftoff_time: f64,
     /// Planned touchdown time (s).
     pub touchdown_time: f64,
+}
+
+impl Default for PlannedStep {
+    /// A placeholder (entries beyond [`WalkReference::n_steps`] are not planned steps).
+    fn default() -> Self {
+        PlannedStep {
+            side: Side::Left,
+            pose: FootPose::default(),
+            liftoff_time: 0.0,
+            touchdown_time: 0.0,
+        }
+    }
 }
 
 /// Whether the command was used as given.
@@ -790,7 +802,7 @@ impl<S: QpSolver> HerdtMpc<S> {
         self.n_steps = if timeline.is_some() { STEPS } else { 0 };
         for i in 0..STEPS {
             self.steps[i] = PlannedStep {
-                side: Some(sides[i]),
+                side: sides[i],
                 pose: FootPose::new(nominal[i][0], nominal[i][1], f0.z, yaws[i]),
                 liftoff_time: self.time + times[i].0,
                 touchdown_time: self.time + times[i].1,
