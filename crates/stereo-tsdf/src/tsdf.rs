@@ -538,6 +538,7 @@ impl TsdfVolume {
         };
         let samples = ((2.0 * mu) / (0.25 * bs)).ceil().max(1.0) as usize;
         let mut last_key = [i32::MIN; 3];
+        let mut recent = [[i32::MIN; 3]; 256];
         for v in (0..h).step_by(stride) {
             for u in (0..w).step_by(stride) {
                 let z = d[v * w + u];
@@ -557,6 +558,13 @@ impl TsdfVolume {
                     }
                     last_key = key;
                     let packed = pack(key);
+                    // neighbouring rays cross the same blocks: a small direct-mapped cache of
+                    // the keys already stamped this frame skips most hash look-ups
+                    let slot = (packed.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 56) as usize;
+                    if recent[slot] == key {
+                        continue;
+                    }
+                    recent[slot] = key;
                     let idx = match self.index.get(&packed) {
                         Some(&i) => i as usize,
                         None => {
