@@ -115,6 +115,19 @@ struct Factor {
     rem: Vec<f64>,
     remref: Vec<f64>,
     thr: Vec<f64>,
+    /// Cached LQ of the equality rows alone (valid while the levels above are unchanged within
+    /// one solve).
+    eq_valid: bool,
+    eq_m: usize,
+    eq_r: usize,
+    eq_t: Vec<f64>,
+    eq_tgt: Vec<f64>,
+    eq_act: Vec<usize>,
+    eq_rem: Vec<f64>,
+    eq_remref: Vec<f64>,
+    eq_thr: Vec<f64>,
+    eq_hv: Vec<f64>,
+    eq_hbeta: Vec<f64>,
 }
 
 impl Factor {
@@ -142,6 +155,17 @@ impl Factor {
             rem: vec![0.0; cap],
             remref: vec![0.0; cap],
             thr: vec![0.0; cap],
+            eq_valid: false,
+            eq_m: 0,
+            eq_r: 0,
+            eq_t: vec![0.0; cap * n],
+            eq_tgt: vec![0.0; cap],
+            eq_act: vec![0; cap],
+            eq_rem: vec![0.0; cap],
+            eq_remref: vec![0.0; cap],
+            eq_thr: vec![0.0; cap],
+            eq_hv: vec![0.0; rmax * n],
+            eq_hbeta: vec![0.0; rmax],
         }
     }
 
@@ -390,6 +414,9 @@ impl Workspace {
         let p = levels.len();
         let ptol = settings.primal_tolerance;
         let mut iterations = 1;
+        for f in &mut self.factors {
+            f.eq_valid = false;
+        }
         self.factorize(levels, 0, settings);
         self.x.copy_from_slice(&self.xs);
         // Slack-feasible start: every row violated at x joins the active set at its violated bound.
@@ -515,71 +542,61 @@ impl Workspace {
             let (cur, rest) = factors.split_at_mut(k + 1);
             let f = &mut cur[k];
             let nf = f.free;
-            let mut m = 0;
-            for i in 0..level.rows() {
-                let st = state[base[k] + i];
-                if st == RowState::Inactive {
-                    continue;
-                }
-                f.act[m] = i;
-                let row = &mut f.t[m * n..(m + 1) * n];
-                if f.z_identity {
-                    row.copy_from_slice(level.row(i));
-                } else {
-                    level.times(i, &f.z, n, nf, row);
-                }
-                let target = if st == RowState::Upper {
-                    level.upper(i)
-                } else {
-                    level.lower(i)
-                };
-                f.tgt[m] = target - level.dot(i, &f.x_in);
-                let s = level.norm(i).max(1.0);
-                f.thr[m] = rtol2 * s * s;
-                let row = &f.t[m * n..m * n + nf];
-                f.rem[m] = dot(row, row);
-                f.remref[m] = f.rem[m];
-                m += 1;
+            if k > from {
+                f.eq_valid = false;
             }
-            f.m = m;
-            // Row-pivoted LQ of the projected rows.
-            let mut r = 0;
-            while r < m && r < nf {
-                let mut best = None;
-                let mut bv = 0.0;
-                for s in r..m {
-                    if f.rem[s] > f.thr[s] && f.rem[s] > bv {
-                        bv = f.rem[s];
-                        best = Some(s);
+            // Equality rows first: their LQ does not change during a solve while the levels above
+            // stay, so it is cached and only the inequality rows are redone.
+            let mut m;
+            let mut r;
+            if f.eq_valid {
+                m = f.eq_m;
+                r = f.eq_r;
+                f.t[..m * n].copy_from_slice(&f.eq_t[..m * n]);
+                f.tgt[..m].copy_from_slice(&f.eq_tgt[..m]);
+                f.act[..m].copy_from_slice(&f.eq_act[..m]);
+                f.rem[..m].copy_from_slice(&f.eq_rem[..m]);
+                f.remref[..m].copy_from_slice(&f.eq_remref[..m]);
+                f.thr[..m].copy_from_slice(&f.eq_thr[..m]);
+                f.hv[..r * n].copy_from_slice(&f.eq_hv[..r * n]);
+                f.hbeta[..r].copy_from_slice(&f.eq_hbeta[..r]);
+            } else {
+                m = 0;
+                for i in 0..level.rows() {
+                    if state[base[k] + i] == RowState::Equal {
+                        gather_row(f, level, i, RowState::Equal, m, n, rtol2);
+                        m += 1;
                     }
                 }
-                let Some(s) = best else { break };
-                if s != r {
-                    f.swap_rows(r, s, n);
-                }
-                let v = &mut f.hv[r * n + r..r * n + nf];
-                v.copy_from_slice(&f.t[r * n + r..r * n + nf]);
-                let (beta, alpha) = make_householder(v);
-                f.hbeta[r] = beta;
-                f.t[r * n + r] = alpha;
-                f.t[r * n + r + 1..r * n + nf].fill(0.0);
-                let v = &f.hv[r * n + r..r * n + nf];
-                for s in r + 1..m {
-                    let row = &mut f.t[s * n + r..s * n + nf];
-                    apply_householder(v, beta, row);
-                    // Downdate the remaining norm (LAPACK xLAQP2 style); recompute when
-                    // cancellation would make it inaccurate.
-                    let down = f.rem[s] - row[0] * row[0];
-                    f.rem[s] = if down > 1e-6 * f.remref[s] {
-                        down
-                    } else {
-                        let exact = dot(&row[1..], &row[1..]);
-                        f.remref[s] = exact;
-                        exact
-                    };
-                }
-                r += 1;
+                r = pivoted_lq(f, n, 0, m);
+                f.eq_m = m;
+                f.eq_r = r;
+                f.eq_t[..m * n].copy_from_slice(&f.t[..m * n]);
+                f.eq_tgt[..m].copy_from_slice(&f.tgt[..m]);
+                f.eq_act[..m].copy_from_slice(&f.act[..m]);
+                f.eq_rem[..m].copy_from_slice(&f.rem[..m]);
+                f.eq_remref[..m].copy_from_slice(&f.remref[..m]);
+                f.eq_thr[..m].copy_from_slice(&f.thr[..m]);
+                f.eq_hv[..r * n].copy_from_slice(&f.hv[..r * n]);
+                f.eq_hbeta[..r].copy_from_slice(&f.hbeta[..r]);
+                f.eq_valid = true;
             }
+            for i in 0..level.rows() {
+                let st = state[base[k] + i];
+                if matches!(st, RowState::Upper | RowState::Lower) {
+                    gather_row(f, level, i, st, m, n, rtol2);
+                    let row = &mut f.t[m * n..m * n + nf];
+                    for j in 0..r {
+                        apply_householder(&f.hv[j * n + j..j * n + nf], f.hbeta[j], &mut row[j..]);
+                    }
+                    let tail = &row[r..];
+                    f.rem[m] = dot(tail, tail);
+                    f.remref[m] = f.rem[m];
+                    m += 1;
+                }
+            }
+            f.m = m;
+            r = pivoted_lq(f, n, r, m);
             f.rank = r;
             for s in r..m {
                 f.t[s * n + r..s * n + nf].fill(0.0);
@@ -883,4 +900,74 @@ fn judge(
             *cand = Some((v, j, i));
         }
     }
+}
+
+/// Appends active row `i` of `level` as row `m` of the factor: `F = a Z_{k−1}`, target
+/// `b − a·x_{k−1}`, rank threshold, remaining norm.
+#[allow(clippy::too_many_arguments)]
+fn gather_row(f: &mut Factor, level: &Level, i: usize, st: RowState, m: usize, n: usize, rtol2: f64) {
+    let nf = f.free;
+    f.act[m] = i;
+    let row = &mut f.t[m * n..(m + 1) * n];
+    if f.z_identity {
+        row.copy_from_slice(level.row(i));
+    } else {
+        level.times(i, &f.z, n, nf, row);
+    }
+    let target = if st == RowState::Upper {
+        level.upper(i)
+    } else {
+        level.lower(i)
+    };
+    f.tgt[m] = target - level.dot(i, &f.x_in);
+    let s = level.norm(i).max(1.0);
+    f.thr[m] = rtol2 * s * s;
+    let row = &f.t[m * n..m * n + nf];
+    f.rem[m] = dot(row, row);
+    f.remref[m] = f.rem[m];
+}
+
+/// Row-pivoted LQ of rows `r0..m` (columns `r0..f`, the first `r0` reflectors already applied):
+/// the row of largest remaining norm above its rank threshold becomes the next pivot, its
+/// Householder reflector (from the right) is applied to the rows below. Returns the rank.
+fn pivoted_lq(f: &mut Factor, n: usize, r0: usize, m: usize) -> usize {
+    let nf = f.free;
+    let mut r = r0;
+    while r < m && r < nf {
+        let mut best = None;
+        let mut bv = 0.0;
+        for s in r..m {
+            if f.rem[s] > f.thr[s] && f.rem[s] > bv {
+                bv = f.rem[s];
+                best = Some(s);
+            }
+        }
+        let Some(s) = best else { break };
+        if s != r {
+            f.swap_rows(r, s, n);
+        }
+        let v = &mut f.hv[r * n + r..r * n + nf];
+        v.copy_from_slice(&f.t[r * n + r..r * n + nf]);
+        let (beta, alpha) = make_householder(v);
+        f.hbeta[r] = beta;
+        f.t[r * n + r] = alpha;
+        f.t[r * n + r + 1..r * n + nf].fill(0.0);
+        let v = &f.hv[r * n + r..r * n + nf];
+        for s in r + 1..m {
+            let row = &mut f.t[s * n + r..s * n + nf];
+            apply_householder(v, beta, row);
+            // Downdate the remaining norm (LAPACK xLAQP2 style); recompute when cancellation
+            // would make it inaccurate.
+            let down = f.rem[s] - row[0] * row[0];
+            f.rem[s] = if down > 1e-6 * f.remref[s] {
+                down
+            } else {
+                let exact = dot(&row[1..], &row[1..]);
+                f.remref[s] = exact;
+                exact
+            };
+        }
+        r += 1;
+    }
+    r
 }
