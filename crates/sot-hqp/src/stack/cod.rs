@@ -24,13 +24,30 @@ pub(crate) struct KernelDecomposition {
     work: Vec<f64>,
 }
 
+/// `a · b` with four independent accumulators (vectorisable; a plain fold is not).
+#[inline]
+pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [0.0f64; 4];
+    let chunks = n / 4;
+    for i in 0..chunks {
+        let (x, y) = (&a[4 * i..4 * i + 4], &b[4 * i..4 * i + 4]);
+        for k in 0..4 {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+    for i in 4 * chunks..n {
+        s += a[i] * b[i];
+    }
+    s
+}
+
 /// `H x` with `H = I − τ v vᵀ`, `v = [1, tail]`.
 #[inline]
 fn reflect(tail: &[f64], tau: f64, x: &mut [f64]) {
-    let mut s = x[0];
-    for (vi, xi) in tail.iter().zip(&x[1..]) {
-        s += vi * xi;
-    }
+    let mut s = x[0] + dot(tail, &x[1..]);
     s *= tau;
     x[0] -= s;
     for (vi, xi) in tail.iter().zip(&mut x[1..]) {
@@ -43,7 +60,7 @@ fn reflect(tail: &[f64], tau: f64, x: &mut [f64]) {
 #[inline]
 fn householder(x: &mut [f64]) -> f64 {
     let alpha = x[0];
-    let tail_sq: f64 = x[1..].iter().map(|v| v * v).sum();
+    let tail_sq = dot(&x[1..], &x[1..]);
     if tail_sq == 0.0 {
         return 0.0;
     }
@@ -110,7 +127,7 @@ impl KernelDecomposition {
             let (mut best, mut best_sq) = (k, -1.0);
             for j in k..m {
                 let col = &self.a[j * n + k..(j + 1) * n];
-                let s: f64 = col.iter().map(|v| v * v).sum();
+                let s = dot(col, col);
                 if s > best_sq {
                     best_sq = s;
                     best = j;

@@ -153,6 +153,7 @@ pub struct StackOfTasks {
     full: Pool,
     cond: Pool,
     kd: KernelDecomposition,
+    b_dense: DMatrix<f64>,
     bv: Vec<f64>,
     bitv: Vec<f64>,
     delta: Vec<f64>,
@@ -220,6 +221,7 @@ impl StackOfTasks {
             full: Pool::new(n_full, full_caps),
             cond: Pool::new(n_cond, cond_caps),
             kd: KernelDecomposition::new(nv, mc),
+            b_dense: DMatrix::zeros(nv, nv),
             bv: vec![0.0; nv * nv],
             bitv: vec![0.0; nv * nv],
             delta: vec![0.0; nv],
@@ -719,11 +721,17 @@ impl StackOfTasks {
         let (nv, off) = (self.nv, self.off);
         let nc3 = self.nc3();
         let (m, d) = (&self.model, &self.data);
+        // Dense B (lower triangular, column-major): the products below are contiguous loops.
+        algorithm::cholesky::compute_b(m, d, &mut self.b_dense)?;
+        let b = self.b_dense.as_slice();
         self.kd.set_rows(nc3);
         for k in 0..nc3 {
+            // Row k of G = J_c B: g_c = B[c.., c] · J_c[k, c..].
+            let jk = &self.jc[k * nv..(k + 1) * nv];
             let g = self.kd.row_mut(k);
-            g.copy_from_slice(&self.jc[k * nv..(k + 1) * nv]);
-            algorithm::cholesky::mul_bt(m, d, g)?;
+            for (c, gc) in g.iter_mut().enumerate() {
+                *gc = super::cod::dot(&b[c * nv + c..(c + 1) * nv], &jk[c..]);
+            }
         }
         self.kd.factor(self.settings.rank_tolerance);
         let r = self.kd.rank();
@@ -733,32 +741,37 @@ impl StackOfTasks {
             self.ybuf[k] = -self.drift[k];
         }
         self.kd.pinv_solve(&self.ybuf[..nc3], &mut self.delta);
-        // B δ_c, and τ₀ from B⁻ᵀ δ_c.
-        self.bdelta.copy_from_slice(&self.delta);
-        algorithm::cholesky::mul_b(m, d, &mut self.bdelta)?;
-        self.col.copy_from_slice(&self.delta);
-        algorithm::cholesky::mul_b_inv_t(m, d, &mut self.col)?;
-        // Keep the unactuated part of B⁻ᵀ δ_c + b in col[..off] for Eq. (6).
-        for k in 0..nv {
-            self.col[k] += d.nle[k];
+        // B δ_c.
+        lower_mul(b, nv, &self.delta, &mut self.bdelta);
+        // B V, row-major with row stride nv.
+        for j in 0..self.nu {
+            let buf = &mut self.row[..nv];
+            lower_mul(b, nv, self.kd.q_col(r + j), buf);
+            for (i, x) in buf.iter().enumerate() {
+                self.bv[i * nv + j] = *x;
+            }
+        }
+        // B⁻ᵀ = A B: B⁻ᵀ V = A (B V) and B⁻ᵀ δ_c = A (B δ_c), as dense row axpys (A symmetric,
+        // column i of A is row i).
+        let nu = self.nu;
+        let a = d.mass_matrix.as_slice();
+        for i in 0..nv {
+            let ai = &a[i * nv..(i + 1) * nv];
+            let (out, rest) = (&mut self.bitv[i * nv..i * nv + nu], &self.bv);
+            out.fill(0.0);
+            let mut s = d.nle[i];
+            for (k, &aik) in ai.iter().enumerate() {
+                if aik != 0.0 {
+                    for (o, b) in out.iter_mut().zip(&rest[k * nv..k * nv + nu]) {
+                        *o += aik * b;
+                    }
+                    s += aik * self.bdelta[k];
+                }
+            }
+            // b + B⁻ᵀ δ_c: its unactuated part is Eq. (6)'s right-hand side, the rest τ₀.
+            self.col[i] = s;
         }
         self.tau0.copy_from_slice(&self.col[off..]);
-        // B V and B⁻ᵀ V, row-major with row stride nv.
-        for j in 0..self.nu {
-            let v = self.kd.q_col(r + j);
-            // Reuse `row` as a column buffer.
-            let buf = &mut self.row[..nv];
-            buf.copy_from_slice(v);
-            algorithm::cholesky::mul_b(m, d, buf)?;
-            for (i, b) in buf.iter().enumerate() {
-                self.bv[i * nv + j] = *b;
-            }
-            buf.copy_from_slice(self.kd.q_col(r + j));
-            algorithm::cholesky::mul_b_inv_t(m, d, buf)?;
-            for (i, b) in buf.iter().enumerate() {
-                self.bitv[i * nv + j] = *b;
-            }
-        }
         Ok(())
     }
 
@@ -885,6 +898,18 @@ impl StackOfTasks {
             });
         }
         Ok(elapsed)
+    }
+}
+
+/// `out = B x` for the lower-triangular column-major `B` (n × n).
+fn lower_mul(b: &[f64], n: usize, x: &[f64], out: &mut [f64]) {
+    out.fill(0.0);
+    for (c, &xc) in x.iter().enumerate() {
+        if xc != 0.0 {
+            for (o, bc) in out[c..].iter_mut().zip(&b[c * n + c..(c + 1) * n]) {
+                *o += xc * bc;
+            }
+        }
     }
 }
 
