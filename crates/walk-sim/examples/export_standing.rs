@@ -48,7 +48,22 @@ fn main() {
             );
         }
     }
+    // Bounded solids near the feet (gravel stones) as boxes: centre, quaternion (w, x, y, z), half extents.
+    let boxes: Vec<serde_json::Value> = sim
+        .terrain()
+        .solids()
+        .into_iter()
+        .filter_map(|s| match s {
+            walk_sim::terrain::Solid::Cuboid { pose, half_extents } => {
+                let t = pose.translation.vector;
+                let q = pose.rotation.into_inner();
+                (t.x.abs() < 0.6 && t.y.abs() < 0.5).then(|| serde_json::json!({"pos": [t.x, t.y, t.z], "quat": [q.w, q.i, q.j, q.k], "half": [half_extents.x, half_extents.y, half_extents.z]}))
+            }
+            _ => None,
+        })
+        .collect();
     let out = serde_json::json!({
+        "boxes": boxes,
         "terrain": args[1],
         "joint_names": names.iter().map(|n| n.1.clone()).collect::<Vec<_>>(),
         "q": sim.q().as_slice(),

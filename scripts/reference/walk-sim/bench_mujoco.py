@@ -2,8 +2,9 @@
 damping) standing under the same joint PD gains (MuJoCo position actuators with kv), dt = 1 ms,
 default Euler integrator (implicit damping), single thread, its own C loop mj_step(m, d, nstep).
 
-Terrains: `flat` is a plane; `gravel` is a MuJoCo heightfield sampled at 5 mm from walk-sim's
-gravel terrain (the true height under every point, over 1.2 m × 1.0 m around the feet).
+Terrains: `flat` is a plane; `gravel` twice: `boxes`, the plane plus walk-sim's own gravel
+stones within 1.2 m × 1.0 m of the feet as MuJoCo box geoms (the same solids), and `hfield`, a
+MuJoCo heightfield sampled at 5 mm from the true height of the same terrain.
 
 Run: /tmp/venv-walk-sim/bin/python scripts/reference/walk-sim/bench_mujoco.py
 (it calls `cargo run --release -p walk-sim --example export_standing` for the state and gains).
@@ -27,17 +28,21 @@ def export(terrain):
     return json.loads(open(out).read())
 
 
-def build(state):
+def build(state, mode):
     spec = load_spec(free=True)
     for g in spec.geoms:
         g.contype = 1
         g.conaffinity = 0  # no self-collision, as in walk-sim
         g.friction = [state["friction"], 0.005, 0.0001]
     hf = state["heightfield"]
-    if state["terrain"] == "flat":
-        spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_PLANE, size=[10, 10, 0.1], contype=0, conaffinity=1,
-                                friction=[state["friction"], 0.005, 0.0001])
-    else:
+    fr = [state["friction"], 0.005, 0.0001]
+    if mode in ("plane", "boxes"):
+        spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_PLANE, size=[10, 10, 0.1], contype=0, conaffinity=1, friction=fr)
+    if mode == "boxes":
+        for b in state["boxes"]:
+            spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, pos=b["pos"], quat=b["quat"], size=b["half"],
+                                    contype=0, conaffinity=1, friction=fr)
+    if mode == "hfield":
         h = np.array(hf["heights"]).reshape(hf["ny"], hf["nx"])
         top = max(h.max(), 1e-6)
         spec.add_hfield(name="terrain", nrow=hf["ny"], ncol=hf["nx"],
@@ -52,16 +57,16 @@ def build(state):
                           gaintype=mujoco.mjtGain.mjGAIN_FIXED, gainprm=[kp] + [0] * 9,
                           biastype=mujoco.mjtBias.mjBIAS_AFFINE, biasprm=[0, -kp, -kd] + [0] * 7)
     m = spec.compile()
-    if state["terrain"] != "flat":
+    if mode == "hfield":
         m.hfield_data[:] = (np.array(hf["heights"]) / top).astype(np.float32)
     set_armature_damping(m, damping=True)
     m.opt.timestep = 1e-3
     return m
 
 
-def run(terrain, nstep=5000, repeats=3):
+def run(terrain, mode, nstep=5000, repeats=3):
     state = export(terrain)
-    m = build(state)
+    m = build(state, mode)
     d = mujoco.MjData(m)
     # Our state is in model order = joint_names order after the free flyer.
     names = state["joint_names"]
@@ -84,11 +89,11 @@ def run(terrain, nstep=5000, repeats=3):
         mujoco.mj_step(m, d, nstep)
         best = min(best, time.perf_counter() - t)
     drift = np.abs(np.array([d.xpos[b] for b in sole]) - p0).max()
-    print(json.dumps({"terrain": terrain, "mujoco": mujoco.__version__, "steps_per_s": nstep / best,
+    print(json.dumps({"terrain": terrain, "mode": mode, "mujoco": mujoco.__version__, "steps_per_s": nstep / best,
                       "us_per_step": best / nstep * 1e6, "ncon": int(d.ncon), "base_z": float(d.qpos[2]),
                       "feet_drift_m": float(drift)}))
 
 
 if __name__ == "__main__":
-    for terrain in ("flat", "gravel"):
-        run(terrain)
+    for terrain, mode in (("flat", "plane"), ("gravel", "boxes"), ("gravel", "hfield")):
+        run(terrain, mode)

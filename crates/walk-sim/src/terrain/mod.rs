@@ -27,6 +27,26 @@ pub struct GroundSample {
     pub normal: Vector3<f64>,
 }
 
+/// One bounded solid of a terrain (a stone, an obstacle, a step), for logging and for
+/// rebuilding the terrain in other tools.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Solid {
+    /// A box: world pose of its centre and half extents.
+    Cuboid {
+        /// Pose of the box centre (world).
+        pose: nalgebra::Isometry3<f64>,
+        /// Half side lengths.
+        half_extents: Vector3<f64>,
+    },
+    /// A convex polyhedron (a wedge): world pose and vertices in that frame.
+    ConvexHull {
+        /// Pose of the vertex frame (world).
+        pose: nalgebra::Isometry3<f64>,
+        /// Vertices.
+        vertices: Vec<Vector3<f64>>,
+    },
+}
+
 /// A triangle mesh of the terrain surface (for logging and visualisation).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct TerrainMesh {
@@ -109,6 +129,31 @@ impl Terrain {
 
     pub(crate) fn parts(&self) -> &[Part] {
         &self.parts
+    }
+
+    /// The bounded solids (stones, obstacles, steps), in world coordinates. The unbounded
+    /// ground (planes) and the `rough` heightfield are not listed: sample them with
+    /// [`Self::ground`] or [`Self::mesh`].
+    pub fn solids(&self) -> Vec<Solid> {
+        let mut out = Vec::new();
+        let mut push = |pose: Pose, shape: &dyn parry3d_f64::shape::Shape| {
+            let iso = pose_from_parry(&pose);
+            if let Some(c) = shape.as_cuboid() {
+                out.push(Solid::Cuboid { pose: iso, half_extents: from_parry(c.half_extents) });
+            } else if let Some(c) = shape.as_convex_polyhedron() {
+                out.push(Solid::ConvexHull { pose: iso, vertices: c.points().iter().map(|p| from_parry(*p)).collect() });
+            }
+        };
+        for p in &self.parts {
+            if let Some(compound) = p.shape.as_compound() {
+                for (sub, shape) in compound.shapes() {
+                    push(p.pose * *sub, &**shape);
+                }
+            } else {
+                push(p.pose, &*p.shape);
+            }
+        }
+        out
     }
 
     /// Highest z of the bounded solids (stones, obstacles, heightfield, steps) and plane offsets.
@@ -214,6 +259,14 @@ pub(crate) fn to_parry(v: Vector3<f64>) -> Vector {
 
 pub(crate) fn from_parry(v: Vector) -> Vector3<f64> {
     Vector3::new(v.x, v.y, v.z)
+}
+
+pub(crate) fn pose_from_parry(p: &Pose) -> nalgebra::Isometry3<f64> {
+    let q = p.rotation;
+    nalgebra::Isometry3::from_parts(
+        nalgebra::Translation3::from(from_parry(p.translation)),
+        nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q.w, q.x, q.y, q.z)),
+    )
 }
 
 pub(crate) fn pose_to_parry(p: &nalgebra::Isometry3<f64>) -> Pose {
