@@ -461,7 +461,7 @@ impl Controller {
                     .reference
                     .planned_steps()
                     .iter()
-                    .find(|s| s.side == Some(side))
+                    .find(|s| s.side == side)
             {
                 let fp = Footprint {
                     x: step.pose.x,
