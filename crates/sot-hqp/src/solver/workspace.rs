@@ -417,10 +417,12 @@ impl Workspace {
         for f in &mut self.factors {
             f.eq_valid = false;
         }
-        self.factorize(levels, 0, settings);
+        self.factorize(levels, 0, None, settings);
         self.x.copy_from_slice(&self.xs);
         // Slack-feasible start: every row violated at x joins the active set at its violated bound.
         let mut dirty = p;
+        // The one row added since the last factorisation, when nothing else changed.
+        let mut appended: Option<(usize, usize)> = None;
         for (k, level) in levels.iter().enumerate() {
             for i in 0..level.rows() {
                 let g = self.base[k] + i;
@@ -444,7 +446,7 @@ impl Workspace {
                 if iterations >= settings.max_iterations {
                     return (Status::IterationLimit, iterations);
                 }
-                self.factorize(levels, dirty, settings);
+                self.factorize(levels, dirty, appended.take(), settings);
                 iterations += 1;
             }
             // Primal step x → x*, stopped by the first inactive row it would violate.
@@ -488,6 +490,7 @@ impl Workspace {
                 }
                 self.state[g] = st;
                 dirty = k;
+                appended = Some((k, g - self.base[k]));
                 continue;
             }
             self.x.copy_from_slice(&self.xs);
@@ -514,7 +517,13 @@ impl Workspace {
     /// `Z_{k−1}`: `F = A_k Z_{k−1}`, a row-pivoted LQ `F H_k` (reflectors from the right) reveals
     /// the rank, `W_k` (left QR) separates the dependent rows, one triangular solve gives `y_k`,
     /// then `x_k = x_{k−1} + Z_{k−1} H_k [y_k; 0]` and `Z_k = (Z_{k−1} H_k)[:, r_k..]`.
-    fn factorize(&mut self, levels: &[Level], from: usize, settings: &Settings) {
+    fn factorize(
+        &mut self,
+        levels: &[Level],
+        from: usize,
+        appended: Option<(usize, usize)>,
+        settings: &Settings,
+    ) {
         let n = self.n;
         let p = levels.len();
         let Workspace {
@@ -549,54 +558,81 @@ impl Workspace {
             // stay, so it is cached and only the inequality rows are redone.
             let mut m;
             let mut r;
-            if f.eq_valid {
-                m = f.eq_m;
-                r = f.eq_r;
-                f.t[..m * n].copy_from_slice(&f.eq_t[..m * n]);
-                f.tgt[..m].copy_from_slice(&f.eq_tgt[..m]);
-                f.act[..m].copy_from_slice(&f.eq_act[..m]);
-                f.rem[..m].copy_from_slice(&f.eq_rem[..m]);
-                f.remref[..m].copy_from_slice(&f.eq_remref[..m]);
-                f.thr[..m].copy_from_slice(&f.eq_thr[..m]);
-                f.hv[..r * n].copy_from_slice(&f.eq_hv[..r * n]);
-                f.hbeta[..r].copy_from_slice(&f.eq_hbeta[..r]);
+            let append = match appended {
+                Some((ka, i)) if ka == k && k == from && f.eq_valid && !f.left_qr => Some(i),
+                _ => None,
+            };
+            if let Some(i) = append {
+                // One more row in an otherwise unchanged level: project it through the level's
+                // reflectors and continue the LQ (Escande et al., Sec. 5: HCOD update).
+                m = f.m;
+                r = f.rank;
+                let st = state[base[k] + i];
+                gather_row(f, level, i, st, m, n, rtol2);
+                let row = &mut f.t[m * n..m * n + nf];
+                for j in 0..r {
+                    apply_householder(&f.hv[j * n + j..j * n + nf], f.hbeta[j], &mut row[j..]);
+                }
+                let tail = &row[r..];
+                f.rem[m] = dot(tail, tail);
+                f.remref[m] = f.rem[m];
+                m += 1;
+                f.m = m;
+                r = pivoted_lq(f, n, r, m);
             } else {
-                m = 0;
+                if f.eq_valid {
+                    m = f.eq_m;
+                    r = f.eq_r;
+                    f.t[..m * n].copy_from_slice(&f.eq_t[..m * n]);
+                    f.tgt[..m].copy_from_slice(&f.eq_tgt[..m]);
+                    f.act[..m].copy_from_slice(&f.eq_act[..m]);
+                    f.rem[..m].copy_from_slice(&f.eq_rem[..m]);
+                    f.remref[..m].copy_from_slice(&f.eq_remref[..m]);
+                    f.thr[..m].copy_from_slice(&f.eq_thr[..m]);
+                    f.hv[..r * n].copy_from_slice(&f.eq_hv[..r * n]);
+                    f.hbeta[..r].copy_from_slice(&f.eq_hbeta[..r]);
+                } else {
+                    m = 0;
+                    for i in 0..level.rows() {
+                        if state[base[k] + i] == RowState::Equal {
+                            gather_row(f, level, i, RowState::Equal, m, n, rtol2);
+                            m += 1;
+                        }
+                    }
+                    r = pivoted_lq(f, n, 0, m);
+                    f.eq_m = m;
+                    f.eq_r = r;
+                    f.eq_t[..m * n].copy_from_slice(&f.t[..m * n]);
+                    f.eq_tgt[..m].copy_from_slice(&f.tgt[..m]);
+                    f.eq_act[..m].copy_from_slice(&f.act[..m]);
+                    f.eq_rem[..m].copy_from_slice(&f.rem[..m]);
+                    f.eq_remref[..m].copy_from_slice(&f.remref[..m]);
+                    f.eq_thr[..m].copy_from_slice(&f.thr[..m]);
+                    f.eq_hv[..r * n].copy_from_slice(&f.hv[..r * n]);
+                    f.eq_hbeta[..r].copy_from_slice(&f.hbeta[..r]);
+                    f.eq_valid = true;
+                }
                 for i in 0..level.rows() {
-                    if state[base[k] + i] == RowState::Equal {
-                        gather_row(f, level, i, RowState::Equal, m, n, rtol2);
+                    let st = state[base[k] + i];
+                    if matches!(st, RowState::Upper | RowState::Lower) {
+                        gather_row(f, level, i, st, m, n, rtol2);
+                        let row = &mut f.t[m * n..m * n + nf];
+                        for j in 0..r {
+                            apply_householder(
+                                &f.hv[j * n + j..j * n + nf],
+                                f.hbeta[j],
+                                &mut row[j..],
+                            );
+                        }
+                        let tail = &row[r..];
+                        f.rem[m] = dot(tail, tail);
+                        f.remref[m] = f.rem[m];
                         m += 1;
                     }
                 }
-                r = pivoted_lq(f, n, 0, m);
-                f.eq_m = m;
-                f.eq_r = r;
-                f.eq_t[..m * n].copy_from_slice(&f.t[..m * n]);
-                f.eq_tgt[..m].copy_from_slice(&f.tgt[..m]);
-                f.eq_act[..m].copy_from_slice(&f.act[..m]);
-                f.eq_rem[..m].copy_from_slice(&f.rem[..m]);
-                f.eq_remref[..m].copy_from_slice(&f.remref[..m]);
-                f.eq_thr[..m].copy_from_slice(&f.thr[..m]);
-                f.eq_hv[..r * n].copy_from_slice(&f.hv[..r * n]);
-                f.eq_hbeta[..r].copy_from_slice(&f.hbeta[..r]);
-                f.eq_valid = true;
+                f.m = m;
+                r = pivoted_lq(f, n, r, m);
             }
-            for i in 0..level.rows() {
-                let st = state[base[k] + i];
-                if matches!(st, RowState::Upper | RowState::Lower) {
-                    gather_row(f, level, i, st, m, n, rtol2);
-                    let row = &mut f.t[m * n..m * n + nf];
-                    for j in 0..r {
-                        apply_householder(&f.hv[j * n + j..j * n + nf], f.hbeta[j], &mut row[j..]);
-                    }
-                    let tail = &row[r..];
-                    f.rem[m] = dot(tail, tail);
-                    f.remref[m] = f.rem[m];
-                    m += 1;
-                }
-            }
-            f.m = m;
-            r = pivoted_lq(f, n, r, m);
             f.rank = r;
             for s in r..m {
                 f.t[s * n + r..s * n + nf].fill(0.0);
@@ -905,7 +941,15 @@ fn judge(
 /// Appends active row `i` of `level` as row `m` of the factor: `F = a Z_{k−1}`, target
 /// `b − a·x_{k−1}`, rank threshold, remaining norm.
 #[allow(clippy::too_many_arguments)]
-fn gather_row(f: &mut Factor, level: &Level, i: usize, st: RowState, m: usize, n: usize, rtol2: f64) {
+fn gather_row(
+    f: &mut Factor,
+    level: &Level,
+    i: usize,
+    st: RowState,
+    m: usize,
+    n: usize,
+    rtol2: f64,
+) {
     let nf = f.free;
     f.act[m] = i;
     let row = &mut f.t[m * n..(m + 1) * n];
