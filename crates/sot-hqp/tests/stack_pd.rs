@@ -163,3 +163,48 @@ fn interpolation_reaches_the_end_pose_at_the_end_time() {
     assert!(dr < 5e-3, "end orientation off by {dr}");
     assert!(dv < 1e-2, "end velocity off by {dv}");
 }
+
+#[test]
+fn joint_position_and_velocity_limits_hold_in_closed_loop() {
+    for f in [Formulation::Condensed, Formulation::Full] {
+        let model = hrp2(RootJoint::Fixed);
+        let mut q = half_sitting(&model);
+        let mut v = vec![0.0; model.nv];
+        let mut data = Data::new(&model);
+        let elbow = model.joint_id("RARM_JOINT3").unwrap();
+        let (iq, iv) = (model.idx_q(elbow), model.idx_v(elbow));
+        let upper = model.upper_position_limit()[iq];
+        let vmax = model.velocity_limit()[iv];
+        // The posture drives the elbow 0.8 rad beyond its upper limit, fast.
+        let mut q_ref = q.clone();
+        q_ref[iq] = upper + 0.8;
+        let posture = PostureTask::all_joints(&model, &q_ref, 400.0, 10.0).unwrap();
+        let mut sot = StackOfTasks::new(
+            model.clone(),
+            Capacity::default(),
+            StackSettings::default().formulation(f),
+        )
+        .unwrap();
+        let limits = sot_hqp::stack::JointLimitsTask::new(0.01, true, true).unwrap();
+        sot.add_task("limits", 0, limits).unwrap();
+        sot.add_task("posture", 1, posture).unwrap();
+        let mut peak_v: f64 = 0.0;
+        for i in 0..800 {
+            step(&mut sot, &mut data, i as f64 * DT, &mut q, &mut v);
+            assert!(
+                q[iq] <= upper + 1e-6,
+                "{f:?} step {i}: q = {} > {upper}",
+                q[iq]
+            );
+            assert!(
+                v[iv].abs() <= vmax + 1e-6,
+                "{f:?}: |v| = {} > {vmax}",
+                v[iv]
+            );
+            peak_v = peak_v.max(v[iv].abs());
+        }
+        // It did move up to the limit (the test binds).
+        assert!(q[iq] > upper - 0.02, "{f:?}: elbow stopped at {}", q[iq]);
+        assert!(peak_v > 0.1);
+    }
+}

@@ -14,9 +14,12 @@ struct Limited {
     vmax: f64,
 }
 
-/// Joint position and velocity limits as bounds on q̈ over a horizon `h` (at least the control
-/// period): `q + h q̇ + h²/2 q̈ ∈ [q_min, q_max]` and `q̇ + h q̈ ∈ [−v_max, v_max]`, one row per
-/// bounded joint (the intersection; where it is empty, the position bound alone).
+/// Joint position and velocity limits as bounds on q̈ with a time constant `h` (several control
+/// periods): `q + 2h q̇ + h² q̈ ∈ [q_min, q_max]` — at a saturated bound the distance to the limit
+/// obeys the critically damped `ë + (2/h) ė + e/h² = 0`, so the joint reaches its limit without
+/// overshoot (the constant-acceleration prediction `q + h q̇ + h²/2 q̈` is under-damped, ζ = 0.71,
+/// and overshoots) — and `q̇ + h q̈ ∈ [−v_max, v_max]`, one row per bounded joint (the
+/// intersection; where it is empty, the position bound alone).
 #[derive(Debug, Clone)]
 pub struct JointLimitsTask {
     horizon: f64,
@@ -26,7 +29,8 @@ pub struct JointLimitsTask {
 }
 
 impl JointLimitsTask {
-    /// Limits over the horizon `h > 0` (seconds); `position`, `velocity` select which apply.
+    /// Limits with the time constant `h > 0` (seconds, e.g. 10 control periods); `position`,
+    /// `velocity` select which apply.
     pub fn new(horizon: f64, position: bool, velocity: bool) -> Result<Self, StackError> {
         if !(horizon.is_finite() && horizon > 0.0) {
             return Err(StackError::InvalidParameter {
@@ -77,8 +81,8 @@ impl Task for JointLimitsTask {
             let (q, v) = (ctx.q[l.iq], ctx.v[l.iv]);
             let (mut lo, mut up) = (f64::NEG_INFINITY, f64::INFINITY);
             if self.position {
-                lo = 2.0 * (l.lower - q - h * v) / (h * h);
-                up = 2.0 * (l.upper - q - h * v) / (h * h);
+                lo = (l.lower - q - 2.0 * h * v) / (h * h);
+                up = (l.upper - q - 2.0 * h * v) / (h * h);
             }
             let (plo, pup) = (lo, up);
             if self.velocity && l.vmax.is_finite() {
