@@ -44,6 +44,8 @@ pub struct BilateralFilter {
 const RANGE_LUT: usize = 256;
 /// The range kernel is tabulated over `|ΔD| / σr` in `[0, RANGE_CUT)`; beyond it the weight is 0.
 const RANGE_CUT: f32 = 3.0;
+/// Stand-in depth of invalid neighbours: far outside the range kernel, finite so `0 * FAR = 0`.
+const FAR: f32 = 1.0e18;
 
 impl BilateralFilter {
     /// `sigma_space` in pixels, `sigma_range` in metres; the window radius is `ceil(2 σs)`.
@@ -60,10 +62,11 @@ impl BilateralFilter {
                     (-(x * x + y * y) / (2.0 * sigma_space * sigma_space)).exp() as f32;
             }
         }
-        let range_lut = (0..RANGE_LUT)
+        // one extra entry, 0, for differences beyond the cut
+        let range_lut = (0..=RANGE_LUT)
             .map(|i| {
                 let t = (i as f32 + 0.5) / RANGE_LUT as f32 * RANGE_CUT;
-                (-0.5 * t * t).exp()
+                if i == RANGE_LUT { 0.0 } else { (-0.5 * t * t).exp() }
             })
             .collect();
         Ok(Self {
@@ -128,17 +131,14 @@ impl BilateralFilter {
                     for vv in v0..=v1 {
                         let srow = &src[vv * w..vv * w + w];
                         let krow = &self.spatial[(vv + r - v) * n..(vv + r - v + 1) * n];
-                        for uu in u0..=u1 {
-                            let z = srow[uu];
-                            if !(z > 0.0) {
-                                continue;
-                            }
-                            let idx = ((z - z0).abs() * inv) as usize;
-                            if idx < RANGE_LUT {
-                                let wgt = krow[uu + r - u] * self.range_lut[idx];
-                                num += wgt * z;
-                                den += wgt;
-                            }
+                        let krow = &krow[u0 + r - u..=u1 + r - u];
+                        for (&z, &ks) in srow[u0..=u1].iter().zip(krow) {
+                            // branch-free: invalid neighbours get an out-of-table difference
+                            let zq = if z > 0.0 && z < FAR { z } else { FAR };
+                            let idx = (((zq - z0).abs() * inv) as usize).min(RANGE_LUT);
+                            let wgt = ks * self.range_lut[idx];
+                            num += wgt * zq;
+                            den += wgt;
                         }
                     }
                     *out = num / den;
