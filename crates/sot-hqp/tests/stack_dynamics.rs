@@ -414,3 +414,29 @@ fn contact_map_rank_is_revealed() {
     sot.add_contact("l_sole_c1", c).unwrap();
     assert_eq!(sot.compute(0.0, &q, &v).unwrap().contact_rank, Some(5));
 }
+
+#[test]
+fn flight_phase_without_contacts_agrees_and_falls_freely() {
+    let model = hrp2(RootJoint::FreeFlyer);
+    let q = half_sitting(&model);
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let (_, v) = perturbed(&model, &q, 0.0, 0.2, &mut rng);
+    let mut outs = Vec::new();
+    for f in [Formulation::Full, Formulation::Condensed] {
+        let mut sot = walking_stack(&q, settings(f), &[], None, Vector3::zeros());
+        let out = sot.compute(0.0, &q, &v).unwrap().clone();
+        assert_eq!(out.status, Status::Optimal);
+        assert!(dynamics_residual(&sot, &q, &v) < 1e-8);
+        // No external force: the CoM falls with gravity whatever the torques.
+        let mut data = Data::new(&model);
+        algorithm::compute_all_terms(&model, &mut data, &q, &v).unwrap();
+        let acc = data.jcom.clone() * nalgebra::DVector::from_column_slice(&out.ddq) + data.acom;
+        assert!(
+            (acc - Vector3::new(0.0, 0.0, -9.81)).amax() < 1e-8,
+            "{f:?}: {acc:?}"
+        );
+        outs.push(out);
+    }
+    assert!(max_diff(&outs[0].tau, &outs[1].tau) < 1e-6);
+    assert!(max_diff(&outs[0].ddq, &outs[1].ddq) < 1e-6);
+}
