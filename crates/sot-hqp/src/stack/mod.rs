@@ -16,7 +16,7 @@
 //!
 //! ```
 //! use nalgebra::Vector3;
-//! use sot_dynamics::{configuration, Model, RootJoint};
+//! use sot_dynamics::{algorithm, configuration, Data, Model, RootJoint};
 //! use sot_hqp::stack::{
 //!     Capacity, ComTask, Formulation, PointContact, PostureTask, StackOfTasks, StackSettings,
 //! };
@@ -24,7 +24,11 @@
 //! let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/hrp2/hrp2.urdf");
 //! let model = Model::from_urdf_file(path, RootJoint::FreeFlyer)?;
 //! let mut q = configuration::neutral(&model);
-//! q[2] = 0.6487; // soles on the ground at z = 0 (approximately)
+//! // Put the soles on the ground z = 0.
+//! let mut data = Data::new(&model);
+//! algorithm::forward_kinematics_placements(&model, &mut data, &q)?;
+//! let sole = model.frame_id("r_sole").unwrap();
+//! q[2] -= algorithm::frame_placement(&model, &data, sole)?.translation.z;
 //! let v = vec![0.0; model.nv];
 //! let posture = PostureTask::all_joints(&model, &q, 10.0, 2.0 * 10f64.sqrt())?;
 //! let mut sot = StackOfTasks::new(model, Capacity::default(), StackSettings::default())?;
