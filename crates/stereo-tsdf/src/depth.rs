@@ -66,7 +66,11 @@ impl BilateralFilter {
         let range_lut = (0..=RANGE_LUT)
             .map(|i| {
                 let t = (i as f32 + 0.5) / RANGE_LUT as f32 * RANGE_CUT;
-                if i == RANGE_LUT { 0.0 } else { (-0.5 * t * t).exp() }
+                if i == RANGE_LUT {
+                    0.0
+                } else {
+                    (-0.5 * t * t).exp()
+                }
             })
             .collect();
         Ok(Self {
