@@ -7,6 +7,8 @@ use std::process::{Command, ExitCode};
 
 use clap::{Parser, Subcommand};
 
+mod sim;
+
 #[derive(Parser)]
 #[command(
     name = "cargo xtask",
@@ -29,6 +31,11 @@ enum Task {
         #[arg(long)]
         only: Option<String>,
     },
+    /// Walk the simulated HRP-2 over a terrain with the full closed loop (pattern generator,
+    /// stack of tasks, foot compliance, stereo reconstruction) and log it to MCAP.
+    ///
+    /// Exit status 0 for a completed walk, 1 for a fall or an error.
+    Sim(sim::SimArgs),
 }
 
 fn workspace_root() -> PathBuf {
@@ -78,6 +85,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Task::Fixtures { only } => fixtures(only.as_deref()),
+        Task::Sim(args) => sim::run(args, &workspace_root()),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

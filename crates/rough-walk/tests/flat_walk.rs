@@ -1,0 +1,62 @@
+//! The flat-ground walk of the issue: 2 m at 0.2 m/s on flat ground, blind (no vision), with
+//! the estimator and with the simulator's base state.
+
+use rough_walk::walk::{Goal, Walk, WalkOutcome, WalkReport, WalkSettings};
+use walk_sim::terrain::TerrainSpec;
+
+fn flat_walk(ground_truth: bool) -> WalkReport {
+    let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/hrp2/hrp2.urdf");
+    let mut s = WalkSettings::new(urdf, TerrainSpec::by_name("flat", 0).unwrap());
+    s.goal = Goal::Distance(2.0);
+    s.speed = 0.2;
+    s.vision = false;
+    s.controller.ground_truth_base = ground_truth;
+    Walk::new(s).unwrap().run(|_| {}).unwrap()
+}
+
+fn check(r: &WalkReport) {
+    assert_eq!(r.outcome, WalkOutcome::Completed, "{r:#?}");
+    assert!((r.distance - 2.0).abs() < 0.15, "walked {} m", r.distance);
+    assert!(
+        (r.mean_speed - 0.2).abs() < 0.02,
+        "mean speed {} m/s (command 0.2)",
+        r.mean_speed
+    );
+    assert!(
+        r.max_slip < 0.01,
+        "a supporting foot slipped {} m",
+        r.max_slip
+    );
+    // Every step landed on a support of three or more contacts.
+    assert!(r.steps.len() >= 10, "{} steps", r.steps.len());
+    assert!(
+        r.steps
+            .iter()
+            .all(|s| s.record.contacts >= 3 && !s.record.aborted)
+    );
+    // The CoM follows the pattern generator to the millimetre.
+    assert!(r.com_rms < 0.005, "CoM RMS {}", r.com_rms);
+    // The robot's weight is carried: the landing peak stays within the weight plus 50%.
+    let weight = 58.0 * 9.81;
+    assert!(
+        r.steps
+            .iter()
+            .all(|s| s.peak_impact > 0.8 * weight && s.peak_impact < 1.5 * weight)
+    );
+}
+
+#[test]
+fn flat_walk_with_ground_truth_base() {
+    let r = flat_walk(true);
+    check(&r);
+    // Measured one simulator step after the controller read the state.
+    assert!(r.estimator_drift < 1e-3, "drift {}", r.estimator_drift);
+}
+
+#[test]
+fn flat_walk_with_estimator() {
+    let r = flat_walk(false);
+    check(&r);
+    // The estimator's world frame stays within 2 cm of the simulator's over the walk.
+    assert!(r.estimator_drift < 0.02, "drift {}", r.estimator_drift);
+}

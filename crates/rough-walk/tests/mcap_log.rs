@@ -1,0 +1,136 @@
+//! The MCAP log: readable with the `mcap` crate, every channel with its expected message count,
+//! messages that decode, and identical bytes for two deterministic runs.
+
+use std::collections::BTreeMap;
+
+use foxglove::Decode;
+use foxglove::schemas::{FrameTransforms, Log, SceneUpdate};
+use rough_walk::walk::{Goal, Walk, WalkOutcome, WalkReport, WalkSettings};
+use walk_sim::terrain::TerrainSpec;
+
+fn short_walk(path: &std::path::Path, deterministic: bool) -> WalkReport {
+    let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/hrp2/hrp2.urdf");
+    let mut s = WalkSettings::new(urdf, TerrainSpec::by_name("flat", 3).unwrap());
+    s.goal = Goal::Duration(0.8);
+    s.stand_before = 0.3;
+    s.stand_after = 0.3;
+    s.vision = false;
+    s.deterministic = deterministic;
+    s.log = Some(path.to_path_buf());
+    Walk::new(s).unwrap().run(|_| {}).unwrap()
+}
+
+fn tmp(name: &str) -> std::path::PathBuf {
+    std::env::temp_dir().join(format!("rough-walk-test-{}-{name}", std::process::id()))
+}
+
+#[test]
+fn log_has_every_channel_with_expected_counts_and_decodes() {
+    let path = tmp("log.mcap");
+    let report = short_walk(&path, false);
+    assert_eq!(report.outcome, WalkOutcome::Completed);
+    let bytes = std::fs::read(&path).unwrap();
+    let ticks = (report.sim_time / 1e-3).round() as usize;
+    let every = |n: usize| ticks.div_ceil(n);
+    let mut counts: BTreeMap<String, usize> = BTreeMap::new();
+    let mut last_time = 0;
+    let mut tf_frames = 0;
+    let mut events = Vec::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        *counts.entry(m.channel.topic.clone()).or_default() += 1;
+        assert!(
+            m.log_time <= (report.sim_time * 1e9).round() as u64 + 1,
+            "log time beyond the simulated time"
+        );
+        last_time = last_time.max(m.log_time);
+        match m.channel.topic.as_str() {
+            "/tf" => {
+                tf_frames = FrameTransforms::decode(&m.data[..])
+                    .unwrap()
+                    .transforms
+                    .len()
+            }
+            "/events" => events.push(Log::decode(&m.data[..]).unwrap().message),
+            "/terrain" => {
+                let s = SceneUpdate::decode(&m.data[..]).unwrap();
+                let tri = &s.entities[0].triangles[0];
+                assert_eq!(tri.indices.len() % 3, 0);
+                assert!(tri.indices.len() > 1000 && tri.points.len() == tri.colors.len());
+            }
+            "/robot" => assert!(SceneUpdate::decode(&m.data[..]).unwrap().entities.len() >= 20),
+            _ => {}
+        }
+    }
+    let expect = [
+        ("/tf", every(20)),
+        ("/contacts", every(20)),
+        ("/com", every(20)),
+        ("/zmp", every(20)),
+        ("/footsteps", every(100)),
+        ("/robot", every(1000)),
+        ("/terrain", 1),
+        ("/plot/com", every(10)),
+        ("/plot/forces", every(10)),
+        ("/plot/tasks", every(10)),
+        ("/plot/solver", every(10)),
+        ("/estimator", every(10)),
+        ("/timing", every(10)),
+    ];
+    for (topic, n) in expect {
+        assert_eq!(
+            counts.get(topic).copied().unwrap_or(0),
+            n,
+            "{topic}: {counts:?}"
+        );
+    }
+    // Vision is off: no camera or reconstruction messages.
+    assert!(!counts.contains_key("/camera/left") && !counts.contains_key("/reconstruction"));
+    assert!(tf_frames >= 30, "{tf_frames} transforms");
+    assert!(
+        events.iter().any(|e| e.starts_with("lift-off")),
+        "{events:?}"
+    );
+    assert!(
+        events.iter().any(|e| e.starts_with("touchdown")),
+        "{events:?}"
+    );
+    assert_eq!(events.last().map(String::as_str), Some("walk completed"));
+    // Attachments and metadata.
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let names: Vec<&str> = summary
+        .attachment_indexes
+        .iter()
+        .map(|a| a.name.as_str())
+        .collect();
+    assert_eq!(names, ["robot.urdf", "parameters.json"]);
+    assert_eq!(summary.metadata_indexes.len(), 1);
+    std::fs::remove_file(&path).ok();
+}
+
+#[test]
+fn deterministic_runs_give_identical_bytes() {
+    let (a, b) = (tmp("a.mcap"), tmp("b.mcap"));
+    let ra = short_walk(&a, true);
+    let rb = short_walk(&b, true);
+    let (ba, bb) = (std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+    assert_eq!(ra.steps.len(), rb.steps.len());
+    assert!(ba.len() > 100_000);
+    assert!(
+        ba == bb,
+        "deterministic logs differ ({} vs {} bytes)",
+        ba.len(),
+        bb.len()
+    );
+    // Without wall-clock figures there is no /timing channel.
+    let topics: Vec<String> = mcap::Summary::read(&ba)
+        .unwrap()
+        .unwrap()
+        .channels
+        .values()
+        .map(|c| c.topic.clone())
+        .collect();
+    assert!(!topics.iter().any(|t| t == "/timing"), "{topics:?}");
+    std::fs::remove_file(&a).ok();
+    std::fs::remove_file(&b).ok();
+}

@@ -1,0 +1,256 @@
+//! `cargo xtask sim`: one closed-loop walk with a progress bar and a summary table.
+
+use std::path::{Path, PathBuf};
+
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use rough_walk::walk::{Goal, StepReport, Walk, WalkOutcome, WalkReport, WalkSettings};
+use walk_sim::terrain::{TERRAIN_NAMES, TerrainSpec};
+
+/// Arguments of `cargo xtask sim`.
+#[derive(Args, Debug)]
+pub struct SimArgs {
+    /// Terrain: a generator name (flat, gravel, rough, obstacles, slope, stairs) or a TOML spec file.
+    #[arg(long, default_value = "gravel")]
+    terrain: String,
+    /// Seed of the terrain (for generator names) and of the sensor noise.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Distance to walk (m).
+    #[arg(long, conflicts_with = "duration")]
+    distance: Option<f64>,
+    /// Time to walk (s).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Walking speed (m/s).
+    #[arg(long, default_value_t = 0.2)]
+    speed: f64,
+    /// Walking direction relative to the robot's forward axis (degrees, positive left).
+    #[arg(long, default_value_t = 0.0)]
+    direction: f64,
+    /// Robot URDF (free-flyer, with sole, IMU and camera frames).
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// MCAP log to write (default target/walks/<terrain>-seed<N>.mcap).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Blind mode: land towards flat ground (no stereo reconstruction).
+    #[arg(long)]
+    no_vision: bool,
+    /// Follow the pattern generator in open loop (no foot compliance).
+    #[arg(long)]
+    no_compliance: bool,
+    /// Leave wall-clock figures out of the log (same seed and flags give the same bytes).
+    #[arg(long)]
+    deterministic: bool,
+    /// Give the controller the simulator's base state instead of the estimator's.
+    #[arg(long)]
+    ground_truth_base: bool,
+    /// Control rate of the stack of tasks (Hz): 1000 (default) or 200 like the paper.
+    #[arg(long, default_value_t = 1000.0)]
+    control_rate: f64,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+fn terrain_spec(name: &str, seed: u64, root: &Path) -> Result<TerrainSpec, String> {
+    if TERRAIN_NAMES.contains(&name) {
+        return TerrainSpec::by_name(name, seed).map_err(|e| e.to_string());
+    }
+    let path = if Path::new(name).exists() {
+        PathBuf::from(name)
+    } else {
+        root.join(name)
+    };
+    TerrainSpec::load(&path).map(|l| l.spec).map_err(|e| {
+        format!(
+            "terrain `{name}`: {e} (names: {})",
+            TERRAIN_NAMES.join(", ")
+        )
+    })
+}
+
+/// Runs the walk; `Err` carries the message for a non-zero exit.
+pub fn run(a: SimArgs, root: &Path) -> Result<(), String> {
+    let spec = terrain_spec(&a.terrain, a.seed, root)?;
+    let urdf = a
+        .model
+        .clone()
+        .unwrap_or_else(|| root.join("models/hrp2/hrp2.urdf"));
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| root.join(format!("target/walks/{}-seed{}.mcap", spec.name(), a.seed)));
+    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    }
+    let mut s = WalkSettings::new(urdf, spec);
+    s.goal = match (a.distance, a.duration) {
+        (_, Some(d)) => Goal::Duration(d),
+        (Some(m), None) => Goal::Distance(m),
+        (None, None) => Goal::Distance(3.0),
+    };
+    s.speed = a.speed;
+    s.direction_deg = a.direction;
+    s.vision = !a.no_vision;
+    s.controller.compliance = !a.no_compliance;
+    s.controller.ground_truth_base = a.ground_truth_base;
+    if !(a.control_rate.is_finite() && a.control_rate >= 100.0 && a.control_rate <= 1000.0) {
+        return Err(format!(
+            "control rate {} Hz (need 100 to 1000)",
+            a.control_rate
+        ));
+    }
+    s.controller.control_period = 1.0 / a.control_rate;
+    s.seed = a.seed;
+    s.deterministic = a.deterministic;
+    s.log = Some(out);
+    let expected = match s.goal {
+        Goal::Distance(m) => m / s.speed.max(1e-3),
+        Goal::Duration(d) => d,
+    } + s.stand_before
+        + s.stand_after
+        + 2.0;
+    let walk = Walk::new(s).map_err(|e| e.to_string())?;
+    let bar = if a.quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new((expected * 10.0) as u64)
+    };
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40.cyan/blue} sim {msg} [{elapsed_precise}]")
+            .map_err(|e| e.to_string())?,
+    );
+    let report = walk
+        .run(|p| {
+            bar.set_position((p.sim_time * 10.0) as u64);
+            bar.set_message(format!(
+                "{:6.2} s  {:5.2} m  {:3} steps  {:4.2}× real time",
+                p.sim_time, p.distance, p.steps, p.real_time_factor
+            ));
+        })
+        .map_err(|e| e.to_string())?;
+    bar.finish();
+    print_summary(&report);
+    match report.outcome {
+        WalkOutcome::Completed => Ok(()),
+        WalkOutcome::Fell { time, reason } => {
+            Err(format!("the robot fell at {time:.3} s: {reason}"))
+        }
+    }
+}
+
+fn ms(d: std::time::Duration) -> String {
+    format!("{:.3} ms", d.as_secs_f64() * 1e3)
+}
+
+fn print_summary(r: &WalkReport) {
+    let outcome = match &r.outcome {
+        WalkOutcome::Completed => "no (walk completed)".to_string(),
+        WalkOutcome::Fell { time, reason } => format!("YES at {time:.3} s: {reason}"),
+    };
+    let cases = |n: usize| r.steps.iter().filter(|s| s.case_contacts() == n).count();
+    let rows: Vec<(&str, String)> = vec![
+        ("distance walked", format!("{:.3} m", r.distance)),
+        ("mean speed", format!("{:.3} m/s", r.mean_speed)),
+        ("steps", format!("{}", r.steps.len())),
+        ("fell", outcome),
+        (
+            "touchdown cases 1 / 2 / ≥3 contacts",
+            format!(
+                "{} / {} / {} (open loop: {})",
+                cases(1),
+                cases(2),
+                cases(3),
+                cases(0)
+            ),
+        ),
+        ("peak impact force (max, mean over steps)", {
+            let peaks: Vec<f64> = r.steps.iter().map(|s: &StepReport| s.peak_impact).collect();
+            let max = peaks.iter().cloned().fold(0.0, f64::max);
+            let mean = if peaks.is_empty() {
+                0.0
+            } else {
+                peaks.iter().sum::<f64>() / peaks.len() as f64
+            };
+            format!("{max:.0} N, {mean:.0} N")
+        }),
+        ("CoM tracking RMS (x-y)", format!("{:.4} m", r.com_rms)),
+        (
+            "min planned-ZMP margin in contact hull",
+            format!("{:.4} m", r.min_zmp_margin),
+        ),
+        (
+            "CoP ≥ 5 mm inside hull",
+            format!("{:.2} % of ticks", 100.0 * r.cop_inside_fraction),
+        ),
+        ("max foot slip", format!("{:.4} m", r.max_slip)),
+        (
+            "estimator drift (max base error)",
+            format!("{:.4} m", r.estimator_drift),
+        ),
+        (
+            "controller time per cycle (median / p99 / max)",
+            format!(
+                "{} / {} / {}",
+                ms(r.controller.median),
+                ms(r.controller.p99),
+                ms(r.controller.max)
+            ),
+        ),
+        (
+            "real-time factor",
+            format!(
+                "{:.2}× ({:.1} s simulated in {:.1} s)",
+                r.real_time_factor, r.sim_time, r.wall_time
+            ),
+        ),
+        (
+            "time in simulator / stack (HQP) / MPC / compliance / vision / log",
+            format!(
+                "{:.1} / {:.1} ({:.1}) / {:.1} / {:.1} / {:.1} / {:.1} s",
+                r.stages.simulator.as_secs_f64(),
+                r.stages.stack.as_secs_f64(),
+                r.stages.hqp.as_secs_f64(),
+                r.stages.pattern_generator.as_secs_f64(),
+                r.stages.compliance.as_secs_f64(),
+                r.stages.vision.as_secs_f64(),
+                r.stages.logging.as_secs_f64()
+            ),
+        ),
+        (
+            "MCAP log",
+            r.log
+                .as_ref()
+                .map(|p| p.display().to_string())
+                .unwrap_or_else(|| "-".into()),
+        ),
+    ];
+    let w = rows
+        .iter()
+        .map(|(k, _)| k.chars().count())
+        .max()
+        .unwrap_or(0);
+    println!();
+    for (k, v) in rows {
+        println!("  {k:<w$}  {v}");
+    }
+    if !r.steps.is_empty() {
+        println!();
+        println!("  step  foot   lift-off  touchdown  contacts  case  peak force");
+        for (i, s) in r.steps.iter().enumerate() {
+            println!(
+                "  {:>4}  {:<5}  {:>7.3}s  {:>8.3}s  {:>8}  {:>4}  {:>8.0} N",
+                i + 1,
+                format!("{:?}", s.record.side),
+                s.record.lift_off,
+                s.record.touchdown,
+                s.record.contacts,
+                s.case_contacts(),
+                s.peak_impact
+            );
+        }
+    }
+}
