@@ -657,9 +657,11 @@ fn sad(a: &[u8], b: &[u8]) -> u32 {
     }
 }
 
+/// Texture of a descriptor: its SAD to the flat (all 128) descriptor.
 #[inline(always)]
 fn texture(a: &[u8]) -> u32 {
-    a.iter().map(|&x| (x as i32 - 128).unsigned_abs()).sum()
+    const FLAT: [u8; DESC] = [128; DESC];
+    sad(a, &FLAT)
 }
 
 #[inline(always)]
