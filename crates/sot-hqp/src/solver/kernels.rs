@@ -70,11 +70,20 @@ mod avx2_fma {
                 acc[j] = x[j].mul_add(y[j], acc[j]);
             }
         }
+        // Remainder: four independent chains, then at most three serial terms.
+        let mut acc4 = [0.0f64; 4];
+        let (qa, qb) = (ra.chunks_exact(4), rb.chunks_exact(4));
+        let (ta, tb) = (qa.remainder(), qb.remainder());
+        for (x, y) in qa.zip(qb) {
+            for j in 0..4 {
+                acc4[j] = x[j].mul_add(y[j], acc4[j]);
+            }
+        }
         let mut s = 0.0;
         for j in 0..4 {
-            s += (acc[j] + acc[j + 4]) + (acc[j + 8] + acc[j + 12]);
+            s += ((acc[j] + acc[j + 4]) + (acc[j + 8] + acc[j + 12])) + acc4[j];
         }
-        for (x, y) in ra.iter().zip(rb) {
+        for (x, y) in ta.iter().zip(tb) {
             s = x.mul_add(*y, s);
         }
         s
@@ -88,6 +97,7 @@ mod avx2_fma {
             *yi = alpha.mul_add(*xi, *yi);
         }
     }
+
 }
 
 /// Turns `x` into a Householder vector `v` (`v[0] = 1`) with `(I − β v vᵀ) x_old = α e₁`;
