@@ -13,8 +13,12 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let name = args.get(1).cloned().unwrap_or_else(|| "flat".into());
     let d = PgsSettings::default();
-    let tol: f64 = args.get(2).map_or(d.tolerance, |s| s.parse().unwrap_or(d.tolerance));
-    let sweeps: usize = args.get(3).map_or(d.max_iterations, |s| s.parse().unwrap_or(d.max_iterations));
+    let tol: f64 = args
+        .get(2)
+        .map_or(d.tolerance, |s| s.parse().unwrap_or(d.tolerance));
+    let sweeps: usize = args
+        .get(3)
+        .map_or(d.max_iterations, |s| s.parse().unwrap_or(d.max_iterations));
     let urdf = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/hrp2/hrp2.urdf");
     let terrain = match Terrain::by_name(&name, 3) {
         Ok(t) => t,
@@ -23,7 +27,8 @@ fn main() {
             std::process::exit(1);
         }
     };
-    let settings = SimSettings::default().pgs(PgsSettings::default().tolerance(tol).max_iterations(sweeps));
+    let settings =
+        SimSettings::default().pgs(PgsSettings::default().tolerance(tol).max_iterations(sweeps));
     let (mut sim, pd) = match standing_hrp2(urdf, terrain, settings) {
         Ok(x) => x,
         Err(e) => {
@@ -41,14 +46,20 @@ fn main() {
                 eprintln!("{e}");
                 std::process::exit(1);
             }
-            if let SolveStatus::Converged { iterations } | SolveStatus::MaxIterations { iterations, .. } = sim.solver_status() {
+            if let SolveStatus::Converged { iterations }
+            | SolveStatus::MaxIterations { iterations, .. } = sim.solver_status()
+            {
                 sweeps += iterations as u64;
             }
         }
         (t.elapsed().as_secs_f64(), sweeps)
     };
     run(&mut sim, 500);
-    let feet0: Vec<_> = ["r_sole", "l_sole"].iter().filter_map(|f| sim.frame_placement(f).ok()).map(|p| p.translation.vector).collect();
+    let feet0: Vec<_> = ["r_sole", "l_sole"]
+        .iter()
+        .filter_map(|f| sim.frame_placement(f).ok())
+        .map(|p| p.translation.vector)
+        .collect();
     let n = 5000;
     let mut best = f64::INFINITY;
     let mut total_sweeps = 0;

@@ -26,7 +26,12 @@ fn main() {
         .and_then(|(sim, _)| {
             let t = Instant::now();
             let pair = sim.render_stereo(&StereoHead::default())?;
-            println!("rendered {}×{} pair in {:.1} ms", pair.intrinsics.width, pair.intrinsics.height, t.elapsed().as_secs_f64() * 1e3);
+            println!(
+                "rendered {}×{} pair in {:.1} ms",
+                pair.intrinsics.width,
+                pair.intrinsics.height,
+                t.elapsed().as_secs_f64() * 1e3
+            );
             Ok(pair)
         });
     match result {

@@ -82,29 +82,6 @@ impl Robot {
         (m.rotation, m.translation)
     }
 
-    /// Writes into `out` (3 rows starting at `row`) the world linear Jacobian of the material
-    /// point of `joint`'s body currently at world position `p`, rotated by `r_t` (3×3, rows =
-    /// contact-frame axes in world coordinates). Only supporting columns are written; the caller
-    /// zeroes the rest once.
-    pub fn point_jacobian_rows(
-        &self,
-        joint: usize,
-        p: &Vector3<f64>,
-        r_t: &Matrix3<f64>,
-        out: &mut DMatrix<f64>,
-        row: usize,
-    ) {
-        let j = &self.data.j;
-        for &c in &self.dofs_of_joint[joint] {
-            let lin = Vector3::new(j[(0, c)], j[(1, c)], j[(2, c)]);
-            let ang = Vector3::new(j[(3, c)], j[(4, c)], j[(5, c)]);
-            let col = r_t * (lin + ang.cross(p));
-            out[(row, c)] = col.x;
-            out[(row + 1, c)] = col.y;
-            out[(row + 2, c)] = col.z;
-        }
-    }
-
     /// Factorises M as Lᵀ L.
     pub fn factorize_undamped(&mut self) -> bool {
         self.l.copy_from(&self.data.mass_matrix);

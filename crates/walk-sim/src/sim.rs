@@ -212,8 +212,14 @@ pub struct Simulator {
     candidates: Vec<Candidate>,
     active: Vec<Active>,
     prev_active: Vec<(usize, Vector3<f64>, [f64; 3])>,
-    jac: DMatrix<f64>,
-    z: DMatrix<f64>,
+    bodies: Vec<usize>,
+    body_of: Vec<usize>,
+    arows: Vec<[[f64; 6]; 3]>,
+    z6: DMatrix<f64>,
+    gram: DMatrix<f64>,
+    twist: Vec<[f64; 6]>,
+    wrench: Vec<[f64; 6]>,
+    pblocks: Vec<[[f64; 6]; 3]>,
     w: DMatrix<f64>,
     c: DVector<f64>,
     lambda: DVector<f64>,
@@ -324,6 +330,7 @@ impl Simulator {
             })
             .collect();
         let seed = settings.noise.seed;
+        let nbodies = model.njoints();
         let robot = Robot::new(model);
         let mut sim = Self {
             robot,
@@ -341,8 +348,14 @@ impl Simulator {
             candidates: Vec::with_capacity(MAX_CONTACTS * 2),
             active: Vec::with_capacity(MAX_CONTACTS),
             prev_active: Vec::with_capacity(MAX_CONTACTS),
-            jac: DMatrix::zeros(3 * MAX_CONTACTS, nv),
-            z: DMatrix::zeros(nv, 3 * MAX_CONTACTS),
+            bodies: Vec::with_capacity(nbodies),
+            body_of: Vec::with_capacity(MAX_CONTACTS),
+            arows: vec![[[0.0; 6]; 3]; MAX_CONTACTS],
+            z6: DMatrix::zeros(nv, 6 * nbodies),
+            gram: DMatrix::zeros(6 * nbodies, 6 * nbodies),
+            twist: vec![[0.0; 6]; nbodies],
+            wrench: vec![[0.0; 6]; nbodies],
+            pblocks: vec![[[0.0; 6]; 3]; nbodies],
             w: DMatrix::zeros(3 * MAX_CONTACTS, 3 * MAX_CONTACTS),
             c: DVector::zeros(3 * MAX_CONTACTS),
             lambda: DVector::zeros(3 * MAX_CONTACTS),
@@ -638,64 +651,116 @@ impl Simulator {
             });
             self.mu.push(self.settings.friction);
         }
-        let m = 3 * nc;
+        // Per body (joint) in contact: its 6 × nv Jacobian at the joint origin, world-aligned
+        // (J6 = [linear; angular]); a contact point p of that body has the contact-frame rows
+        // A = [Rc, Rc·[p − o]×ᵀ] (3 × 6), i.e. row nᵀ ↦ (nᵀ, ((p − o) × n)ᵀ), so J = A J6.
+        self.bodies.clear();
+        self.body_of.clear();
         for i in 0..nc {
-            let a = self.active[i];
-            let rows = 3 * i;
-            for r in 0..3 {
-                self.jac.row_mut(rows + r).fill(0.0);
-            }
-            self.robot
-                .point_jacobian_rows(a.joint, &a.cand.point, &a.frame, &mut self.jac, rows);
-            // c = J v_free + stabilisation.
-            for r in 0..3 {
-                let mut s = 0.0;
-                for &k in &self.robot.dofs_of_joint[a.joint] {
-                    s += self.jac[(rows + r, k)] * self.v_next[k];
+            let joint = self.active[i].joint;
+            let bi = match self.bodies.iter().position(|&b| b == joint) {
+                Some(bi) => bi,
+                None => {
+                    self.bodies.push(joint);
+                    self.bodies.len() - 1
                 }
-                self.c[rows + r] = s;
+            };
+            self.body_of.push(bi);
+            let (_, origin) = self.robot.joint_rt(joint);
+            let a = &self.active[i];
+            let r = a.cand.point - origin;
+            let mut rows = [[0.0; 6]; 3];
+            for (row, axis) in rows.iter_mut().zip(a.frame.row_iter()) {
+                let n = axis.transpose();
+                let m = r.cross(&n);
+                *row = [n.x, n.y, n.z, m.x, m.y, m.z];
             }
-            let d = a.cand.dist;
-            self.c[rows] += if d >= 0.0 {
+            self.arows[i] = rows;
+        }
+        let nb = self.bodies.len();
+        // Z6 = L⁻ᵀ J6ᵀ per body (6 columns on the body's supporting dofs), and its free twist.
+        for (bi, &joint) in self.bodies.iter().enumerate() {
+            let (_, origin) = self.robot.joint_rt(joint);
+            let dofs = &self.robot.dofs_of_joint[joint];
+            let jw = &self.robot.data.j;
+            let mut twist = [0.0; 6];
+            for c in 0..6 {
+                self.z6.column_mut(6 * bi + c).fill(0.0);
+            }
+            for &k in dofs {
+                let lin = Vector3::new(jw[(0, k)], jw[(1, k)], jw[(2, k)]);
+                let ang = Vector3::new(jw[(3, k)], jw[(4, k)], jw[(5, k)]);
+                let v = lin + ang.cross(&origin);
+                let col = [v.x, v.y, v.z, ang.x, ang.y, ang.z];
+                for c in 0..6 {
+                    self.z6[(k, 6 * bi + c)] = col[c];
+                    twist[c] += col[c] * self.v_next[k];
+                }
+            }
+            self.twist[bi] = twist;
+            for c in 0..6 {
+                let mut zc = self.z6.column_mut(6 * bi + c);
+                self.robot.solve_lt_on(dofs, zc.as_mut_slice());
+            }
+        }
+        // Body Gram blocks G_ab = Z6_aᵀ Z6_b over common supporting dofs (a common prefix of the
+        // root-first dof lists): the operational-space inverse inertia between bodies.
+        for a in 0..nb {
+            for b in a..nb {
+                let (da, db) = (
+                    &self.robot.dofs_of_joint[self.bodies[a]],
+                    &self.robot.dofs_of_joint[self.bodies[b]],
+                );
+                let common = da.iter().zip(db.iter()).take_while(|(x, y)| x == y).count();
+                for r in 0..6 {
+                    for c in 0..6 {
+                        let mut s = 0.0;
+                        for &k in &da[..common] {
+                            s += self.z6[(k, 6 * a + r)] * self.z6[(k, 6 * b + c)];
+                        }
+                        self.gram[(6 * a + r, 6 * b + c)] = s;
+                        self.gram[(6 * b + c, 6 * a + r)] = s;
+                    }
+                }
+            }
+        }
+        // W_ij = A_i G_{b(i) b(j)} A_jᵀ, c_i = A_i twist_b(i) + stabilisation.
+        for i in 0..nc {
+            let (ai, bi) = (self.arows[i], self.body_of[i]);
+            // P_b = A_i G_{b(i) b} for every body b (3 × 6 each).
+            for b in 0..nb {
+                let mut pb = [[0.0; 6]; 3];
+                for (r, row) in ai.iter().enumerate() {
+                    for c in 0..6 {
+                        let mut s = 0.0;
+                        for (k, x) in row.iter().enumerate() {
+                            s += x * self.gram[(6 * bi + k, 6 * b + c)];
+                        }
+                        pb[r][c] = s;
+                    }
+                }
+                self.pblocks[b] = pb;
+            }
+            for j in i..nc {
+                let (aj, pb) = (&self.arows[j], &self.pblocks[self.body_of[j]]);
+                for r in 0..3 {
+                    for c in 0..3 {
+                        let s: f64 = (0..6).map(|k| pb[r][k] * aj[c][k]).sum();
+                        self.w[(3 * i + r, 3 * j + c)] = s;
+                        self.w[(3 * j + c, 3 * i + r)] = s;
+                    }
+                }
+            }
+            let tw = &self.twist[bi];
+            for r in 0..3 {
+                self.c[3 * i + r] = (0..6).map(|k| ai[r][k] * tw[k]).sum();
+            }
+            let d = self.active[i].cand.dist;
+            self.c[3 * i] += if d >= 0.0 {
                 d / dt
             } else {
                 self.settings.erp * d / dt
             };
-            for r in 0..3 {
-                let mut zc = self.z.column_mut(rows + r);
-                zc.fill(0.0);
-                for &k in &self.robot.dofs_of_joint[a.joint] {
-                    zc[k] = self.jac[(rows + r, k)];
-                }
-                // Lᵀ z = Jᵀ row: the solution stays on the body's supporting dofs.
-                self.robot
-                    .solve_lt_on(&self.robot.dofs_of_joint[a.joint], zc.as_mut_slice());
-            }
-        }
-        // W = Zᵀ Z over common supporting dofs (a common prefix of the root-first dof lists).
-        for i in 0..nc {
-            let ji = self.active[i].joint;
-            for j in i..nc {
-                let jj = self.active[j].joint;
-                let (di, dj) = (&self.robot.dofs_of_joint[ji], &self.robot.dofs_of_joint[jj]);
-                let common = di.iter().zip(dj.iter()).take_while(|(a, b)| a == b).count();
-                let common_dofs = &di[..common];
-                for a in 0..3 {
-                    for b in 0..3 {
-                        let (ra, cb) = (3 * i + a, 3 * j + b);
-                        if j == i && b < a {
-                            continue;
-                        }
-                        let mut s = 0.0;
-                        // Z columns are zero outside the supporting dofs, and L⁻ᵀ keeps that.
-                        for &k in common_dofs {
-                            s += self.z[(k, ra)] * self.z[(k, cb)];
-                        }
-                        self.w[(ra, cb)] = s;
-                        self.w[(cb, ra)] = s;
-                    }
-                }
-            }
         }
         // Warm start from the previous step's matching contacts.
         for i in 0..nc {
@@ -725,20 +790,29 @@ impl Simulator {
                 &self.settings.pgs,
             )
         };
-        let _ = m;
-        // v⁺ = v_free + L⁻¹ (Z λ).
+        // v⁺ = v_free + L⁻¹ Σ_b Z6_b w_b with the body impulses w_b = Σ_{i∈b} A_iᵀ λ_i.
         if nc > 0 {
-            self.scratch.fill(0.0);
+            for w in self.wrench.iter_mut().take(nb) {
+                *w = [0.0; 6];
+            }
             for i in 0..nc {
-                let dofs = &self.robot.dofs_of_joint[self.active[i].joint];
+                let (ai, w) = (&self.arows[i], &mut self.wrench[self.body_of[i]]);
                 for r in 0..3 {
-                    let col = 3 * i + r;
-                    let l = self.lambda[col];
-                    if l != 0.0 {
-                        for &k in dofs {
-                            self.scratch[k] += self.z[(k, col)] * l;
-                        }
+                    let l = self.lambda[3 * i + r];
+                    for k in 0..6 {
+                        w[k] += ai[r][k] * l;
                     }
+                }
+            }
+            self.scratch.fill(0.0);
+            for (bi, &joint) in self.bodies.iter().enumerate() {
+                let w = self.wrench[bi];
+                for &k in &self.robot.dofs_of_joint[joint] {
+                    let mut s = 0.0;
+                    for c in 0..6 {
+                        s += self.z6[(k, 6 * bi + c)] * w[c];
+                    }
+                    self.scratch[k] += s;
                 }
             }
             self.robot.solve_l(self.scratch.as_mut_slice());

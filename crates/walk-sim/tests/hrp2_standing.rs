@@ -126,7 +126,9 @@ fn hrp2_stands_10_s_on_gravel() {
 fn hrp2_stands_1_s_on_every_terrain() {
     for name in walk_sim::terrain::TERRAIN_NAMES {
         let (drift, base_z, ratio, contacts) = stand(name, 1.0);
-        println!("{name}: drift {drift:.2e} m, base z {base_z:.3}, force/weight {ratio:.3}, {contacts} contacts");
+        println!(
+            "{name}: drift {drift:.2e} m, base z {base_z:.3}, force/weight {ratio:.3}, {contacts} contacts"
+        );
         assert!(base_z > 0.5, "{name}: fell");
         assert!(contacts >= 4, "{name}: {contacts} contacts");
     }

@@ -247,16 +247,30 @@ fn solids_list_the_stones_and_steps_exactly() {
     let solids = stairs.solids();
     assert_eq!(solids.len(), 4);
     for (k, s) in solids.iter().enumerate() {
-        let Solid::Cuboid { pose, half_extents } = s else { panic!("steps are boxes") };
+        let Solid::Cuboid { pose, half_extents } = s else {
+            panic!("steps are boxes")
+        };
         let top = pose.translation.vector.z + half_extents.z;
         assert!((top - 0.07 * (k + 1) as f64).abs() < 1e-12);
     }
     // Every stone top is the terrain height at its centre (or below a taller neighbour).
-    let gravel = Terrain::new(&TerrainSpec::Gravel { seed: 2, extent: Extent { x: [0.0, 0.3], y: [0.0, 0.3] }, stone_min: 0.005, stone_max: 0.03, coverage: 0.3 }).unwrap();
+    let gravel = Terrain::new(&TerrainSpec::Gravel {
+        seed: 2,
+        extent: Extent {
+            x: [0.0, 0.3],
+            y: [0.0, 0.3],
+        },
+        stone_min: 0.005,
+        stone_max: 0.03,
+        coverage: 0.3,
+    })
+    .unwrap();
     let stones = gravel.solids();
     assert!(stones.len() > 50);
     for s in &stones {
-        let Solid::Cuboid { pose, half_extents } = s else { panic!("stones are boxes") };
+        let Solid::Cuboid { pose, half_extents } = s else {
+            panic!("stones are boxes")
+        };
         let c = pose.translation.vector;
         assert!(gravel.height(c.x, c.y) >= c.z + half_extents.z - 1e-12);
     }

@@ -139,9 +139,15 @@ impl Terrain {
         let mut push = |pose: Pose, shape: &dyn parry3d_f64::shape::Shape| {
             let iso = pose_from_parry(&pose);
             if let Some(c) = shape.as_cuboid() {
-                out.push(Solid::Cuboid { pose: iso, half_extents: from_parry(c.half_extents) });
+                out.push(Solid::Cuboid {
+                    pose: iso,
+                    half_extents: from_parry(c.half_extents),
+                });
             } else if let Some(c) = shape.as_convex_polyhedron() {
-                out.push(Solid::ConvexHull { pose: iso, vertices: c.points().iter().map(|p| from_parry(*p)).collect() });
+                out.push(Solid::ConvexHull {
+                    pose: iso,
+                    vertices: c.points().iter().map(|p| from_parry(*p)).collect(),
+                });
             }
         };
         for p in &self.parts {
