@@ -922,8 +922,20 @@ fn march(
         ];
         let key = [g[0] >> shift, g[1] >> shift, g[2] >> shift];
         if rd.block(key).is_none() {
+            // empty block: jump to where the ray leaves it
             prev = None;
-            t += 0.5 * bs;
+            let mut t_exit = f64::INFINITY;
+            for k in 0..3 {
+                let edge = if dir[k] > 0.0 {
+                    (key[k] + 1) as f64 * bs
+                } else if dir[k] < 0.0 {
+                    key[k] as f64 * bs
+                } else {
+                    continue;
+                };
+                t_exit = t_exit.min((edge - o[k]) / dir[k]);
+            }
+            t = (t_exit + 1e-4 * vs).max(t + 0.05 * vs);
             continue;
         }
         let (f, wgt) = rd.voxel(g);
