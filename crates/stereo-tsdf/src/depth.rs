@@ -52,6 +52,13 @@ impl BilateralFilter {
     pub fn new(sigma_space: f64, sigma_range: f64) -> Result<Self> {
         positive("sigma_space", sigma_space)?;
         positive("sigma_range", sigma_range)?;
+        if sigma_space > 50.0 {
+            return Err(StereoTsdfError::InvalidParameter {
+                name: "sigma_space",
+                value: sigma_space,
+                reason: "at most 50 pixels",
+            });
+        }
         let radius = (2.0 * sigma_space).ceil() as usize;
         let n = 2 * radius + 1;
         let mut spatial = vec![0f32; n * n];

@@ -205,11 +205,18 @@ impl ElasSettings {
                 });
             }
         }
-        if !(self.lr_threshold >= 0.0) || self.sradius < 0 {
+        if self.candidate_stepsize * 4 > width {
+            return Err(StereoTsdfError::InvalidParameter {
+                name: "candidate_stepsize",
+                value: self.candidate_stepsize as f64,
+                reason: "at most a quarter of the image width",
+            });
+        }
+        if !(self.lr_threshold >= 0.0) || self.sradius < 0 || self.sradius > 64 {
             return Err(StereoTsdfError::InvalidParameter {
                 name: "lr_threshold/sradius",
                 value: self.lr_threshold as f64,
-                reason: "must be >= 0",
+                reason: "lr_threshold >= 0, sradius in 0..=64",
             });
         }
         Ok(())

@@ -100,6 +100,13 @@ impl TsdfSettings {
     fn validate(&self) -> Result<()> {
         positive("voxel_size", self.voxel_size)?;
         positive("truncation", self.truncation)?;
+        if self.voxel_size < 1e-3 || self.truncation < self.voxel_size {
+            return Err(StereoTsdfError::InvalidParameter {
+                name: "voxel_size/truncation",
+                value: self.voxel_size,
+                reason: "voxel_size >= 1 mm and truncation >= voxel_size",
+            });
+        }
         positive("max_depth", self.max_depth as f64)?;
         if !(self.max_weight > 0.0) {
             return Err(StereoTsdfError::InvalidParameter {
@@ -567,6 +574,8 @@ impl TsdfVolume {
                     recent[slot] = key;
                     let idx = match self.index.get(&packed) {
                         Some(&i) => i as usize,
+                        // never allocate more than 1.5x the budget within one frame
+                        None if self.blocks.len() >= s.max_blocks + s.max_blocks / 2 => continue,
                         None => {
                             let i = self.blocks.len();
                             self.blocks.push(Block {
@@ -791,10 +800,16 @@ impl TsdfVolume {
         yaw: f64,
         half_extents: [f64; 2],
     ) -> Option<FootprintHeight> {
-        if !(half_extents[0] >= 0.0 && half_extents[1] >= 0.0 && yaw.is_finite()) {
+        let vs = self.settings.voxel_size;
+        // a foot, not a field: at most 10 m a side (and finite)
+        if !(half_extents[0] >= 0.0
+            && half_extents[1] >= 0.0
+            && half_extents[0] <= 10.0
+            && half_extents[1] <= 10.0
+            && yaw.is_finite())
+        {
             return None;
         }
-        let vs = self.settings.voxel_size;
         let n0 = (2.0 * half_extents[0] / vs).ceil() as usize + 1;
         let n1 = (2.0 * half_extents[1] / vs).ceil() as usize + 1;
         let (c, s) = (yaw.cos(), yaw.sin());
