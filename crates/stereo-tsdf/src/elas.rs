@@ -1141,10 +1141,12 @@ fn extrapolate_rows(d: &mut [f32], w: usize) {
 /// Median of nine values with the 19 compare-exchange network of Paeth / Devillard (`opt_med9`).
 #[inline(always)]
 fn median9(mut p: [f32; 9]) -> f32 {
+    // plain selects (no NaN handling: disparities here are finite)
     let mut s = |a: usize, b: usize| {
         let (x, y) = (p[a], p[b]);
-        p[a] = x.min(y);
-        p[b] = x.max(y);
+        let lt = x < y;
+        p[a] = if lt { x } else { y };
+        p[b] = if lt { y } else { x };
     };
     for (a, b) in [
         (1, 2),
