@@ -265,3 +265,21 @@ fn bad_input_gives_typed_errors() {
         }
     ));
 }
+
+#[test]
+fn zero_variables_and_zero_rows_are_valid() {
+    let mut l = Level::with_capacity(0, 2);
+    l.push_eq(&[], 1.0).unwrap();
+    l.push_ineq(&[], -1.0, 1.0).unwrap();
+    let mut ws = Workspace::new(0, &[2, 0]);
+    let s = ws
+        .solve(&[l, Level::with_capacity(0, 0)], &Settings::default())
+        .unwrap();
+    assert!(s.x.is_empty());
+    // 0 = 1 cannot hold: violation 1, reported as an infeasible first level.
+    assert!((s.levels[0].violation_sq - 1.0).abs() < 1e-15);
+    assert_eq!(s.status, Status::Infeasible { level: 0 });
+    let s = ws.solve(&[], &Settings::default()).unwrap();
+    assert_eq!(s.status, Status::Optimal);
+    assert!(s.levels.is_empty());
+}

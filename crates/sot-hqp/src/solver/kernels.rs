@@ -97,7 +97,6 @@ mod avx2_fma {
             *yi = alpha.mul_add(*xi, *yi);
         }
     }
-
 }
 
 /// Turns `x` into a Householder vector `v` (`v[0] = 1`) with `(I − β v vᵀ) x_old = α e₁`;
