@@ -3,13 +3,14 @@
 //! workspace.
 //!
 //! Notation. Active rows of level k (equalities, and inequalities saturated at or pushed beyond one
-//! bound) form `A_k x ≈ b_k`. One orthogonal `Q = H_0 H_1 ⋯ H_{R-1}` (Householder reflectors
-//! applied from the right) and per-level left transforms `W_k` give
-//! `W_kᵀ A_k Q = [N_k  T_k  0; N⁰_k  0  0]` with `T_k` triangular of full rank `r_k` (Eq. 19–20),
+//! bound) form `A_k x ≈ b_k`. Level k works in an orthonormal basis `Z_{k−1}` of the null space of
+//! the active rows above: a row-pivoted LQ with Householder reflectors from the right and a left
+//! transform `W_k` give `W_kᵀ A_k Z_{k−1} H_k = [T_k 0; 0 0]` with `T_k` triangular of full rank
+//! `r_k` (the HCOD of Eq. 19–20, with `Y_k = Z_{k−1} H_k[:, :r_k]`, `Z_k = Z_{k−1} H_k[:, r_k:]`),
 //! so the lexicographic least-squares solution of the equality problem (eHQP) is one triangular
-//! solve per level in `y = Qᵀx` (Eq. 23) and the lexicographic multipliers are triangular solves
-//! backwards through the levels (Eq. 31–33). A virtual last level `x ≈ 0` makes the solution the
-//! least-norm one among the lexicographic optima.
+//! solve per level (Eq. 23) and the lexicographic multipliers are triangular solves backwards
+//! through the levels, `T_jᵀ λ̃_j = −Y_jᵀ(∇f_k + Σ_{i>j} A_iᵀ λ_i)` (Eq. 31–33). A virtual last
+//! level `x ≈ 0` makes the solution the least-norm one among the lexicographic optima.
 
 use super::kernels::{apply_householder, axpy, dot, make_householder};
 use super::{HqpError, Level, RowKind, Settings};
