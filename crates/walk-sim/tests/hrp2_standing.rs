@@ -64,7 +64,8 @@ fn stand(terrain: &str, seconds: f64) -> (f64, f64, f64, usize) {
             .map(|f| sim.frame_placement(f).unwrap().translation.vector)
             .collect()
     };
-    let mut start = soles(&sim);
+    let initial = soles(&sim);
+    let mut start = initial.clone();
     let mut max_contacts = 0;
     let steps = (seconds / sim.settings().dt).round() as usize;
     for i in 0..steps {
@@ -86,6 +87,12 @@ fn stand(terrain: &str, seconds: f64) -> (f64, f64, f64, usize) {
         .zip(&end)
         .map(|(a, b)| (a - b).norm())
         .fold(0.0, f64::max);
+    let drift0 = initial
+        .iter()
+        .zip(&end)
+        .map(|(a, b)| (a - b).norm())
+        .fold(0.0, f64::max);
+    println!("feet displacement from the initial placement (settling included): {drift0:.3e} m");
     let base_z = sim.q()[2];
     let forces: f64 = sim
         .foot_contacts()
@@ -96,7 +103,8 @@ fn stand(terrain: &str, seconds: f64) -> (f64, f64, f64, usize) {
     println!(
         "standing: base z {base_z:.4} m, feet drift {drift:.3e} m, vertical contact force {forces:.1} N (weight {weight:.1} N), up to {max_contacts} contacts"
     );
-    (drift, base_z, forces / weight, max_contacts)
+    // Judge the whole 10 s, settling onto the stones included.
+    (drift0.max(drift), base_z, forces / weight, max_contacts)
 }
 
 #[test]
