@@ -284,12 +284,14 @@ pub(crate) fn pose_to_parry(p: &nalgebra::Isometry3<f64>) -> Pose {
 }
 
 fn hash3(seed: u64, x: i64, y: i64, z: i64) -> f64 {
-    let mut h = seed ^ 0x9E37_79B9_7F4A_7C15;
-    for v in [x, y, z] {
-        h ^= (v as u64).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        h = (h ^ (h >> 31)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        h ^= h >> 29;
-    }
+    // One multiply per coordinate, then the splitmix64 finaliser.
+    let mut h = seed
+        ^ (x as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        ^ (y as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F)
+        ^ (z as u64).wrapping_mul(0x1656_67B1_9E37_79F9);
+    h = (h ^ (h >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    h = (h ^ (h >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    h ^= h >> 31;
     (h >> 11) as f64 / (1u64 << 53) as f64
 }
 
