@@ -131,3 +131,12 @@ fn non_finite_state_stops_the_simulation_with_a_report() {
     sim.set_state(&q0, &vec![0.0; sim.model().nv]).unwrap();
     sim.step(&tau).unwrap();
 }
+
+#[test]
+fn simulator_and_terrain_can_move_between_threads() {
+    fn is_send<T: Send>() {}
+    fn is_sync<T: Sync>() {}
+    is_send::<Simulator>();
+    is_send::<Terrain>();
+    is_sync::<Terrain>();
+}
