@@ -174,3 +174,55 @@ fn dropped_box_comes_to_rest_without_energy_gain() {
     assert!(ke < 1e-6, "still moving: {ke} J");
     assert!((sim.q()[2] - HALF_Z).abs() < 2e-3);
 }
+
+#[test]
+fn box_settles_on_every_terrain_feature() {
+    use walk_sim::terrain::Solid;
+    // Drop the box onto each obstacle (boxes and wedges), onto a stair nosing and onto the rough
+    // heightfield: it must come to rest on the surface without diverging.
+    let mut cases: Vec<(TerrainSpec, f64, f64)> = Vec::new();
+    let obstacles = TerrainSpec::by_name("obstacles", 4).unwrap();
+    for s in Terrain::new(&obstacles).unwrap().solids() {
+        let (Solid::Cuboid { pose, .. } | Solid::ConvexHull { pose, .. }) = s;
+        cases.push((
+            obstacles.clone(),
+            pose.translation.vector.x,
+            pose.translation.vector.y,
+        ));
+    }
+    cases.push((TerrainSpec::by_name("stairs", 0).unwrap(), 0.6, 0.0));
+    cases.push((TerrainSpec::by_name("rough", 1).unwrap(), 0.3, 0.2));
+    for (spec, x, y) in cases {
+        let mut sim = box_sim(spec.clone(), 0.8);
+        let top = sim.terrain().height(x, y);
+        sim.set_state(&[x, y, top + 0.1, 0.0, 0.0, 0.0, 1.0], &[0.0; 6])
+            .unwrap();
+        for _ in 0..2000 {
+            sim.step(&[]).unwrap();
+        }
+        let ke = sim.kinetic_energy();
+        let b = sim.base_pose();
+        // Resting: slow, and its lowest corner on (not in) the terrain within 2 mm.
+        assert!(
+            ke < 1e-4,
+            "{} at ({x:.2}, {y:.2}): still moving, {ke} J",
+            spec.name()
+        );
+        let r = b.orientation.to_rotation_matrix();
+        let mut gap = f64::INFINITY;
+        for s in 0..8 {
+            let c = nalgebra::Vector3::new(
+                if s & 1 == 0 { -0.15 } else { 0.15 },
+                if s & 2 == 0 { -0.1 } else { 0.1 },
+                if s & 4 == 0 { -0.05 } else { 0.05 },
+            );
+            let p = b.position + r * c;
+            gap = gap.min(p.z - sim.terrain().height(p.x, p.y));
+        }
+        assert!(
+            gap > -2e-3,
+            "{} at ({x:.2}, {y:.2}): a corner is {gap} m inside",
+            spec.name()
+        );
+    }
+}
