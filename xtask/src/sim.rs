@@ -221,6 +221,16 @@ fn print_summary(r: &WalkReport) {
             ),
         ),
         (
+            "vision: frames, render / stereo / ICP+fusion",
+            format!(
+                "{} frames, {:.1} / {:.1} / {:.1} s",
+                r.stages.vision_frames,
+                r.stages.vision_parts[0].as_secs_f64(),
+                r.stages.vision_parts[1].as_secs_f64(),
+                r.stages.vision_parts[2].as_secs_f64()
+            ),
+        ),
+        (
             "MCAP log",
             r.log
                 .as_ref()

@@ -208,7 +208,6 @@ pub struct CycleTiming {
 }
 
 struct Foot {
-    side: Side,
     sole_frame: String,
     landing: FootLanding,
     scheduled: Option<Footprint>,
@@ -241,6 +240,9 @@ pub struct Controller {
     command: VelocityCommand,
     com: Vector3<f64>,
     com_vel: Vector3<f64>,
+    reducer: foot_compliance::ContactReducer,
+    reduced: foot_compliance::ReducedContacts,
+    seeded: [bool; 2],
 }
 
 fn side_of(i: usize) -> Side {
@@ -331,7 +333,6 @@ impl Controller {
             let name = fr.soles[i].clone();
             let landing = FootLanding::new(&name, SoleGeometry::hrp2(), settings.landing, sole)?;
             feet.push(Foot {
-                side: side_of(i),
                 swing_task: format!("{name}/swing"),
                 sole_frame: name,
                 landing,
@@ -394,6 +395,9 @@ impl Controller {
             command: VelocityCommand::default(),
             com,
             com_vel: Vector3::zeros(),
+            reducer: foot_compliance::ContactReducer::new(settings.landing.reduction)?,
+            reduced: foot_compliance::ReducedContacts::default(),
+            seeded: [false; 2],
             settings,
         };
         // The four stance contacts of each foot.
@@ -497,6 +501,12 @@ impl Controller {
                     self.observations.push(ContactObservation::new(pt, f));
                 }
             }
+            if !self.seeded[i]
+                && matches!(self.reference.support.kind, SupportKind::Standing)
+                && self.feet[i].landing.phase() == LandingPhase::Stance
+            {
+                self.seed_stance(i, &sole)?;
+            }
             let compliance = self.settings.compliance;
             let foot = &mut self.feet[i];
             let prev = foot.landing.phase();
@@ -518,6 +528,8 @@ impl Controller {
             }
             let now = self.feet[i].landing.phase();
             if prev == LandingPhase::Stance && now == LandingPhase::SwingToMidpoint {
+                // Stance contacts beyond the landing's own slots (seeded from the sensors).
+                self.remove_foot_contacts(i)?;
                 self.feet[i].lift_off = t;
                 self.feet[i].first_contact = None;
                 self.events.push(ControlEvent::LiftOff { side });
@@ -558,6 +570,49 @@ impl Controller {
             hqp,
         };
         Ok(&self.tau)
+    }
+
+    /// Replaces the initial corner contacts of foot `i` by the support it really stands on
+    /// (the hull of the sensed contact points), once, before the first step.
+    fn seed_stance(&mut self, i: usize, sole: &Isometry3<f64>) -> Result<(), RoughWalkError> {
+        self.reducer
+            .reduce(sole, &self.observations, &mut self.reduced)?;
+        if self.reduced.vertices.len() < 3 {
+            return Ok(());
+        }
+        self.seeded[i] = true;
+        self.remove_foot_contacts(i)?;
+        let foot = &self.feet[i];
+        let normal = sole.rotation * Vector3::z();
+        for (k, v) in self.reduced.vertices.iter().enumerate() {
+            let name = foot
+                .landing
+                .plan()
+                .contact_name(foot_compliance::ContactId(k as u8))
+                .to_string();
+            let contact = PointContact::new(
+                &foot.sole_frame,
+                Vector3::new(v.sole.x, v.sole.y, 0.0),
+                normal,
+            )?
+            .with_friction(self.settings.friction, 4)?;
+            self.sot.add_contact(&name, contact)?;
+        }
+        Ok(())
+    }
+
+    fn remove_foot_contacts(&mut self, i: usize) -> Result<(), RoughWalkError> {
+        let prefix = format!("{}/", self.feet[i].sole_frame);
+        let names: Vec<String> = self
+            .sot
+            .contact_names()
+            .filter(|n| n.starts_with(&prefix))
+            .map(str::to_string)
+            .collect();
+        for n in names {
+            self.sot.remove_contact(&n)?;
+        }
+        Ok(())
     }
 
     /// Open-loop landing (`--no-compliance`): the foot is declared supported on its four
@@ -607,16 +662,7 @@ impl Controller {
                 foot.extremes_on[e] = false;
             }
         }
-        let names: Vec<String> = self
-            .sot
-            .contact_names()
-            .filter(|n| n.starts_with(&format!("{}/", foot.sole_frame)))
-            .map(str::to_string)
-            .collect();
-        for n in names {
-            self.sot.remove_contact(&n)?;
-        }
-        Ok(())
+        self.remove_foot_contacts(i)
     }
 
     /// Turns foot `i`'s compliance plan into stack contacts and tasks.
@@ -748,7 +794,7 @@ impl Controller {
         if let Some(f) = plan.fallback
             && plan.reason != foot_compliance::PlanReason::Standing
             && t > 0.0
-            && matches!(plan.event, Some(_))
+            && plan.event.is_some()
         {
             self.events.push(ControlEvent::Fallback {
                 side,

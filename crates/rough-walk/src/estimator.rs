@@ -148,14 +148,14 @@ impl BaseEstimator {
         let mut wsum = 0.0;
         let mut p_kin = Vector3::zeros();
         let mut v_kin = Vector3::zeros();
-        for i in 0..2 {
-            let loaded = normal_force[i] > self.settings.contact_force;
+        for (i, &force) in normal_force.iter().enumerate() {
+            let loaded = force > self.settings.contact_force;
             if !loaded {
                 self.anchors[i] = None;
                 continue;
             }
             let anchor = *self.anchors[i].get_or_insert(self.p + self.rel[i].translation.vector);
-            let w = normal_force[i];
+            let w = force;
             p_kin += w * (anchor - self.rel[i].translation.vector);
             v_kin += w * (-self.rel_velocity(i)?);
             wsum += w;

@@ -17,8 +17,16 @@ pub fn convex_hull(points: &[[f64; 2]], out: &mut Vec<[f64; 2]>) {
     };
     let sorted: Vec<[f64; 2]> = std::mem::take(out);
     let mut hull: Vec<[f64; 2]> = Vec::with_capacity(2 * n);
-    for &p in sorted.iter().chain(sorted.iter().rev().skip(1)) {
+    // Lower hull, then upper hull (which may not pop into the lower one).
+    for &p in &sorted {
         while hull.len() >= 2 && cross(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 1e-12 {
+            hull.pop();
+        }
+        hull.push(p);
+    }
+    let lower = hull.len() + 1;
+    for &p in sorted.iter().rev().skip(1) {
+        while hull.len() >= lower && cross(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 1e-12 {
             hull.pop();
         }
         hull.push(p);

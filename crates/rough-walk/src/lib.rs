@@ -1,4 +1,10 @@
-//! rough-walk: the closed loop of Ramos et al. 2014 (Fig. 3).
+#![doc = include_str!("../README.md")]
+//!
+//! ---
+//!
+//! Module map: [`controller`] (stack of tasks, pattern generator, foot compliance),
+//! [`estimator`] (base state), [`vision`] (stereo → TSDF → ground model), [`walk`] (the loop,
+//! fall detector, report), [`log`] (MCAP for Foxglove), [`geometry`] (support hulls).
 #![warn(missing_docs)]
 
 pub mod controller;

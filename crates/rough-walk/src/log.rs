@@ -507,20 +507,20 @@ impl WalkLog {
     ) -> Result<(), RoughWalkError> {
         let k = self.tick;
         self.tick += 1;
-        if k % 1000 == 0 {
+        if k.is_multiple_of(1000) {
             let mut scene = self.robot_scene.clone();
             for e in &mut scene.entities {
                 e.timestamp = Some(ts(t));
             }
             self.ch.robot.log_with_meta(&scene, meta(t));
         }
-        if k % 20 == 0 {
+        if k.is_multiple_of(20) {
             self.visual(t, f);
         }
-        if k % 100 == 0 {
+        if k.is_multiple_of(100) {
             self.footsteps(t, f);
         }
-        if k % 10 == 0 {
+        if k.is_multiple_of(10) {
             self.plots(t, f, deterministic);
         }
         Ok(())

@@ -37,6 +37,8 @@ pub struct VisionSettings {
     pub icp: bool,
     /// Fused weight at which the confidence reaches 1/2.
     pub half_confidence_weight: f64,
+    /// Depths beyond this are not fused (m).
+    pub max_depth: f64,
 }
 
 impl Default for VisionSettings {
@@ -51,6 +53,7 @@ impl Default for VisionSettings {
             truncation: 0.04,
             icp: true,
             half_confidence_weight: 0.5,
+            max_depth: 2.5,
         }
     }
 }
@@ -113,6 +116,8 @@ pub struct Vision {
     frames: u64,
     /// Largest distance between the kinematic and the ICP camera pose (m).
     pub max_icp_correction: f64,
+    /// Wall-clock totals: rendering, ELAS + depth + filter, ICP + fusion.
+    pub timing: [std::time::Duration; 3],
 }
 
 impl Vision {
@@ -138,14 +143,21 @@ impl Vision {
             .model()
             .frame_id(&head.left_frame)
             .ok_or_else(|| RoughWalkError::MissingFrame(head.left_frame.clone()))?;
-        let tsdf = TsdfSettings::default().with_resolution(s.voxel_size, s.truncation);
+        let mut tsdf = TsdfSettings::default().with_resolution(s.voxel_size, s.truncation);
+        // Only the ground ahead matters for landing: fuse up to `max_depth`.
+        tsdf.max_depth = s.max_depth as f32;
+        tsdf.max_blocks = 20_000;
         Ok(Self {
             head,
             camera,
             calib,
             elas: Elas::new(ElasSettings::robotics().with_disparity_range(0, s.max_disparity)),
             filter: BilateralFilter::new(1.5, 0.02)?,
-            icp: Icp::new(IcpSettings::default())?,
+            icp: Icp::new(IcpSettings {
+                stride: 2,
+                max_iterations: 8,
+                ..IcpSettings::default()
+            })?,
             use_icp: s.icp,
             depth: Image::filled(s.width, s.height, 0.0),
             filtered: Image::filled(s.width, s.height, 0.0),
@@ -160,6 +172,7 @@ impl Vision {
             pair: None,
             frames: 0,
             max_icp_correction: 0.0,
+            timing: [std::time::Duration::ZERO; 3],
         })
     }
 
@@ -189,7 +202,9 @@ impl Vision {
             return Ok(None);
         }
         self.next += self.period;
+        let t0 = std::time::Instant::now();
         let pair = sim.render_stereo(&self.head)?;
+        let t1 = std::time::Instant::now();
         let left = GrayImage::from_vec(
             pair.left.image.width,
             pair.left.image.height,
@@ -203,6 +218,7 @@ impl Vision {
         let disparity = self.elas.compute(&left, &right)?;
         disparity_to_depth(disparity, &self.calib, &mut self.depth)?;
         self.filter.apply(&self.depth, &mut self.filtered);
+        let t2 = std::time::Instant::now();
         let valid = self.filtered.data().iter().filter(|d| **d > 0.0).count() as f64
             / self.filtered.data().len().max(1) as f64;
         // Kinematic camera pose in the controller's (estimated) world frame.
@@ -233,6 +249,17 @@ impl Vision {
             .volume
             .retain_within(&nalgebra::Point3::from(pose.translation.vector), 4.0);
         self.frames += 1;
+        self.timing[0] += t1 - t0;
+        self.timing[1] += t2 - t1;
+        self.timing[2] += t2.elapsed();
+        if std::env::var_os("ROUGH_WALK_VISION_DEBUG").is_some() {
+            eprintln!(
+                "vision frame {}: blocks {}, {:?}",
+                self.frames,
+                self.ground.volume.block_count(),
+                t2.elapsed()
+            );
+        }
         self.pair = Some(pair);
         let pair = self.pair.as_ref().expect("just set");
         Ok(Some(VisionFrame {

@@ -263,6 +263,10 @@ pub struct StageTotals {
     pub vision: Duration,
     /// MCAP logging.
     pub logging: Duration,
+    /// Of vision: rendering, stereo (ELAS, depth, filter), ICP and fusion.
+    pub vision_parts: [Duration; 3],
+    /// Vision frames fused.
+    pub vision_frames: u64,
 }
 
 /// What the progress callback sees.
@@ -706,7 +710,7 @@ impl Walk {
         if tilt > 35.0 {
             return Some(FallReason::Tilt { degrees: tilt });
         }
-        if self.sim.steps() % 10 == 0 {
+        if self.sim.steps().is_multiple_of(10) {
             let model = self.sim.model();
             for g in model.collisions() {
                 if self.foot_joints.contains(&g.parent_joint) {
@@ -762,6 +766,10 @@ impl Walk {
         let distance = self.distance();
         let walk_time = self.walk_end.unwrap_or(self.sim.time()) - self.walk_start;
         let log = self.settings.log.clone();
+        if let Some(v) = &self.vision {
+            self.stages.vision_parts = v.timing;
+            self.stages.vision_frames = v.frames();
+        }
         if let Some(l) = self.log.take() {
             let tl = Instant::now();
             l.close()?;
