@@ -180,7 +180,12 @@ fn print_summary(r: &WalkReport) {
         ("CoM tracking RMS (x-y)", format!("{:.4} m", r.com_rms)),
         (
             "min planned-ZMP margin in contact hull",
-            format!("{:.4} m", r.min_zmp_margin),
+            format!(
+                "{:.4} m at {:.3} s; ≥ 1 cm inside in {:.2} % of ticks",
+                r.min_zmp_margin,
+                r.min_zmp_margin_time,
+                100.0 * r.zmp_inside_fraction
+            ),
         ),
         (
             "CoP ≥ 5 mm inside hull",

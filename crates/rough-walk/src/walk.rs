@@ -224,6 +224,10 @@ pub struct WalkReport {
     pub com_rms: f64,
     /// Smallest signed distance of the planned ZMP to the actual contact hull (m).
     pub min_zmp_margin: f64,
+    /// When it happened (s).
+    pub min_zmp_margin_time: f64,
+    /// Fraction of control ticks with the planned ZMP at least 1 cm inside the contact hull.
+    pub zmp_inside_fraction: f64,
     /// Fraction of control ticks with the measured centre of pressure at least 5 mm inside
     /// the contact hull (ticks with contact).
     pub cop_inside_fraction: f64,
@@ -311,6 +315,8 @@ pub struct Walk {
     com_err_sq: f64,
     com_samples: usize,
     min_zmp_margin: f64,
+    min_zmp_margin_time: f64,
+    zmp_ok: usize,
     cop_ok: usize,
     cop_ticks: usize,
     slip_anchor: [Option<Vector3<f64>>; 2],
@@ -395,6 +401,8 @@ impl Walk {
             com_err_sq: 0.0,
             com_samples: 0,
             min_zmp_margin: f64::INFINITY,
+            min_zmp_margin_time: 0.0,
+            zmp_ok: 0,
             cop_ok: 0,
             cop_ticks: 0,
             slip_anchor: [None; 2],
@@ -677,7 +685,13 @@ impl Walk {
         if control_tick && self.hull.len() >= 3 && fz_sum > 1.0 {
             let r = self.controller.reference();
             let m = signed_margin(&self.hull, [r.zmp[0], r.zmp[1]]);
-            self.min_zmp_margin = self.min_zmp_margin.min(m);
+            if m < self.min_zmp_margin {
+                self.min_zmp_margin = m;
+                self.min_zmp_margin_time = t;
+            }
+            if m >= 0.01 {
+                self.zmp_ok += 1;
+            }
             let c = cop / fz_sum;
             self.cop_ticks += 1;
             if signed_margin(&self.hull, [c.x, c.y]) >= 0.005 {
@@ -791,6 +805,12 @@ impl Walk {
                 0.0
             },
             min_zmp_margin: self.min_zmp_margin,
+            min_zmp_margin_time: self.min_zmp_margin_time,
+            zmp_inside_fraction: if self.cop_ticks > 0 {
+                self.zmp_ok as f64 / self.cop_ticks as f64
+            } else {
+                0.0
+            },
             cop_inside_fraction: if self.cop_ticks > 0 {
                 self.cop_ok as f64 / self.cop_ticks as f64
             } else {

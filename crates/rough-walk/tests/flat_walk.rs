@@ -34,6 +34,19 @@ fn check(r: &WalkReport) {
             .iter()
             .all(|s| s.record.contacts >= 3 && !s.record.aborted)
     );
+    // The measured centre of pressure stays 5 mm inside the contact hull in 99% of the ticks
+    // (the criterion); the planned ZMP is 1 cm inside it in most ticks, not all: it
+    // leaves the hull around touchdowns and at the stop (see the crate README).
+    assert!(
+        r.cop_inside_fraction >= 0.99,
+        "CoP inside in {} of ticks",
+        r.cop_inside_fraction
+    );
+    assert!(
+        r.zmp_inside_fraction >= 0.95,
+        "planned ZMP inside in {} of ticks",
+        r.zmp_inside_fraction
+    );
     // The CoM follows the pattern generator to the millimetre.
     assert!(r.com_rms < 0.005, "CoM RMS {}", r.com_rms);
     // The robot's weight is carried: the landing peak stays within the weight plus 50%.
