@@ -215,7 +215,7 @@ fn print_summary(r: &WalkReport) {
         (
             "time in simulator / stack (HQP) / MPC / compliance / vision / log",
             format!(
-                "{:.1} / {:.1} ({:.1}) / {:.1} / {:.1} / {:.1} / {:.1} s",
+                "{:.3} / {:.3} ({:.3}) / {:.3} / {:.3} / {:.3} / {:.3} s",
                 r.stages.simulator.as_secs_f64(),
                 r.stages.stack.as_secs_f64(),
                 r.stages.hqp.as_secs_f64(),
@@ -228,7 +228,7 @@ fn print_summary(r: &WalkReport) {
         (
             "vision: frames, render / stereo / ICP+fusion",
             format!(
-                "{} frames, {:.1} / {:.1} / {:.1} s",
+                "{} frames, {:.3} / {:.3} / {:.3} s",
                 r.stages.vision_frames,
                 r.stages.vision_parts[0].as_secs_f64(),
                 r.stages.vision_parts[1].as_secs_f64(),
