@@ -358,7 +358,7 @@ impl Workspace {
             }
         }
 
-        let (status, iterations) = self.run(levels, settings);
+        let (status, iterations) = self.run(levels, settings, warm);
 
         for (k, level) in levels.iter().enumerate() {
             self.warm_rows[k] = level.rows();
@@ -411,7 +411,7 @@ impl Workspace {
 
     /// The active-set loop (Alg. 3): primal steps towards the eHQP solution, adding blocking rows,
     /// then the lexicographic dual check, removing one wrongly signed row at a time.
-    fn run(&mut self, levels: &[Level], settings: &Settings) -> (Status, usize) {
+    fn run(&mut self, levels: &[Level], settings: &Settings, warm: bool) -> (Status, usize) {
         let p = levels.len();
         let ptol = settings.primal_tolerance;
         let mut iterations = 1;
@@ -420,10 +420,15 @@ impl Workspace {
         }
         self.factorize(levels, 0, None, settings);
         self.x.copy_from_slice(&self.xs);
-        // Slack-feasible start: every row violated at x joins the active set at its violated bound.
+        // Warm start: every row violated at x joins the active set at its violated bound (the
+        // previous active set is close). Cold start: rows violated at x stay inactive; a primal
+        // step never pushes such a row further out of its interval, and when the full step leaves
+        // rows violated the most violated one of the highest level joins (one at a time, like a
+        // dual active-set method, so rows that the others make feasible never enter).
         let mut dirty = p;
         // The one row added since the last factorisation, when nothing else changed.
         let mut appended: Option<(usize, usize)> = None;
+        let mut infeasible = !warm;
         for (k, level) in levels.iter().enumerate() {
             for i in 0..level.rows() {
                 let g = self.base[k] + i;
@@ -432,6 +437,9 @@ impl Workspace {
                 }
                 let s = level.dot(i, &self.x);
                 self.ax[g] = s;
+                if !warm {
+                    continue;
+                }
                 let tol = ptol * level.norm(i).max(1.0);
                 if s > level.upper(i) + tol {
                     self.state[g] = RowState::Upper;
@@ -466,8 +474,25 @@ impl Workspace {
                     let s = self.ax[g];
                     let s1 = level.dot(i, &self.xs);
                     self.ax_star[g] = s1;
+                    if infeasible {
+                        // Phase 1 (cold start): full steps while rows are violated.
+                        continue;
+                    }
                     let tol = ptol * level.norm(i).max(1.0);
-                    let (t, st) = if s1 > up + tol && s1 > s {
+                    let (t, st) = if s > up + tol {
+                        // Already violated above: only crossing the whole interval blocks.
+                        if s1 < lo - tol {
+                            (((lo - s) / (s1 - s)).max(0.0), RowState::Lower)
+                        } else {
+                            continue;
+                        }
+                    } else if s < lo - tol {
+                        if s1 > up + tol {
+                            (((up - s) / (s1 - s)).max(0.0), RowState::Upper)
+                        } else {
+                            continue;
+                        }
+                    } else if s1 > up + tol && s1 > s {
                         (((up - s) / (s1 - s)).max(0.0), RowState::Upper)
                     } else if s1 < lo - tol && s1 < s {
                         (((lo - s) / (s1 - s)).max(0.0), RowState::Lower)
@@ -500,6 +525,16 @@ impl Workspace {
                     self.ax[q] = self.ax_star[q];
                 }
             }
+            // Rows still violated at the full step (cold start): the most violated (row-norm
+            // scaled) of the highest-priority level enters at its violated bound.
+            infeasible = false;
+            if let Some((k, g, st)) = self.most_violated(levels, ptol) {
+                infeasible = true;
+                self.state[g] = st;
+                dirty = k;
+                appended = Some((k, g - self.base[k]));
+                continue;
+            }
             match self.dual_check(levels, settings) {
                 Some((k, i)) => {
                     let g = self.base[k] + i;
@@ -511,6 +546,36 @@ impl Workspace {
                 None => return (Status::Optimal, iterations),
             }
         }
+    }
+
+    /// The inactive row most violated (scaled by its norm) at `x`, in the highest-priority level
+    /// that has one: `(level, global row, bound it violates)`.
+    fn most_violated(&self, levels: &[Level], ptol: f64) -> Option<(usize, usize, RowState)> {
+        for (k, level) in levels.iter().enumerate() {
+            let mut best: Option<(f64, usize, RowState)> = None;
+            for i in 0..level.rows() {
+                let g = self.base[k] + i;
+                if self.state[g] != RowState::Inactive {
+                    continue;
+                }
+                let s = self.ax[g];
+                let scale = level.norm(i).max(1.0);
+                let (v, st) = if s > level.upper(i) + ptol * scale {
+                    ((s - level.upper(i)) / scale, RowState::Upper)
+                } else if s < level.lower(i) - ptol * scale {
+                    ((level.lower(i) - s) / scale, RowState::Lower)
+                } else {
+                    continue;
+                };
+                if best.is_none_or(|(b, _, _)| v > b) {
+                    best = Some((v, g, st));
+                }
+            }
+            if let Some((_, g, st)) = best {
+                return Some((k, g, st));
+            }
+        }
+        None
     }
 
     /// Recomputes the HCOD and the eHQP solution of levels `from..` (the blocks of the levels above
