@@ -58,6 +58,47 @@ fn axpy_portable(alpha: f64, x: &[f64], y: &mut [f64]) {
 /// run time.
 #[cfg(target_arch = "x86_64")]
 mod avx2_fma {
+    /// `r ← (I − β v vᵀ) r`, dot and axpy fused in one call.
+    #[target_feature(enable = "avx2,fma")]
+    pub fn reflect(v: &[f64], beta: f64, r: &mut [f64]) {
+        let s = beta * dot(r, v);
+        axpy(-s, v, r);
+    }
+
+    /// See [`super::add_combination`].
+    #[target_feature(enable = "avx2,fma")]
+    pub fn combination(c: &[f64], z: &[f64], stride: usize, f: usize, out: &mut [f64]) {
+        for (q, &cq) in c.iter().enumerate() {
+            if cq != 0.0 {
+                axpy(cq, &z[q * stride..q * stride + f], &mut out[..f]);
+            }
+        }
+    }
+
+    /// See [`super::apply_reflectors`].
+    #[target_feature(enable = "avx2,fma")]
+    pub fn reflectors(
+        hv: &[f64],
+        stride: usize,
+        hbeta: &[f64],
+        count: usize,
+        len: usize,
+        x: &mut [f64],
+        reverse: bool,
+    ) {
+        for t in 0..count {
+            let j = if reverse { count - 1 - t } else { t };
+            let beta = hbeta[j];
+            if beta != 0.0 {
+                let v = &hv[j * stride + j..j * stride + len];
+                let r = &mut x[j..len];
+                let s = beta * dot(r, v);
+                axpy(-s, v, r);
+            }
+        }
+    }
+
+    #[inline]
     #[target_feature(enable = "avx2,fma")]
     pub fn dot(a: &[f64], b: &[f64]) -> f64 {
         let n = a.len().min(b.len());
@@ -89,6 +130,7 @@ mod avx2_fma {
         s
     }
 
+    #[inline]
     #[target_feature(enable = "avx2,fma")]
     pub fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
         let n = x.len().min(y.len());
@@ -130,8 +172,63 @@ pub fn apply_householder(v: &[f64], beta: f64, r: &mut [f64]) {
     if beta == 0.0 {
         return;
     }
-    let s = beta * dot(r, v);
-    axpy(-s, v, r);
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU supports the features `avx2_fma::reflect` is compiled for.
+        return unsafe { avx2_fma::reflect(v, beta, r) };
+    }
+    let s = beta * dot_portable(r, v);
+    axpy_portable(-s, v, r);
+}
+
+/// `out[..f] += Σ_q c_q z[q*stride ..][..f]` over the non-zero `c_q` (a row times a row-major
+/// matrix).
+#[inline]
+pub fn add_combination(c: &[f64], z: &[f64], stride: usize, f: usize, out: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU supports the features `avx2_fma::combination` is compiled for.
+        return unsafe { avx2_fma::combination(c, z, stride, f, out) };
+    }
+    for (q, &cq) in c.iter().enumerate() {
+        if cq != 0.0 {
+            axpy_portable(cq, &z[q * stride..q * stride + f], &mut out[..f]);
+        }
+    }
+}
+
+/// Applies the reflectors `j ∈ 0..count` stored at `hv[j*stride + j ..]` (reflector j acting on
+/// entries `j..len`, factor `hbeta[j]`) to `x[..len]`: in increasing order (`x ← H_{c−1}…H_0 x`,
+/// i.e. the row `x` times `H_0…H_{c−1}`) or, with `reverse`, in decreasing order.
+#[inline]
+pub fn apply_reflectors(
+    hv: &[f64],
+    stride: usize,
+    hbeta: &[f64],
+    count: usize,
+    len: usize,
+    x: &mut [f64],
+    reverse: bool,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU supports the features `avx2_fma::reflectors` is compiled for.
+        return unsafe { avx2_fma::reflectors(hv, stride, hbeta, count, len, x, reverse) };
+    }
+    let mut one = |j: usize| {
+        let beta = hbeta[j];
+        if beta != 0.0 {
+            let v = &hv[j * stride + j..j * stride + len];
+            let r = &mut x[j..len];
+            let s = beta * dot_portable(r, v);
+            axpy_portable(-s, v, r);
+        }
+    };
+    if reverse {
+        (0..count).rev().for_each(&mut one);
+    } else {
+        (0..count).for_each(&mut one);
+    }
 }
 
 #[cfg(test)]

@@ -219,11 +219,7 @@ impl Level {
             RowKind::Bound(var) => out.copy_from_slice(&z[var * stride..var * stride + f]),
             _ => {
                 out.fill(0.0);
-                for (q, &a) in self.row(i).iter().enumerate() {
-                    if a != 0.0 {
-                        super::kernels::axpy(a, &z[q * stride..q * stride + f], out);
-                    }
-                }
+                super::kernels::add_combination(self.row(i), z, stride, f, out);
             }
         }
     }

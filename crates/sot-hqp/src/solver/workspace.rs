@@ -12,7 +12,9 @@
 //! through the levels, `T_jᵀ λ̃_j = −Y_jᵀ(∇f_k + Σ_{i>j} A_iᵀ λ_i)` (Eq. 31–33). A virtual last
 //! level `x ≈ 0` makes the solution the least-norm one among the lexicographic optima.
 
-use super::kernels::{apply_householder, axpy, dot, make_householder};
+use super::kernels::{
+    add_combination, apply_householder, apply_reflectors, axpy, dot, make_householder,
+};
 use super::{HqpError, Level, RowKind, Settings};
 
 /// Outcome of a solve.
@@ -203,15 +205,9 @@ impl Factor {
             u[..n].copy_from_slice(&v[..n]);
         } else {
             u[..f].fill(0.0);
-            for (q, &vq) in v.iter().enumerate().take(n) {
-                if vq != 0.0 {
-                    axpy(vq, &self.z[q * n..q * n + f], &mut u[..f]);
-                }
-            }
+            add_combination(&v[..n], &self.z, n, f, u);
         }
-        for j in 0..self.rank {
-            apply_householder(&self.hv[j * n + j..j * n + f], self.hbeta[j], &mut u[j..f]);
-        }
+        apply_reflectors(&self.hv, n, &self.hbeta, self.rank, f, u, false);
     }
 }
 
@@ -636,9 +632,7 @@ impl Workspace {
                 let st = state[base[k] + i];
                 gather_row(f, level, i, st, m, n, rtol2);
                 let row = &mut f.t[m * n..m * n + nf];
-                for j in 0..r {
-                    apply_householder(&f.hv[j * n + j..j * n + nf], f.hbeta[j], &mut row[j..]);
-                }
+                apply_reflectors(&f.hv, n, &f.hbeta, r, nf, row, false);
                 let tail = &row[r..];
                 f.rem[m] = dot(tail, tail);
                 f.remref[m] = f.rem[m];
@@ -683,13 +677,7 @@ impl Workspace {
                     if matches!(st, RowState::Upper | RowState::Lower) {
                         gather_row(f, level, i, st, m, n, rtol2);
                         let row = &mut f.t[m * n..m * n + nf];
-                        for j in 0..r {
-                            apply_householder(
-                                &f.hv[j * n + j..j * n + nf],
-                                f.hbeta[j],
-                                &mut row[j..],
-                            );
-                        }
+                        apply_reflectors(&f.hv, n, &f.hbeta, r, nf, row, false);
                         let tail = &row[r..];
                         f.rem[m] = dot(tail, tail);
                         f.remref[m] = f.rem[m];
@@ -712,9 +700,7 @@ impl Workspace {
             let du = &mut u[..nf];
             du[..r].copy_from_slice(&f.y[..r]);
             du[r..].fill(0.0);
-            for j in (0..r).rev() {
-                apply_householder(&f.hv[j * n + j..j * n + nf], f.hbeta[j], &mut du[j..]);
-            }
+            apply_reflectors(&f.hv, n, &f.hbeta, r, nf, du, true);
             let last = k + 1 == p;
             let x_out: &mut [f64] = if last { xs } else { &mut rest[0].x_in };
             x_out.copy_from_slice(&f.x_in);
@@ -741,9 +727,7 @@ impl Workspace {
                 for i in 0..nf - r {
                     e.fill(0.0);
                     e[r + i] = 1.0;
-                    for j in (0..r).rev() {
-                        apply_householder(&f.hv[j * n + j..j * n + nf], f.hbeta[j], &mut e[j..]);
-                    }
+                    apply_reflectors(&f.hv, n, &f.hbeta, r, nf, e, true);
                     for (q, &eq) in e.iter().enumerate() {
                         next.z[q * n + i] = eq;
                     }
@@ -751,9 +735,7 @@ impl Workspace {
             } else {
                 for q in 0..n {
                     e.copy_from_slice(&f.z[q * n..q * n + nf]);
-                    for j in 0..r {
-                        apply_householder(&f.hv[j * n + j..j * n + nf], f.hbeta[j], &mut e[j..]);
-                    }
+                    apply_reflectors(&f.hv, n, &f.hbeta, r, nf, e, false);
                     next.z[q * n..q * n + nf - r].copy_from_slice(&e[r..]);
                 }
             }
