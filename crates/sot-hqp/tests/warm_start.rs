@@ -67,3 +67,43 @@ fn warm_start_equals_cold_start() {
         "warm {warm_iters} vs cold {cold_iters} iterations"
     );
 }
+
+/// Levels whose data did not change keep their factorisation from the previous solve: the result
+/// must be the cold-start one when only the lower levels (or nothing) change.
+#[test]
+fn unchanged_upper_levels_give_the_cold_start_solution() {
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let mut compared = 0;
+    for _ in 0..40 {
+        let mut levels = common::random_hierarchy(&mut rng, 40, 20);
+        let n = levels[0].n_vars();
+        let caps: Vec<usize> = levels.iter().map(|l| l.capacity()).collect();
+        let mut warm = Workspace::new(n, &caps);
+        let mut cold = Workspace::new(n, &caps);
+        let cold_settings = Settings::default().warm_start(false);
+        for step in 0..6 {
+            let w = warm.solve(&levels, &Settings::default()).unwrap();
+            let c = cold.solve(&levels, &cold_settings).unwrap();
+            assert_eq!(w.status, c.status);
+            for (k, (a, b)) in w.violations().zip(c.violations()).enumerate() {
+                assert!(
+                    (a - b).abs() <= 1e-8 * (1.0 + b),
+                    "step {step} level {k}: warm {a:e} cold {b:e}"
+                );
+            }
+            for (a, b) in w.x.iter().zip(&c.x) {
+                assert!(
+                    (a - b).abs() <= 1e-6 * (1.0 + b.abs()),
+                    "warm x {a} cold x {b}"
+                );
+            }
+            compared += 1;
+            // Change only the levels from `keep` down (`keep == len`: nothing changes).
+            let keep = rng.random_range(0..=levels.len());
+            let lower = perturbed(&levels[keep..], &mut rng, 1e-3);
+            levels.truncate(keep);
+            levels.extend(lower);
+        }
+    }
+    assert!(compared >= 200);
+}

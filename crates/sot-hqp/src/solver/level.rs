@@ -173,6 +173,11 @@ impl Level {
         &self.a[i * self.n_vars..(i + 1) * self.n_vars]
     }
 
+    /// The coefficient buffer, row-major (rows beyond `rows()` are stale).
+    pub(crate) fn a_rows(&self) -> &[f64] {
+        &self.a
+    }
+
     /// Lower bound of row `i` (`b` for an equality).
     pub fn lower(&self, i: usize) -> f64 {
         self.lower[i]

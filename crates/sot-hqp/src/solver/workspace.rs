@@ -235,6 +235,14 @@ pub struct Workspace {
     warm_rows: Vec<usize>,
     warm_levels: usize,
     warm_valid: bool,
+    /// The previous solve's level data (rows, bounds, kinds), so levels that did not change keep
+    /// their factorisation, and whether the factors match the previous final active set.
+    prev_a: Vec<f64>,
+    prev_lower: Vec<f64>,
+    prev_upper: Vec<f64>,
+    prev_kind: Vec<RowKind>,
+    prev_settings: (f64, f64),
+    factors_current: bool,
     solution: Solution,
     spare: Vec<LevelReport>,
 }
@@ -285,6 +293,12 @@ impl Workspace {
             rhs: vec![0.0; n],
             warm_levels: 0,
             warm_valid: false,
+            prev_a: vec![0.0; total * n],
+            prev_lower: vec![0.0; total],
+            prev_upper: vec![0.0; total],
+            prev_kind: vec![RowKind::Equality; total],
+            prev_settings: (0.0, 0.0),
+            factors_current: false,
             spare,
         }
     }
@@ -354,7 +368,9 @@ impl Workspace {
             }
         }
 
-        let (status, iterations) = self.run(levels, settings, warm);
+        let unchanged = self.unchanged_levels(levels, settings, warm);
+        let (status, iterations) = self.run(levels, settings, warm, unchanged);
+        self.factors_current = status != Status::IterationLimit;
 
         for (k, level) in levels.iter().enumerate() {
             self.warm_rows[k] = level.rows();
@@ -407,14 +423,22 @@ impl Workspace {
 
     /// The active-set loop (Alg. 3): primal steps towards the eHQP solution, adding blocking rows,
     /// then the lexicographic dual check, removing one wrongly signed row at a time.
-    fn run(&mut self, levels: &[Level], settings: &Settings, warm: bool) -> (Status, usize) {
+    fn run(
+        &mut self,
+        levels: &[Level],
+        settings: &Settings,
+        warm: bool,
+        unchanged: usize,
+    ) -> (Status, usize) {
         let p = levels.len();
         let ptol = settings.primal_tolerance;
         let mut iterations = 1;
-        for f in &mut self.factors {
+        // Levels above `unchanged` keep their factors (and equality caches) from the last solve.
+        let from = unchanged.min(p.saturating_sub(1));
+        for f in &mut self.factors[from..] {
             f.eq_valid = false;
         }
-        self.factorize(levels, 0, None, settings);
+        self.factorize(levels, from, None, settings);
         self.x.copy_from_slice(&self.xs);
         // Warm start: every row violated at x joins the active set at its violated bound (the
         // previous active set is close). Cold start: rows violated at x stay inactive; a primal
@@ -542,6 +566,46 @@ impl Workspace {
                 None => return (Status::Optimal, iterations),
             }
         }
+    }
+
+    /// Number of leading levels whose factorisation from the previous solve is still exact: same
+    /// rows, bounds and kinds, same factorisation settings, warm start from a solve that ended
+    /// with its factors matching its active set (so the warm active set of those levels is the
+    /// one they were factorised with). Stores the new data for the next call.
+    fn unchanged_levels(&mut self, levels: &[Level], settings: &Settings, warm: bool) -> usize {
+        let n = self.n;
+        let key = (settings.damping, settings.rank_tolerance);
+        let mut same = warm && self.factors_current && self.prev_settings == key;
+        self.prev_settings = key;
+        let mut unchanged = 0;
+        for (k, level) in levels.iter().enumerate() {
+            let (b, m) = (self.base[k], level.rows());
+            let a = &level.a_rows()[..m * n];
+            let (pa, plo, pup, pkind) = (
+                &mut self.prev_a[b * n..(b + m) * n],
+                &mut self.prev_lower[b..b + m],
+                &mut self.prev_upper[b..b + m],
+                &mut self.prev_kind[b..b + m],
+            );
+            if same {
+                same = (0..m).all(|i| {
+                    level.lower(i) == plo[i]
+                        && level.upper(i) == pup[i]
+                        && level.kind(i) == pkind[i]
+                }) && a == &pa[..];
+            }
+            if same {
+                unchanged += 1;
+                continue;
+            }
+            pa.copy_from_slice(a);
+            for i in 0..m {
+                plo[i] = level.lower(i);
+                pup[i] = level.upper(i);
+                pkind[i] = level.kind(i);
+            }
+        }
+        unchanged
     }
 
     /// The inactive row most violated (scaled by its norm) at `x`, in the highest-priority level
