@@ -361,9 +361,14 @@ impl Walk {
                     RoughWalkError::MissingFrame(settings.controller.frames.soles[1].clone())
                 })?,
         ];
+        // The feet and the ankle links above them (their boxes come within millimetres of
+        // stones under the sole) do not count as a fall.
         let foot_joints = sole_frames
             .iter()
-            .map(|&f| model.frames()[f].parent_joint)
+            .flat_map(|&f| {
+                let j = model.frames()[f].parent_joint;
+                [j, model.parent(j)]
+            })
             .collect();
         let dir = settings.direction_deg.to_radians();
         let vision = if settings.vision {
