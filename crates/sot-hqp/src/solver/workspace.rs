@@ -114,6 +114,11 @@ struct Factor {
     res: Vec<f64>,
     /// Scratch: residuals or multipliers in factor (active) order.
     mult: Vec<f64>,
+    /// `a_i Z_{k−1}` of every active row `i` (slot `i*n`, length `free`), kept so that when the
+    /// level above gains one pivot `Z_{k−1}` and these rows are updated by that one reflector
+    /// instead of being recomputed; `use_raw` says they are current for this factorisation.
+    raw: Vec<f64>,
+    use_raw: bool,
     /// Remaining squared norms and rank thresholds of the row-pivoted LQ.
     rem: Vec<f64>,
     remref: Vec<f64>,
@@ -155,6 +160,8 @@ impl Factor {
             y: vec![0.0; rmax],
             res: vec![0.0; cap],
             mult: vec![0.0; cap],
+            raw: vec![0.0; cap * n],
+            use_raw: false,
             rem: vec![0.0; cap],
             remref: vec![0.0; cap],
             thr: vec![0.0; cap],
@@ -688,11 +695,13 @@ impl Workspace {
                 Some((ka, i)) if ka == k && k == from && f.eq_valid && !f.left_qr => Some(i),
                 _ => None,
             };
+            let mut appended_at_rank = None;
             if let Some(i) = append {
                 // One more row in an otherwise unchanged level: project it through the level's
                 // reflectors and continue the LQ (Escande et al., Sec. 5: HCOD update).
                 m = f.m;
                 r = f.rank;
+                appended_at_rank = Some(r);
                 let st = state[base[k] + i];
                 gather_row(f, level, i, st, m, n, rtol2);
                 let row = &mut f.t[m * n..m * n + nf];
@@ -751,6 +760,7 @@ impl Workspace {
                 f.m = m;
                 r = pivoted_lq(f, n, r, m);
             }
+            f.use_raw = false;
             f.rank = r;
             for s in r..m {
                 f.t[s * n + r..s * n + nf].fill(0.0);
@@ -780,9 +790,39 @@ impl Workspace {
             }
             // Z_k = (Z_{k−1} H_k)[:, r..].
             let next = &mut rest[0];
+            let (old_free, old_identity) = (next.free, next.z_identity);
             next.free = nf - r;
             next.z_identity = f.z_identity && r == 0;
+            next.use_raw = false;
             if next.z_identity {
+                continue;
+            }
+            if let Some(r_old) = appended_at_rank
+                && !old_identity
+                && old_free == nf - r_old
+                && r <= r_old + 1
+            {
+                // One row appended to this level and nothing else changed: `Z_k` and the
+                // next level's rows `a Z_k` gain the new reflector and lose their first
+                // column (Escande et al. 2014, Sec. 5) — O(n f) instead of forming `Z_k`.
+                if r == r_old + 1 {
+                    let v = &f.hv[r_old * n + r_old..r_old * n + nf];
+                    let beta = f.hbeta[r_old];
+                    for q in 0..n {
+                        let row = &mut next.z[q * n..q * n + old_free];
+                        apply_householder(v, beta, row);
+                        row.copy_within(1.., 0);
+                    }
+                    let below = &levels[k + 1];
+                    for i in 0..below.rows() {
+                        if state[base[k + 1] + i] != RowState::Inactive {
+                            let row = &mut next.raw[i * n..i * n + old_free];
+                            apply_householder(v, beta, row);
+                            row.copy_within(1.., 0);
+                        }
+                    }
+                }
+                next.use_raw = true;
                 continue;
             }
             let e = &mut colbuf[..nf];
@@ -1065,10 +1105,15 @@ fn gather_row(
     let nf = f.free;
     f.act[m] = i;
     let row = &mut f.t[m * n..(m + 1) * n];
-    if f.z_identity {
-        row.copy_from_slice(level.row(i));
+    if f.use_raw {
+        row[..nf].copy_from_slice(&f.raw[i * n..i * n + nf]);
     } else {
-        level.times(i, &f.z, n, nf, row);
+        if f.z_identity {
+            row.copy_from_slice(level.row(i));
+        } else {
+            level.times(i, &f.z, n, nf, row);
+        }
+        f.raw[i * n..i * n + nf].copy_from_slice(&row[..nf]);
     }
     let target = if st == RowState::Upper {
         level.upper(i)
