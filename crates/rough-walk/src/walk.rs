@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 
 use foot_compliance::{ContactCase, FlatGround, GroundModel};
 use nalgebra::{Point3, Vector3};
-use sot_dynamics::{Data, Model, algorithm};
+use sot_dynamics::{Data, Model, ReferenceFrame, algorithm};
 use walk_mpc::{Side, VelocityCommand};
 use walk_sim::sensors::Encoders;
 use walk_sim::sim::{SimSettings, Simulator};
@@ -342,7 +342,20 @@ impl Walk {
         let mut sim = Simulator::from_urdf(&settings.urdf, terrain, sim_settings)?;
         let q_ref = walk_sim::standing::half_sitting(sim.model());
         let nv = sim.model().nv;
-        sim.set_state(&q_ref, &vec![0.0; nv])?;
+        let mut q_start = q_ref.clone();
+        {
+            let m = sim.model();
+            let sole = |n: &str| {
+                m.frame_id(n)
+                    .ok_or_else(|| RoughWalkError::MissingFrame(n.into()))
+            };
+            let soles = [
+                sole(&settings.controller.frames.soles[0])?,
+                sole(&settings.controller.frames.soles[1])?,
+            ];
+            stand_on_terrain(m, sim.terrain(), &mut q_start, soles)?;
+        }
+        sim.set_state(&q_start, &vec![0.0; nv])?;
         sim.place_on_ground()?;
         let q0 = sim.q().as_slice().to_vec();
         let v0 = sim.v().as_slice().to_vec();
@@ -834,6 +847,121 @@ impl Walk {
             log,
         })
     }
+}
+
+/// Bends the legs of the standing configuration `q` so that each sole lies on the terrain
+/// under it: at the highest ground point under the sole (relative to the other foot) and, where
+/// the ground is locally planar (plane fit residual below 4 mm), tilted to its plane. Damped
+/// Gauss–Newton on each leg's joints with the base fixed; the caller then puts the robot on the
+/// ground.
+pub fn stand_on_terrain(
+    model: &Model,
+    terrain: &Terrain,
+    q: &mut [f64],
+    soles: [usize; 2],
+) -> Result<(), RoughWalkError> {
+    use nalgebra::{DMatrix, Matrix3, Matrix6, UnitQuaternion, Vector6};
+    use sot_dynamics::spatial::log3;
+    let mut data = Data::new(model);
+    let v = vec![0.0; model.nv];
+    algorithm::compute_all_terms(model, &mut data, q, &v)?;
+    let mut targets = [(Vector3::zeros(), Matrix3::identity()); 2];
+    let mut heights = [0.0; 2];
+    for i in 0..2 {
+        let s = data.o_m_f[soles[i]];
+        // Sample the ground under the sole (24 × 13.6 cm) on a 9 × 9 grid; fit z = a + b x + c y.
+        let mut ata = nalgebra::Matrix3::<f64>::zeros();
+        let mut atb = Vector3::zeros();
+        let mut pts = Vec::with_capacity(81);
+        let mut zmax = f64::NEG_INFINITY;
+        for a in -4..=4 {
+            for b in -4..=4 {
+                let p = s.act_point(&Vector3::new(
+                    0.12 * a as f64 / 4.0,
+                    0.068 * b as f64 / 4.0,
+                    0.0,
+                ));
+                let h = terrain.height(p.x, p.y);
+                zmax = zmax.max(h);
+                let row = Vector3::new(1.0, p.x, p.y);
+                ata += row * row.transpose();
+                atb += row * h;
+                pts.push((row, h));
+            }
+        }
+        heights[i] = zmax;
+        let coef = ata.lu().solve(&atb).unwrap_or(Vector3::new(zmax, 0.0, 0.0));
+        let rms = (pts
+            .iter()
+            .map(|(r, h)| (r.dot(&coef) - h).powi(2))
+            .sum::<f64>()
+            / pts.len() as f64)
+            .sqrt();
+        let n = if rms < 0.004 {
+            Vector3::new(-coef.y, -coef.z, 1.0).normalize()
+        } else {
+            Vector3::z()
+        };
+        let tilt = UnitQuaternion::rotation_between(&Vector3::z(), &n)
+            .unwrap_or_else(UnitQuaternion::identity);
+        targets[i] = (
+            s.translation,
+            tilt.to_rotation_matrix().into_inner() * s.rotation,
+        );
+    }
+    let top = heights[0].max(heights[1]);
+    for i in 0..2 {
+        targets[i].0.z += heights[i] - top;
+    }
+    let mut jac = DMatrix::zeros(6, model.nv);
+    for _ in 0..30 {
+        algorithm::compute_all_terms(model, &mut data, q, &v)?;
+        let mut worst: f64 = 0.0;
+        for i in 0..2 {
+            let s = data.o_m_f[soles[i]];
+            let mut e = Vector6::zeros();
+            e.fixed_rows_mut::<3>(0)
+                .copy_from(&(s.translation - targets[i].0));
+            e.fixed_rows_mut::<3>(3)
+                .copy_from(&log3(&(s.rotation * targets[i].1.transpose())));
+            worst = worst.max(e.norm());
+            algorithm::frame_jacobian(
+                model,
+                &data,
+                soles[i],
+                ReferenceFrame::LocalWorldAligned,
+                &mut jac,
+            )?;
+            let joint = model.frames()[soles[i]].parent_joint;
+            let dofs: Vec<(usize, usize)> = model
+                .supports(joint)
+                .iter()
+                .map(|&j| (model.idx_v(j), model.idx_q(j)))
+                .filter(|&(k, _)| k >= 6)
+                .collect();
+            if dofs.len() != 6 {
+                return Ok(()); // not a six-joint leg: leave the posture as it is
+            }
+            let mut jl = Matrix6::zeros();
+            for (c, &(k, _)) in dofs.iter().enumerate() {
+                for r in 0..6 {
+                    jl[(r, c)] = jac[(r, k)];
+                }
+            }
+            let damped = jl.transpose() * jl + Matrix6::identity() * 1e-8;
+            let dq = damped
+                .lu()
+                .solve(&(jl.transpose() * (-e)))
+                .unwrap_or_else(Vector6::zeros);
+            for (c, &(_, iq)) in dofs.iter().enumerate() {
+                q[iq] += dq[c];
+            }
+        }
+        if worst < 1e-9 {
+            break;
+        }
+    }
+    Ok(())
 }
 
 /// The foot a [`Side`] names, as an index (0 left, 1 right).
