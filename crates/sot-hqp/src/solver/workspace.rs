@@ -733,17 +733,20 @@ impl Workspace {
                         }
                     }
                     r = pivoted_lq(f, n, 0, m);
-                    f.eq_m = m;
-                    f.eq_r = r;
-                    f.eq_t[..m * n].copy_from_slice(&f.t[..m * n]);
-                    f.eq_tgt[..m].copy_from_slice(&f.tgt[..m]);
-                    f.eq_act[..m].copy_from_slice(&f.act[..m]);
-                    f.eq_rem[..m].copy_from_slice(&f.rem[..m]);
-                    f.eq_remref[..m].copy_from_slice(&f.remref[..m]);
-                    f.eq_thr[..m].copy_from_slice(&f.thr[..m]);
-                    f.eq_hv[..r * n].copy_from_slice(&f.hv[..r * n]);
-                    f.eq_hbeta[..r].copy_from_slice(&f.hbeta[..r]);
-                    f.eq_valid = true;
+                    // The cache only serves later changes of this level's inequality rows.
+                    if (0..level.rows()).any(|i| level.kind(i) != RowKind::Equality) {
+                        f.eq_m = m;
+                        f.eq_r = r;
+                        f.eq_t[..m * n].copy_from_slice(&f.t[..m * n]);
+                        f.eq_tgt[..m].copy_from_slice(&f.tgt[..m]);
+                        f.eq_act[..m].copy_from_slice(&f.act[..m]);
+                        f.eq_rem[..m].copy_from_slice(&f.rem[..m]);
+                        f.eq_remref[..m].copy_from_slice(&f.remref[..m]);
+                        f.eq_thr[..m].copy_from_slice(&f.thr[..m]);
+                        f.eq_hv[..r * n].copy_from_slice(&f.hv[..r * n]);
+                        f.eq_hbeta[..r].copy_from_slice(&f.hbeta[..r]);
+                        f.eq_valid = true;
+                    }
                 }
                 for i in 0..level.rows() {
                     let st = state[base[k] + i];
@@ -937,15 +940,16 @@ fn left_qr(f: &mut Factor, n: usize, colbuf: &mut [f64]) {
         f.wbeta[j] = beta;
         if beta != 0.0 {
             let v = &f.wv[j * cap..j * cap + len];
-            let acc = &mut colbuf[..r];
+            // Columns before j are already zero in rows j.. (earlier steps).
+            let acc = &mut colbuf[j..r];
             acc.fill(0.0);
             let mut st = 0.0;
             for (i, &vi) in v.iter().enumerate() {
-                axpy(vi, &f.t[(j + i) * n..(j + i) * n + r], acc);
+                axpy(vi, &f.t[(j + i) * n + j..(j + i) * n + r], acc);
                 st += vi * f.tgt[j + i];
             }
             for (i, &vi) in v.iter().enumerate() {
-                axpy(-beta * vi, acc, &mut f.t[(j + i) * n..(j + i) * n + r]);
+                axpy(-beta * vi, acc, &mut f.t[(j + i) * n + j..(j + i) * n + r]);
                 f.tgt[j + i] -= beta * vi * st;
             }
         }
