@@ -26,7 +26,8 @@ pub enum Status {
     /// levels were optimised among its minimisers. `level` is that level's index (0).
     Infeasible { level: usize },
     /// [`Settings::max_iterations`] eHQP solves were spent; `x` is the last primal iterate, which
-    /// keeps every inactive inequality satisfied.
+    /// keeps every inactive inequality satisfied once the cold start's first phase (adding the
+    /// rows violated at the eHQP solution) is over.
     IterationLimit,
 }
 
@@ -448,10 +449,10 @@ impl Workspace {
         self.factorize(levels, from, None, settings);
         self.x.copy_from_slice(&self.xs);
         // Warm start: every row violated at x joins the active set at its violated bound (the
-        // previous active set is close). Cold start: rows violated at x stay inactive; a primal
-        // step never pushes such a row further out of its interval, and when the full step leaves
-        // rows violated the most violated one of the highest level joins (one at a time, like a
-        // dual active-set method, so rows that the others make feasible never enter).
+        // previous active set is close). Cold start (phase 1): full steps to the eHQP solution;
+        // while rows are violated there, the most violated row of the highest level joins, one
+        // at a time like a dual active-set method, so rows the others make feasible never enter.
+        // Then the usual primal steps, which never push a violated inactive row further out.
         let mut dirty = p;
         // The one row added since the last factorisation, when nothing else changed.
         let mut appended: Option<(usize, usize)> = None;
