@@ -75,6 +75,35 @@ mod avx2_fma {
         }
     }
 
+    /// See [`super::add_outer`].
+    #[target_feature(enable = "avx2,fma")]
+    pub fn outer(alpha: f64, u: &[f64], w: &[f64], z: &mut [f64], stride: usize, f: usize) {
+        for (q, &uq) in u.iter().enumerate() {
+            axpy(alpha * uq, &w[..f], &mut z[q * stride..q * stride + f]);
+        }
+    }
+
+    /// See [`super::reflect_rows`].
+    #[target_feature(enable = "avx2,fma")]
+    pub fn reflect_rows(
+        v: &[f64],
+        beta: f64,
+        z: &mut [f64],
+        stride: usize,
+        rows: usize,
+        first: &mut [f64],
+    ) {
+        let len = v.len();
+        for q in 0..rows {
+            let row = &mut z[q * stride..q * stride + len];
+            if beta != 0.0 {
+                let s = beta * dot(row, v);
+                axpy(-s, v, row);
+            }
+            first[q] = row[0];
+        }
+    }
+
     /// See [`super::apply_reflectors`].
     #[target_feature(enable = "avx2,fma")]
     pub fn reflectors(
@@ -194,6 +223,47 @@ pub fn add_combination(c: &[f64], z: &[f64], stride: usize, f: usize, out: &mut 
         if cq != 0.0 {
             axpy_portable(cq, &z[q * stride..q * stride + f], &mut out[..f]);
         }
+    }
+}
+
+/// `z[q*stride ..][..f] += alpha u_q w[..f]` for every `q < u.len()` (a rank-one update of a
+/// row-major block).
+#[inline]
+pub fn add_outer(alpha: f64, u: &[f64], w: &[f64], z: &mut [f64], stride: usize, f: usize) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU supports the features `avx2_fma::outer` is compiled for.
+        return unsafe { avx2_fma::outer(alpha, u, w, z, stride, f) };
+    }
+    for (q, &uq) in u.iter().enumerate() {
+        axpy_portable(alpha * uq, &w[..f], &mut z[q * stride..q * stride + f]);
+    }
+}
+
+/// The reflector `(v, beta)` applied from the right to rows `0..rows` of the row-major block `z`
+/// (row `q` is `z[q*stride ..][..v.len()]`); `first[q]` receives row q's new first entry.
+#[inline]
+pub fn reflect_rows(
+    v: &[f64],
+    beta: f64,
+    z: &mut [f64],
+    stride: usize,
+    rows: usize,
+    first: &mut [f64],
+) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU supports the features `avx2_fma::reflect_rows` is compiled for.
+        return unsafe { avx2_fma::reflect_rows(v, beta, z, stride, rows, first) };
+    }
+    let len = v.len();
+    for q in 0..rows {
+        let row = &mut z[q * stride..q * stride + len];
+        if beta != 0.0 {
+            let s = beta * dot_portable(row, v);
+            axpy_portable(-s, v, row);
+        }
+        first[q] = row[0];
     }
 }
 

@@ -13,7 +13,8 @@
 //! level `x ≈ 0` makes the solution the least-norm one among the lexicographic optima.
 
 use super::kernels::{
-    add_combination, apply_householder, apply_reflectors, axpy, dot, make_householder,
+    add_combination, add_outer, apply_householder, apply_reflectors, axpy, dot, make_householder,
+    reflect_rows,
 };
 use super::{HqpError, Level, RowKind, Settings};
 
@@ -944,13 +945,13 @@ fn left_qr(f: &mut Factor, n: usize, colbuf: &mut [f64]) {
             // Columns before j are already zero in rows j.. (earlier steps).
             let acc = &mut colbuf[j..r];
             acc.fill(0.0);
+            add_combination(v, &f.t[j * n + j..], n, r - j, acc);
             let mut st = 0.0;
             for (i, &vi) in v.iter().enumerate() {
-                axpy(vi, &f.t[(j + i) * n + j..(j + i) * n + r], acc);
                 st += vi * f.tgt[j + i];
             }
+            add_outer(-beta, v, acc, &mut f.t[j * n + j..], n, r - j);
             for (i, &vi) in v.iter().enumerate() {
-                axpy(-beta * vi, acc, &mut f.t[(j + i) * n + j..(j + i) * n + r]);
                 f.tgt[j + i] -= beta * vi * st;
             }
         }
@@ -1159,12 +1160,23 @@ fn pivoted_lq(f: &mut Factor, n: usize, r0: usize, m: usize) -> usize {
         f.t[r * n + r] = alpha;
         f.t[r * n + r + 1..r * n + nf].fill(0.0);
         let v = &f.hv[r * n + r..r * n + nf];
+        if m > r + 1 {
+            let rows = m - r - 1;
+            reflect_rows(
+                v,
+                beta,
+                &mut f.t[(r + 1) * n + r..],
+                n,
+                rows,
+                &mut f.mult[..rows],
+            );
+        }
         for s in r + 1..m {
-            let row = &mut f.t[s * n + r..s * n + nf];
-            apply_householder(v, beta, row);
+            let row = &f.t[s * n + r..s * n + nf];
+            let lead = f.mult[s - r - 1];
             // Downdate the remaining norm (LAPACK xLAQP2 style); recompute when cancellation
             // would make it inaccurate.
-            let down = f.rem[s] - row[0] * row[0];
+            let down = f.rem[s] - lead * lead;
             f.rem[s] = if down > 1e-6 * f.remref[s] {
                 down
             } else {
