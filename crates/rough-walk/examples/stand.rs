@@ -1,7 +1,7 @@
 //! HRP-2 standing in double support on a terrain for a few seconds under the full controller
 //! (estimator, stack of tasks), printing how far the CoM and the base moved.
 //!
-//! `cargo run --release -p rough-walk --example stand -- [TERRAIN] [SECONDS]`
+//! `cargo run --release -p rough-walk --example stand -- [TERRAIN] [SECONDS] [SEED]`
 
 use rough_walk::walk::{Goal, Walk, WalkOutcome, WalkSettings};
 use walk_sim::terrain::TerrainSpec;
@@ -11,7 +11,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let terrain = args.next().unwrap_or_else(|| "flat".into());
     let seconds: f64 = args.next().map(|s| s.parse()).transpose()?.unwrap_or(3.0);
     let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/hrp2/hrp2.urdf");
-    let mut s = WalkSettings::new(urdf, TerrainSpec::by_name(&terrain, 1)?);
+    let seed: u64 = args.next().map(|s| s.parse()).transpose()?.unwrap_or(1);
+    let mut s = WalkSettings::new(urdf, TerrainSpec::by_name(&terrain, seed)?);
     s.goal = Goal::Duration(0.0);
     s.stand_before = 0.0;
     s.stand_after = seconds;

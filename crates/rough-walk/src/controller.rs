@@ -25,6 +25,7 @@ use walk_sim::sensors::{Encoders, FootContacts, ImuReading};
 
 use crate::error::RoughWalkError;
 use crate::estimator::{BaseEstimator, EstimatorSettings, to_iso, to_se3};
+use crate::support::{ContactMemory, MemorySettings};
 
 /// Names of the robot frames the controller uses.
 #[derive(Clone, Debug, PartialEq)]
@@ -91,6 +92,11 @@ pub struct ControllerSettings {
     pub friction: f64,
     /// Time over which a new contact's maximum normal force ramps up from 0 (s).
     pub contact_ramp: f64,
+    /// Stance support from the recent contact reports ([`ContactMemory`]): the stance
+    /// contacts of a foot are the hull of the points it was seen to stand on, updated as
+    /// points appear and expire (with force ramps). `None`: the contacts the landing
+    /// established (or the four corners) stay, seeded once from the sensed support.
+    pub stance_memory: Option<MemorySettings>,
     /// Pattern generator configuration (the CoM height and control period are set from the
     /// robot and `control_period`).
     pub walk: WalkConfig,
@@ -114,6 +120,7 @@ impl Default for ControllerSettings {
             posture: Gains::critical(6.0),
             friction: 0.7,
             contact_ramp: 0.02,
+            stance_memory: Some(MemorySettings::default()),
             walk: WalkConfig::default().with_touchdown(TouchdownMode::External),
             landing: LandingSettings::default(),
             estimator: EstimatorSettings::default(),
@@ -219,7 +226,19 @@ struct Foot {
     first_contact: Option<f64>,
     case: ContactCase,
     force_z: f64,
+    memory: ContactMemory,
+    /// Stance contacts managed from the memory: sole x-y, and the release time when ramping
+    /// out.
+    slots: [Option<([f64; 2], Option<f64>)>; STANCE_SLOTS],
+    slot_names: [String; STANCE_SLOTS],
+    /// Whether the stance contacts are the memory's (the landing's or the initial ones
+    /// removed).
+    owned: bool,
+    stance_since: f64,
 }
+
+/// Most stance contacts per foot from the contact memory.
+const STANCE_SLOTS: usize = 6;
 
 /// The controller.
 pub struct Controller {
@@ -344,6 +363,11 @@ impl Controller {
                 first_contact: None,
                 case: ContactCase::NoContact,
                 force_z: 0.0,
+                memory: ContactMemory::new(settings.stance_memory.unwrap_or_default()),
+                slots: [None; STANCE_SLOTS],
+                slot_names: std::array::from_fn(|k| format!("{}/s{k}", fr.soles[i])),
+                owned: false,
+                stance_since: 0.0,
             });
         }
         let feet: [Foot; 2] = feet
@@ -502,6 +526,7 @@ impl Controller {
                 }
             }
             if !self.seeded[i]
+                && self.settings.stance_memory.is_none()
                 && matches!(self.reference.support.kind, SupportKind::Standing)
                 && self.feet[i].landing.phase() == LandingPhase::Stance
             {
@@ -530,11 +555,25 @@ impl Controller {
             if prev == LandingPhase::Stance && now == LandingPhase::SwingToMidpoint {
                 // Stance contacts beyond the landing's own slots (seeded from the sensors).
                 self.remove_foot_contacts(i)?;
-                self.feet[i].lift_off = t;
+                let f = &mut self.feet[i];
+                f.memory.clear();
+                f.slots = [None; STANCE_SLOTS];
+                f.owned = false;
+                f.lift_off = t;
                 self.feet[i].first_contact = None;
                 self.events.push(ControlEvent::LiftOff { side });
             }
+            if now != LandingPhase::Stance {
+                self.feet[i].stance_since = f64::INFINITY;
+            } else if self.feet[i].stance_since > t {
+                self.feet[i].stance_since = t;
+            }
             self.apply_plan(i, t)?;
+            if self.settings.stance_memory.is_some()
+                && self.feet[i].landing.phase() == LandingPhase::Stance
+            {
+                self.update_stance_support(i, t, sensors)?;
+            }
         }
         let t3 = Instant::now();
         // 4. Task references.
@@ -597,6 +636,121 @@ impl Controller {
             )?
             .with_friction(self.settings.friction, 4)?;
             self.sot.add_contact(&name, contact)?;
+        }
+        Ok(())
+    }
+
+    /// Feeds this tick's reports of foot `i` to its contact memory and makes the stance
+    /// contacts the hull of what it remembers: new hull vertices come in with a force ramp
+    /// from 0, vertices that left the hull ramp out and are then removed.
+    fn update_stance_support(
+        &mut self,
+        i: usize,
+        t: f64,
+        sensors: &Sensors<'_>,
+    ) -> Result<(), RoughWalkError> {
+        let name = &self.settings.frames.sim_feet[i];
+        let foot = &mut self.feet[i];
+        for fc in sensors.feet.iter().filter(|c| &c.foot == name) {
+            for p in &fc.points {
+                let ps = p.position_sole;
+                foot.memory.observe(t, [ps.x, ps.y, ps.z], p.force_sole.z);
+            }
+        }
+        foot.memory.update(t);
+        let hold = foot.memory.settings().hold;
+        let merge = 2.0 * foot.memory.settings().merge_radius;
+        let ramp = self.settings.contact_ramp;
+        let f_max = 4.0 * self.sot.model().total_mass() * 9.81;
+        // Release the ramped-out contacts.
+        for k in 0..STANCE_SLOTS {
+            if let Some((_, Some(r))) = foot.slots[k]
+                && t >= r + ramp
+            {
+                self.sot.remove_contact(&foot.slot_names[k])?;
+                foot.slots[k] = None;
+            }
+        }
+        let hull_len = foot.memory.hull().len();
+        if hull_len == 0 {
+            return Ok(());
+        }
+        if !foot.owned {
+            if hull_len < 3 && t - foot.stance_since < hold {
+                return Ok(());
+            }
+            // Take over from the landing's (or the initial) contacts at full force.
+            let prefix = format!("{}/", foot.sole_frame);
+            let names: Vec<String> = self
+                .sot
+                .contact_names()
+                .filter(|n| n.starts_with(&prefix))
+                .map(str::to_string)
+                .collect();
+            for n in names {
+                self.sot.remove_contact(&n)?;
+            }
+            foot.owned = true;
+            foot.slots = [None; STANCE_SLOTS];
+        }
+        // The hull, thinned to the slots by dropping the vertex of least area.
+        let mut hull: [[f64; 2]; 2 * crate::support::MAX_REMEMBERED] =
+            [[0.0; 2]; 2 * crate::support::MAX_REMEMBERED];
+        let mut n = hull_len.min(hull.len());
+        hull[..n].copy_from_slice(&foot.memory.hull()[..n]);
+        while n > STANCE_SLOTS {
+            let mut best = (f64::INFINITY, 0);
+            for k in 0..n {
+                let (a, b, c) = (hull[(k + n - 1) % n], hull[k], hull[(k + 1) % n]);
+                let area = ((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])).abs();
+                if area < best.0 {
+                    best = (area, k);
+                }
+            }
+            hull.copy_within(best.1 + 1..n, best.1);
+            n -= 1;
+        }
+        let hull = &hull[..n];
+        let near = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).hypot(a[1] - b[1]) < merge;
+        // Vertices that left the hull ramp out.
+        for k in 0..STANCE_SLOTS {
+            if let Some((p, None)) = foot.slots[k]
+                && !hull.iter().any(|&h| near(h, p))
+            {
+                let c = self.sot.contact_mut(&foot.slot_names[k])?;
+                if ramp > 0.0 {
+                    c.ramp_max_normal_force(t, ramp, 0.0)?;
+                    foot.slots[k] = Some((p, Some(t)));
+                } else {
+                    self.sot.remove_contact(&foot.slot_names[k])?;
+                    foot.slots[k] = None;
+                }
+            }
+        }
+        // New vertices ramp in (at once when the memory first takes over).
+        let first = foot.slots.iter().all(Option::is_none);
+        let normal = self.estimator.sole_pose(i).rotation * Vector3::z();
+        for &h in hull {
+            if foot
+                .slots
+                .iter()
+                .flatten()
+                .any(|&(p, r)| r.is_none() && near(h, p))
+            {
+                continue;
+            }
+            let Some(k) = foot.slots.iter().position(Option::is_none) else {
+                break;
+            };
+            let mut contact =
+                PointContact::new(&foot.sole_frame, Vector3::new(h[0], h[1], 0.0), normal)?
+                    .with_friction(self.settings.friction, 4)?;
+            if !first && ramp > 0.0 {
+                contact = contact.with_max_normal_force(0.0)?;
+                contact.ramp_max_normal_force(t, ramp, f_max)?;
+            }
+            self.sot.add_contact(&foot.slot_names[k], contact)?;
+            foot.slots[k] = Some((h, None));
         }
         Ok(())
     }
@@ -870,6 +1024,10 @@ impl Controller {
     /// Landing phase of foot `i` (0 left, 1 right).
     pub fn landing_phase(&self, i: usize) -> LandingPhase {
         self.feet[i].landing.phase()
+    }
+    /// The contact memory of foot `i` (the stance support it remembers).
+    pub fn contact_memory(&self, i: usize) -> &ContactMemory {
+        &self.feet[i].memory
     }
     /// The compliance plan of foot `i`.
     pub fn landing(&self, i: usize) -> &FootLanding {

@@ -12,6 +12,7 @@ pub mod error;
 pub mod estimator;
 pub mod geometry;
 pub mod log;
+pub mod support;
 pub mod vision;
 pub mod walk;
 
