@@ -671,7 +671,7 @@ impl Controller {
                 foot.slots[k] = None;
             }
         }
-        let hull_len = foot.memory.hull().len();
+        let hull_len = foot.memory.support().len();
         if hull_len == 0 {
             return Ok(());
         }
@@ -697,7 +697,7 @@ impl Controller {
         let mut hull: [[f64; 2]; 2 * crate::support::MAX_REMEMBERED] =
             [[0.0; 2]; 2 * crate::support::MAX_REMEMBERED];
         let mut n = hull_len.min(hull.len());
-        hull[..n].copy_from_slice(&foot.memory.hull()[..n]);
+        hull[..n].copy_from_slice(&foot.memory.support()[..n]);
         while n > STANCE_SLOTS {
             let mut best = (f64::INFINITY, 0);
             for k in 0..n {

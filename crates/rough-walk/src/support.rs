@@ -6,6 +6,12 @@
 //! [`ContactMemory`] keeps every point seen within the last `hold` seconds (points within
 //! `merge_radius` of each other, across ticks, are one point), and the stance support is the
 //! convex hull of what it remembers: the polygon the foot really stands on.
+//!
+//! A sole that rocks between stones is supported by different triangles of that polygon in
+//! turn, and the moments it can take are those of the smallest of them. While fewer than three
+//! points carry the foot at once, the support given to the stack is therefore the hull scaled
+//! about its centroid by [`MemorySettings::rocking_scale`]; a foot steadily loaded on three or
+//! more points (flat ground, a firm landing) gets the whole hull.
 
 use crate::geometry::convex_hull;
 
@@ -20,15 +26,22 @@ pub struct MemorySettings {
     pub min_force: f64,
     /// Reports farther than this from the sole plane are ignored (m).
     pub plane_tolerance: f64,
+    /// Scale of the hull about its centroid while the foot rocks (fewer than three loaded
+    /// points per tick), in (0, 1].
+    pub rocking_scale: f64,
+    /// Time constant of the filtered "three or more loaded points" indicator (s).
+    pub steadiness_time: f64,
 }
 
 impl Default for MemorySettings {
     fn default() -> Self {
         Self {
-            hold: 0.15,
+            hold: 0.5,
             merge_radius: 0.005,
             min_force: 1.0,
             plane_tolerance: 0.01,
+            rocking_scale: 0.3,
+            steadiness_time: 0.05,
         }
     }
 }
@@ -47,6 +60,11 @@ pub struct ContactMemory {
     points: Vec<Remembered>,
     xy: Vec<[f64; 2]>,
     hull: Vec<[f64; 2]>,
+    support: Vec<[f64; 2]>,
+    accepted: usize,
+    steadiness: f64,
+    rocking: bool,
+    last_update: f64,
 }
 
 /// Most points a memory keeps (the oldest go first beyond it).
@@ -60,6 +78,11 @@ impl ContactMemory {
             points: Vec::with_capacity(MAX_REMEMBERED),
             xy: Vec::with_capacity(MAX_REMEMBERED),
             hull: Vec::with_capacity(2 * MAX_REMEMBERED),
+            support: Vec::with_capacity(2 * MAX_REMEMBERED),
+            accepted: 0,
+            steadiness: 0.0,
+            rocking: true,
+            last_update: f64::NAN,
         }
     }
 
@@ -67,6 +90,11 @@ impl ContactMemory {
     pub fn clear(&mut self) {
         self.points.clear();
         self.hull.clear();
+        self.support.clear();
+        self.accepted = 0;
+        self.steadiness = 0.0;
+        self.rocking = true;
+        self.last_update = f64::NAN;
     }
 
     /// Records one report at time `t`: the point and its normal force in the sole frame.
@@ -78,6 +106,7 @@ impl ContactMemory {
         {
             return;
         }
+        self.accepted += 1;
         let p = [point_sole[0], point_sole[1]];
         let r2 = s.merge_radius * s.merge_radius;
         if let Some(m) = self
@@ -109,13 +138,59 @@ impl ContactMemory {
         });
     }
 
-    /// Drops the points not reported since `t - hold` and recomputes the hull.
+    /// Ends the tick at time `t`: drops the points not reported since `t - hold`, recomputes
+    /// the hull, filters the steadiness and scales the support.
     pub fn update(&mut self, t: f64) {
-        let hold = self.settings.hold;
-        self.points.retain(|m| t - m.last_seen <= hold);
+        let s = self.settings;
+        self.points.retain(|m| t - m.last_seen <= s.hold);
         self.xy.clear();
         self.xy.extend(self.points.iter().map(|m| m.xy));
         convex_hull(&self.xy, &mut self.hull);
+        let dt = if self.last_update.is_finite() {
+            (t - self.last_update).max(0.0)
+        } else {
+            0.0
+        };
+        self.last_update = t;
+        let a = if s.steadiness_time > 0.0 {
+            (dt / s.steadiness_time).min(1.0)
+        } else {
+            1.0
+        };
+        let steady = if self.accepted >= 3 { 1.0 } else { 0.0 };
+        self.accepted = 0;
+        self.steadiness += a * (steady - self.steadiness);
+        // Hysteresis between the two supports.
+        if self.rocking && self.steadiness > 0.7 {
+            self.rocking = false;
+        } else if !self.rocking && self.steadiness < 0.3 {
+            self.rocking = true;
+        }
+        self.support.clear();
+        self.support.extend_from_slice(&self.hull);
+        let n = self.support.len();
+        if self.rocking && n >= 3 {
+            let k = s.rocking_scale.clamp(1e-3, 1.0);
+            let c = self
+                .support
+                .iter()
+                .fold([0.0, 0.0], |a, h| [a[0] + h[0], a[1] + h[1]]);
+            let c = [c[0] / n as f64, c[1] / n as f64];
+            for h in &mut self.support {
+                h[0] = c[0] + k * (h[0] - c[0]);
+                h[1] = c[1] + k * (h[1] - c[1]);
+            }
+        }
+    }
+
+    /// The support for the stack: the hull, scaled while the foot rocks.
+    pub fn support(&self) -> &[[f64; 2]] {
+        &self.support
+    }
+
+    /// Whether the foot is rocking (fewer than three loaded points per tick, filtered).
+    pub fn is_rocking(&self) -> bool {
+        self.rocking
     }
 
     /// Number of remembered points.
@@ -162,6 +237,21 @@ mod tests {
         assert_eq!(m.len(), 4, "jittering reports of a corner are one point");
         assert_eq!(m.hull().len(), 4);
         assert!(signed_margin(m.hull(), [0.0, 0.0]) > 0.045);
+        // Two points per tick: the foot rocks, the support is the scaled hull.
+        assert!(m.is_rocking());
+        let k = MemorySettings::default().rocking_scale;
+        let margin = signed_margin(m.support(), [0.0, 0.0]);
+        assert!((margin - k * 0.05).abs() < 2e-3, "support margin {margin}");
+        // Four loaded points per tick: steady, the whole hull.
+        for k in 40..200 {
+            let t = k as f64 * 1e-3;
+            for c in corners {
+                m.observe(t, [c[0], c[1], 0.0], 100.0);
+            }
+            m.update(t);
+        }
+        assert!(!m.is_rocking());
+        assert_eq!(m.support(), m.hull());
     }
 
     #[test]

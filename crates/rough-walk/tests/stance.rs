@@ -71,38 +71,38 @@ fn stands_still_on_rough_ground() {
     assert!(moved < 0.01, "the base moved {moved} m while standing");
 }
 
-/// Gravel: the soles rest on a few stones each and the simulator reports one or two loaded
-/// points per foot, a different one from tick to tick; the stance support is the hull of the
-/// points seen in the last 0.15 s (`ContactMemory`). Without it this seed tips over after 3 s.
+/// Gravel (the seed 0): the soles rest on a few stones each and the simulator reports
+/// fewer than three loaded points per foot in most ticks, which ones changing as the sole
+/// rocks; the stance support is the hull of the points seen in the last 0.5 s, scaled about its
+/// centroid while the foot rocks (`ContactMemory`). Without it HRP-2 tips over within 1.3 s.
 #[test]
 fn stands_still_on_gravel() {
-    let mut s = WalkSettings::new(URDF, TerrainSpec::by_name("gravel", 1).unwrap());
+    let mut s = WalkSettings::new(URDF, TerrainSpec::by_name("gravel", 0).unwrap());
     s.goal = Goal::Duration(0.0);
     s.stand_before = 0.0;
-    s.stand_after = 4.0;
+    s.stand_after = 5.0;
     s.vision = false;
     let mut walk = Walk::new(s).unwrap();
     let q0 = walk.sim().q().clone();
-    let mut flicker = 0usize;
-    let mut last = [0usize; 2];
+    let (mut sparse, mut ticks) = (0usize, 0usize);
     while walk.step().unwrap().is_none() {
-        for (i, n) in ["left", "right"].iter().enumerate() {
+        for n in ["left", "right"] {
             let k: usize = walk
                 .sim()
                 .foot_contacts()
                 .iter()
-                .filter(|f| &f.foot == n)
+                .filter(|f| f.foot == n)
                 .map(|f| f.points.len())
                 .sum();
-            flicker += usize::from(k != last[i]);
-            last[i] = k;
+            sparse += usize::from(k < 3);
+            ticks += 1;
         }
     }
     assert_eq!(walk.outcome(), Some(&WalkOutcome::Completed));
-    // The premise: the reported contacts do change all the time.
+    // The premise: no foot has a sensed support polygon in most ticks.
     assert!(
-        flicker > 100,
-        "only {flicker} changes of the reported contact count"
+        sparse * 2 > ticks,
+        "only {sparse} of {ticks} foot-ticks with fewer than three contacts"
     );
     let q = walk.sim().q();
     let moved = ((q[0] - q0[0]).powi(2) + (q[1] - q0[1]).powi(2)).sqrt();
