@@ -156,6 +156,11 @@ impl Vision {
             icp: Icp::new(IcpSettings {
                 stride: 2,
                 max_iterations: 8,
+                // Only roll, pitch and height: on near-flat ground the along-track and yaw
+                // directions are weakly observed, and six free directions slid the camera
+                // 3-6.5 cm along the walk (stereo-tsdf's measurement); the kinematic prior
+                // keeps them.
+                free_directions: [true, true, false, false, false, true],
                 ..IcpSettings::default()
             })?,
             use_icp: s.icp,
