@@ -4,7 +4,8 @@
 //!
 //! Module map: [`controller`] (stack of tasks, pattern generator, foot compliance),
 //! [`estimator`] (base state), [`vision`] (stereo → TSDF → ground model), [`walk`] (the loop,
-//! fall detector, report), [`log`] (MCAP for Foxglove), [`geometry`] (support hulls).
+//! fall detector, report), [`log`] (MCAP for Foxglove), [`geometry`] (support hulls),
+//! [`support`] (stance support from flickering contact reports).
 #![warn(missing_docs)]
 
 pub mod controller;
