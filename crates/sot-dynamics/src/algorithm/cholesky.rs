@@ -22,12 +22,14 @@ pub fn decompose(model: &Model, data: &mut Data) -> Result<(), DynamicsError> {
     let d = data.chol_d.as_mut_slice();
     let tmp = &mut data.chol_tmp;
     for j in (0..nv).rev() {
-        let range = j + 1..j + model.nv_subtree[j];
-        let row_j = &u[j * nv..(j + 1) * nv];
-        let mut djj = row_j[j];
-        for k in range.clone() {
-            tmp[k] = row_j[k] * d[k];
-            djj -= row_j[k] * tmp[k];
+        let end = j + model.nv_subtree[j];
+        // Slices over the contiguous subtree j+1..end, so the inner loops carry no bounds checks.
+        let tmp_seg = &mut tmp[j + 1..end];
+        let row_j = &u[j * nv + j + 1..j * nv + end];
+        let mut djj = u[j * nv + j];
+        for ((t, &r), &dk) in tmp_seg.iter_mut().zip(row_j).zip(&d[j + 1..end]) {
+            *t = r * dk;
+            djj -= r * *t;
         }
         if !(djj > 0.0 && djj.is_finite()) {
             data.chol_ready = false;
@@ -39,12 +41,9 @@ pub fn decompose(model: &Model, data: &mut Data) -> Result<(), DynamicsError> {
         d[j] = djj;
         let mut i = model.dof_parent[j];
         while let Some(ii) = i {
-            let row_i = &u[ii * nv..(ii + 1) * nv];
-            let mut s = row_i[j];
-            for k in range.clone() {
-                s -= row_i[k] * tmp[k];
-            }
-            u[ii * nv + j] = s / djj;
+            let row_i = &u[ii * nv + j + 1..ii * nv + end];
+            let dot: f64 = row_i.iter().zip(tmp_seg.iter()).map(|(a, b)| a * b).sum();
+            u[ii * nv + j] = (u[ii * nv + j] - dot) / djj;
             i = model.dof_parent[ii];
         }
     }
