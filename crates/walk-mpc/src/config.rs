@@ -56,6 +56,11 @@ pub struct Weights {
     pub zmp: f64,
     /// γ: CoM jerk.
     pub jerk: f64,
+    /// Pull of the capture point `x + ẋ/ω₀` toward the centroid of a sensed support polygon
+    /// (see `HerdtMpc::set_support_polygon`) at each sample of that foot's single support:
+    /// on a support smaller than the sole the CoM must come over it before the lift-off.
+    /// Only acts while a sensed polygon is set.
+    pub support_capture: f64,
     /// Pull of each footstep toward its nominal place (keeps H positive definite when a
     /// footstep is beyond the horizon, e.g. while standing).
     pub footstep: f64,
@@ -72,6 +77,7 @@ impl Default for Weights {
             zmp: 1.0,
             jerk: 1e-6,
             footstep: 1e-3,
+            support_capture: 1.0,
         }
     }
 }

@@ -208,6 +208,11 @@ pub fn polygon_edges(vertices: &[[f64; 2]], margin: f64, out: &mut [HalfPlane]) 
     }
 }
 
+/// Area of a counter-clockwise polygon (for the crate's checks of sensed supports).
+pub(crate) fn polygon_area(v: &[[f64; 2]]) -> f64 {
+    area(v)
+}
+
 /// Area of a counter-clockwise polygon.
 fn area(v: &[[f64; 2]]) -> f64 {
     let n = v.len();

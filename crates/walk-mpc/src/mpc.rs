@@ -4,7 +4,9 @@
 
 use crate::config::{TouchdownMode, VelocityCommand, WalkConfig};
 use crate::error::WalkError;
-use crate::geometry::{FootPose, HalfPlane, Side, double_support_edges};
+use crate::geometry::{
+    FootPose, HalfPlane, Side, convex_hull, double_support_edges, polygon_area, polygon_edges,
+};
 use crate::lipm::{AxisState, Prediction, dot3};
 use crate::qp::{QpOutcome, QpProblem, QpSolver, QpStatus, SizedQpSolver};
 use crate::solver::HqpSolver;
@@ -212,6 +214,9 @@ pub struct HerdtMpc<S> {
     zs: [Vec<f64>; 2],
     vref: [Vec<f64>; 2],
     reach_local: [Vec<HalfPlane>; 2],
+    // Sensed support polygons of each foot in its own frame (at most ZMP_ROWS vertices,
+    // counter-clockwise); `None` constrains the ZMP to the nominal sole.
+    sensed: [Option<([[f64; 2]; ZMP_ROWS], usize)>; 2],
     // Walk state.
     time: f64,
     com: [AxisState; 2],
@@ -331,6 +336,7 @@ impl<S: QpSolver> HerdtMpc<S> {
             zs: [vec![0.0; n], vec![0.0; n]],
             vref: [vec![0.0; n], vec![0.0; n]],
             reach_local,
+            sensed: [None; 2],
             time: 0.0,
             com,
             solve_com: com,
@@ -372,6 +378,102 @@ impl<S: QpSolver> HerdtMpc<S> {
         };
         mpc.fill_reference();
         Ok(mpc)
+    }
+
+    /// Sets the support polygon that foot `side` really stands on, as vertices in the foot's
+    /// own frame (x forward, y left, about its [`FootPose`]): e.g. the hull of the sensed
+    /// contact points on uneven ground. While this foot is the support foot of a single
+    /// support (the `Fixed` samples of Eq. 16), the ZMP is constrained to the convex hull of
+    /// these points shrunk by the security margin instead of the nominal sole. The hull is
+    /// reduced to at most four vertices by dropping the vertex that spans the least area (an
+    /// inner approximation); if the margin would leave it empty, the margin is reduced to
+    /// half the distance from the hull's centroid to its nearest edge. It takes effect at
+    /// the next MPC iteration and stays until [`HerdtMpc::clear_support_polygon`] (or a new
+    /// call). Fewer than three distinct points, or a degenerate hull, are an error.
+    pub fn set_support_polygon(
+        &mut self,
+        side: Side,
+        vertices_local: &[[f64; 2]],
+    ) -> Result<(), WalkError> {
+        if vertices_local
+            .iter()
+            .any(|v| !(v[0].is_finite() && v[1].is_finite()))
+        {
+            return Err(WalkError::NonFinite {
+                what: "support polygon",
+            });
+        }
+        let mut hull = [[0.0; 2]; 16];
+        let mut n = convex_hull(vertices_local, &mut hull);
+        if n < 3 || polygon_area(&hull[..n]) < 1e-8 {
+            return Err(WalkError::InvalidConfig {
+                what: "support polygon needs three points spanning an area".into(),
+            });
+        }
+        while n > ZMP_ROWS {
+            let mut best = (f64::INFINITY, 0);
+            for k in 0..n {
+                let (a, b, c) = (hull[(k + n - 1) % n], hull[k], hull[(k + 1) % n]);
+                let ar = ((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])).abs();
+                if ar < best.0 {
+                    best = (ar, k);
+                }
+            }
+            hull.copy_within(best.1 + 1..n, best.1);
+            n -= 1;
+        }
+        let mut v = [[0.0; 2]; ZMP_ROWS];
+        v[..n].copy_from_slice(&hull[..n]);
+        self.sensed[side.index()] = Some((v, n));
+        Ok(())
+    }
+
+    /// Goes back to the nominal sole as the support polygon of foot `side`.
+    pub fn clear_support_polygon(&mut self, side: Side) {
+        self.sensed[side.index()] = None;
+    }
+
+    /// The ZMP edges of the single support on `foot_pose` of foot `side`: its sensed polygon
+    /// (see [`HerdtMpc::set_support_polygon`]) if it has one, else the nominal sole.
+    fn support_edges(&self, side: Side, pose: &FootPose, margin: f64) -> [HalfPlane; ZMP_ROWS] {
+        let Some((local, n)) = self.sensed[side.index()] else {
+            return self.cfg.foot.absolute_edges(pose, margin);
+        };
+        let mut w = [[0.0; 2]; ZMP_ROWS];
+        let mut c = [0.0; 2];
+        for k in 0..n {
+            w[k] = pose.to_world(local[k][0], local[k][1]);
+            c[0] += w[k][0] / n as f64;
+            c[1] += w[k][1] / n as f64;
+        }
+        let mut e = [HalfPlane::default(); ZMP_ROWS];
+        polygon_edges(&w[..n], 0.0, &mut e[..n]);
+        let depth = e[..n]
+            .iter()
+            .map(|h| -h.violation(c))
+            .fold(f64::INFINITY, f64::min);
+        let m = margin.min(0.5 * depth.max(0.0));
+        for h in &mut e[..n] {
+            h.b -= m;
+        }
+        // Unused rows: a copy of the first edge 1 m further out (never active).
+        for k in n..ZMP_ROWS {
+            e[k] = e[0];
+            e[k].b += 1.0;
+        }
+        e
+    }
+
+    /// The centroid (world x-y) of foot `side`'s sensed support polygon, if it has one.
+    fn sensed_centroid(&self, side: Side, pose: &FootPose) -> Option<[f64; 2]> {
+        let (local, n) = self.sensed[side.index()]?;
+        let mut c = [0.0; 2];
+        for v in &local[..n] {
+            let w = pose.to_world(v[0], v[1]);
+            c[0] += w[0] / n as f64;
+            c[1] += w[1] / n as f64;
+        }
+        Some(c)
     }
 
     /// The configuration.
@@ -534,6 +636,9 @@ impl<S: QpSolver> HerdtMpc<S> {
         };
         let f0 = self.feet[f0_side.index()];
         let fp = self.feet[f0_side.other().index()];
+        let f0_edges = self.support_edges(f0_side, &f0, margin);
+        let f0_sensed = self.sensed_centroid(f0_side, &f0);
+        let f0_ref = f0_sensed.unwrap_or([f0.x, f0.y]);
         let heading = self.waist_yaw_now();
         let cmd = self.applied;
 
@@ -627,7 +732,7 @@ impl<S: QpSolver> HerdtMpc<S> {
         let mid = [(f0.x + fp.x) / 2.0, (f0.y + fp.y) / 2.0];
         let fixed_ref = |s: SampleSupport| -> Option<[f64; 2]> {
             match s {
-                SampleSupport::Fixed | SampleSupport::DoubleFixed => Some([f0.x, f0.y]),
+                SampleSupport::Fixed | SampleSupport::DoubleFixed => Some(f0_ref),
                 SampleSupport::Standing => Some(mid),
                 SampleSupport::Var(_) => None,
             }
@@ -727,10 +832,35 @@ impl<S: QpSolver> HerdtMpc<S> {
             }
         }
 
+        // On a sensed support: ½ w Σ (x_j + ẋ_j/ω₀ − c)² over its single-support samples.
+        if let Some(c) = f0_sensed {
+            let w0 = (self.cfg.gravity / self.cfg.com_height).sqrt();
+            let wc = w.support_capture;
+            for j in 0..n {
+                if !matches!(self.support[j], SampleSupport::Fixed) {
+                    continue;
+                }
+                let mut d = [0.0; 2];
+                for ax in 0..2 {
+                    d[ax] = dot3(self.pred.pps(j), &hs[ax]) + dot3(self.pred.pvs(j), &hs[ax]) / w0
+                        - c[ax];
+                }
+                for k in 0..=j {
+                    let ck = self.pred.ppu(j)[k] + self.pred.pvu(j)[k] / w0;
+                    qp.g[k] += wc * ck * d[0];
+                    qp.g[n + k] += wc * ck * d[1];
+                    for l in 0..=j {
+                        let cl = self.pred.ppu(j)[l] + self.pred.pvu(j)[l] / w0;
+                        qp.h[k * nv + l] += wc * ck * cl;
+                        qp.h[(n + k) * nv + n + l] += wc * ck * cl;
+                    }
+                }
+            }
+        }
+
         // ZMP constraints (16) at every sample.
         qp.a.fill(0.0);
         let ds_edges = double_support_edges(&foot, &f0, &fp, margin);
-        let f0_edges = foot.absolute_edges(&f0, margin);
         let var_edges = [
             foot.relative_edges(yaws[0], margin),
             foot.relative_edges(yaws[1], margin),
