@@ -97,6 +97,9 @@ pub struct ControllerSettings {
     /// points appear and expire (with force ramps). `None`: the contacts the landing
     /// established (or the four corners) stay, seeded once from the sensed support.
     pub stance_memory: Option<MemorySettings>,
+    /// How long a contact report stays in the landing's observations (s); 0 gives the landing
+    /// only this tick's reports.
+    pub landing_hold: f64,
     /// Pattern generator configuration (the CoM height and control period are set from the
     /// robot and `control_period`).
     pub walk: WalkConfig,
@@ -121,8 +124,14 @@ impl Default for ControllerSettings {
             friction: 0.7,
             contact_ramp: 0.02,
             stance_memory: Some(MemorySettings::default()),
+            landing_hold: 0.05,
             walk: WalkConfig::default().with_touchdown(TouchdownMode::External),
-            landing: LandingSettings::default(),
+            // Extremes descend at up to 10 cm/s (foot-compliance's 3 cm/s leaves a foot on one
+            // stone for most of the next single support on gravel).
+            landing: LandingSettings {
+                max_descent_speed: 0.1,
+                ..LandingSettings::default()
+            },
             estimator: EstimatorSettings::default(),
             frames: RobotFrames::default(),
         }
@@ -235,6 +244,10 @@ struct Foot {
     /// removed).
     owned: bool,
     stance_since: f64,
+    /// Contact reports of the last `landing_hold` seconds (time, sole point, sole force),
+    /// given to the landing as if reported now: on gravel the simulator reports a different
+    /// one or two loaded points per tick, and the landing needs the set it rests on.
+    held: Vec<(f64, Vector3<f64>, Vector3<f64>)>,
 }
 
 /// Most stance contacts per foot from the contact memory.
@@ -368,6 +381,7 @@ impl Controller {
                 slot_names: std::array::from_fn(|k| format!("{}/s{k}", fr.soles[i])),
                 owned: false,
                 stance_since: 0.0,
+                held: Vec::with_capacity(64),
             });
         }
         let feet: [Foot; 2] = feet
@@ -518,12 +532,33 @@ impl Controller {
             let sole = self.estimator.sole_pose(i);
             self.observations.clear();
             let name = &self.settings.frames.sim_feet[i];
+            // Held only while landing (the stance's reports must not outlive the lift-off).
+            let landing = matches!(
+                self.feet[i].landing.phase(),
+                LandingPhase::SwingToTarget | LandingPhase::SlowDescent | LandingPhase::Complying
+            );
+            let hold = if landing {
+                self.settings.landing_hold
+            } else {
+                0.0
+            };
+            let held = &mut self.feet[i].held;
+            held.retain(|h| t - h.0 < hold);
             for fc in sensors.feet.iter().filter(|c| &c.foot == name) {
                 for p in &fc.points {
-                    let pt = sole * Point3::from(p.position_sole);
-                    let f = sole.rotation * p.force_sole;
-                    self.observations.push(ContactObservation::new(pt, f));
+                    let near = |h: &(f64, Vector3<f64>, Vector3<f64>)| {
+                        (h.1 - p.position_sole).xy().norm() < 0.005
+                    };
+                    held.retain(|h| !near(h));
+                    if held.len() < held.capacity() {
+                        held.push((t, p.position_sole, p.force_sole));
+                    }
                 }
+            }
+            for h in held.iter() {
+                let pt = sole * Point3::from(h.1);
+                let f = sole.rotation * h.2;
+                self.observations.push(ContactObservation::new(pt, f));
             }
             if !self.seeded[i]
                 && self.settings.stance_memory.is_none()
@@ -573,6 +608,20 @@ impl Controller {
                 && self.feet[i].landing.phase() == LandingPhase::Stance
             {
                 self.update_stance_support(i, t, sensors)?;
+            }
+        }
+        // The pattern generator's single-support ZMP constraints follow the sensed support
+        // (the hull of the contact memory) of each standing foot that rocks on uneven ground;
+        // the nominal sole otherwise (a steady sole on flat ground is the whole sole).
+        for i in 0..2 {
+            let side = side_of(i);
+            let f = &self.feet[i];
+            let sensed = f.owned
+                && f.landing.phase() == LandingPhase::Stance
+                && f.memory.is_rocking()
+                && f.memory.hull().len() >= 3;
+            if !(sensed && self.pg.set_support_polygon(side, f.memory.hull()).is_ok()) {
+                self.pg.clear_support_polygon(side);
             }
         }
         let t3 = Instant::now();
