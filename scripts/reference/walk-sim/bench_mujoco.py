@@ -1,4 +1,4 @@
-"""MuJoCo's side of docs/benchmarks/walk-sim.md: HRP-2 (same URDF, same sidecar armature and
+"""MuJoCo's side of the walk-sim section of docs/benchmarks.md: HRP-2 (same URDF, same sidecar armature and
 damping) standing under the same joint PD gains (MuJoCo position actuators with kv), dt = 1 ms,
 default Euler integrator (implicit damping), single thread, its own C loop mj_step(m, d, nstep).
 
