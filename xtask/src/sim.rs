@@ -31,7 +31,7 @@ pub struct SimArgs {
     /// Robot URDF (free-flyer, with sole, IMU and camera frames).
     #[arg(long)]
     model: Option<PathBuf>,
-    /// MCAP log to write (default target/walks/<terrain>-seed<N>.mcap).
+    /// MCAP log to write (default target/walks/TERRAIN-seedN.mcap).
     #[arg(long)]
     out: Option<PathBuf>,
     /// Blind mode: land towards flat ground (no stereo reconstruction).
