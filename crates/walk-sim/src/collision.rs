@@ -258,13 +258,21 @@ fn convex_hull_2d(pts: &mut Vec<(f64, f64, usize)>, h: &mut Vec<(f64, f64, usize
 mod tests {
     use super::*;
     use std::alloc::{GlobalAlloc, Layout, System};
-    use std::sync::atomic::{AtomicUsize, Ordering};
+    use std::cell::Cell;
+
+    // Counted per thread: the unit tests of this crate run in parallel in one process, and a
+    // global counter would also count the other tests' allocations.
+    thread_local! {
+        static ALLOCS: Cell<usize> = const { Cell::new(0) };
+    }
+    fn allocs() -> usize {
+        ALLOCS.with(Cell::get)
+    }
 
     struct Counting;
-    static ALLOCS: AtomicUsize = AtomicUsize::new(0);
     unsafe impl GlobalAlloc for Counting {
         unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
+            let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
             unsafe { System.alloc(layout) }
         }
         unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
@@ -292,15 +300,12 @@ mod tests {
             world.detect(terrain, |_| pose, &mut out);
         }
         let n = 100;
-        let before = ALLOCS.load(Ordering::Relaxed);
+        let before = allocs();
         for _ in 0..n {
             out.clear();
             world.detect(terrain, |_| pose, &mut out);
         }
-        (
-            (ALLOCS.load(Ordering::Relaxed) - before) as f64 / n as f64,
-            out.len(),
-        )
+        ((allocs() - before) as f64 / n as f64, out.len())
     }
 
     #[test]
