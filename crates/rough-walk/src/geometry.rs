@@ -1,38 +1,21 @@
 //! Planar convex hulls and margins for the support-polygon measurements.
 
-/// Convex hull of `points` (x, y) into `out`, counter-clockwise, without collinear vertices
-/// (Andrew's monotone chain). `out` is cleared first; fewer than three distinct points give
-/// them as they are.
+/// Convex hull of `points` into `out`, counter-clockwise, collinear points dropped (foot
+/// compliance's monotone chain, `foot_compliance::geometry::convex_hull_by`). `out` doubles as
+/// the sort buffer and the chain's scratch, so once its capacity has grown to `3 × points.len()`
+/// the call allocates nothing (it runs in the control loop).
 pub fn convex_hull(points: &[[f64; 2]], out: &mut Vec<[f64; 2]>) {
     out.clear();
     out.extend_from_slice(points);
-    out.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
+    out.sort_unstable_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
     out.dedup();
     let n = out.len();
-    if n < 3 {
-        return;
-    }
-    let cross = |o: [f64; 2], a: [f64; 2], b: [f64; 2]| {
-        (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-    };
-    let sorted: Vec<[f64; 2]> = std::mem::take(out);
-    let mut hull: Vec<[f64; 2]> = Vec::with_capacity(2 * n);
-    // Lower hull, then upper hull (which may not pop into the lower one).
-    for &p in &sorted {
-        while hull.len() >= 2 && cross(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 1e-12 {
-            hull.pop();
-        }
-        hull.push(p);
-    }
-    let lower = hull.len() + 1;
-    for &p in sorted.iter().rev().skip(1) {
-        while hull.len() >= lower && cross(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 1e-12 {
-            hull.pop();
-        }
-        hull.push(p);
-    }
-    hull.pop();
-    *out = hull;
+    out.resize(3 * n, [0.0; 2]);
+    let (items, scratch) = out.split_at_mut(n);
+    let k = foot_compliance::geometry::convex_hull_by(items, scratch, |p| {
+        nalgebra::Point2::new(p[0], p[1])
+    });
+    out.truncate(if n < 3 { n } else { k });
 }
 
 /// Signed distance of `p` to the boundary of the counter-clockwise convex polygon `poly`

@@ -77,7 +77,7 @@ impl ContactMemory {
             settings,
             points: Vec::with_capacity(MAX_REMEMBERED),
             xy: Vec::with_capacity(MAX_REMEMBERED),
-            hull: Vec::with_capacity(2 * MAX_REMEMBERED),
+            hull: Vec::with_capacity(3 * MAX_REMEMBERED), // sort buffer + hull scratch
             support: Vec::with_capacity(2 * MAX_REMEMBERED),
             accepted: 0,
             steadiness: 0.0,

@@ -431,7 +431,7 @@ impl Walk {
             wall: Instant::now(),
             foot_joints,
             hull_pts: Vec::with_capacity(512),
-            hull: Vec::with_capacity(512),
+            hull: Vec::with_capacity(3 * 512), // sort buffer + hull scratch
             sole_frames,
             outcome: None,
             sim,
