@@ -193,6 +193,20 @@ fn express(o_m_p: &Se3, local: Motion, rf: ReferenceFrame) -> Motion {
     }
 }
 
+/// A joint motion (velocity or acceleration) seen at a frame `placement` attached to `joint`.
+fn point_motion(
+    model: &Model,
+    data: &Data,
+    motions: &[Motion],
+    joint: JointId,
+    placement: &Se3,
+    rf: ReferenceFrame,
+) -> Result<Motion, DynamicsError> {
+    check_joint(model, joint)?;
+    let local = placement.act_inv_motion(&motions[joint]);
+    Ok(express(&data.o_m_i[joint].mul(placement), local, rf))
+}
+
 /// Spatial velocity of a point frame `placement` attached to `joint` (after forward kinematics
 /// with velocities).
 pub fn point_velocity(
@@ -202,9 +216,7 @@ pub fn point_velocity(
     placement: &Se3,
     rf: ReferenceFrame,
 ) -> Result<Motion, DynamicsError> {
-    check_joint(model, joint)?;
-    let local = placement.act_inv_motion(&data.v[joint]);
-    Ok(express(&data.o_m_i[joint].mul(placement), local, rf))
+    point_motion(model, data, &data.v, joint, placement, rf)
 }
 
 /// Spatial acceleration of a point frame attached to `joint`.
@@ -215,9 +227,7 @@ pub fn point_acceleration(
     placement: &Se3,
     rf: ReferenceFrame,
 ) -> Result<Motion, DynamicsError> {
-    check_joint(model, joint)?;
-    let local = placement.act_inv_motion(&data.a[joint]);
-    Ok(express(&data.o_m_i[joint].mul(placement), local, rf))
+    point_motion(model, data, &data.a, joint, placement, rf)
 }
 
 /// Classical acceleration of a point frame attached to `joint`: the linear part is the true
