@@ -1,40 +1,31 @@
 //! One full control cycle of the stack on HRP-2 (nv = 36): dynamics update, contact and task
 //! terms, assembly, HQP solve and torque. Levels [dynamics (+contacts), f⊥ ≥ 0 & friction,
 //! CoM xy, waist z + roll + pitch, (swing foot), posture, regularisation].
+//!
+//! Every iteration is the next cycle of a recorded 1 kHz closed-loop motion (new q, v and CoM
+//! reference each cycle, `stack_common::benchmark_motions`), so the solver sees changing data as
+//! in a control loop; the sequence restarts at its end.
 
 #[path = "../tests/stack_common/mod.rs"]
 mod stack_common;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use nalgebra::Vector3;
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
-use sot_dynamics::RootJoint;
 use sot_hqp::stack::{Formulation, StackSettings};
 use stack_common::*;
 
 fn cycle(c: &mut Criterion) {
-    let model = hrp2(RootJoint::FreeFlyer);
-    let q0 = half_sitting(&model);
-    let mut rng = ChaCha8Rng::seed_from_u64(7);
-    let (q, mut v) = perturbed(&model, &q0, 0.01, 0.05, &mut rng);
-    // The support feet do not move: keep the free-flyer at rest so the corner contacts are
-    // consistent, as in a real double support.
-    v[..6].fill(0.0);
+    let (double, single) = benchmark_motions();
     let mut group = c.benchmark_group("stack_cycle");
-    for (case, support, swing) in [
-        ("double_support_8_contacts", &FEET[..], None),
-        ("single_support_swing", &["l_sole"][..], Some("r_sole")),
+    for (case, motion) in [
+        ("double_support_8_contacts", &double),
+        ("single_support_swing", &single),
     ] {
         for f in [Formulation::Condensed, Formulation::Full] {
-            let mut sot = walking_stack(
-                &q,
-                StackSettings::default().formulation(f),
-                support,
-                swing,
-                Vector3::new(0.01, 0.01, 0.0),
-            );
-            sot.compute(0.0, &q, &v).unwrap();
+            let mut sot = motion.stack(StackSettings::default().formulation(f));
+            let n = motion.states.len();
+            for k in 0..n {
+                motion.cycle(&mut sot, k).unwrap();
+            }
             let name = format!(
                 "{case}/{}",
                 if f == Formulation::Full {
@@ -43,33 +34,39 @@ fn cycle(c: &mut Criterion) {
                     "condensed"
                 }
             );
-            let mut t = 0.0;
+            let mut k = 0;
             group.bench_function(&name, |b| {
                 b.iter(|| {
-                    t += 1e-6;
-                    sot.compute(t, &q, &v).unwrap().tau[0]
+                    k = (k + 1) % n;
+                    motion.cycle(&mut sot, k).unwrap().tau[0]
                 })
             });
-            // Per-cycle times measured inside `compute` (min and median over 2000 cycles): on a
-            // loaded machine the minimum is the least disturbed figure.
-            let (mut total, mut solve) = (Vec::with_capacity(2000), Vec::with_capacity(2000));
-            let mut last = None;
-            for _ in 0..2000 {
-                t += 1e-6;
-                let out = sot.compute(t, &q, &v).unwrap();
-                total.push(out.total_time.as_secs_f64() * 1e6);
-                solve.push(out.solve_time.as_secs_f64() * 1e6);
-                last = Some((out.status, out.iterations));
+            // Per-cycle times measured inside `compute` over two passes of the motion: on a
+            // loaded machine the median and minimum are less disturbed than criterion's batches.
+            let (mut total, mut solve, mut iters) = (vec![], vec![], vec![]);
+            for _ in 0..2 {
+                for k in 0..n {
+                    let out = motion.cycle(&mut sot, k).unwrap();
+                    total.push(out.total_time.as_secs_f64() * 1e6);
+                    solve.push(out.solve_time.as_secs_f64() * 1e6);
+                    iters.push(out.iterations);
+                }
             }
-            total.sort_by(f64::total_cmp);
-            solve.sort_by(f64::total_cmp);
+            for x in [&mut total, &mut solve] {
+                x.sort_by(f64::total_cmp);
+            }
+            iters.sort();
+            let m = total.len() / 2;
             eprintln!(
-                "{name}: {:?}; cycle min {:.1} µs, median {:.1} µs; solve min {:.1} µs, median {:.1} µs",
-                last.unwrap(),
+                "{name}: {n} states; cycle min {:.1} µs, median {:.1} µs, p90 {:.1} µs; \
+                 solve min {:.1} µs, median {:.1} µs; iterations median {}, max {}",
                 total[0],
-                total[1000],
+                total[m],
+                total[total.len() * 9 / 10],
                 solve[0],
-                solve[1000]
+                solve[m],
+                iters[m],
+                iters[iters.len() - 1]
             );
         }
     }

@@ -178,3 +178,149 @@ pub fn dynamics_residual(sot: &StackOfTasks, q: &[f64], v: &[f64]) -> f64 {
     }
     r.amax()
 }
+
+/// One recorded control cycle of a [`MotionCase`]: the controller time, the state and the CoM
+/// reference (position, velocity, acceleration) of that cycle.
+pub struct MotionState {
+    pub t: f64,
+    pub q: Vec<f64>,
+    pub v: Vec<f64>,
+    pub com: [Vector3<f64>; 3],
+}
+
+/// A sequence of consecutive 1 kHz control states along a motion, with what is needed to build
+/// the stack that produced it ([`walking_stack`] at `build_q` on the `support` feet).
+pub struct MotionCase {
+    pub support: &'static [&'static str],
+    pub swing: Option<&'static str>,
+    pub build_q: Vec<f64>,
+    pub states: Vec<MotionState>,
+}
+
+impl MotionCase {
+    /// The walking stack of this case, built exactly as the one that recorded it.
+    pub fn stack(&self, settings: StackSettings) -> StackOfTasks {
+        walking_stack(
+            &self.build_q,
+            settings,
+            self.support,
+            self.swing,
+            Vector3::zeros(),
+        )
+    }
+
+    /// Runs the control cycle of state `k` (its CoM reference, then `compute`).
+    pub fn cycle<'a>(
+        &self,
+        sot: &'a mut StackOfTasks,
+        k: usize,
+    ) -> Result<&'a sot_hqp::stack::Output, sot_hqp::stack::StackError> {
+        let s = &self.states[k];
+        sot.task_mut::<ComTask>("com")?
+            .set_reference(s.com[0], s.com[1], s.com[2])?;
+        sot.compute(s.t, &s.q, &s.v)
+    }
+}
+
+/// Closed loop at 1 kHz: the stack's q̈ integrated semi-implicitly (`v += q̈ dt`,
+/// `q ← q ⊕ v dt`), with the CoM reference of `com_ref(t)` set before each cycle. Returns the
+/// recorded states (each before its cycle) and the state after the last one.
+fn closed_loop(
+    sot: &mut StackOfTasks,
+    q: &mut Vec<f64>,
+    v: &mut Vec<f64>,
+    t0: f64,
+    steps: usize,
+    com_ref: impl Fn(f64) -> [Vector3<f64>; 3],
+    record: bool,
+) -> Vec<MotionState> {
+    const DT: f64 = 1e-3;
+    let mut states = Vec::new();
+    let mut q1 = q.clone();
+    for k in 0..steps {
+        let t = t0 + k as f64 * DT;
+        let com = com_ref(t);
+        if record {
+            states.push(MotionState {
+                t,
+                q: q.clone(),
+                v: v.clone(),
+                com,
+            });
+        }
+        sot.task_mut::<ComTask>("com")
+            .unwrap()
+            .set_reference(com[0], com[1], com[2])
+            .unwrap();
+        let out = sot.compute(t, q, v).unwrap();
+        for (vi, a) in v.iter_mut().zip(&out.ddq) {
+            *vi += a * DT;
+        }
+        let dq: Vec<f64> = v.iter().map(|x| x * DT).collect();
+        configuration::integrate(sot.model(), q, &dq, &mut q1).unwrap();
+        q.copy_from_slice(&q1);
+    }
+    states
+}
+
+/// The two benchmark motions of HRP-2 from half-sitting, recorded in closed loop with the
+/// condensed stack:
+/// * double support: the CoM sways sideways towards the left sole and back,
+///   `y(t) = Y (1 − cos 2πt/T)/2` with `Y` 90 % of the way to the left sole and T = 2 s
+///   (2000 states, one period);
+/// * single support on the left sole: after the sway's first half and 0.5 s holding the CoM
+///   over the left sole, the right-sole contacts are released and the swing-foot interpolation
+///   task of [`walking_stack`] lifts the right sole 5 cm and moves it 10 cm forwards in 0.4 s
+///   (400 states).
+pub fn benchmark_motions() -> (MotionCase, MotionCase) {
+    use std::f64::consts::PI;
+    let model = hrp2(RootJoint::FreeFlyer);
+    let q0 = half_sitting(&model);
+    let mut data = Data::new(&model);
+    let zero = vec![0.0; model.nv];
+    algorithm::compute_all_terms(&model, &mut data, &q0, &zero).unwrap();
+    let com0 = data.com;
+    let left = data.o_m_f[model.frame_id("l_sole").unwrap()].translation;
+    let y_amp = 0.9 * (left.y - com0.y);
+    let period = 2.0;
+    let w = 2.0 * PI / period;
+    let sway = move |t: f64| {
+        let e = Vector3::y();
+        [
+            com0 + e * (0.5 * y_amp * (1.0 - (w * t).cos())),
+            e * (0.5 * y_amp * w * (w * t).sin()),
+            e * (0.5 * y_amp * w * w * (w * t).cos()),
+        ]
+    };
+    let mut sot = walking_stack(&q0, StackSettings::default(), &FEET, None, Vector3::zeros());
+    let (mut q, mut v) = (q0.clone(), zero.clone());
+    let states = closed_loop(&mut sot, &mut q, &mut v, 0.0, 2000, sway, true);
+    let double = MotionCase {
+        support: &FEET,
+        swing: None,
+        build_q: q0.clone(),
+        states,
+    };
+    // Shift over the left sole (first half period) and hold it there for 0.5 s.
+    let (mut q, mut v) = (q0.clone(), zero);
+    closed_loop(&mut sot, &mut q, &mut v, 0.0, 1000, sway, false);
+    let over_left = sway(0.5 * period)[0];
+    let hold = move |_t: f64| [over_left, Vector3::zeros(), Vector3::zeros()];
+    closed_loop(&mut sot, &mut q, &mut v, 1.0, 500, hold, false);
+    let build_q = q.clone();
+    let mut sot = walking_stack(
+        &build_q,
+        StackSettings::default(),
+        &["l_sole"],
+        Some("r_sole"),
+        Vector3::zeros(),
+    );
+    let states = closed_loop(&mut sot, &mut q, &mut v, 0.0, 400, hold, true);
+    let single = MotionCase {
+        support: &["l_sole"],
+        swing: Some("r_sole"),
+        build_q,
+        states,
+    };
+    (double, single)
+}
