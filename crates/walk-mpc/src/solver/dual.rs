@@ -1,13 +1,57 @@
 //! A dense dual active-set QP solver (Goldfarb & Idnani 1983), specialised to the small,
 //! strictly convex QPs of the walking MPC and free of allocations after construction.
 //!
-//! It starts from the unconstrained minimum `x = −H⁻¹g` and adds the most violated constraint
-//! at each step, keeping the multipliers of the active set nonnegative (dropping a constraint
-//! when one would become negative). The active constraints' normals are kept in a QR form
-//! `L⁻¹ N = Q [R; 0]` through `J = L⁻ᵀ Q` (H = L Lᵀ), updated by Givens rotations.
+//! It starts from the unconstrained minimum `x = −H⁻¹g` (or, warm, from the minimum on the
+//! previous solve's active set) and adds the most violated constraint at each step, keeping
+//! the multipliers of the active set nonnegative (dropping a constraint when one would become
+//! negative). With H = L Lᵀ it works in the range space of L⁻¹: the active normals N are kept
+//! as a thin QR factorisation `L⁻¹ N = Q R` (Q: n × q with orthonormal columns, R: q × q upper
+//! triangular), so that a step costs O(n q) plus one product with L⁻¹ and one with L⁻ᵀ, instead
+//! of updating the full n × n basis `J = L⁻ᵀ [Q Q⊥]` of the textbook version.
+//!
+//! * Factorisation: H = L Lᵀ and L⁻¹ are cached with the H they factor; only the rows from the
+//!   first one whose lower triangle changed are refactored (for the walking MPC the jerk block
+//!   is constant and only the footstep rows change).
+//! * Warm start: the active set of the previous solve is re-imposed first (constraints that are
+//!   dependent are skipped, those with a negative multiplier dropped), which is a dual-feasible
+//!   start for Goldfarb-Idnani; the iteration then continues as from a cold start, so the
+//!   optimum is the same, only reached in fewer steps.
 
 use crate::error::QpError;
 use crate::qp::{QpOutcome, QpProblem, QpSolver, QpStatus, SizedQpSolver};
+
+/// A new normal counts as dependent on the active ones when the part of `L⁻¹ n` outside their
+/// span is below this fraction of `|L⁻¹ n|`.
+const DEPENDENT: f64 = 1e-10;
+
+/// `aᵀb` with eight independent accumulators (so that the sum vectorises and does not wait on
+/// one addition chain).
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let len = a.len().min(b.len());
+    let (a, b) = (&a[..len], &b[..len]);
+    let mut acc = [0.0f64; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for k in 0..8 {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    let mut tail = 0.0;
+    for (x, y) in ra.iter().zip(rb) {
+        tail += x * y;
+    }
+    ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7])) + tail
+}
+
+/// `y += alpha x`.
+#[inline]
+fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
+    for (yi, xi) in y.iter_mut().zip(x) {
+        *yi += alpha * xi;
+    }
+}
 
 /// Goldfarb-Idnani dual active set behind [`QpSolver`]. Every buffer is sized at construction;
 /// a solve allocates nothing. H must be positive definite (it is for the walking MPC).
@@ -19,23 +63,35 @@ pub struct DualActiveSetSolver {
     pub max_iterations: usize,
     /// Violation (relative to the row norm) below which a constraint counts as satisfied.
     pub tolerance: f64,
+    /// Whether a solve starts from the active set of the previous successful solve (default
+    /// true). The optimum does not depend on it, only the work to reach it.
+    pub warm_start: bool,
+    /// H = L Lᵀ (L lower, row-major) and L⁻¹ (lower, row-major), with the H they factor.
     l: Vec<f64>,
-    /// L⁻¹ (row-major) of the cached factorisation, and the H it factors: only the rows of H
-    /// that changed since the last solve are refactored (for the walking MPC, the footstep
-    /// rows; the jerk block is constant).
     linv: Vec<f64>,
     h_cache: Vec<f64>,
     cached: bool,
-    j: Vec<f64>,
+    /// The unconstrained minimum −H⁻¹g.
+    xu: Vec<f64>,
+    /// Thin QR of L⁻¹ N: column k of Q at `q[k n..(k + 1) n]`; R upper, row-major, stride n.
+    q: Vec<f64>,
     r: Vec<f64>,
-    d: Vec<f64>,
-    z: Vec<f64>,
-    rr: Vec<f64>,
-    u: Vec<f64>,
+    /// Active constraints (see [`DualActiveSetSolver::constraint`]) and their multipliers.
     active: Vec<usize>,
+    u: Vec<f64>,
     is_active: Vec<bool>,
+    /// Row norms of A, computed when a row is first found violated (NaN: not yet).
     row_norm: Vec<f64>,
+    /// Scratch: a normal n, v = L⁻¹ n, its part w outside span(Q), z = L⁻ᵀ w, Qᵀ v, R⁻¹ Qᵀ v.
     np: Vec<f64>,
+    v: Vec<f64>,
+    w: Vec<f64>,
+    z: Vec<f64>,
+    hq: Vec<f64>,
+    rr: Vec<f64>,
+    /// The active set of the last successful solve (the warm start of the next).
+    warm: Vec<usize>,
+    n_warm: usize,
 }
 
 impl DualActiveSetSolver {
@@ -47,21 +103,32 @@ impl DualActiveSetSolver {
             m: n_rows,
             max_iterations: 10 * (n + n_rows),
             tolerance: 1e-10,
+            warm_start: true,
             l: vec![0.0; n * n],
             linv: vec![0.0; n * n],
             h_cache: vec![0.0; n * n],
             cached: false,
-            j: vec![0.0; n * n],
+            xu: vec![0.0; n],
+            q: vec![0.0; n * n],
             r: vec![0.0; n * n],
-            d: vec![0.0; n],
-            z: vec![0.0; n],
-            rr: vec![0.0; n + 1],
-            u: vec![0.0; n + 1],
-            active: vec![0; n + 1],
+            active: vec![0; n],
+            u: vec![0.0; n],
             is_active: vec![false; 2 * n_rows],
-            row_norm: vec![0.0; n_rows],
+            row_norm: vec![f64::NAN; n_rows],
             np: vec![0.0; n],
+            v: vec![0.0; n],
+            w: vec![0.0; n],
+            z: vec![0.0; n],
+            hq: vec![0.0; n],
+            rr: vec![0.0; n],
+            warm: vec![0; n],
+            n_warm: 0,
         }
+    }
+
+    /// Forgets the active set of the previous solve: the next solve starts cold.
+    pub fn reset_warm_start(&mut self) {
+        self.n_warm = 0;
     }
 
     /// Constraint `c` as `nᵀx ≥ b`: c < m is the upper bound of row c (n = −a, b = −u), c ≥ m
@@ -78,97 +145,223 @@ impl DualActiveSetSolver {
         }
     }
 
-    /// Adds the constraint whose `d = Jᵀ n` is in `self.d` at position `iq`; false when it is
-    /// linearly dependent on the active ones.
-    fn add_constraint(&mut self, iq: usize) -> bool {
+    /// H = L Lᵀ and L⁻¹, refactoring only from the first row whose lower triangle changed;
+    /// false when H is not positive definite.
+    fn factor(&mut self, h: &[f64]) -> bool {
         let n = self.n;
-        for jj in (iq + 1..n).rev() {
-            let (mut cc, mut ss) = (self.d[jj - 1], self.d[jj]);
-            let h = cc.hypot(ss);
-            if h == 0.0 {
-                continue;
+        let c0 = if self.cached {
+            (0..n)
+                .find(|&i| h[i * n..i * n + i + 1] != self.h_cache[i * n..i * n + i + 1])
+                .unwrap_or(n)
+        } else {
+            0
+        };
+        for i in c0..n {
+            for c in 0..=i {
+                let s = h[i * n + c] - dot(&self.l[i * n..i * n + c], &self.l[c * n..c * n + c]);
+                if i == c {
+                    if !(s > 0.0 && s.is_finite()) {
+                        self.cached = false;
+                        return false;
+                    }
+                    self.l[i * n + i] = s.sqrt();
+                } else {
+                    self.l[i * n + c] = s / self.l[c * n + c];
+                }
             }
-            self.d[jj] = 0.0;
-            ss /= h;
-            cc /= h;
-            if cc < 0.0 {
-                cc = -cc;
-                ss = -ss;
-                self.d[jj - 1] = -h;
-            } else {
-                self.d[jj - 1] = h;
+            // Row i of L⁻¹: (e_i − Σ_{k<i} L_ik (row k of L⁻¹)) / L_ii.
+            let (done, row) = self.linv.split_at_mut(i * n);
+            let row = &mut row[..n];
+            row.fill(0.0);
+            row[i] = 1.0;
+            for k in 0..i {
+                axpy(-self.l[i * n + k], &done[k * n..k * n + k + 1], &mut row[..k + 1]);
             }
-            let xny = ss / (1.0 + cc);
-            let (lo, hi) = self.j.split_at_mut(jj * n);
-            for (p, q) in lo[(jj - 1) * n..].iter_mut().zip(&mut hi[..n]) {
-                let (t1, t2) = (*p, *q);
-                let a = t1 * cc + t2 * ss;
-                *p = a;
-                *q = xny * (t1 + a) - t2;
+            let d = 1.0 / self.l[i * n + i];
+            for e in &mut row[..=i] {
+                *e *= d;
             }
+            self.h_cache[i * n..i * n + i + 1].copy_from_slice(&h[i * n..i * n + i + 1]);
         }
-        for i in 0..=iq {
-            self.r[i * n + iq] = self.d[i];
-        }
-        let scale = (0..=iq)
-            .map(|i| self.r[i * n + i].abs())
-            .fold(1e-300, f64::max);
-        self.d[iq].abs() > 1e-12 * scale
+        self.cached = true;
+        true
     }
 
-    /// Drops the active constraint at position `pos` (of `iq` active, the candidate's
-    /// multiplier in `u[iq]` moves down with the others).
-    fn delete_constraint(&mut self, pos: usize, iq: &mut usize) {
+    /// `out = L⁻¹ a`.
+    fn solve_l(linv: &[f64], n: usize, a: &[f64], out: &mut [f64]) {
+        for i in 0..n {
+            out[i] = dot(&linv[i * n..i * n + i + 1], &a[..i + 1]);
+        }
+    }
+
+    /// `out = L⁻ᵀ a`.
+    fn solve_lt(linv: &[f64], n: usize, a: &[f64], out: &mut [f64]) {
+        out.fill(0.0);
+        for i in 0..n {
+            axpy(a[i], &linv[i * n..i * n + i + 1], &mut out[..i + 1]);
+        }
+    }
+
+    /// With `v = L⁻¹ n` set: `hq = Qᵀ v` and `w = v − Q hq` over the `nq` active columns
+    /// (classical Gram-Schmidt twice, orthogonal to working precision). Returns |w|.
+    fn project(&mut self, nq: usize) -> f64 {
         let n = self.n;
-        let c = self.active[pos];
-        self.is_active[c] = false;
-        for k in pos..*iq - 1 {
+        self.w.copy_from_slice(&self.v);
+        for k in 0..nq {
+            self.hq[k] = 0.0;
+        }
+        for _ in 0..2 {
+            for k in 0..nq {
+                let col = &self.q[k * n..(k + 1) * n];
+                let c = dot(col, &self.w);
+                self.hq[k] += c;
+                axpy(-c, col, &mut self.w);
+            }
+        }
+        dot(&self.w, &self.w).sqrt()
+    }
+
+    /// Appends the constraint whose `hq`, `w` (and |w| = `wn`) are set as active column `nq`.
+    fn append(&mut self, nq: usize, wn: f64) {
+        let n = self.n;
+        for i in 0..nq {
+            self.r[i * n + nq] = self.hq[i];
+        }
+        self.r[nq * n + nq] = wn;
+        for i in nq + 1..n {
+            self.r[i * n + nq] = 0.0;
+        }
+        let inv = 1.0 / wn;
+        for (qi, wi) in self.q[nq * n..(nq + 1) * n].iter_mut().zip(&self.w) {
+            *qi = wi * inv;
+        }
+    }
+
+    /// `rr = R⁻¹ hq` over the `nq` active columns.
+    fn solve_r(&mut self, nq: usize) {
+        let n = self.n;
+        for i in (0..nq).rev() {
+            let mut s = self.hq[i];
+            for k in i + 1..nq {
+                s -= self.r[i * n + k] * self.rr[k];
+            }
+            self.rr[i] = s / self.r[i * n + i];
+        }
+    }
+
+    /// Drops active constraint `pos` of `nq`: its column leaves R, Givens rotations restore
+    /// the triangle (and rotate the columns of Q alike).
+    fn remove(&mut self, pos: usize, nq: usize) {
+        let n = self.n;
+        self.is_active[self.active[pos]] = false;
+        for k in pos..nq - 1 {
             self.active[k] = self.active[k + 1];
             self.u[k] = self.u[k + 1];
-            for i in 0..n {
+            for i in 0..nq {
                 self.r[i * n + k] = self.r[i * n + k + 1];
             }
         }
-        self.active[*iq - 1] = self.active[*iq];
-        self.u[*iq - 1] = self.u[*iq];
-        self.u[*iq] = 0.0;
-        for i in 0..n {
-            self.r[i * n + *iq - 1] = 0.0;
-        }
-        *iq -= 1;
-        let q = *iq;
-        for jj in pos..q {
-            let (mut cc, mut ss) = (self.r[jj * n + jj], self.r[(jj + 1) * n + jj]);
-            let h = cc.hypot(ss);
+        for j in pos..nq - 1 {
+            let (a, b) = (self.r[j * n + j], self.r[(j + 1) * n + j]);
+            let h = a.hypot(b);
             if h == 0.0 {
                 continue;
             }
-            cc /= h;
-            ss /= h;
-            self.r[(jj + 1) * n + jj] = 0.0;
-            if cc < 0.0 {
-                self.r[jj * n + jj] = -h;
-                cc = -cc;
-                ss = -ss;
-            } else {
-                self.r[jj * n + jj] = h;
+            let (c, s) = (a / h, b / h);
+            self.r[j * n + j] = h;
+            self.r[(j + 1) * n + j] = 0.0;
+            for k in j + 1..nq - 1 {
+                let (x, y) = (self.r[j * n + k], self.r[(j + 1) * n + k]);
+                self.r[j * n + k] = c * x + s * y;
+                self.r[(j + 1) * n + k] = c * y - s * x;
             }
-            let xny = ss / (1.0 + cc);
-            for k in jj + 1..q {
-                let t1 = self.r[jj * n + k];
-                let t2 = self.r[(jj + 1) * n + k];
-                let a = t1 * cc + t2 * ss;
-                self.r[jj * n + k] = a;
-                self.r[(jj + 1) * n + k] = xny * (t1 + a) - t2;
-            }
-            let (lo, hi) = self.j.split_at_mut((jj + 1) * n);
-            for (p, q) in lo[jj * n..].iter_mut().zip(&mut hi[..n]) {
-                let (t1, t2) = (*p, *q);
-                let a = t1 * cc + t2 * ss;
-                *p = a;
-                *q = xny * (a + t1) - t2;
+            let (lo, hi) = self.q.split_at_mut((j + 1) * n);
+            for (x, y) in lo[j * n..].iter_mut().zip(&mut hi[..n]) {
+                let (qx, qy) = (*x, *y);
+                *x = c * qx + s * qy;
+                *y = c * qy - s * qx;
             }
         }
+    }
+
+    /// Re-imposes the previous active set on `qp` (as equalities) from the unconstrained
+    /// minimum, dropping dependent constraints and those with negative multipliers: a
+    /// dual-feasible start. Sets `x` and the multipliers; returns the number active.
+    fn warm_start_from_previous(&mut self, qp: &QpProblem, x: &mut [f64]) -> usize {
+        let (n, m) = (self.n, self.m);
+        let mut nq = 0;
+        for k in 0..self.n_warm {
+            let c = self.warm[k];
+            let bounded = if c < m {
+                qp.upper[c].is_finite()
+            } else {
+                qp.lower[c - m].is_finite()
+            };
+            if c >= 2 * m || self.is_active[c] || !bounded || nq == n {
+                continue;
+            }
+            Self::constraint(qp, m, c, &mut self.np);
+            Self::solve_l(&self.linv, n, &self.np, &mut self.v);
+            let vn = dot(&self.v, &self.v).sqrt();
+            let wn = self.project(nq);
+            if wn > DEPENDENT * vn {
+                self.append(nq, wn);
+                self.active[nq] = c;
+                self.is_active[c] = true;
+                nq += 1;
+            }
+        }
+        loop {
+            // Minimum on the active set: y = R⁻ᵀ (b − Nᵀ x_u), x = x_u + L⁻ᵀ Q y, λ = R⁻¹ y.
+            for k in 0..nq {
+                let b = Self::constraint(qp, m, self.active[k], &mut self.np);
+                let mut s = b - dot(&self.np, &self.xu);
+                for i in 0..k {
+                    s -= self.r[i * n + k] * self.hq[i];
+                }
+                self.hq[k] = s / self.r[k * n + k];
+            }
+            self.solve_r(nq);
+            let (mut worst, mut drop) = (0.0, usize::MAX);
+            for k in 0..nq {
+                if self.rr[k] < worst {
+                    worst = self.rr[k];
+                    drop = k;
+                }
+            }
+            if drop == usize::MAX {
+                self.w.fill(0.0);
+                for k in 0..nq {
+                    axpy(self.hq[k], &self.q[k * n..(k + 1) * n], &mut self.w);
+                    self.u[k] = self.rr[k];
+                }
+                Self::solve_lt(&self.linv, n, &self.w, &mut self.z);
+                for i in 0..n {
+                    x[i] = self.xu[i] + self.z[i];
+                }
+                return nq;
+            }
+            self.remove(drop, nq);
+            nq -= 1;
+        }
+    }
+
+    fn row_norm(&mut self, qp: &QpProblem, i: usize) -> f64 {
+        if self.row_norm[i].is_nan() {
+            let a = qp.a_row(i);
+            self.row_norm[i] = dot(a, a).sqrt().max(1e-300);
+        }
+        self.row_norm[i]
+    }
+
+    fn finish(&mut self, nq: usize, status: QpStatus, iterations: usize) -> QpOutcome {
+        if status == QpStatus::Solved {
+            self.warm[..nq].copy_from_slice(&self.active[..nq]);
+            self.n_warm = nq;
+        } else {
+            self.n_warm = 0;
+        }
+        QpOutcome { status, iterations }
     }
 }
 
@@ -183,95 +376,41 @@ impl QpSolver for DualActiveSetSolver {
             });
         }
         let (n, m) = (self.n, self.m);
-        let fail = |status| {
-            Ok(QpOutcome {
-                status,
-                iterations: 0,
-            })
-        };
-        // H = L Lᵀ, refactoring only from the first row whose lower triangle changed.
-        let h = &qp.h;
-        let c0 = if self.cached {
-            (0..n)
-                .find(|&i| h[i * n..i * n + i + 1] != self.h_cache[i * n..i * n + i + 1])
-                .unwrap_or(n)
+        if !self.factor(&qp.h) {
+            return Ok(self.finish(0, QpStatus::NumericalError, 0));
+        }
+        // x_u = −H⁻¹ g = −L⁻ᵀ L⁻¹ g.
+        Self::solve_l(&self.linv, n, &qp.g, &mut self.v);
+        Self::solve_lt(&self.linv, n, &self.v, &mut self.xu);
+        for e in &mut self.xu {
+            *e = -*e;
+        }
+        self.is_active.fill(false);
+        self.row_norm.fill(f64::NAN);
+        let mut nq = if self.warm_start {
+            self.warm_start_from_previous(qp, x)
         } else {
             0
         };
-        for i in c0..n {
-            for c in 0..=i {
-                let mut s = h[i * n + c];
-                for k in 0..c {
-                    s -= self.l[i * n + k] * self.l[c * n + k];
-                }
-                if i == c {
-                    if !(s > 0.0 && s.is_finite()) {
-                        self.cached = false;
-                        return fail(QpStatus::NumericalError);
-                    }
-                    self.l[i * n + i] = s.sqrt();
-                } else {
-                    self.l[i * n + c] = s / self.l[c * n + c];
-                }
-            }
-            // Row i of L⁻¹.
-            for c in 0..=i {
-                let mut s = if i == c { 1.0 } else { 0.0 };
-                for k in c..i {
-                    s -= self.l[i * n + k] * self.linv[k * n + c];
-                }
-                self.linv[i * n + c] = s / self.l[i * n + i];
-            }
-            self.h_cache[i * n..i * n + i + 1].copy_from_slice(&h[i * n..i * n + i + 1]);
+        if nq == 0 {
+            x.copy_from_slice(&self.xu);
         }
-        self.cached = true;
-        // J = L⁻ᵀ, stored transposed (`j` holds Jᵀ row-major, so the columns of J that the
-        // Givens rotations mix are contiguous): Jᵀ = L⁻¹.
-        self.j.copy_from_slice(&self.linv);
-        // x = −H⁻¹ g = −J Jᵀ g.
-        for i in 0..n {
-            self.d[i] = self.j[i * n..(i + 1) * n]
-                .iter()
-                .zip(&qp.g)
-                .map(|(a, b)| a * b)
-                .sum();
-        }
-        x.fill(0.0);
-        for k in 0..n {
-            let dk = self.d[k];
-            for (xi, jk) in x.iter_mut().zip(&self.j[k * n..(k + 1) * n]) {
-                *xi -= dk * jk;
-            }
-        }
-        for i in 0..m {
-            self.row_norm[i] = qp
-                .a_row(i)
-                .iter()
-                .map(|v| v * v)
-                .sum::<f64>()
-                .sqrt()
-                .max(1e-300);
-        }
-        self.is_active.fill(false);
-        self.r.fill(0.0);
-        let mut iq = 0usize;
         let mut iterations = 0usize;
         loop {
             // Step 1: the most violated constraint (relative to its row norm).
             let mut p = usize::MAX;
             let mut worst = -self.tolerance;
             for i in 0..m {
-                let ax: f64 = qp.a_row(i).iter().zip(x.iter()).map(|(a, b)| a * b).sum();
-                let inv = 1.0 / self.row_norm[i];
-                if !self.is_active[i] && qp.upper[i].is_finite() {
-                    let s = (qp.upper[i] - ax) * inv;
+                let ax = dot(qp.a_row(i), x);
+                if !self.is_active[i] && ax > qp.upper[i] {
+                    let s = (qp.upper[i] - ax) / self.row_norm(qp, i);
                     if s < worst {
                         worst = s;
                         p = i;
                     }
                 }
-                if !self.is_active[m + i] && qp.lower[i].is_finite() {
-                    let s = (ax - qp.lower[i]) * inv;
+                if !self.is_active[m + i] && ax < qp.lower[i] {
+                    let s = (ax - qp.lower[i]) / self.row_norm(qp, i);
                     if s < worst {
                         worst = s;
                         p = m + i;
@@ -279,54 +418,26 @@ impl QpSolver for DualActiveSetSolver {
                 }
             }
             if p == usize::MAX {
-                return Ok(QpOutcome {
-                    status: QpStatus::Solved,
-                    iterations,
-                });
+                return Ok(self.finish(nq, QpStatus::Solved, iterations));
             }
             let bp = Self::constraint(qp, m, p, &mut self.np);
-            let mut sp = self
-                .np
-                .iter()
-                .zip(x.iter())
-                .map(|(a, b)| a * b)
-                .sum::<f64>()
-                - bp;
-            self.u[iq] = 0.0;
-            self.active[iq] = p;
+            Self::solve_l(&self.linv, n, &self.np, &mut self.v);
+            let vn = dot(&self.v, &self.v).sqrt();
+            let mut sp = dot(&self.np, x) - bp;
+            let mut up = 0.0;
             // Step 2: move until p is active, dropping constraints whose multiplier hits 0.
             loop {
                 iterations += 1;
                 if iterations > self.max_iterations {
-                    return Ok(QpOutcome {
-                        status: QpStatus::MaxIterations,
-                        iterations,
-                    });
+                    return Ok(self.finish(nq, QpStatus::MaxIterations, iterations));
                 }
-                for i in 0..n {
-                    self.d[i] = self.j[i * n..(i + 1) * n]
-                        .iter()
-                        .zip(&self.np)
-                        .map(|(a, b)| a * b)
-                        .sum();
-                }
-                self.z.fill(0.0);
-                for k in iq..n {
-                    let dk = self.d[k];
-                    for (zi, jk) in self.z.iter_mut().zip(&self.j[k * n..(k + 1) * n]) {
-                        *zi += dk * jk;
-                    }
-                }
-                for i in (0..iq).rev() {
-                    let mut s = self.d[i];
-                    for k in i + 1..iq {
-                        s -= self.r[i * n + k] * self.rr[k];
-                    }
-                    self.rr[i] = s / self.r[i * n + i];
-                }
+                // Primal direction z = L⁻ᵀ w (w: the part of L⁻¹ n_p outside the active
+                // span) and the multipliers' rate rr = R⁻¹ Qᵀ L⁻¹ n_p.
+                let wn = self.project(nq);
+                self.solve_r(nq);
                 // Dual step length t1 (a multiplier reaching zero) and primal t2.
                 let (mut t1, mut drop) = (f64::INFINITY, usize::MAX);
-                for k in 0..iq {
+                for k in 0..nq {
                     if self.rr[k] > 0.0 {
                         let t = self.u[k] / self.rr[k];
                         if t < t1 {
@@ -335,57 +446,44 @@ impl QpSolver for DualActiveSetSolver {
                         }
                     }
                 }
-                let zn: f64 = self.z.iter().zip(&self.np).map(|(a, b)| a * b).sum();
-                let znorm: f64 = self.z.iter().map(|v| v * v).sum::<f64>().sqrt();
-                let t2 = if znorm > 1e-14 * self.row_norm[p % m] && zn > 0.0 {
-                    -sp / zn
+                let independent = wn > DEPENDENT * vn;
+                let t2 = if independent {
+                    -sp / (wn * wn)
                 } else {
                     f64::INFINITY
                 };
                 let t = t1.min(t2);
                 if !t.is_finite() {
-                    return Ok(QpOutcome {
-                        status: QpStatus::Infeasible,
-                        iterations,
-                    });
+                    return Ok(self.finish(nq, QpStatus::Infeasible, iterations));
                 }
-                if t2.is_infinite() {
-                    // Dual step only.
-                    for k in 0..iq {
-                        self.u[k] -= t * self.rr[k];
-                    }
-                    self.u[iq] += t;
-                    self.delete_constraint(drop, &mut iq);
-                    continue;
-                }
-                for i in 0..n {
-                    x[i] += t * self.z[i];
-                }
-                for k in 0..iq {
+                for k in 0..nq {
                     self.u[k] -= t * self.rr[k];
                 }
-                self.u[iq] += t;
+                up += t;
+                if t2.is_infinite() {
+                    // Dual step only.
+                    self.remove(drop, nq);
+                    nq -= 1;
+                    continue;
+                }
+                Self::solve_lt(&self.linv, n, &self.w, &mut self.z);
+                axpy(t, &self.z, x);
                 if t2 <= t1 {
                     // Full step: p becomes active.
-                    if !self.add_constraint(iq) {
-                        return Ok(QpOutcome {
-                            status: QpStatus::NumericalError,
-                            iterations,
-                        });
+                    if nq == n {
+                        return Ok(self.finish(nq, QpStatus::NumericalError, iterations));
                     }
+                    self.append(nq, wn);
+                    self.active[nq] = p;
+                    self.u[nq] = up;
                     self.is_active[p] = true;
-                    iq += 1;
+                    nq += 1;
                     break;
                 }
                 // Partial step: drop and retry with p.
-                self.delete_constraint(drop, &mut iq);
-                sp = self
-                    .np
-                    .iter()
-                    .zip(x.iter())
-                    .map(|(a, b)| a * b)
-                    .sum::<f64>()
-                    - bp;
+                self.remove(drop, nq);
+                nq -= 1;
+                sp = dot(&self.np, x) - bp;
             }
         }
     }
