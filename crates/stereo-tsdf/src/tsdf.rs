@@ -160,6 +160,9 @@ fn pack(k: [i32; 3]) -> u64 {
 struct Block {
     key: [i32; 3],
     stamp: u64,
+    /// Some observed voxel has `F < 0`; a block without one holds no zero crossing of the
+    /// trilinear field inside it, so the ray cast crosses it in one jump.
+    has_negative: bool,
     tsdf: [f32; BLOCK_VOXELS],
     weight: [f32; BLOCK_VOXELS],
 }
@@ -189,7 +192,12 @@ pub struct SurfacePrediction {
     pub vertices: Vec<[f32; 3]>,
     /// World unit normals, row-major.
     pub normals: Vec<[f32; 3]>,
+    /// Scratch of the ray cast: the `[t_min, t_max]` of the surface blocks per pixel tile.
+    range: Vec<[f32; 2]>,
 }
+
+/// Pixel tile side of the ray cast's range image.
+const RANGE_TILE: usize = 4;
 
 impl SurfacePrediction {
     /// An empty prediction buffer.
@@ -200,6 +208,9 @@ impl SurfacePrediction {
             pose: Isometry3::identity(),
             vertices: vec![[f32::NAN; 3]; n],
             normals: vec![[f32::NAN; 3]; n],
+            range: Vec::with_capacity(
+                camera.width.div_ceil(RANGE_TILE) * camera.height.div_ceil(RANGE_TILE),
+            ),
         }
     }
 
@@ -247,6 +258,35 @@ pub struct TsdfVolume {
     weights: Vec<f32>,
     bounds: Option<([i32; 3], [i32; 3])>,
     evict_scratch: Vec<(f32, u32)>,
+    dense: DenseIndex,
+}
+
+/// Block slots of a dense grid over the allocated box, [`NO_BLOCK`] where none: the ray
+/// cast's block look-up is an index computation instead of a hash probe. Disabled (empty)
+/// when the box would need more than [`DENSE_MAX_CELLS`] slots; the hash map serves then.
+#[derive(Default)]
+struct DenseIndex {
+    lo: [i32; 3],
+    dims: [usize; 3],
+    slots: Vec<u32>,
+}
+
+const NO_BLOCK: u32 = u32::MAX;
+/// 4 M slots (16 MiB): a box of 160³ blocks (13 m a side at 1 cm voxels).
+const DENSE_MAX_CELLS: usize = 1 << 22;
+
+impl DenseIndex {
+    #[inline]
+    fn get(&self, key: [i32; 3]) -> Option<u32> {
+        let x = key[0].wrapping_sub(self.lo[0]) as u32 as usize;
+        let y = key[1].wrapping_sub(self.lo[1]) as u32 as usize;
+        let z = key[2].wrapping_sub(self.lo[2]) as u32 as usize;
+        if x >= self.dims[0] || y >= self.dims[1] || z >= self.dims[2] {
+            return None;
+        }
+        let i = self.slots[(z * self.dims[1] + y) * self.dims[0] + x];
+        (i != NO_BLOCK).then_some(i)
+    }
 }
 
 /// Read-only voxel access with a one-block cache.
@@ -254,6 +294,10 @@ struct Reader<'a> {
     vol: &'a TsdfVolume,
     key: [i32; 3],
     block: Option<&'a Block>,
+    /// The last trilinear cell: its base voxel, corner `F` and `W` (`W[0] = 0`: unobserved).
+    cell_g: [i32; 3],
+    cell_f: [f32; 8],
+    cell_w: [f32; 8],
 }
 
 impl<'a> Reader<'a> {
@@ -262,6 +306,9 @@ impl<'a> Reader<'a> {
             vol,
             key: [i32::MIN; 3],
             block: None,
+            cell_g: [i32::MIN; 3],
+            cell_f: [0.0; 8],
+            cell_w: [0.0; 8],
         }
     }
 
@@ -269,11 +316,7 @@ impl<'a> Reader<'a> {
     fn block(&mut self, key: [i32; 3]) -> Option<&'a Block> {
         if key != self.key {
             self.key = key;
-            self.block = self
-                .vol
-                .index
-                .get(&pack(key))
-                .map(|&i| &self.vol.blocks[i as usize]);
+            self.block = self.vol.lookup(key);
         }
         self.block
     }
@@ -307,7 +350,47 @@ impl<'a> Reader<'a> {
             (q.y - g[1] as f64) as f32,
             (q.z - g[2] as f64) as f32,
         );
+        if g == self.cell_g {
+            return (self.cell_w[0] > 0.0).then_some((self.cell_f, self.cell_w, f));
+        }
+        let r = self.fetch_cell(g);
+        self.cell_g = g;
+        match r {
+            Some((fs, ws)) => {
+                (self.cell_f, self.cell_w) = (fs, ws);
+                Some((fs, ws, f))
+            }
+            None => {
+                self.cell_w[0] = 0.0;
+                None
+            }
+        }
+    }
+
+    /// The 8 corner samples of the cell with base voxel `g`; `None` if one is unobserved.
+    #[inline]
+    fn fetch_cell(&mut self, g: [i32; 3]) -> Option<([f32; 8], [f32; 8])> {
         let (mut fs, mut ws) = ([0f32; 8], [0f32; 8]);
+        const MASK: i32 = BLOCK_SIDE as i32 - 1;
+        if (g[0] & MASK) < MASK && (g[1] & MASK) < MASK && (g[2] & MASK) < MASK {
+            // all eight corners in one block
+            const SHIFT: u32 = BLOCK_SIDE.trailing_zeros();
+            let b = self.block([g[0] >> SHIFT, g[1] >> SHIFT, g[2] >> SHIFT])?;
+            let base = (((g[2] & MASK) as usize * BLOCK_SIDE + (g[1] & MASK) as usize)
+                * BLOCK_SIDE)
+                + (g[0] & MASK) as usize;
+            const S: usize = BLOCK_SIDE;
+            const OFF: [usize; 8] = [0, 1, S, S + 1, S * S, S * S + 1, S * S + S, S * S + S + 1];
+            for c in 0..8 {
+                let (tsdf, w) = (b.tsdf[base + OFF[c]], b.weight[base + OFF[c]]);
+                if w <= 0.0 {
+                    return None;
+                }
+                fs[c] = tsdf;
+                ws[c] = w;
+            }
+            return Some((fs, ws));
+        }
         for c in 0..8 {
             let (tsdf, w) =
                 self.voxel([g[0] + (c & 1), g[1] + ((c >> 1) & 1), g[2] + ((c >> 2) & 1)]);
@@ -317,7 +400,7 @@ impl<'a> Reader<'a> {
             fs[c as usize] = tsdf;
             ws[c as usize] = w;
         }
-        Some((fs, ws, f))
+        Some((fs, ws))
     }
 
     /// Normalised analytic gradient of the trilinear F at `p` (points into free space).
@@ -344,6 +427,18 @@ impl<'a> Reader<'a> {
         let g = Vector3::new(gx as f64, gy as f64, gz as f64);
         let n = g.norm();
         (n > 1e-12).then(|| g / n)
+    }
+
+    /// Trilinear F at world point `p`; `None` if a corner voxel is unobserved.
+    #[inline]
+    fn tsdf_at(&mut self, p: &Vector3<f64>) -> Option<f32> {
+        let (c, _, f) = self.cell(p)?;
+        let lerp = |a: f32, b: f32, t: f32| a + (b - a) * t;
+        Some(lerp(
+            lerp(lerp(c[0], c[1], f.x), lerp(c[2], c[3], f.x), f.y),
+            lerp(lerp(c[4], c[5], f.x), lerp(c[6], c[7], f.x), f.y),
+            f.z,
+        ))
     }
 
     /// Trilinear `(F, W)` at world point `p`; `None` if a corner voxel is unobserved.
@@ -374,7 +469,42 @@ impl TsdfVolume {
             weights: Vec::new(),
             bounds: None,
             evict_scratch: Vec::new(),
+            dense: DenseIndex::default(),
         })
+    }
+
+    /// The block holding block key `key`, if allocated.
+    #[inline]
+    fn lookup(&self, key: [i32; 3]) -> Option<&Block> {
+        let i = if self.dense.slots.is_empty() {
+            self.index.get(&pack(key)).copied()
+        } else {
+            self.dense.get(key)
+        };
+        i.map(|i| &self.blocks[i as usize])
+    }
+
+    /// Rebuilds the dense block index over the allocated box (after blocks were added or
+    /// removed); left empty (hash look-ups) when the box is too large.
+    fn rebuild_dense(&mut self) {
+        let d = &mut self.dense;
+        d.slots.clear();
+        d.dims = [0; 3];
+        let Some((lo, hi)) = self.bounds else {
+            return;
+        };
+        let dims = [0, 1, 2].map(|k| (hi[k] as i64 - lo[k] as i64 + 1) as usize);
+        let n = dims[0].saturating_mul(dims[1]).saturating_mul(dims[2]);
+        if n > DENSE_MAX_CELLS {
+            return;
+        }
+        d.lo = lo;
+        d.dims = dims;
+        d.slots.resize(n, NO_BLOCK);
+        for (i, b) in self.blocks.iter().enumerate() {
+            let [x, y, z] = [0, 1, 2].map(|k| (b.key[k] - lo[k]) as usize);
+            d.slots[(z * dims[1] + y) * dims[0] + x] = i as u32;
+        }
     }
 
     /// The settings.
@@ -419,6 +549,7 @@ impl TsdfVolume {
             }
         }
         self.recompute_bounds();
+        self.rebuild_dense();
     }
 
     fn remove_block(&mut self, i: usize) {
@@ -581,6 +712,7 @@ impl TsdfVolume {
                             self.blocks.push(Block {
                                 key,
                                 stamp: 0,
+                                has_negative: false,
                                 tsdf: [1.0; BLOCK_VOXELS],
                                 weight: [0.0; BLOCK_VOXELS],
                             });
@@ -653,6 +785,11 @@ impl TsdfVolume {
                         }
                     }
                 }
+                b.has_negative = b
+                    .tsdf
+                    .iter()
+                    .zip(&b.weight)
+                    .fold(false, |acc, (&f, &w)| acc | ((f < 0.0) & (w > 0.0)));
             });
         // bounded memory: evict the blocks farthest from the camera
         if self.blocks.len() > s.max_blocks {
@@ -676,6 +813,9 @@ impl TsdfVolume {
             report.blocks_evicted = excess;
             self.recompute_bounds();
         }
+        if report.blocks_allocated > 0 || report.blocks_evicted > 0 {
+            self.rebuild_dense();
+        }
         report.blocks_total = self.blocks.len();
         Ok(report)
     }
@@ -694,9 +834,9 @@ impl TsdfVolume {
         out.vertices.resize(w * h, [f32::NAN; 3]);
         out.normals.clear();
         out.normals.resize(w * h, [f32::NAN; 3]);
-        let Some((lo, hi)) = self.bounds() else {
+        if self.blocks.is_empty() {
             return;
-        };
+        }
         let vs = self.settings.voxel_size;
         let mu = self.settings.truncation;
         let bs = vs * BLOCK_SIDE as f64;
@@ -705,6 +845,69 @@ impl TsdfVolume {
             self.settings.min_depth as f64,
             self.settings.max_depth as f64 * 1.5,
         );
+        // the ray parameter range of the blocks holding a surface, per tile of pixels
+        // (InfiniTAM's range image): a ray starts at its tile's nearest surface block, so no
+        // time goes into the empty space in front of it
+        let (tw, th) = (w.div_ceil(RANGE_TILE), h.div_ceil(RANGE_TILE));
+        out.range.clear();
+        out.range
+            .resize(tw * th, [f32::INFINITY, f32::NEG_INFINITY]);
+        let inv = pose.inverse();
+        for b in self.blocks.iter().filter(|b| b.has_negative) {
+            let lo = Vector3::new(b.key[0] as f64, b.key[1] as f64, b.key[2] as f64) * bs;
+            let closest = Vector3::new(
+                o.x.clamp(lo.x, lo.x + bs),
+                o.y.clamp(lo.y, lo.y + bs),
+                o.z.clamp(lo.z, lo.z + bs),
+            );
+            let t_lo = (closest - o).norm();
+            let (mut t_hi, mut in_front) = (0.0f64, true);
+            let (mut u0, mut u1, mut v0, mut v1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+            for c in 0..8 {
+                let corner = lo
+                    + Vector3::new(
+                        (c & 1) as f64 * bs,
+                        ((c >> 1) & 1) as f64 * bs,
+                        ((c >> 2) & 1) as f64 * bs,
+                    );
+                t_hi = t_hi.max((corner - o).norm());
+                let pc = inv * Point3::from(corner);
+                match camera.project(&pc) {
+                    Some((u, v)) if pc.z > 1e-3 => {
+                        u0 = u0.min(u);
+                        u1 = u1.max(u);
+                        v0 = v0.min(v);
+                        v1 = v1.max(v);
+                    }
+                    _ => in_front = false,
+                }
+            }
+            if t_hi < near || t_lo > far {
+                continue;
+            }
+            let (tx0, tx1, ty0, ty1) = if in_front {
+                if u1 < -1.0 || v1 < -1.0 || u0 > w as f64 || v0 > h as f64 {
+                    continue;
+                }
+                let tile = |x: f64, n: usize| ((x.max(0.0) as usize).min(n - 1)) / RANGE_TILE;
+                (
+                    tile(u0 - 1.0, w),
+                    tile(u1 + 1.0, w),
+                    tile(v0 - 1.0, h),
+                    tile(v1 + 1.0, h),
+                )
+            } else {
+                (0, tw - 1, 0, th - 1)
+            };
+            let (a, z) = ((t_lo - vs) as f32, (t_hi + vs) as f32);
+            for ty in ty0..=ty1 {
+                for r in &mut out.range[ty * tw + tx0..=ty * tw + tx1] {
+                    r[0] = r[0].min(a);
+                    r[1] = r[1].max(z);
+                }
+            }
+        }
+        let range = &out.range[..];
         out.vertices
             .par_chunks_mut(w)
             .zip(out.normals.par_chunks_mut(w))
@@ -712,25 +915,13 @@ impl TsdfVolume {
             .for_each(|(v, (vrow, nrow))| {
                 let mut rd = Reader::new(self);
                 for u in 0..w {
-                    let dir = (pose.rotation * camera.ray(u as f64, v as f64)).normalize();
-                    // clip the ray to the allocated box
-                    let (mut t0, mut t1) = (near, far);
-                    for k in 0..3 {
-                        if dir[k].abs() < 1e-12 {
-                            if o[k] < lo[k] || o[k] > hi[k] {
-                                t1 = -1.0;
-                            }
-                            continue;
-                        }
-                        let a = (lo[k] - o[k]) / dir[k];
-                        let b = (hi[k] - o[k]) / dir[k];
-                        t0 = t0.max(a.min(b));
-                        t1 = t1.min(a.max(b));
-                    }
-                    if t0 >= t1 {
+                    let [r0, r1] = range[(v / RANGE_TILE) * tw + u / RANGE_TILE];
+                    let (t0, t1) = ((r0 as f64).max(near), (r1 as f64).min(far));
+                    if !(t0 < t1) {
                         continue;
                     }
-                    if let Some((p, n)) = march(&mut rd, &o, &dir, t0, t1, vs, mu, bs, true) {
+                    let dir = (pose.rotation * camera.ray(u as f64, v as f64)).normalize();
+                    if let Some((p, n)) = march(&mut rd, &o, &dir, t0, t1, near, vs, mu, bs, true) {
                         vrow[u] = [p.x as f32, p.y as f32, p.z as f32];
                         nrow[u] = [n.x as f32, n.y as f32, n.z as f32];
                     }
@@ -783,7 +974,7 @@ impl TsdfVolume {
         let bs = vs * BLOCK_SIDE as f64;
         let o = Vector3::new(x, y, hi.z);
         let dir = -Vector3::z();
-        if let Some((p, _)) = march(rd, &o, &dir, 0.0, hi.z - lo.z, vs, mu, bs, false)
+        if let Some((p, _)) = march(rd, &o, &dir, 0.0, hi.z - lo.z, 0.0, vs, mu, bs, false)
             && let Some((_, wgt)) = rd.trilinear(&p)
         {
             return Some((p.z, wgt as f64));
@@ -890,11 +1081,13 @@ fn column_crossing(
     None
 }
 
-/// `floor(x)` as an integer without a libm call (x86-64 baseline has no `roundsd`).
+/// `floor(x)` as an integer without a libm call (x86-64 baseline has no `roundsd`) nor a
+/// branch: truncation of `x + 2²⁰`, exact for |x| < 2²⁰ voxels (10 km at 1 cm) up to the
+/// rounding of the sum (points within 2⁻³² of a voxel face may land on either side).
 #[inline(always)]
 fn ifloor(x: f64) -> i32 {
-    let i = x as i32;
-    if (i as f64) > x { i - 1 } else { i }
+    const OFFSET: f64 = (1 << 20) as f64;
+    ((x + OFFSET) as i32).wrapping_sub(1 << 20)
 }
 
 type Bounds = Option<([i32; 3], [i32; 3])>;
@@ -909,8 +1102,70 @@ fn grow_bounds(bounds: &mut Bounds, k: [i32; 3]) {
     });
 }
 
-/// Marches `o + t dir` over `[t0, t1]` to the first + → − crossing of F; returns the
-/// interpolated point and the normal.
+/// Outcome of refining a negative voxel sample into a zero crossing.
+enum Refine {
+    /// The crossing, at this ray parameter.
+    Hit(f64),
+    /// The trilinear F is still positive here (the crossing is just ahead).
+    Positive,
+    /// No observed + → − crossing within reach behind this sample.
+    Miss,
+}
+
+/// From a sample at `t` whose voxel is negative, finds the + → − crossing of the trilinear
+/// F: between `prev` (the last positive sample) and `t` when it is close, else by walking
+/// back in half-voxel steps (at most to `prev`, or μ + one voxel behind, never before `t_lo`).
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn refine(
+    rd: &mut Reader<'_>,
+    o: &Vector3<f64>,
+    dir: &Vector3<f64>,
+    t: f64,
+    prev: Option<f64>,
+    t_lo: f64,
+    vs: f64,
+    mu: f64,
+) -> Refine {
+    let h = 0.5 * vs;
+    let Some(fb) = rd.tsdf_at(&(o + dir * t)) else {
+        return Refine::Miss;
+    };
+    if fb >= 0.0 {
+        return Refine::Positive;
+    }
+    if let Some(tp) = prev
+        && t - tp <= 2.0 * vs
+        && let Some(fa) = rd.tsdf_at(&(o + dir * tp))
+        && fa > 0.0
+    {
+        return Refine::Hit(tp + (t - tp) * fa as f64 / (fa as f64 - fb as f64));
+    }
+    let t_min = prev.map_or(t - mu - vs, |tp| tp - h).max(t_lo);
+    let (mut tn, mut fneg) = (t, fb);
+    loop {
+        let ta = tn - h;
+        if ta < t_min {
+            return Refine::Miss;
+        }
+        match rd.tsdf_at(&(o + dir * ta)) {
+            None => return Refine::Miss,
+            Some(fa) if fa > 0.0 => {
+                return Refine::Hit(ta + h * fa as f64 / (fa as f64 - fneg as f64));
+            }
+            Some(fa) => (tn, fneg) = (ta, fa),
+        }
+    }
+}
+
+/// Marches `o + t dir` over `[t0, t1]` to the first + → − crossing of F (looking back for
+/// its positive side at most to `t_lo`); returns the
+/// interpolated point and the normal (the TSDF gradient, evaluated at the hit only).
+///
+/// Blocks that are not allocated, or hold no negative voxel (so no crossing inside them), are
+/// crossed in one jump to their exit; in observed free space the step is 0.8 F μ (F is at
+/// most the distance to the surface over μ), half a voxel near it; trilinear samples are
+/// taken only once a negative voxel is met.
 #[allow(clippy::too_many_arguments)]
 #[inline]
 fn march(
@@ -919,15 +1174,21 @@ fn march(
     dir: &Vector3<f64>,
     t0: f64,
     t1: f64,
+    t_lo: f64,
     vs: f64,
     mu: f64,
     bs: f64,
     stop_at_back_face: bool,
 ) -> Option<(Vector3<f64>, Vector3<f64>)> {
+    const SHIFT: u32 = BLOCK_SIDE.trailing_zeros();
+    const MASK: i32 = BLOCK_SIDE as i32 - 1;
     let inv_vs = 1.0 / vs;
-    let shift = BLOCK_SIDE.trailing_zeros();
+    let inv_dir = dir.map(|d| 1.0 / d);
     let mut t = t0;
-    let mut prev: Option<(f64, f32)> = None;
+    // the last positive voxel sample, and whether the ray is in front of a surface (came
+    // through observed positive space) rather than in unknown space
+    let mut prev: Option<f64> = None;
+    let mut in_front = false;
     while t <= t1 {
         let p = o + dir * t;
         let g = [
@@ -935,10 +1196,12 @@ fn march(
             ifloor(p.y * inv_vs),
             ifloor(p.z * inv_vs),
         ];
-        let key = [g[0] >> shift, g[1] >> shift, g[2] >> shift];
-        if rd.block(key).is_none() {
-            // empty block: jump to where the ray leaves it
+        let key = [g[0] >> SHIFT, g[1] >> SHIFT, g[2] >> SHIFT];
+        let block = rd.block(key);
+        let Some(b) = block.filter(|b| b.has_negative) else {
+            // empty, or no crossing inside: jump to where the ray leaves the block
             prev = None;
+            in_front = block.is_some();
             let mut t_exit = f64::INFINITY;
             for k in 0..3 {
                 let edge = if dir[k] > 0.0 {
@@ -948,72 +1211,47 @@ fn march(
                 } else {
                     continue;
                 };
-                t_exit = t_exit.min((edge - o[k]) / dir[k]);
+                t_exit = t_exit.min((edge - o[k]) * inv_dir[k]);
             }
             t = (t_exit + 1e-4 * vs).max(t + 0.05 * vs);
             continue;
-        }
-        let (f, wgt) = rd.voxel(g);
+        };
+        let i = (((g[2] & MASK) as usize * BLOCK_SIDE + (g[1] & MASK) as usize) * BLOCK_SIDE)
+            + (g[0] & MASK) as usize;
+        let (f, wgt) = (b.tsdf[i], b.weight[i]);
         if wgt <= 0.0 {
             // unobserved: the observed band is at least μ thick in front of a surface, so a
             // μ/2 step cannot jump over its positive half
             prev = None;
+            in_front = false;
             t += 0.5 * mu;
             continue;
         }
-        if f < 0.0 {
-            // walk back from this negative voxel in half-voxel steps to the last positive
-            // trilinear sample (at most to the previous positive sample, or μ behind)
-            let t_min = match prev {
-                Some((tp, _)) => tp - 0.5 * vs,
-                None => t - mu - vs,
-            };
-            if let Some((tp, _)) = prev
-                && let (Some((fa, _)), Some((fb, _))) =
-                    (rd.trilinear(&(o + dir * tp)), rd.trilinear(&p))
-                && fa > 0.0
-                && fb < 0.0
-            {
-                let ts = tp + (t - tp) * fa as f64 / (fa as f64 - fb as f64);
+        if f >= 0.0 {
+            prev = Some(t);
+            in_front = true;
+            t += (0.8 * f as f64 * mu).max(0.5 * vs);
+            continue;
+        }
+        match refine(rd, o, dir, t, prev, t_lo, vs, mu) {
+            Refine::Hit(ts) => {
                 let ps = o + dir * ts;
                 return rd.normal(&ps).map(|n| (ps, n));
             }
-            let mut tb = t;
-            let mut fb: Option<f64> = None;
-            while tb >= t_min.max(t0) {
-                let pb = o + dir * tb;
-                match rd.trilinear(&pb) {
-                    Some((fv, _)) if fv > 0.0 => {
-                        if let Some(fneg) = fb {
-                            let ts = tb + 0.5 * vs * fv as f64 / (fv as f64 - fneg);
-                            let ps = o + dir * ts;
-                            return rd.normal(&ps).map(|n| (ps, n));
-                        }
-                        break;
-                    }
-                    Some((fv, _)) => fb = Some(fv as f64),
-                    None => {
-                        if fb.is_some() {
-                            break;
-                        }
-                    }
-                }
-                tb -= 0.5 * vs;
+            Refine::Positive => {
+                prev = Some(t);
+                in_front = true;
             }
-            // no previous positive sample: entered behind a surface (a back face)
-            if prev.is_none() {
-                if stop_at_back_face {
+            Refine::Miss => {
+                // entered behind a surface (a back face)
+                if !in_front && stop_at_back_face {
                     return None;
                 }
-                t += 0.5 * vs;
-                continue;
+                prev = None;
+                in_front = false;
             }
-            prev = None;
-            t += 0.5 * vs;
-            continue;
         }
-        prev = Some((t, f));
-        t += (0.8 * f as f64 * mu).max(0.5 * vs);
+        t += 0.5 * vs;
     }
     None
 }
@@ -1062,5 +1300,79 @@ mod tests {
         let c = pack([0, 0, -1]);
         let d = pack([1, 2, 3]);
         assert!(a != b && b != c && a != c && d != a);
+    }
+
+    fn rough_volume() -> (TsdfVolume, PinholeCamera, Isometry3<f64>) {
+        use crate::synthetic::{Terrain, head_pose, render_depth};
+        let cam = PinholeCamera::new(150.0, 150.0, 79.5, 59.5, 160, 120).unwrap();
+        let terrain = Terrain::rough();
+        let mut vol = TsdfVolume::new(TsdfSettings::default()).unwrap();
+        for k in 0..3 {
+            let pose = head_pose(0.05 * k as f64, 0.0);
+            vol.integrate(&render_depth(&terrain, &cam, &pose), &cam, &pose)
+                .unwrap();
+        }
+        (vol, cam, head_pose(0.07, 0.02))
+    }
+
+    #[test]
+    fn dense_index_and_hash_map_find_the_same_blocks() {
+        let (mut vol, cam, pose) = rough_volume();
+        assert!(!vol.dense.slots.is_empty());
+        for b in &vol.blocks {
+            assert!(std::ptr::eq(vol.lookup(b.key).unwrap(), b));
+        }
+        let mut a = SurfacePrediction::new(cam);
+        vol.raycast(&cam, &pose, &mut a);
+        // the hash map alone (what a volume too large for the dense index uses)
+        vol.dense = DenseIndex::default();
+        let mut b = SurfacePrediction::new(cam);
+        vol.raycast(&cam, &pose, &mut b);
+        assert!(a.density() > 0.5);
+        for (p, q) in a.vertices.iter().zip(&b.vertices) {
+            assert!(p == q || (p[0].is_nan() && q[0].is_nan()));
+        }
+    }
+
+    #[test]
+    fn range_image_loses_no_surface_against_a_full_length_march() {
+        let (vol, cam, pose) = rough_volume();
+        let mut pred = SurfacePrediction::new(cam);
+        vol.raycast(&cam, &pose, &mut pred);
+        let s = &vol.settings;
+        let (vs, mu) = (s.voxel_size, s.truncation);
+        let (near, far) = (s.min_depth as f64, s.max_depth as f64 * 1.5);
+        let mut rd = Reader::new(&vol);
+        let (mut both, mut differ) = (0, 0);
+        for v in 0..cam.height {
+            for u in 0..cam.width {
+                let dir = (pose.rotation * cam.ray(u as f64, v as f64)).normalize();
+                let full = march(
+                    &mut rd,
+                    &pose.translation.vector,
+                    &dir,
+                    near,
+                    far,
+                    near,
+                    vs,
+                    mu,
+                    vs * BLOCK_SIDE as f64,
+                    true,
+                );
+                let got = pred.vertices[v * cam.width + u];
+                match full {
+                    Some((p, _)) if !got[0].is_nan() => {
+                        both += 1;
+                        let e =
+                            (p - Vector3::new(got[0] as f64, got[1] as f64, got[2] as f64)).norm();
+                        assert!(e < 1e-3, "pixel ({u}, {v}) off by {e} m");
+                    }
+                    None if got[0].is_nan() => {}
+                    _ => differ += 1,
+                }
+            }
+        }
+        assert!(both > cam.width * cam.height / 2);
+        assert!(differ * 1000 <= both, "{differ} of {both} pixels differ");
     }
 }
