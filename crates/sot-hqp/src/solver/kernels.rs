@@ -75,35 +75,6 @@ mod avx2_fma {
         }
     }
 
-    /// See [`super::add_outer`].
-    #[target_feature(enable = "avx2,fma")]
-    pub fn outer(alpha: f64, u: &[f64], w: &[f64], z: &mut [f64], stride: usize, f: usize) {
-        for (q, &uq) in u.iter().enumerate() {
-            axpy(alpha * uq, &w[..f], &mut z[q * stride..q * stride + f]);
-        }
-    }
-
-    /// See [`super::reflect_rows`].
-    #[target_feature(enable = "avx2,fma")]
-    pub fn reflect_rows(
-        v: &[f64],
-        beta: f64,
-        z: &mut [f64],
-        stride: usize,
-        rows: usize,
-        first: &mut [f64],
-    ) {
-        let len = v.len();
-        for q in 0..rows {
-            let row = &mut z[q * stride..q * stride + len];
-            if beta != 0.0 {
-                let s = beta * dot(row, v);
-                axpy(-s, v, row);
-            }
-            first[q] = row[0];
-        }
-    }
-
     /// See [`super::apply_reflectors`].
     #[target_feature(enable = "avx2,fma")]
     pub fn reflectors(
@@ -124,6 +95,158 @@ mod avx2_fma {
                 let s = beta * dot(r, v);
                 axpy(-s, v, r);
             }
+        }
+    }
+
+    /// Applies `(I − β v vᵀ)` to four rows at once (pointers to their first entries, `l`
+    /// entries each): the four dot products share the loads of `v` and run as independent
+    /// chains, then four axpys.
+    ///
+    /// # Safety
+    /// `v` and every `p[k]` must be valid for `l` reads (and writes for `p`), the rows disjoint.
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn reflect4(v: *const f64, l: usize, beta: f64, p: [*mut f64; 4]) {
+        use std::arch::x86_64::*;
+        // SAFETY: every access below is within `l` entries of `v` or of a row (caller).
+        unsafe {
+            let mut a = [_mm256_setzero_pd(); 4];
+            let mut b = [_mm256_setzero_pd(); 4];
+            let mut i = 0;
+            while i + 8 <= l {
+                let v0 = _mm256_loadu_pd(v.add(i));
+                let v1 = _mm256_loadu_pd(v.add(i + 4));
+                for k in 0..4 {
+                    a[k] = _mm256_fmadd_pd(_mm256_loadu_pd(p[k].add(i)), v0, a[k]);
+                    b[k] = _mm256_fmadd_pd(_mm256_loadu_pd(p[k].add(i + 4)), v1, b[k]);
+                }
+                i += 8;
+            }
+            if i + 4 <= l {
+                let v0 = _mm256_loadu_pd(v.add(i));
+                for k in 0..4 {
+                    a[k] = _mm256_fmadd_pd(_mm256_loadu_pd(p[k].add(i)), v0, a[k]);
+                }
+                i += 4;
+            }
+            let mut s = [0.0f64; 4];
+            for k in 0..4 {
+                let t = _mm256_add_pd(a[k], b[k]);
+                let h = _mm_add_pd(_mm256_castpd256_pd128(t), _mm256_extractf128_pd(t, 1));
+                let mut acc = _mm_cvtsd_f64(_mm_add_sd(h, _mm_unpackhi_pd(h, h)));
+                for j in i..l {
+                    acc = (*p[k].add(j)).mul_add(*v.add(j), acc);
+                }
+                s[k] = -beta * acc;
+            }
+            let c = [
+                _mm256_set1_pd(s[0]),
+                _mm256_set1_pd(s[1]),
+                _mm256_set1_pd(s[2]),
+                _mm256_set1_pd(s[3]),
+            ];
+            let mut i = 0;
+            while i + 4 <= l {
+                let vi = _mm256_loadu_pd(v.add(i));
+                for k in 0..4 {
+                    let r = _mm256_loadu_pd(p[k].add(i));
+                    _mm256_storeu_pd(p[k].add(i), _mm256_fmadd_pd(c[k], vi, r));
+                }
+                i += 4;
+            }
+            for j in i..l {
+                for k in 0..4 {
+                    *p[k].add(j) = s[k].mul_add(*v.add(j), *p[k].add(j));
+                }
+            }
+        }
+    }
+
+    /// See [`super::apply_reflectors_rows`].
+    #[target_feature(enable = "avx2,fma")]
+    #[allow(clippy::too_many_arguments)]
+    pub fn reflectors_rows(
+        hv: &[f64],
+        stride: usize,
+        hbeta: &[f64],
+        count: usize,
+        len: usize,
+        x: &mut [f64],
+        xstride: usize,
+        rows: usize,
+        reverse: bool,
+    ) {
+        if rows == 0 || count == 0 {
+            return;
+        }
+        assert!((rows - 1) * xstride + len <= x.len() && (rows == 1 || xstride >= len));
+        assert!((count - 1) * stride + len <= hv.len() && count <= len && hbeta.len() >= count);
+        let mut q = 0;
+        while q + 4 <= rows {
+            for t in 0..count {
+                let j = if reverse { count - 1 - t } else { t };
+                let beta = hbeta[j];
+                if beta != 0.0 {
+                    let base = x.as_mut_ptr();
+                    // SAFETY: rows q..q+4 at offset j hold len − j entries within `x` and are
+                    // disjoint (xstride ≥ len); `v` holds len − j entries within `hv` (asserts).
+                    unsafe {
+                        let p = [0, 1, 2, 3].map(|k| base.add((q + k) * xstride + j));
+                        reflect4(hv.as_ptr().add(j * stride + j), len - j, beta, p);
+                    }
+                }
+            }
+            q += 4;
+        }
+        for q in q..rows {
+            reflectors(
+                hv,
+                stride,
+                hbeta,
+                count,
+                len,
+                &mut x[q * xstride..q * xstride + len],
+                reverse,
+            );
+        }
+    }
+
+    /// See [`super::reflect_rows`], four rows at a time.
+    #[target_feature(enable = "avx2,fma")]
+    pub fn reflect_rows4(
+        v: &[f64],
+        beta: f64,
+        z: &mut [f64],
+        stride: usize,
+        rows: usize,
+        first: &mut [f64],
+    ) {
+        let len = v.len();
+        if rows == 0 {
+            return;
+        }
+        assert!((rows - 1) * stride + len <= z.len() && (rows == 1 || stride >= len));
+        let mut q = 0;
+        if beta != 0.0 {
+            while q + 4 <= rows {
+                let base = z.as_mut_ptr();
+                // SAFETY: rows q..q+4 hold `len` entries each within `z`, disjoint (assert).
+                unsafe {
+                    let p = [0, 1, 2, 3].map(|k| base.add((q + k) * stride));
+                    reflect4(v.as_ptr(), len, beta, p);
+                }
+                q += 4;
+            }
+        }
+        for q in q..rows {
+            let row = &mut z[q * stride..q * stride + len];
+            if beta != 0.0 {
+                let s = beta * dot(row, v);
+                axpy(-s, v, row);
+            }
+        }
+        for (q, fq) in first[..rows].iter_mut().enumerate() {
+            *fq = z[q * stride];
         }
     }
 
@@ -226,20 +349,6 @@ pub fn add_combination(c: &[f64], z: &[f64], stride: usize, f: usize, out: &mut 
     }
 }
 
-/// `z[q*stride ..][..f] += alpha u_q w[..f]` for every `q < u.len()` (a rank-one update of a
-/// row-major block).
-#[inline]
-pub fn add_outer(alpha: f64, u: &[f64], w: &[f64], z: &mut [f64], stride: usize, f: usize) {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
-        // SAFETY: the CPU supports the features `avx2_fma::outer` is compiled for.
-        return unsafe { avx2_fma::outer(alpha, u, w, z, stride, f) };
-    }
-    for (q, &uq) in u.iter().enumerate() {
-        axpy_portable(alpha * uq, &w[..f], &mut z[q * stride..q * stride + f]);
-    }
-}
-
 /// The reflector `(v, beta)` applied from the right to rows `0..rows` of the row-major block `z`
 /// (row `q` is `z[q*stride ..][..v.len()]`); `first[q]` receives row q's new first entry.
 #[inline]
@@ -254,7 +363,7 @@ pub fn reflect_rows(
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
         // SAFETY: the CPU supports the features `avx2_fma::reflect_rows` is compiled for.
-        return unsafe { avx2_fma::reflect_rows(v, beta, z, stride, rows, first) };
+        return unsafe { avx2_fma::reflect_rows4(v, beta, z, stride, rows, first) };
     }
     let len = v.len();
     for q in 0..rows {
@@ -301,9 +410,86 @@ pub fn apply_reflectors(
     }
 }
 
+/// [`apply_reflectors`] on each of the rows `x[q*xstride ..][..len]`, `q < rows` (four rows at
+/// a time where AVX2 + FMA is available).
+#[inline]
+#[allow(clippy::too_many_arguments)]
+pub fn apply_reflectors_rows(
+    hv: &[f64],
+    stride: usize,
+    hbeta: &[f64],
+    count: usize,
+    len: usize,
+    x: &mut [f64],
+    xstride: usize,
+    rows: usize,
+    reverse: bool,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU supports the features `avx2_fma::reflectors_rows` is compiled for.
+        return unsafe {
+            avx2_fma::reflectors_rows(hv, stride, hbeta, count, len, x, xstride, rows, reverse)
+        };
+    }
+    for q in 0..rows {
+        apply_reflectors(
+            hv,
+            stride,
+            hbeta,
+            count,
+            len,
+            &mut x[q * xstride..q * xstride + len],
+            reverse,
+        );
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn row_blocked_reflectors_match_one_row_at_a_time() {
+        // 7 rows (a block of four and three single rows), 3 reflectors on 11 entries.
+        let (len, count, rows, xs) = (11, 3, 7, 13);
+        let val = |i: usize| ((i * 37 % 101) as f64 - 50.0) / 17.0;
+        let mut hv = vec![0.0; count * len];
+        let mut hbeta = vec![0.0; count];
+        for j in 0..count {
+            let v = &mut hv[j * len + j..(j + 1) * len];
+            for (i, vi) in v.iter_mut().enumerate() {
+                *vi = val(j * 31 + i);
+            }
+            hbeta[j] = make_householder(v).0;
+        }
+        let x0: Vec<f64> = (0..rows * xs).map(|i| val(i + 5)).collect();
+        for reverse in [false, true] {
+            let mut x = x0.clone();
+            apply_reflectors_rows(&hv, len, &hbeta, count, len, &mut x, xs, rows, reverse);
+            for q in 0..rows {
+                let mut y = x0[q * xs..q * xs + len].to_vec();
+                apply_reflectors(&hv, len, &hbeta, count, len, &mut y, reverse);
+                for (a, b) in x[q * xs..q * xs + len].iter().zip(&y) {
+                    assert!((a - b).abs() < 1e-13, "row {q}: {a} vs {b}");
+                }
+                assert_eq!(
+                    x[q * xs + len..(q + 1) * xs],
+                    x0[q * xs + len..(q + 1) * xs]
+                );
+            }
+            // One reflector on many rows, with the new first entries.
+            let mut z = x0.clone();
+            let mut first = vec![0.0; rows];
+            reflect_rows(&hv[..len], hbeta[0], &mut z, xs, rows, &mut first);
+            for q in 0..rows {
+                let mut y = x0[q * xs..q * xs + len].to_vec();
+                apply_householder(&hv[..len], hbeta[0], &mut y);
+                assert!((z[q * xs] - y[0]).abs() < 1e-13 && first[q] == z[q * xs]);
+                assert!((z[q * xs + len - 1] - y[len - 1]).abs() < 1e-13);
+            }
+        }
+    }
 
     #[test]
     fn householder_maps_to_multiple_of_e1() {

@@ -97,7 +97,7 @@ impl Level {
                 row[var] = 1.0;
             }
         }
-        self.norm[i] = row.iter().map(|v| v * v).sum::<f64>().sqrt();
+        self.norm[i] = super::kernels::dot(row, row).sqrt();
         self.lower[i] = lower;
         self.upper[i] = upper;
         self.kind[i] = kind;

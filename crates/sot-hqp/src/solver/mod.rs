@@ -7,7 +7,7 @@
 //! decomposition; see [`Workspace`].
 
 mod error;
-mod kernels;
+pub(crate) mod kernels;
 mod level;
 mod settings;
 mod workspace;

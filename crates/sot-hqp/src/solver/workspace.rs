@@ -13,8 +13,8 @@
 //! level `x ≈ 0` makes the solution the least-norm one among the lexicographic optima.
 
 use super::kernels::{
-    add_combination, add_outer, apply_householder, apply_reflectors, axpy, dot, make_householder,
-    reflect_rows,
+    add_combination, apply_householder, apply_reflectors, apply_reflectors_rows, axpy, dot,
+    make_householder, reflect_rows,
 };
 use super::{HqpError, Level, RowKind, Settings};
 
@@ -238,7 +238,7 @@ pub struct Workspace {
     xs: Vec<f64>,
     v: Vec<f64>,
     u: Vec<f64>,
-    colbuf: Vec<f64>,
+    colmajor: Vec<f64>,
     gram: Vec<f64>,
     rhs: Vec<f64>,
     warm_rows: Vec<usize>,
@@ -297,7 +297,7 @@ impl Workspace {
             xs: vec![0.0; n],
             v: vec![0.0; n],
             u: vec![0.0; n],
-            colbuf: vec![0.0; n],
+            colmajor: vec![0.0; max_cap * n],
             gram: vec![0.0; n * n],
             rhs: vec![0.0; n],
             warm_levels: 0,
@@ -665,7 +665,7 @@ impl Workspace {
             factors,
             state,
             base,
-            colbuf,
+            colmajor,
             gram,
             rhs,
             xs,
@@ -750,16 +750,21 @@ impl Workspace {
                         f.eq_valid = true;
                     }
                 }
+                let m_eq = m;
                 for i in 0..level.rows() {
                     let st = state[base[k] + i];
                     if matches!(st, RowState::Upper | RowState::Lower) {
                         gather_row(f, level, i, st, m, n, rtol2);
-                        let row = &mut f.t[m * n..m * n + nf];
-                        apply_reflectors(&f.hv, n, &f.hbeta, r, nf, row, false);
-                        let tail = &row[r..];
-                        f.rem[m] = dot(tail, tail);
-                        f.remref[m] = f.rem[m];
                         m += 1;
+                    }
+                }
+                if m > m_eq {
+                    let block = &mut f.t[m_eq * n..];
+                    apply_reflectors_rows(&f.hv, n, &f.hbeta, r, nf, block, n, m - m_eq, false);
+                    for s in m_eq..m {
+                        let tail = &f.t[s * n + r..s * n + nf];
+                        f.rem[s] = dot(tail, tail);
+                        f.remref[s] = f.rem[s];
                     }
                 }
                 f.m = m;
@@ -772,7 +777,7 @@ impl Workspace {
             }
             f.left_qr = m > r && r > 0;
             if f.left_qr {
-                left_qr(f, n, colbuf);
+                left_qr(f, n, colmajor);
             }
             solve_level(f, n, settings.damping, gram, rhs);
             // x_k = x_{k−1} + Z_{k−1} H_k [y_k; 0].
@@ -783,7 +788,9 @@ impl Workspace {
             let last = k + 1 == p;
             let x_out: &mut [f64] = if last { xs } else { &mut rest[0].x_in };
             x_out.copy_from_slice(&f.x_in);
-            if f.z_identity {
+            if r == 0 {
+                // No step at this level.
+            } else if f.z_identity {
                 axpy(1.0, du, x_out);
             } else {
                 for (q, xq) in x_out.iter_mut().enumerate() {
@@ -830,22 +837,45 @@ impl Workspace {
                 next.use_raw = true;
                 continue;
             }
-            let e = &mut colbuf[..nf];
             if f.z_identity {
-                // Columns r.. of H_k: reflectors applied to unit vectors, in reverse order.
-                for i in 0..nf - r {
-                    e.fill(0.0);
-                    e[r + i] = 1.0;
-                    apply_reflectors(&f.hv, n, &f.hbeta, r, nf, e, true);
-                    for (q, &eq) in e.iter().enumerate() {
-                        next.z[q * n + i] = eq;
+                // Columns r.. of H_k: reflectors applied to unit vectors, in reverse order (rows
+                // of the scratch `gram`), then transposed into Z_k.
+                let cols = nf - r;
+                let e = &mut gram[..cols * n];
+                e.fill(0.0);
+                for i in 0..cols {
+                    e[i * n + r + i] = 1.0;
+                }
+                apply_reflectors_rows(&f.hv, n, &f.hbeta, r, nf, e, n, cols, true);
+                for i in 0..cols {
+                    for q in 0..nf {
+                        next.z[q * n + i] = e[i * n + q];
+                    }
+                }
+            } else if (nf - r) * r * (2 * nf - r) + 2 * n * nf * (nf - r) < n * r * (2 * nf - r) {
+                // Few columns left (f − r ≪ n): the columns of H_k[:, r..] first (reflectors on
+                // unit vectors, rows of `gram`), then Z_k = Z_{k−1} H_k[:, r..] by dots.
+                let cols = nf - r;
+                let e = &mut gram[..cols * n];
+                e.fill(0.0);
+                for i in 0..cols {
+                    e[i * n + r + i] = 1.0;
+                }
+                apply_reflectors_rows(&f.hv, n, &f.hbeta, r, nf, e, n, cols, true);
+                for q in 0..n {
+                    let zq = &f.z[q * n..q * n + nf];
+                    for i in 0..cols {
+                        next.z[q * n + i] = dot(zq, &e[i * n..i * n + nf]);
                     }
                 }
             } else {
+                // Rows of Z_{k−1} H_k, then drop the first r columns.
                 for q in 0..n {
-                    e.copy_from_slice(&f.z[q * n..q * n + nf]);
-                    apply_reflectors(&f.hv, n, &f.hbeta, r, nf, e, false);
-                    next.z[q * n..q * n + nf - r].copy_from_slice(&e[r..]);
+                    next.z[q * n..q * n + nf].copy_from_slice(&f.z[q * n..q * n + nf]);
+                }
+                apply_reflectors_rows(&f.hv, n, &f.hbeta, r, nf, &mut next.z, n, n, false);
+                for q in 0..n {
+                    next.z.copy_within(q * n + r..q * n + nf, q * n);
                 }
             }
         }
@@ -929,35 +959,36 @@ impl Workspace {
 }
 
 /// Left QR of the level's `m × r` block: `W_kᵀ [L; B] = [R; 0]`, applied to the targets too, so
-/// the dependent rows are zero in the level's own coordinates.
-fn left_qr(f: &mut Factor, n: usize, colbuf: &mut [f64]) {
+/// the dependent rows are zero in the level's own coordinates. Works on a column-major copy
+/// (`cm`, at least `m r` long): the rows are short (`r`), the columns long (`m`).
+fn left_qr(f: &mut Factor, n: usize, cm: &mut [f64]) {
     let (m, r, cap) = (f.m, f.rank, f.cap);
+    let cm = &mut cm[..m * r];
+    for i in 0..m {
+        for (c, &tic) in f.t[i * n..i * n + r].iter().enumerate() {
+            cm[c * m + i] = tic;
+        }
+    }
     for j in 0..r {
         let len = m - j;
         let v = &mut f.wv[j * cap..j * cap + len];
-        for (i, vi) in v.iter_mut().enumerate() {
-            *vi = f.t[(j + i) * n + j];
-        }
+        v.copy_from_slice(&cm[j * m + j..(j + 1) * m]);
         let (beta, alpha) = make_householder(v);
         f.wbeta[j] = beta;
         if beta != 0.0 {
             let v = &f.wv[j * cap..j * cap + len];
-            // Columns before j are already zero in rows j.. (earlier steps).
-            let acc = &mut colbuf[j..r];
-            acc.fill(0.0);
-            add_combination(v, &f.t[j * n + j..], n, r - j, acc);
-            let mut st = 0.0;
-            for (i, &vi) in v.iter().enumerate() {
-                st += vi * f.tgt[j + i];
+            for c in j + 1..r {
+                apply_householder(v, beta, &mut cm[c * m + j..(c + 1) * m]);
             }
-            add_outer(-beta, v, acc, &mut f.t[j * n + j..], n, r - j);
-            for (i, &vi) in v.iter().enumerate() {
-                f.tgt[j + i] -= beta * vi * st;
-            }
+            apply_householder(v, beta, &mut f.tgt[j..m]);
         }
-        f.t[j * n + j] = alpha;
-        for i in 1..len {
-            f.t[(j + i) * n + j] = 0.0;
+        let col = &mut cm[j * m + j..(j + 1) * m];
+        col[0] = alpha;
+        col[1..].fill(0.0);
+    }
+    for i in 0..m {
+        for (c, tic) in f.t[i * n..i * n + r].iter_mut().enumerate() {
+            *tic = cm[c * m + i];
         }
     }
 }
