@@ -16,32 +16,20 @@ pub(crate) struct KernelDecomposition {
     a: Vec<f64>,
     perm: Vec<usize>,
     tau: Vec<f64>,
-    /// Explicit Q, column-major nv × nv.
-    q: Vec<f64>,
+    /// The reflectors of Q = H_0 ⋯ H_{r−1} in the solver's layout: reflector k at
+    /// `hv[k*nv + k ..][.. nv − k]` with a leading 1, factor `hbeta[k]`.
+    hv: Vec<f64>,
+    hbeta: Vec<f64>,
     /// `R₁ᵀ` (m × r, column-major) and its QR.
     rt: Vec<f64>,
     rt_tau: Vec<f64>,
     work: Vec<f64>,
 }
 
-/// `a · b` with four independent accumulators (vectorisable; a plain fold is not).
+/// `a · b` (the solver's kernel: AVX2 + FMA where the CPU has it).
 #[inline]
 pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let n = a.len().min(b.len());
-    let (a, b) = (&a[..n], &b[..n]);
-    let mut acc = [0.0f64; 4];
-    let chunks = n / 4;
-    for i in 0..chunks {
-        let (x, y) = (&a[4 * i..4 * i + 4], &b[4 * i..4 * i + 4]);
-        for k in 0..4 {
-            acc[k] += x[k] * y[k];
-        }
-    }
-    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
-    for i in 4 * chunks..n {
-        s += a[i] * b[i];
-    }
-    s
+    crate::solver::kernels::dot(a, b)
 }
 
 /// `H x` with `H = I − τ v vᵀ`, `v = [1, tail]`.
@@ -50,9 +38,7 @@ fn reflect(tail: &[f64], tau: f64, x: &mut [f64]) {
     let mut s = x[0] + dot(tail, &x[1..]);
     s *= tau;
     x[0] -= s;
-    for (vi, xi) in tail.iter().zip(&mut x[1..]) {
-        *xi -= s * vi;
-    }
+    crate::solver::kernels::axpy(-s, tail, &mut x[1..]);
 }
 
 /// Householder reflector zeroing `x[1..]` (LAPACK `dlarfg`): returns `(β, τ)` and leaves the
@@ -85,7 +71,8 @@ impl KernelDecomposition {
             a: vec![0.0; nv * max_rows],
             perm: vec![0; max_rows],
             tau: vec![0.0; max_rows.min(nv)],
-            q: vec![0.0; nv * nv],
+            hv: vec![0.0; nv * max_rows.min(nv)],
+            hbeta: vec![0.0; max_rows.min(nv)],
             rt: vec![0.0; max_rows * max_rows],
             rt_tau: vec![0.0; max_rows],
             work: vec![0.0; max_rows.max(nv)],
@@ -108,9 +95,18 @@ impl KernelDecomposition {
         self.rank
     }
 
-    /// Column `j` of Q (`j ≥ rank` spans ker G).
-    pub(crate) fn q_col(&self, j: usize) -> &[f64] {
-        &self.q[j * self.nv..(j + 1) * self.nv]
+    /// The reflectors of `Q = H_0 ⋯ H_{r−1}` (`hv`, row stride nv, and their factors): the
+    /// row `x Q` is [`crate::solver::kernels::apply_reflectors`] in increasing order; columns
+    /// `r..` of Q span ker G.
+    pub(crate) fn reflectors(&self) -> (&[f64], &[f64]) {
+        (&self.hv, &self.hbeta[..self.rank])
+    }
+
+    /// `x ← Q x` (x of length nv).
+    #[cfg(test)]
+    pub(crate) fn apply_q(&self, x: &mut [f64]) {
+        let n = self.nv;
+        crate::solver::kernels::apply_reflectors(&self.hv, n, &self.hbeta, self.rank, n, x, true);
     }
 
     /// Factorises the rows set by [`Self::row_mut`] with relative rank tolerance `tol`.
@@ -159,20 +155,12 @@ impl KernelDecomposition {
             rank = k + 1;
         }
         self.rank = rank;
-        // Q = H_0 ⋯ H_{r−1} applied to the identity, backwards (only columns ≥ k change).
-        self.q.fill(0.0);
-        for i in 0..n {
-            self.q[i * n + i] = 1.0;
-        }
-        for k in (0..rank).rev() {
-            let tail = &self.a[k * n + k + 1..(k + 1) * n];
-            let tau = self.tau[k];
-            if tau == 0.0 {
-                continue;
-            }
-            for j in k..n {
-                reflect(tail, tau, &mut self.q[j * n + k..(j + 1) * n]);
-            }
+        // The reflectors in the solver's layout (explicit leading 1).
+        for k in 0..rank {
+            let hv = &mut self.hv[k * n + k..(k + 1) * n];
+            hv[0] = 1.0;
+            hv[1..].copy_from_slice(&self.a[k * n + k + 1..(k + 1) * n]);
+            self.hbeta[k] = self.tau[k];
         }
         // R₁ᵀ (m × r): entry (i, j) = R[j, i] for j ≤ i.
         if rank < m {
@@ -196,7 +184,17 @@ impl KernelDecomposition {
     }
 
     /// `z = G⁺ y` (least-norm least-squares), `y` of length m, `z` of length nv.
+    #[cfg(test)]
     pub(crate) fn pinv_solve(&mut self, y: &[f64], z: &mut [f64]) {
+        let r = self.rank;
+        self.pinv_coords(y);
+        z.fill(0.0);
+        z[..r].copy_from_slice(&self.work[..r]);
+        self.apply_q(z);
+    }
+
+    /// The coordinates `w` (length r) of `G⁺ y = Q[:, ..r] w`, `y` of length m.
+    pub(crate) fn pinv_coords(&mut self, y: &[f64]) -> &[f64] {
         let (n, m, r) = (self.nv, self.m, self.rank);
         let w = &mut self.work;
         for j in 0..m {
@@ -223,12 +221,7 @@ impl KernelDecomposition {
                 w[i] = (w[i] - s) / self.a[i * n + i];
             }
         }
-        z.fill(0.0);
-        for (j, &wj) in w[..r].iter().enumerate() {
-            for (zi, qi) in z.iter_mut().zip(&self.q[j * n..(j + 1) * n]) {
-                *zi += wj * qi;
-            }
-        }
+        &self.work[..r]
     }
 }
 
@@ -254,8 +247,14 @@ mod tests {
         }
         d.factor(1e-10);
         assert_eq!(d.rank(), 2);
+        let q_col = |d: &KernelDecomposition, j: usize| {
+            let mut e = vec![0.0; 5];
+            e[j] = 1.0;
+            d.apply_q(&mut e);
+            e
+        };
         for j in 2..5 {
-            let v = d.q_col(j);
+            let v = &q_col(&d, j);
             for r in &rows {
                 let s: f64 = r.iter().zip(v).map(|(a, b)| a * b).sum();
                 assert!(s.abs() < 1e-12, "G v = {s}");
@@ -275,7 +274,7 @@ mod tests {
             assert!(s.abs() < 1e-10, "normal equation {k}: {s}");
         }
         for j in 2..5 {
-            let s: f64 = d.q_col(j).iter().zip(&z).map(|(a, b)| a * b).sum();
+            let s: f64 = q_col(&d, j).iter().zip(&z).map(|(a, b)| a * b).sum();
             assert!(s.abs() < 1e-12, "z not least-norm: {s}");
         }
     }

@@ -1,5 +1,6 @@
 //! [`StackOfTasks`]: contacts and tasks by name, both formulations, one `compute` per cycle.
 
+use crate::solver::kernels::{apply_reflectors_rows, axpy as kaxpy, dot as kdot};
 use std::time::{Duration, Instant};
 
 use nalgebra::{DMatrix, Vector3};
@@ -156,7 +157,7 @@ pub struct StackOfTasks {
     b_dense: DMatrix<f64>,
     bv: Vec<f64>,
     bitv: Vec<f64>,
-    delta: Vec<f64>,
+    bq: Vec<f64>,
     bdelta: Vec<f64>,
     tau0: Vec<f64>,
     col: Vec<f64>,
@@ -224,7 +225,7 @@ impl StackOfTasks {
             b_dense: DMatrix::zeros(nv, nv),
             bv: vec![0.0; nv * nv],
             bitv: vec![0.0; nv * nv],
-            delta: vec![0.0; nv],
+            bq: vec![0.0; nv * nv],
             bdelta: vec![0.0; nv],
             tau0: vec![0.0; na],
             col: vec![0.0; nv],
@@ -723,33 +724,41 @@ impl StackOfTasks {
         let (m, d) = (&self.model, &self.data);
         // Dense B (lower triangular, column-major): the products below are contiguous loops.
         algorithm::cholesky::compute_b(m, d, &mut self.b_dense)?;
+        // B row-major (row i non-zero on the ancestors of i, columns ≤ i).
         let b = self.b_dense.as_slice();
+        for i in 0..nv {
+            for c in 0..=i {
+                self.bq[i * nv + c] = b[c * nv + i];
+            }
+            self.bq[i * nv + i + 1..(i + 1) * nv].fill(0.0);
+        }
+        // G = J_c B, row k = Σ_i J_c[k, i] B[i, ..=i] over the non-zeros of the contact row.
         self.kd.set_rows(nc3);
         for k in 0..nc3 {
-            // Row k of G = J_c B: g_c = B[c.., c] · J_c[k, c..].
             let jk = &self.jc[k * nv..(k + 1) * nv];
             let g = self.kd.row_mut(k);
-            for (c, gc) in g.iter_mut().enumerate() {
-                *gc = super::cod::dot(&b[c * nv + c..(c + 1) * nv], &jk[c..]);
+            g.fill(0.0);
+            for (i, &jki) in jk.iter().enumerate() {
+                if jki != 0.0 {
+                    kaxpy(jki, &self.bq[i * nv..i * nv + i + 1], &mut g[..=i]);
+                }
             }
         }
         self.kd.factor(self.settings.rank_tolerance);
         let r = self.kd.rank();
         self.nu = nv - r;
-        // δ_c = −G⁺ J̇_c q̇.
+        // B Q = B H_0 ⋯ H_{r−1}: its columns r.. are B V, its first r give B δ_c with
+        // δ_c = −G⁺ J̇_c q̇ = Q[:, ..r] w.
+        let (hv, hbeta) = self.kd.reflectors();
+        apply_reflectors_rows(hv, nv, hbeta, r, nv, &mut self.bq, nv, nv, false);
         for k in 0..nc3 {
             self.ybuf[k] = -self.drift[k];
         }
-        self.kd.pinv_solve(&self.ybuf[..nc3], &mut self.delta);
-        // B δ_c.
-        lower_mul(b, nv, &self.delta, &mut self.bdelta);
-        // B V, row-major with row stride nv.
-        for j in 0..self.nu {
-            let buf = &mut self.row[..nv];
-            lower_mul(b, nv, self.kd.q_col(r + j), buf);
-            for (i, x) in buf.iter().enumerate() {
-                self.bv[i * nv + j] = *x;
-            }
+        let w = self.kd.pinv_coords(&self.ybuf[..nc3]);
+        for i in 0..nv {
+            let row = &self.bq[i * nv..(i + 1) * nv];
+            self.bdelta[i] = kdot(&row[..r], w);
+            self.bv[i * nv..i * nv + nv - r].copy_from_slice(&row[r..]);
         }
         // B⁻ᵀ = A B: B⁻ᵀ V = A (B V) and B⁻ᵀ δ_c = A (B δ_c), as dense row axpys (A symmetric,
         // column i of A is row i).
@@ -762,9 +771,7 @@ impl StackOfTasks {
             let mut s = d.nle[i];
             for (k, &aik) in ai.iter().enumerate() {
                 if aik != 0.0 {
-                    for (o, b) in out.iter_mut().zip(&rest[k * nv..k * nv + nu]) {
-                        *o += aik * b;
-                    }
+                    kaxpy(aik, &rest[k * nv..k * nv + nu], out);
                     s += aik * self.bdelta[k];
                 }
             }
@@ -850,12 +857,12 @@ impl StackOfTasks {
         // q̈ = B(δ_c + V u).
         for i in 0..nv {
             let bvi = &self.bv[i * nv..i * nv + nu];
-            out.ddq[i] = self.bdelta[i] + bvi.iter().zip(&x[..nu]).map(|(p, q)| p * q).sum::<f64>();
+            out.ddq[i] = self.bdelta[i] + kdot(bvi, &x[..nu]);
         }
         // (8): τ = S(b + B⁻ᵀ(δ_c + V u) − J_cᵀ f).
         for k in 0..na {
             let bi = &self.bitv[(off + k) * nv..(off + k) * nv + nu];
-            let mut tk = self.tau0[k] + bi.iter().zip(&x[..nu]).map(|(p, q)| p * q).sum::<f64>();
+            let mut tk = self.tau0[k] + kdot(bi, &x[..nu]);
             for c in 0..nc3 {
                 tk -= self.jc[c * nv + off + k] * x[f0 + c];
             }
@@ -874,7 +881,7 @@ impl StackOfTasks {
         let mut contact_sq = 0.0;
         for k in 0..nc3 {
             let jr = &self.jc[k * nv..(k + 1) * nv];
-            let e = jr.iter().zip(&out.ddq).map(|(p, q)| p * q).sum::<f64>() + self.drift[k];
+            let e = kdot(jr, &out.ddq) + self.drift[k];
             contact_sq += e * e;
         }
         for (k, rep) in sol.levels.iter().enumerate() {
@@ -901,18 +908,6 @@ impl StackOfTasks {
     }
 }
 
-/// `out = B x` for the lower-triangular column-major `B` (n × n).
-fn lower_mul(b: &[f64], n: usize, x: &[f64], out: &mut [f64]) {
-    out.fill(0.0);
-    for (c, &xc) in x.iter().enumerate() {
-        if xc != 0.0 {
-            for (o, bc) in out[c..].iter_mut().zip(&b[c * n + c..(c + 1) * n]) {
-                *o += xc * bc;
-            }
-        }
-    }
-}
-
 /// Row (7) of an acceleration row `c·q̈` in `u`: `(c B V) u`, returning the shift `c·B δ_c`.
 fn accel_row(
     tr: &TaskRows,
@@ -930,10 +925,7 @@ fn accel_row(
     let mut shift = 0.0;
     for (k, &ck) in tr.row(i).iter().enumerate() {
         if ck != 0.0 {
-            let bk = &bv[k * nv..k * nv + nu];
-            for (r, b) in row[..nu].iter_mut().zip(bk) {
-                *r += ck * b;
-            }
+            kaxpy(ck, &bv[k * nv..k * nv + nu], &mut row[..nu]);
             shift += ck * bdelta[k];
         }
     }
@@ -954,10 +946,11 @@ fn torque_row(
         if ck == 0.0 {
             continue;
         }
-        let bk = &bitv[(off + k) * nv..(off + k) * nv + nu];
-        for (r, b) in row[..nu].iter_mut().zip(bk) {
-            *r += ck * b;
-        }
+        kaxpy(
+            ck,
+            &bitv[(off + k) * nv..(off + k) * nv + nu],
+            &mut row[..nu],
+        );
         for j in 0..nc3 {
             row[f0 + j] -= ck * jc[j * nv + off + k];
         }

@@ -227,8 +227,8 @@ impl MotionCase {
 /// recorded states (each before its cycle) and the state after the last one.
 fn closed_loop(
     sot: &mut StackOfTasks,
-    q: &mut Vec<f64>,
-    v: &mut Vec<f64>,
+    q: &mut [f64],
+    v: &mut [f64],
     t0: f64,
     steps: usize,
     com_ref: impl Fn(f64) -> [Vector3<f64>; 3],
@@ -236,15 +236,15 @@ fn closed_loop(
 ) -> Vec<MotionState> {
     const DT: f64 = 1e-3;
     let mut states = Vec::new();
-    let mut q1 = q.clone();
+    let mut q1 = q.to_vec();
     for k in 0..steps {
         let t = t0 + k as f64 * DT;
         let com = com_ref(t);
         if record {
             states.push(MotionState {
                 t,
-                q: q.clone(),
-                v: v.clone(),
+                q: q.to_vec(),
+                v: v.to_vec(),
                 com,
             });
         }
