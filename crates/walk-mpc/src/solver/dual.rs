@@ -26,7 +26,7 @@ const DEPENDENT: f64 = 1e-10;
 
 /// `aᵀb` with eight independent accumulators (so that the sum vectorises and does not wait on
 /// one addition chain).
-#[inline]
+#[inline(always)]
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     let len = a.len().min(b.len());
     let (a, b) = (&a[..len], &b[..len]);
@@ -45,8 +45,18 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7])) + tail
 }
 
+/// Whether `a` and `b` hold the same bit patterns (a branch-free, vectorisable comparison).
+#[inline(always)]
+fn same_bits(a: &[f64], b: &[f64]) -> bool {
+    a.len() == b.len()
+        && a.iter()
+            .zip(b)
+            .fold(0u64, |acc, (x, y)| acc | (x.to_bits() ^ y.to_bits()))
+            == 0
+}
+
 /// `y += alpha x`.
-#[inline]
+#[inline(always)]
 fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
     for (yi, xi) in y.iter_mut().zip(x) {
         *yi += alpha * xi;
@@ -69,6 +79,9 @@ pub struct DualActiveSetSolver {
     /// H = L Lᵀ (L lower, row-major) and L⁻¹ (lower, row-major), with the H they factor.
     l: Vec<f64>,
     linv: Vec<f64>,
+    /// (L⁻¹)ᵀ, row-major (upper): the columns of L⁻¹ contiguous, so that L⁻¹ a is a sum of
+    /// contiguous rows over the nonzeros of a.
+    linvt: Vec<f64>,
     h_cache: Vec<f64>,
     cached: bool,
     /// The unconstrained minimum −H⁻¹g.
@@ -106,6 +119,7 @@ impl DualActiveSetSolver {
             warm_start: true,
             l: vec![0.0; n * n],
             linv: vec![0.0; n * n],
+            linvt: vec![0.0; n * n],
             h_cache: vec![0.0; n * n],
             cached: false,
             xu: vec![0.0; n],
@@ -131,6 +145,7 @@ impl DualActiveSetSolver {
         self.n_warm = 0;
     }
 
+    #[inline(always)]
     /// Constraint `c` as `nᵀx ≥ b`: c < m is the upper bound of row c (n = −a, b = −u), c ≥ m
     /// the lower bound of row c − m (n = a, b = l). Writes n into `np`, returns b.
     fn constraint(qp: &QpProblem, m: usize, c: usize, np: &mut [f64]) -> f64 {
@@ -145,19 +160,37 @@ impl DualActiveSetSolver {
         }
     }
 
+    #[inline(always)]
     /// H = L Lᵀ and L⁻¹, refactoring only from the first row whose lower triangle changed;
     /// false when H is not positive definite.
     fn factor(&mut self, h: &[f64]) -> bool {
         let n = self.n;
         let c0 = if self.cached {
             (0..n)
-                .find(|&i| h[i * n..i * n + i + 1] != self.h_cache[i * n..i * n + i + 1])
+                .find(|&i| {
+                    !same_bits(
+                        &h[i * n..i * n + i + 1],
+                        &self.h_cache[i * n..i * n + i + 1],
+                    )
+                })
                 .unwrap_or(n)
         } else {
             0
         };
         for i in c0..n {
-            for c in 0..=i {
+            // Columns before c0: L_{i,<c0}ᵀ = L_{<c0}⁻¹ H_{<c0,i}, independent products with the
+            // kept rows of L⁻¹ (no substitution chain).
+            {
+                let row = &mut self.l[i * n..i * n + c0];
+                row.fill(0.0);
+                for k in 0..c0 {
+                    let hik = h[i * n + k];
+                    if hik != 0.0 {
+                        axpy(hik, &self.linvt[k * n + k..k * n + c0], &mut row[k..]);
+                    }
+                }
+            }
+            for c in c0..=i {
                 let s = h[i * n + c] - dot(&self.l[i * n..i * n + c], &self.l[c * n..c * n + c]);
                 if i == c {
                     if !(s > 0.0 && s.is_finite()) {
@@ -175,11 +208,17 @@ impl DualActiveSetSolver {
             row.fill(0.0);
             row[i] = 1.0;
             for k in 0..i {
-                axpy(-self.l[i * n + k], &done[k * n..k * n + k + 1], &mut row[..k + 1]);
+                let lik = self.l[i * n + k];
+                if lik != 0.0 {
+                    axpy(-lik, &done[k * n..k * n + k + 1], &mut row[..k + 1]);
+                }
             }
             let d = 1.0 / self.l[i * n + i];
             for e in &mut row[..=i] {
                 *e *= d;
+            }
+            for k in 0..=i {
+                self.linvt[k * n + i] = row[k];
             }
             self.h_cache[i * n..i * n + i + 1].copy_from_slice(&h[i * n..i * n + i + 1]);
         }
@@ -187,13 +226,18 @@ impl DualActiveSetSolver {
         true
     }
 
-    /// `out = L⁻¹ a`.
-    fn solve_l(linv: &[f64], n: usize, a: &[f64], out: &mut [f64]) {
-        for i in 0..n {
-            out[i] = dot(&linv[i * n..i * n + i + 1], &a[..i + 1]);
+    #[inline(always)]
+    /// `out = L⁻¹ a`, skipping the zeros of a (constraint normals are sparse).
+    fn solve_l(linvt: &[f64], n: usize, a: &[f64], out: &mut [f64]) {
+        out.fill(0.0);
+        for k in 0..n {
+            if a[k] != 0.0 {
+                axpy(a[k], &linvt[k * n + k..(k + 1) * n], &mut out[k..]);
+            }
         }
     }
 
+    #[inline(always)]
     /// `out = L⁻ᵀ a`.
     fn solve_lt(linv: &[f64], n: usize, a: &[f64], out: &mut [f64]) {
         out.fill(0.0);
@@ -202,6 +246,7 @@ impl DualActiveSetSolver {
         }
     }
 
+    #[inline(always)]
     /// With `v = L⁻¹ n` set: `hq = Qᵀ v` and `w = v − Q hq` over the `nq` active columns
     /// (classical Gram-Schmidt twice, orthogonal to working precision). Returns |w|.
     fn project(&mut self, nq: usize) -> f64 {
@@ -221,6 +266,7 @@ impl DualActiveSetSolver {
         dot(&self.w, &self.w).sqrt()
     }
 
+    #[inline(always)]
     /// Appends the constraint whose `hq`, `w` (and |w| = `wn`) are set as active column `nq`.
     fn append(&mut self, nq: usize, wn: f64) {
         let n = self.n;
@@ -237,6 +283,7 @@ impl DualActiveSetSolver {
         }
     }
 
+    #[inline(always)]
     /// `rr = R⁻¹ hq` over the `nq` active columns.
     fn solve_r(&mut self, nq: usize) {
         let n = self.n;
@@ -249,6 +296,7 @@ impl DualActiveSetSolver {
         }
     }
 
+    #[inline(always)]
     /// Drops active constraint `pos` of `nq`: its column leaves R, Givens rotations restore
     /// the triangle (and rotate the columns of Q alike).
     fn remove(&mut self, pos: usize, nq: usize) {
@@ -284,6 +332,7 @@ impl DualActiveSetSolver {
         }
     }
 
+    #[inline(always)]
     /// Re-imposes the previous active set on `qp` (as equalities) from the unconstrained
     /// minimum, dropping dependent constraints and those with negative multipliers: a
     /// dual-feasible start. Sets `x` and the multipliers; returns the number active.
@@ -301,7 +350,7 @@ impl DualActiveSetSolver {
                 continue;
             }
             Self::constraint(qp, m, c, &mut self.np);
-            Self::solve_l(&self.linv, n, &self.np, &mut self.v);
+            Self::solve_l(&self.linvt, n, &self.np, &mut self.v);
             let vn = dot(&self.v, &self.v).sqrt();
             let wn = self.project(nq);
             if wn > DEPENDENT * vn {
@@ -346,6 +395,7 @@ impl DualActiveSetSolver {
         }
     }
 
+    #[inline(always)]
     fn row_norm(&mut self, qp: &QpProblem, i: usize) -> f64 {
         if self.row_norm[i].is_nan() {
             let a = qp.a_row(i);
@@ -354,6 +404,7 @@ impl DualActiveSetSolver {
         self.row_norm[i]
     }
 
+    #[inline(always)]
     fn finish(&mut self, nq: usize, status: QpStatus, iterations: usize) -> QpOutcome {
         if status == QpStatus::Solved {
             self.warm[..nq].copy_from_slice(&self.active[..nq]);
@@ -375,12 +426,37 @@ impl QpSolver for DualActiveSetSolver {
                 expected: self.m,
             });
         }
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2, the only feature `solve_avx2` is compiled for.
+            return Ok(unsafe { self.solve_avx2(qp, x) });
+        }
+        Ok(self.solve_body(qp, x))
+    }
+
+    fn name(&self) -> &'static str {
+        "dual-active-set"
+    }
+}
+
+impl DualActiveSetSolver {
+    /// [`DualActiveSetSolver::solve_body`] compiled for AVX2 (the default x86-64 target is
+    /// SSE2 only): the same operations in the same order on 4-wide vectors, chosen at run time.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn solve_avx2(&mut self, qp: &QpProblem, x: &mut [f64]) -> QpOutcome {
+        self.solve_body(qp, x)
+    }
+
+    /// The solve on a problem of the solver's dimensions.
+    #[inline(always)]
+    fn solve_body(&mut self, qp: &QpProblem, x: &mut [f64]) -> QpOutcome {
         let (n, m) = (self.n, self.m);
         if !self.factor(&qp.h) {
-            return Ok(self.finish(0, QpStatus::NumericalError, 0));
+            return self.finish(0, QpStatus::NumericalError, 0);
         }
         // x_u = −H⁻¹ g = −L⁻ᵀ L⁻¹ g.
-        Self::solve_l(&self.linv, n, &qp.g, &mut self.v);
+        Self::solve_l(&self.linvt, n, &qp.g, &mut self.v);
         Self::solve_lt(&self.linv, n, &self.v, &mut self.xu);
         for e in &mut self.xu {
             *e = -*e;
@@ -418,10 +494,10 @@ impl QpSolver for DualActiveSetSolver {
                 }
             }
             if p == usize::MAX {
-                return Ok(self.finish(nq, QpStatus::Solved, iterations));
+                return self.finish(nq, QpStatus::Solved, iterations);
             }
             let bp = Self::constraint(qp, m, p, &mut self.np);
-            Self::solve_l(&self.linv, n, &self.np, &mut self.v);
+            Self::solve_l(&self.linvt, n, &self.np, &mut self.v);
             let vn = dot(&self.v, &self.v).sqrt();
             let mut sp = dot(&self.np, x) - bp;
             let mut up = 0.0;
@@ -429,7 +505,7 @@ impl QpSolver for DualActiveSetSolver {
             loop {
                 iterations += 1;
                 if iterations > self.max_iterations {
-                    return Ok(self.finish(nq, QpStatus::MaxIterations, iterations));
+                    return self.finish(nq, QpStatus::MaxIterations, iterations);
                 }
                 // Primal direction z = L⁻ᵀ w (w: the part of L⁻¹ n_p outside the active
                 // span) and the multipliers' rate rr = R⁻¹ Qᵀ L⁻¹ n_p.
@@ -454,7 +530,7 @@ impl QpSolver for DualActiveSetSolver {
                 };
                 let t = t1.min(t2);
                 if !t.is_finite() {
-                    return Ok(self.finish(nq, QpStatus::Infeasible, iterations));
+                    return self.finish(nq, QpStatus::Infeasible, iterations);
                 }
                 for k in 0..nq {
                     self.u[k] -= t * self.rr[k];
@@ -471,7 +547,7 @@ impl QpSolver for DualActiveSetSolver {
                 if t2 <= t1 {
                     // Full step: p becomes active.
                     if nq == n {
-                        return Ok(self.finish(nq, QpStatus::NumericalError, iterations));
+                        return self.finish(nq, QpStatus::NumericalError, iterations);
                     }
                     self.append(nq, wn);
                     self.active[nq] = p;
@@ -487,10 +563,6 @@ impl QpSolver for DualActiveSetSolver {
             }
         }
     }
-
-    fn name(&self) -> &'static str {
-        "dual-active-set"
-    }
 }
 
 impl SizedQpSolver for DualActiveSetSolver {
@@ -498,3 +570,4 @@ impl SizedQpSolver for DualActiveSetSolver {
         DualActiveSetSolver::new(n_vars, n_rows)
     }
 }
+
