@@ -24,7 +24,7 @@ const BLOCK_VOXELS: usize = BLOCK_SIDE * BLOCK_SIDE * BLOCK_SIDE;
 /// `Ψ(η) = min(1, η/μ)` for `η ≥ −μ`, `None` (no update) otherwise (corrected Sec. 4.1 Ψ).
 #[inline]
 pub fn psi(eta: f32, mu: f32) -> Option<f32> {
-    (eta >= -mu).then(|| (eta / mu).min(1.0))
+    (eta >= -mu).then(|| fmin(eta / mu, 1.0))
 }
 
 /// The running weighted average of Sec. 4.1:
@@ -32,7 +32,20 @@ pub fn psi(eta: f32, mu: f32) -> Option<f32> {
 #[inline]
 pub fn fuse(f: f32, w: f32, f_new: f32, w_new: f32, max_weight: f32) -> (f32, f32) {
     let ws = w + w_new;
-    ((w * f + w_new * f_new) / ws, ws.min(max_weight))
+    ((w * f + w_new * f_new) / ws, fmin(ws, max_weight))
+}
+
+/// `min` as one `minss` (`f32::min`'s NaN handling costs a few instructions more); a NaN
+/// in `a` or `b` may come out.
+#[inline(always)]
+fn fmin(a: f32, b: f32) -> f32 {
+    if a < b { a } else { b }
+}
+
+/// `max` as one `maxss`; see [`fmin`].
+#[inline(always)]
+fn fmax(a: f32, b: f32) -> f32 {
+    if a > b { a } else { b }
 }
 
 /// The measurement weight `W_D ∝ cos θ / D` (θ between the pixel ray and the surface normal).
@@ -259,7 +272,13 @@ pub struct TsdfVolume {
     bounds: Option<([i32; 3], [i32; 3])>,
     evict_scratch: Vec<(f32, u32)>,
     dense: DenseIndex,
+    /// Scratch of the allocation pass: block keys per sampled row of a band, and their counts.
+    alloc_keys: Vec<[i32; 3]>,
+    alloc_counts: Vec<u32>,
 }
+
+/// Sampled rows per parallel band of the allocation pass.
+const ALLOC_BAND: usize = 32;
 
 /// Block slots of a dense grid over the allocated box, [`NO_BLOCK`] where none: the ray
 /// cast's block look-up is an index computation instead of a hash probe. Disabled (empty)
@@ -470,6 +489,8 @@ impl TsdfVolume {
             bounds: None,
             evict_scratch: Vec::new(),
             dense: DenseIndex::default(),
+            alloc_keys: Vec::new(),
+            alloc_counts: Vec::new(),
         })
     }
 
@@ -570,10 +591,6 @@ impl TsdfVolume {
         self.bounds = bounds;
     }
 
-    fn grow_bounds(&mut self, k: [i32; 3]) {
-        grow_bounds(&mut self.bounds, k);
-    }
-
     /// The axis-aligned box of all allocated blocks (world, m).
     pub fn bounds(&self) -> Option<(Point3<f64>, Point3<f64>)> {
         let bs = self.settings.voxel_size * BLOCK_SIDE as f64;
@@ -616,6 +633,8 @@ impl TsdfVolume {
         self.weights.clear();
         self.weights.resize(w * h, 0.0);
         let cam = *camera;
+        let (ifx, ify) = (1.0 / cam.fx as f32, 1.0 / cam.fy as f32);
+        let (cxf, cyf) = (cam.cx as f32, cam.cy as f32);
         self.weights
             .par_chunks_mut(w)
             .enumerate()
@@ -639,28 +658,35 @@ impl TsdfVolume {
                         at(u, v + 1),
                     );
                     let ok = |q: f32| q >= zmin && q <= zmax && (q - z).abs() < 0.05 * z + 0.02;
-                    let (pu, pv) = (u as f64, v as f64);
-                    let p = cam.back_project(pu, pv, z as f64);
+                    // back-projection in f32 (differences of mm over metres: 1e-4 relative)
+                    let bp = |du: f32, dv: f32, z: f32| {
+                        Vector3::new(
+                            (u as f32 + du - cxf) * ifx * z,
+                            (v as f32 + dv - cyf) * ify * z,
+                            z,
+                        )
+                    };
+                    let p = bp(0.0, 0.0, z);
                     let dx = if ok(zr) {
-                        cam.back_project(pu + 1.0, pv, zr as f64) - p
+                        bp(1.0, 0.0, zr) - p
                     } else if ok(zl) {
-                        p - cam.back_project(pu - 1.0, pv, zl as f64)
+                        p - bp(-1.0, 0.0, zl)
                     } else {
                         continue;
                     };
                     let dy = if ok(zd) {
-                        cam.back_project(pu, pv + 1.0, zd as f64) - p
+                        bp(0.0, 1.0, zd) - p
                     } else if ok(zu) {
-                        p - cam.back_project(pu, pv - 1.0, zu as f64)
+                        p - bp(0.0, -1.0, zu)
                     } else {
                         continue;
                     };
                     let n = dx.cross(&dy);
-                    let nn = n.norm();
-                    if nn < 1e-15 {
+                    let nn2 = n.norm_squared() * p.norm_squared();
+                    if !(nn2 > 1e-30) {
                         continue;
                     }
-                    let cos = (n.dot(&p.coords) / (nn * p.coords.norm())) as f32;
+                    let cos = n.dot(&p) / nn2.sqrt();
                     row[u] = measurement_weight(cos, z);
                 }
             });
@@ -675,28 +701,68 @@ impl TsdfVolume {
             s.allocation_stride
         };
         let samples = ((2.0 * mu) / (0.25 * bs)).ceil().max(1.0) as usize;
+        let rot_wc = pose.rotation.to_rotation_matrix();
+        let inv_bs = 1.0 / bs;
+        let origin_b = pose.translation.vector * inv_bs;
+        // the keys along each sampled row in parallel (duplicates within a row dropped),
+        // then their blocks found or allocated serially, in the same order as one serial scan
+        let cols = w.div_ceil(stride);
+        let per_row = cols * (samples + 1);
+        let n_rows = h.div_ceil(stride);
+        self.alloc_keys.resize(ALLOC_BAND * per_row, [0; 3]);
+        self.alloc_counts.resize(ALLOC_BAND, 0);
         let mut last_key = [i32::MIN; 3];
         let mut recent = [[i32::MIN; 3]; 256];
-        for v in (0..h).step_by(stride) {
-            for u in (0..w).step_by(stride) {
-                let z = d[v * w + u];
-                if !(z >= zmin && z <= zmax) {
-                    continue;
-                }
-                let ray = cam.ray(u as f64, v as f64);
-                for k in 0..=samples {
-                    let zz = z as f64 - mu + 2.0 * mu * k as f64 / samples as f64;
-                    if zz <= 0.0 {
-                        continue;
+        for band in (0..n_rows).step_by(ALLOC_BAND) {
+            let nb = ALLOC_BAND.min(n_rows - band);
+            self.alloc_keys[..nb * per_row]
+                .par_chunks_mut(per_row)
+                .zip(self.alloc_counts[..nb].par_iter_mut())
+                .enumerate()
+                .for_each(|(r, (keys, count))| {
+                    let v = (band + r) * stride;
+                    let mut n = 0;
+                    let mut last = [i32::MIN; 3];
+                    let mut seen = [[i32::MIN; 3]; 64];
+                    for u in (0..w).step_by(stride) {
+                        let z = d[v * w + u];
+                        if !(z >= zmin && z <= zmax) {
+                            continue;
+                        }
+                        // world ray (per metre of z-depth) in block units
+                        let ray = (rot_wc * cam.ray(u as f64, v as f64)) * inv_bs;
+                        for k in 0..=samples {
+                            let zz = z as f64 - mu + 2.0 * mu * k as f64 / samples as f64;
+                            if zz <= 0.0 {
+                                continue;
+                            }
+                            let p = origin_b + ray * zz;
+                            let key = [ifloor(p.x), ifloor(p.y), ifloor(p.z)];
+                            if key == last {
+                                continue;
+                            }
+                            last = key;
+                            let slot =
+                                (pack(key).wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 58) as usize;
+                            if seen[slot] == key {
+                                continue;
+                            }
+                            seen[slot] = key;
+                            keys[n] = key;
+                            n += 1;
+                        }
                     }
-                    let p = pose * Point3::from(ray * zz);
-                    let key = [ifloor(p.x / bs), ifloor(p.y / bs), ifloor(p.z / bs)];
+                    *count = n as u32;
+                });
+            for r in 0..nb {
+                let n = self.alloc_counts[r] as usize;
+                for &key in &self.alloc_keys[r * per_row..r * per_row + n] {
                     if key == last_key {
                         continue;
                     }
                     last_key = key;
                     let packed = pack(key);
-                    // neighbouring rays cross the same blocks: a small direct-mapped cache of
+                    // neighbouring rows cross the same blocks: a small direct-mapped cache of
                     // the keys already stamped this frame skips most hash look-ups
                     let slot = (packed.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 56) as usize;
                     if recent[slot] == key {
@@ -717,7 +783,7 @@ impl TsdfVolume {
                                 weight: [0.0; BLOCK_VOXELS],
                             });
                             self.index.insert(packed, i as u32);
-                            self.grow_bounds(key);
+                            grow_bounds(&mut self.bounds, key);
                             report.blocks_allocated += 1;
                             i
                         }
@@ -755,17 +821,29 @@ impl TsdfVolume {
                     for j in 0..BLOCK_SIDE {
                         let row0 = c0 + az * k as f32 + ay * j as f32;
                         let base = (k * BLOCK_SIDE + j) * BLOCK_SIDE;
+                        // project the row of 8 voxels first (straight-line code the compiler
+                        // vectorises), then update the ones that land in the image
+                        let (mut us, mut vs_, mut zs) = ([0f32; 8], [0f32; 8], [0f32; 8]);
+                        let mut inside = [false; 8];
                         for i in 0..BLOCK_SIDE {
-                            let pc = row0 + ax * i as f32;
-                            if pc.z <= 1e-4 {
+                            let x = row0.x + ax.x * i as f32;
+                            let y = row0.y + ax.y * i as f32;
+                            let z = row0.z + ax.z * i as f32;
+                            let iz = 1.0 / z;
+                            let uf = fx * x * iz + cx;
+                            let vf = fy * y * iz + cy;
+                            inside[i] = (z > 1e-4)
+                                & (uf >= 0.0)
+                                & (vf >= 0.0)
+                                & (uf <= wmax)
+                                & (vf <= hmax);
+                            (us[i], vs_[i], zs[i]) = (uf, vf, z);
+                        }
+                        for i in 0..BLOCK_SIDE {
+                            if !inside[i] {
                                 continue;
                             }
-                            let iz = 1.0 / pc.z;
-                            let uf = fx * pc.x * iz + cx;
-                            let vf = fy * pc.y * iz + cy;
-                            if !(uf >= 0.0 && vf >= 0.0 && uf <= wmax && vf <= hmax) {
-                                continue;
-                            }
+                            let (uf, vf) = (us[i], vs_[i]);
                             let pix = (vf + 0.5) as usize * w + (uf + 0.5) as usize;
                             let wd = weights[pix];
                             if wd <= 0.0 {
@@ -774,7 +852,7 @@ impl TsdfVolume {
                             let dm = bilinear_depth(d, w, h, uf, vf).unwrap_or(d[pix]);
                             // η = D(x) − λ⁻¹‖t − p‖; with x the (sub-pixel) projection of p,
                             // λ⁻¹‖t − p‖ is the z-depth of p in the camera
-                            let eta = dm - pc.z;
+                            let eta = dm - zs[i];
                             let Some(f_new) = psi(eta, mu32) else {
                                 continue;
                             };
@@ -1040,8 +1118,8 @@ fn bilinear_depth(d: &[f32], w: usize, h: usize, u: f32, v: f32) -> Option<f32> 
         d[v1 * w + u0],
         d[v1 * w + u1],
     );
-    let lo = a.min(b).min(c).min(e);
-    let hi = a.max(b).max(c).max(e);
+    let lo = fmin(fmin(a, b), fmin(c, e));
+    let hi = fmax(fmax(a, b), fmax(c, e));
     if !(lo > 0.0) || hi - lo > 0.02 * lo {
         return None;
     }
