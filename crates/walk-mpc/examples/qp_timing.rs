@@ -1,5 +1,6 @@
 //! Per-call timings of the QP build and of each solver on the QPs of a steady walk, the same
-//! QPs that `export_qps` writes for DAQP and quadprog. Per-call medians (like the Python
+//! QPs that `export_qps` writes for DAQP and quadprog, and of whole MPC iterations (build +
+//! warm solve) of a generator that keeps walking. Per-call medians (like the Python
 //! side-by-side, which times each call) are robust to a loaded machine, where criterion's
 //! batch means also count the time the process waits for a CPU.
 //!
@@ -60,12 +61,51 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         median(build)
     );
     time_solver(
-        "dual active set (ours)",
+        "dual active set (warm)",
         &mut DualActiveSetSolver::new(n, m),
         &qps,
         200,
     );
+    let mut cold = DualActiveSetSolver::new(n, m);
+    cold.warm_start = false;
+    time_solver("dual active set (cold)", &mut cold, &qps, 200);
     time_solver("sot-hqp (two levels)", &mut HqpSolver::new(n, m), &qps, 20);
     time_solver("clarabel", &mut ClarabelSolver::default(), &qps, 3);
+    time_iterations(
+        "iteration, dual active set",
+        HerdtMpc::<DualActiveSetSolver>::standing(cfg.clone(), 0.0, 0.0, 0.0)?,
+        4000,
+    )?;
+    time_iterations(
+        "iteration, sot-hqp",
+        HerdtMpc::<HqpSolver>::standing(cfg, 0.0, 0.0, 0.0)?,
+        1000,
+    )?;
+    Ok(())
+}
+
+/// Build + solve of each MPC iteration of a generator walking at the same command (the tick
+/// that runs the iteration is timed; it includes one interpolation, about 0.05 us).
+fn time_iterations<S: QpSolver>(
+    name: &str,
+    mut pg: HerdtMpc<S>,
+    count: usize,
+) -> Result<(), WalkError> {
+    pg.set_command(VelocityCommand::new(0.2, 0.0, 0.1))?;
+    for _ in 0..3050 {
+        pg.tick()?;
+    }
+    let mut all = Vec::with_capacity(count);
+    while all.len() < count {
+        let before = pg.reference().status.iterations;
+        let t = Instant::now();
+        let r = pg.tick()?;
+        let dt = t.elapsed().as_secs_f64();
+        assert_eq!(r.status.qp.status, QpStatus::Solved);
+        if r.status.iterations != before {
+            all.push(dt);
+        }
+    }
+    println!("{name:<28} per-call median {:>9.2} us", median(all));
     Ok(())
 }

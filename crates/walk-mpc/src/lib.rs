@@ -8,8 +8,8 @@
 //! * [`geometry`]: feet, support polygons as half-planes (Eq. 16), the double-support inner
 //!   approximation, footstep reachability.
 //! * [`qp`]: the dense QP ([`QpProblem`]) the MPC builds, and the narrow [`QpSolver`] trait.
-//! * [`solver`]: the solvers: sot-hqp's hierarchical active set (default), a dense dual
-//!   active set (Goldfarb-Idnani, about 5x faster here), clarabel (the reference).
+//! * [`solver`]: the solvers: a dense dual active set (Goldfarb-Idnani, warm-started; the
+//!   default), sot-hqp's hierarchical active set, clarabel (the reference).
 //! * [`mpc`]: [`HerdtMpc`], the pattern generator (cost 13 with Eq. 14-15, touchdown-driven
 //!   support switches, start and stop, control-rate interpolation).
 //!
@@ -19,7 +19,7 @@
 //! ```
 //! use walk_mpc::{DefaultMpc, PatternGenerator, VelocityCommand, WalkConfig};
 //!
-//! // Standing at the origin, heading along x; the QP solver is sot-hqp's active set.
+//! // Standing at the origin, heading along x; the QP solver is the dual active set.
 //! let mut pg = DefaultMpc::standing(WalkConfig::default(), 0.0, 0.0, 0.0)?;
 //! pg.set_command(VelocityCommand::new(0.2, 0.0, 0.0))?;
 //! for _ in 0..3000 {

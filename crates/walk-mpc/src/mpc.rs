@@ -9,7 +9,7 @@ use crate::geometry::{
 };
 use crate::lipm::{AxisState, Prediction, dot3};
 use crate::qp::{QpOutcome, QpProblem, QpSolver, QpStatus, SizedQpSolver};
-use crate::solver::HqpSolver;
+use crate::solver::MpcSolver;
 use crate::{PatternGenerator, Touchdown};
 
 /// Number of footsteps that are optimisation variables (m of the paper).
@@ -188,8 +188,9 @@ impl WalkConfig {
     }
 }
 
-/// The pattern generator with the default solver (sot-hqp).
-pub type DefaultMpc = HerdtMpc<HqpSolver>;
+/// The pattern generator with the default solver: [`MpcSolver`], the dual active set unless
+/// an [`HqpSolver`](crate::solver::HqpSolver) is given to [`HerdtMpc::with_feet`].
+pub type DefaultMpc = HerdtMpc<MpcSolver>;
 
 impl<S: SizedQpSolver> HerdtMpc<S> {
     /// A standing robot (as [`HerdtMpc::new`]) with a solver sized for `cfg`'s QP, e.g.
@@ -263,13 +264,17 @@ impl<S: QpSolver> HerdtMpc<S> {
         Self::with_feet(cfg, solver, left, right)
     }
 
-    /// A standing robot on the given feet, the CoM at rest above their midpoint.
+    /// A standing robot on the given feet, the CoM at rest above their midpoint. The solver
+    /// is anything that converts into `S`: `S` itself, or for [`DefaultMpc`] a
+    /// [`DualActiveSetSolver`](crate::solver::DualActiveSetSolver) or an
+    /// [`HqpSolver`](crate::solver::HqpSolver) (which is then the one used).
     pub fn with_feet(
         cfg: WalkConfig,
-        solver: S,
+        solver: impl Into<S>,
         left: FootPose,
         right: FootPose,
     ) -> Result<Self, WalkError> {
+        let solver = solver.into();
         cfg.validate()?;
         if !(left.is_finite() && right.is_finite()) {
             return Err(WalkError::NonFinite { what: "feet poses" });

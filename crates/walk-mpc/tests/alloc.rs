@@ -1,5 +1,5 @@
 //! The control loop allocates nothing after setup: `tick` (interpolation, QP build and the
-//! allocation-free solvers), `set_command` and `touchdown`.
+//! allocation-free solvers, warm starts included), `set_command` and `touchdown`.
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use walk_mpc::solver::{DualActiveSetSolver, HqpSolver};
@@ -74,6 +74,8 @@ fn control_loop_allocates_nothing() {
         HerdtMpc::new(cfg.clone(), HqpSolver::new(n, m), 0.0, 0.0, 0.0).unwrap(),
     );
     walk_without_allocating(
-        HerdtMpc::new(cfg, DualActiveSetSolver::new(n, m), 0.0, 0.0, 0.0).unwrap(),
+        HerdtMpc::new(cfg.clone(), DualActiveSetSolver::new(n, m), 0.0, 0.0, 0.0).unwrap(),
     );
+    // The default generator (dual active set, warm-started, behind `MpcSolver`).
+    walk_without_allocating(DefaultMpc::standing(cfg, 0.0, 0.0, 0.0).unwrap());
 }

@@ -1,7 +1,8 @@
-//! The sot-hqp adapter against clarabel on the MPC's own QPs, and closed-loop walks with it.
+//! The runtime solvers (dual active set, sot-hqp) against clarabel on the MPC's own QPs, warm
+//! and cold, and closed-loop walks with them.
 mod common;
 use common::*;
-use walk_mpc::solver::{ClarabelSolver, DualActiveSetSolver, HqpSolver};
+use walk_mpc::solver::{ClarabelSolver, DualActiveSetSolver, HqpSolver, MpcSolver};
 use walk_mpc::*;
 
 /// QPs of a walk with starts, turns, a reversal and a stop.
@@ -83,8 +84,10 @@ fn matches_clarabel(hqp: &mut impl QpSolver) {
 fn closed_loop_walks_with_hqp_and_dual_equal_the_walk_with_clarabel() {
     let cfg = WalkConfig::default();
     let mut a = mpc_clarabel(cfg.clone());
-    let mut b = DefaultMpc::standing(cfg.clone(), 0.0, 0.0, 0.0).unwrap();
-    let mut c = HerdtMpc::<DualActiveSetSolver>::standing(cfg.clone(), 0.0, 0.0, 0.0).unwrap();
+    let mut b = HerdtMpc::<HqpSolver>::standing(cfg.clone(), 0.0, 0.0, 0.0).unwrap();
+    // The default generator runs the (warm-started) dual active set.
+    let mut c = DefaultMpc::standing(cfg.clone(), 0.0, 0.0, 0.0).unwrap();
+    assert!(matches!(c.solver_mut(), MpcSolver::DualActiveSet(_)));
     let cmd = VelocityCommand::new(0.25, 0.03, 0.15);
     a.set_command(cmd).unwrap();
     b.set_command(cmd).unwrap();
@@ -167,4 +170,75 @@ fn dual_active_set_refactors_when_the_hessian_changes_and_reports_infeasibility(
     assert_eq!(out.status, QpStatus::Infeasible);
     let out = ClarabelSolver::default().solve(&r2, &mut xc).unwrap();
     assert_eq!(out.status, QpStatus::Infeasible);
+}
+
+#[test]
+fn warm_started_dual_active_set_equals_the_cold_one_in_any_order() {
+    // The warm start re-imposes the previous QP's active set: right after a similar QP it saves
+    // iterations, after an unrelated one it must be undone. Consecutive, reversed and strided
+    // orders all give the cold solution (one optimum: H is positive definite).
+    let qps = collect_qps();
+    let (n, m) = WalkConfig::default().qp_dimensions();
+    let mut cold = DualActiveSetSolver::new(n, m);
+    cold.warm_start = false;
+    let k = qps.len();
+    let orders: [Vec<usize>; 3] = [
+        (0..k).collect(),
+        (0..k).rev().collect(),
+        (0..k).map(|i| (i * 37) % k).collect(),
+    ];
+    let (mut warm_iterations, mut cold_iterations) = (0, 0);
+    for (o, order) in orders.iter().enumerate() {
+        let mut warm = DualActiveSetSolver::new(n, m);
+        for &i in order {
+            let (mut xw, mut xc) = (vec![0.0; n], vec![0.0; n]);
+            let ow = warm.solve(&qps[i], &mut xw).unwrap();
+            let oc = cold.solve(&qps[i], &mut xc).unwrap();
+            assert_eq!(ow.status, QpStatus::Solved);
+            assert_eq!(oc.status, QpStatus::Solved);
+            let scale = xc.iter().fold(1.0f64, |s, v| s.max(v.abs()));
+            for j in 0..n {
+                assert!((xw[j] - xc[j]).abs() < 1e-9 * scale, "order {o}, QP {i}");
+            }
+            if o == 0 {
+                warm_iterations += ow.iterations;
+                cold_iterations += oc.iterations;
+            }
+        }
+    }
+    // In walking order the warm start does strictly less work.
+    assert!(
+        2 * warm_iterations < cold_iterations,
+        "{warm_iterations} vs {cold_iterations}"
+    );
+    // And an explicit reset makes the next solve cold.
+    let mut s = DualActiveSetSolver::new(n, m);
+    let mut x = vec![0.0; n];
+    s.solve(&qps[40], &mut x).unwrap();
+    s.reset_warm_start();
+    let a = s.solve(&qps[41], &mut x).unwrap().iterations;
+    let b = cold.solve(&qps[41], &mut x).unwrap().iterations;
+    assert_eq!(a, b);
+}
+
+#[test]
+fn default_mpc_keeps_an_explicit_hqp_solver() {
+    let cfg = WalkConfig::default();
+    let (n, m) = cfg.qp_dimensions();
+    let (l, r) = (
+        FootPose::new(0.0, 0.1, 0.0, 0.0),
+        FootPose::new(0.0, -0.1, 0.0, 0.0),
+    );
+    let mut a = DefaultMpc::with_feet(cfg.clone(), HqpSolver::new(n, m), l, r).unwrap();
+    let mut b = DefaultMpc::with_feet(cfg.clone(), DualActiveSetSolver::new(n, m), l, r).unwrap();
+    assert_eq!(a.solver_mut().name(), "sot-hqp");
+    assert_eq!(b.solver_mut().name(), "dual-active-set");
+    let cmd = VelocityCommand::new(0.2, 0.0, 0.1);
+    a.set_command(cmd).unwrap();
+    b.set_command(cmd).unwrap();
+    for _ in 0..4000 {
+        let (ra, rb) = (*a.tick().unwrap(), *b.tick().unwrap());
+        assert!((ra.com.pos[0] - rb.com.pos[0]).abs() < 1e-6);
+        assert!((ra.com.pos[1] - rb.com.pos[1]).abs() < 1e-6);
+    }
 }

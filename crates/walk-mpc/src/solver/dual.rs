@@ -570,4 +570,3 @@ impl SizedQpSolver for DualActiveSetSolver {
         DualActiveSetSolver::new(n_vars, n_rows)
     }
 }
-

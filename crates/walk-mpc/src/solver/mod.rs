@@ -1,13 +1,16 @@
 //! QP solver adapters behind [`QpSolver`](crate::qp::QpSolver).
 //!
-//! * [`HqpSolver`]: the sot-hqp active set (allocation-free, warm-started): the runtime default.
-//! * [`DualActiveSetSolver`]: Goldfarb-Idnani dual active set, allocation-free.
+//! * [`DualActiveSetSolver`]: Goldfarb-Idnani dual active set, warm-started, allocation-free:
+//!   the runtime default (inside [`MpcSolver`], the solver of `DefaultMpc`).
+//! * [`HqpSolver`]: the sot-hqp active set (allocation-free, warm-started).
 //! * [`ClarabelSolver`]: clarabel's interior point, the reference in tests.
 
 mod clarabel;
 mod dual;
 mod hqp;
+mod runtime;
 
 pub use self::clarabel::ClarabelSolver;
 pub use self::dual::DualActiveSetSolver;
 pub use self::hqp::HqpSolver;
+pub use self::runtime::MpcSolver;

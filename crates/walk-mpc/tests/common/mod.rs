@@ -3,7 +3,7 @@ use walk_mpc::geometry::{HalfPlane, hull_edges};
 use walk_mpc::solver::ClarabelSolver;
 use walk_mpc::*;
 
-/// The scenarios run on the default solver (sot-hqp).
+/// The scenarios run on the default solver (the warm-started dual active set).
 pub type Mpc = DefaultMpc;
 
 pub fn mpc(cfg: WalkConfig) -> Mpc {
