@@ -844,15 +844,42 @@ fn rasterize_planes(pts: &[Vertex], w: usize, h: usize, view: &mut ViewState) {
             continue;
         }
         let sgn = det.signum();
+        // edge functions e_i(x, y) >= -1e-9 inside; on a row each is linear in x, so the row's
+        // span is solved for and only its end pixels are tested one by one
+        let edges = [(ax, ay, bx, by), (bx, by, cx, cy), (cx, cy, ax, ay)];
+        let inside = |x: f64, y: f64| {
+            edges.iter().all(|&(px, py, qx, qy)| {
+                ((qx - px) * (y - py) - (qy - py) * (x - px)) * sgn >= -1e-9
+            })
+        };
         for v in vmin..=vmax as usize {
             let y = v as f64;
-            for u in umin..=umax as usize {
-                let x = u as f64;
-                let e0 = ((bx - ax) * (y - ay) - (by - ay) * (x - ax)) * sgn;
-                let e1 = ((cx - bx) * (y - by) - (cy - by) * (x - bx)) * sgn;
-                let e2 = ((ax - cx) * (y - cy) - (ay - cy) * (x - cx)) * sgn;
-                if e0 >= -1e-9 && e1 >= -1e-9 && e2 >= -1e-9 {
-                    view.tri_of_pixel[v * w + u] = id;
+            let (mut xl, mut xr) = (umin as f64, umax);
+            for &(px, py, qx, qy) in &edges {
+                // e(x) = a + b x
+                let b = -(qy - py) * sgn;
+                let a = ((qx - px) * (y - py) + (qy - py) * px) * sgn;
+                if b > 0.0 {
+                    xl = xl.max((-1e-9 - a) / b);
+                } else if b < 0.0 {
+                    xr = xr.min((-1e-9 - a) / b);
+                } else if a < -1e-9 {
+                    xr = -1.0;
+                }
+            }
+            if !(xr >= xl - 2.0) {
+                continue;
+            }
+            let u0 = (xl.ceil() - 1.0).max(umin as f64) as usize;
+            let u1 = (xr.floor() + 1.0).min(umax);
+            if u1 < u0 as f64 {
+                continue;
+            }
+            let u1 = u1 as usize;
+            let row = &mut view.tri_of_pixel[v * w..(v + 1) * w];
+            for u in u0..=u1 {
+                if (u > u0 + 1 && u + 1 < u1) || inside(u as f64, y) {
+                    row[u] = id;
                 }
             }
         }
@@ -1138,43 +1165,29 @@ fn extrapolate_rows(d: &mut [f32], w: usize) {
     });
 }
 
-/// Median of nine values with the 19 compare-exchange network of Paeth / Devillard (`opt_med9`).
+/// `(min, max)` as two selects (no NaN handling: disparities here are finite or -1).
 #[inline(always)]
-fn median9(mut p: [f32; 9]) -> f32 {
-    // plain selects (no NaN handling: disparities here are finite)
-    let mut s = |a: usize, b: usize| {
-        let (x, y) = (p[a], p[b]);
-        let lt = x < y;
-        p[a] = if lt { x } else { y };
-        p[b] = if lt { y } else { x };
-    };
-    for (a, b) in [
-        (1, 2),
-        (4, 5),
-        (7, 8),
-        (0, 1),
-        (3, 4),
-        (6, 7),
-        (1, 2),
-        (4, 5),
-        (7, 8),
-        (0, 3),
-        (5, 8),
-        (4, 7),
-        (3, 6),
-        (1, 4),
-        (2, 5),
-        (4, 7),
-        (4, 2),
-        (6, 4),
-        (4, 2),
-    ] {
-        s(a, b);
-    }
-    p[4]
+fn sort2(a: f32, b: f32) -> (f32, f32) {
+    if a < b { (a, b) } else { (b, a) }
 }
 
+/// Median of three.
+#[inline(always)]
+fn med3(a: f32, b: f32, c: f32) -> f32 {
+    let (lo, hi) = sort2(a, b);
+    let (m, _) = sort2(hi, c);
+    sort2(lo, m).1
+}
+
+/// Pixels per chunk of the vectorised median.
+const MEDIAN_CHUNK: usize = 64;
+
 /// 3x3 median of the valid neighbours of each valid pixel.
+///
+/// Where all nine are valid: sort each column of three, then the median of nine is the median
+/// of (the largest column minimum, the median column median, the smallest column maximum),
+/// computed for a chunk of pixels at a time in straight-line code the compiler vectorises;
+/// elsewhere the median of the valid ones by insertion sort.
 fn median3x3(d: &mut [f32], scratch: &mut Vec<f32>, w: usize, h: usize) {
     scratch.clear();
     scratch.extend_from_slice(d);
@@ -1183,36 +1196,67 @@ fn median3x3(d: &mut [f32], scratch: &mut Vec<f32>, w: usize, h: usize) {
         if v == 0 || v + 1 >= h {
             return;
         }
-        let mut buf = [0f32; 9];
-        for u in 1..w - 1 {
-            if src[v * w + u] < 0.0 {
-                continue;
+        let (r0, r1, r2) = (
+            &src[(v - 1) * w..v * w],
+            &src[v * w..(v + 1) * w],
+            &src[(v + 1) * w..(v + 2) * w],
+        );
+        let mut lo = [0f32; MEDIAN_CHUNK + 2];
+        let mut mid = [0f32; MEDIAN_CHUNK + 2];
+        let mut hi = [0f32; MEDIAN_CHUNK + 2];
+        let mut med = [0f32; MEDIAN_CHUNK];
+        let mut full = [false; MEDIAN_CHUNK];
+        let mut u0 = 1;
+        while u0 + 1 < w {
+            let n = MEDIAN_CHUNK.min(w - 1 - u0);
+            // sorted columns u0 - 1 ..= u0 + n
+            for k in 0..n + 2 {
+                let c = u0 - 1 + k;
+                let (a, b) = sort2(r0[c], r1[c]);
+                let (m, z) = sort2(b, r2[c]);
+                let (l, m) = sort2(a, m);
+                (lo[k], mid[k], hi[k]) = (l, m, z);
             }
-            let mut n = 0;
-            for vv in v - 1..=v + 1 {
-                for uu in u - 1..=u + 1 {
-                    let x = src[vv * w + uu];
-                    if x >= 0.0 {
-                        buf[n] = x;
-                        n += 1;
+            for k in 0..n {
+                let (l3, m3, h3) = (&lo[k..k + 3], &mid[k..k + 3], &hi[k..k + 3]);
+                let max_lo = sort2(sort2(l3[0], l3[1]).1, l3[2]).1;
+                let min_lo = sort2(sort2(l3[0], l3[1]).0, l3[2]).0;
+                let min_hi = sort2(sort2(h3[0], h3[1]).0, h3[2]).0;
+                med[k] = med3(max_lo, med3(m3[0], m3[1], m3[2]), min_hi);
+                full[k] = min_lo >= 0.0;
+            }
+            for k in 0..n {
+                let u = u0 + k;
+                if r1[u] < 0.0 {
+                    continue;
+                }
+                if full[k] {
+                    row[u] = med[k];
+                    continue;
+                }
+                let mut buf = [0f32; 9];
+                let mut m = 0;
+                for r in [r0, r1, r2] {
+                    for &x in &r[u - 1..=u + 1] {
+                        if x >= 0.0 {
+                            buf[m] = x;
+                            m += 1;
+                        }
                     }
                 }
-            }
-            if n == 9 {
-                row[u] = median9(buf);
-                continue;
-            }
-            // insertion sort of the fewer valid values
-            for i in 1..n {
-                let x = buf[i];
-                let mut j = i;
-                while j > 0 && buf[j - 1] > x {
-                    buf[j] = buf[j - 1];
-                    j -= 1;
+                // insertion sort of the fewer valid values
+                for i in 1..m {
+                    let x = buf[i];
+                    let mut j = i;
+                    while j > 0 && buf[j - 1] > x {
+                        buf[j] = buf[j - 1];
+                        j -= 1;
+                    }
+                    buf[j] = x;
                 }
-                buf[j] = x;
+                row[u] = buf[m / 2];
             }
-            row[u] = buf[n / 2];
+            u0 += n;
         }
     });
 }
@@ -1254,20 +1298,47 @@ mod tests {
     }
 
     #[test]
-    fn median9_network_matches_sorting() {
+    fn median3x3_matches_sorting_the_valid_neighbours() {
+        let (w, h) = (150, 7);
         let mut x: u64 = 12345;
-        for _ in 0..2000 {
-            let mut v = [0f32; 9];
-            for e in v.iter_mut() {
+        let src: Vec<f32> = (0..w * h)
+            .map(|_| {
                 x = x
                     .wrapping_mul(6364136223846793005)
                     .wrapping_add(1442695040888963407);
-                *e = ((x >> 40) % 17) as f32;
+                // about one pixel in eight invalid
+                if (x >> 33) % 8 == 0 {
+                    INVALID_DISPARITY
+                } else {
+                    ((x >> 40) % 17) as f32 + 0.25 * ((x >> 20) % 4) as f32
+                }
+            })
+            .collect();
+        let mut d = src.clone();
+        median3x3(&mut d, &mut Vec::new(), w, h);
+        let (mut full, mut partial) = (0, 0);
+        for v in 0..h {
+            for u in 0..w {
+                let i = v * w + u;
+                if v == 0 || v + 1 == h || u == 0 || u + 1 == w || src[i] < 0.0 {
+                    assert_eq!(d[i], src[i]);
+                    continue;
+                }
+                let mut nb: Vec<f32> = (v - 1..=v + 1)
+                    .flat_map(|vv| (u - 1..=u + 1).map(move |uu| vv * w + uu))
+                    .map(|j| src[j])
+                    .filter(|&x| x >= 0.0)
+                    .collect();
+                nb.sort_by(f32::total_cmp);
+                if nb.len() == 9 {
+                    full += 1;
+                } else {
+                    partial += 1;
+                }
+                assert_eq!(d[i], nb[nb.len() / 2], "pixel ({u}, {v})");
             }
-            let mut sorted = v;
-            sorted.sort_by(f32::total_cmp);
-            assert_eq!(median9(v), sorted[4]);
         }
+        assert!(full > 100 && partial > 100);
     }
 
     #[test]
