@@ -877,9 +877,9 @@ fn rasterize_planes(pts: &[Vertex], w: usize, h: usize, view: &mut ViewState) {
             }
             let u1 = u1 as usize;
             let row = &mut view.tri_of_pixel[v * w..(v + 1) * w];
-            for u in u0..=u1 {
+            for (u, px) in row.iter_mut().enumerate().take(u1 + 1).skip(u0) {
                 if (u > u0 + 1 && u + 1 < u1) || inside(u as f64, y) {
-                    row[u] = id;
+                    *px = id;
                 }
             }
         }
@@ -1307,7 +1307,7 @@ mod tests {
                     .wrapping_mul(6364136223846793005)
                     .wrapping_add(1442695040888963407);
                 // about one pixel in eight invalid
-                if (x >> 33) % 8 == 0 {
+                if (x >> 33).is_multiple_of(8) {
                     INVALID_DISPARITY
                 } else {
                     ((x >> 40) % 17) as f32 + 0.25 * ((x >> 20) % 4) as f32
