@@ -65,12 +65,71 @@ mod avx2_fma {
         axpy(-s, v, r);
     }
 
-    /// See [`super::add_combination`].
+    /// See [`super::add_combination`]. Register-blocked: each block of 16 (then 4, then a
+    /// masked tail) output entries stays in registers while the rows of `z` stream past, so
+    /// `out` is loaded and stored once per block instead of once per row; the non-zero
+    /// coefficients are listed first (branch-free), in batches of 64.
     #[target_feature(enable = "avx2,fma")]
     pub fn combination(c: &[f64], z: &[f64], stride: usize, f: usize, out: &mut [f64]) {
-        for (q, &cq) in c.iter().enumerate() {
-            if cq != 0.0 {
-                axpy(cq, &z[q * stride..q * stride + f], &mut out[..f]);
+        use std::arch::x86_64::*;
+        let rows = c.len();
+        if rows == 0 || f == 0 {
+            return;
+        }
+        assert!(out.len() >= f && (rows - 1) * stride + f <= z.len());
+        let (zp, op) = (z.as_ptr(), out.as_mut_ptr());
+        let mut idx = [0usize; 64];
+        for (batch, cb) in c.chunks(64).enumerate() {
+            let mut nnz = 0;
+            for (q, &cq) in cb.iter().enumerate() {
+                idx[nnz] = batch * 64 + q;
+                nnz += (cq != 0.0) as usize;
+            }
+            let idx = &idx[..nnz];
+            let mut j = 0;
+            // SAFETY: every load of z reads a row q < rows at columns j..j+16 (or the masked
+            // lanes below f) within (rows − 1)·stride + f ≤ z.len(); out is accessed below f
+            // (assert); every q in idx is < rows.
+            unsafe {
+                while j + 16 <= f {
+                    let mut a = [0, 4, 8, 12].map(|o| _mm256_loadu_pd(op.add(j + o)));
+                    for &q in idx {
+                        let cv = _mm256_set1_pd(*c.get_unchecked(q));
+                        let zr = zp.add(q * stride + j);
+                        for (k, ak) in a.iter_mut().enumerate() {
+                            *ak = _mm256_fmadd_pd(cv, _mm256_loadu_pd(zr.add(4 * k)), *ak);
+                        }
+                    }
+                    for (k, ak) in a.iter().enumerate() {
+                        _mm256_storeu_pd(op.add(j + 4 * k), *ak);
+                    }
+                    j += 16;
+                }
+                while j + 4 <= f {
+                    let mut a = _mm256_loadu_pd(op.add(j));
+                    for &q in idx {
+                        let cv = _mm256_set1_pd(*c.get_unchecked(q));
+                        a = _mm256_fmadd_pd(cv, _mm256_loadu_pd(zp.add(q * stride + j)), a);
+                    }
+                    _mm256_storeu_pd(op.add(j), a);
+                    j += 4;
+                }
+                if j < f {
+                    let left = (f - j) as i64;
+                    let mask = _mm256_setr_epi64x(
+                        -1,
+                        if left > 1 { -1 } else { 0 },
+                        if left > 2 { -1 } else { 0 },
+                        0,
+                    );
+                    let mut a = _mm256_maskload_pd(op.add(j), mask);
+                    for &q in idx {
+                        let cv = _mm256_set1_pd(*c.get_unchecked(q));
+                        let zr = _mm256_maskload_pd(zp.add(q * stride + j), mask);
+                        a = _mm256_fmadd_pd(cv, zr, a);
+                    }
+                    _mm256_maskstore_pd(op.add(j), mask, a);
+                }
             }
         }
     }
@@ -448,6 +507,34 @@ pub fn apply_reflectors_rows(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn register_blocked_combination_matches_the_sum() {
+        let val = |i: usize| ((i * 53 % 97) as f64 - 48.0) / 13.0;
+        for (rows, f, stride) in [
+            (5, 37, 40),
+            (48, 7, 48),
+            (3, 16, 16),
+            (4, 1, 9),
+            (6, 21, 21),
+        ] {
+            let z: Vec<f64> = (0..(rows - 1) * stride + f).map(val).collect();
+            let c: Vec<f64> = (0..rows)
+                .map(|q| if q % 3 == 1 { 0.0 } else { val(q + 7) })
+                .collect();
+            let mut out: Vec<f64> = (0..f + 2).map(|i| val(i + 3)).collect();
+            let mut expect = out.clone();
+            for (q, &cq) in c.iter().enumerate() {
+                for j in 0..f {
+                    expect[j] += cq * z[q * stride + j];
+                }
+            }
+            add_combination(&c, &z, stride, f, &mut out);
+            for (a, b) in out.iter().zip(&expect) {
+                assert!((a - b).abs() < 1e-12, "{rows}x{f}: {a} vs {b}");
+            }
+        }
+    }
 
     #[test]
     fn row_blocked_reflectors_match_one_row_at_a_time() {

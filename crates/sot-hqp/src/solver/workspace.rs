@@ -977,8 +977,17 @@ fn left_qr(f: &mut Factor, n: usize, cm: &mut [f64]) {
         f.wbeta[j] = beta;
         if beta != 0.0 {
             let v = &f.wv[j * cap..j * cap + len];
-            for c in j + 1..r {
-                apply_householder(v, beta, &mut cm[c * m + j..(c + 1) * m]);
+            // Columns j+1.. (as rows of the column-major copy, four at a time).
+            if j + 1 < r {
+                let cols = r - j - 1;
+                reflect_rows(
+                    v,
+                    beta,
+                    &mut cm[(j + 1) * m + j..],
+                    m,
+                    cols,
+                    &mut f.mult[..cols],
+                );
             }
             apply_householder(v, beta, &mut f.tgt[j..m]);
         }

@@ -1,6 +1,6 @@
 //! [`StackOfTasks`]: contacts and tasks by name, both formulations, one `compute` per cycle.
 
-use crate::solver::kernels::{apply_reflectors_rows, axpy as kaxpy, dot as kdot};
+use crate::solver::kernels::{add_combination, apply_reflectors_rows, axpy as kaxpy, dot as kdot};
 use std::time::{Duration, Instant};
 
 use nalgebra::{DMatrix, Vector3};
@@ -732,17 +732,13 @@ impl StackOfTasks {
             }
             self.bq[i * nv + i + 1..(i + 1) * nv].fill(0.0);
         }
-        // G = J_c B, row k = Σ_i J_c[k, i] B[i, ..=i] over the non-zeros of the contact row.
+        // G = J_c B, row k = Σ_i J_c[k, i] B[i, ..] over the non-zeros of the contact row.
         self.kd.set_rows(nc3);
         for k in 0..nc3 {
             let jk = &self.jc[k * nv..(k + 1) * nv];
             let g = self.kd.row_mut(k);
             g.fill(0.0);
-            for (i, &jki) in jk.iter().enumerate() {
-                if jki != 0.0 {
-                    kaxpy(jki, &self.bq[i * nv..i * nv + i + 1], &mut g[..=i]);
-                }
-            }
+            add_combination(jk, &self.bq, nv, nv, g);
         }
         self.kd.factor(self.settings.rank_tolerance);
         let r = self.kd.rank();
@@ -760,23 +756,17 @@ impl StackOfTasks {
             self.bdelta[i] = kdot(&row[..r], w);
             self.bv[i * nv..i * nv + nv - r].copy_from_slice(&row[r..]);
         }
-        // B⁻ᵀ = A B: B⁻ᵀ V = A (B V) and B⁻ᵀ δ_c = A (B δ_c), as dense row axpys (A symmetric,
-        // column i of A is row i).
+        // B⁻ᵀ = A B: B⁻ᵀ V = A (B V) and B⁻ᵀ δ_c = A (B δ_c), row by row over the non-zeros of
+        // A (symmetric: column i is row i).
         let nu = self.nu;
         let a = d.mass_matrix.as_slice();
         for i in 0..nv {
             let ai = &a[i * nv..(i + 1) * nv];
             let (out, rest) = (&mut self.bitv[i * nv..i * nv + nu], &self.bv);
             out.fill(0.0);
-            let mut s = d.nle[i];
-            for (k, &aik) in ai.iter().enumerate() {
-                if aik != 0.0 {
-                    kaxpy(aik, &rest[k * nv..k * nv + nu], out);
-                    s += aik * self.bdelta[k];
-                }
-            }
+            add_combination(ai, rest, nv, nu, out);
             // b + B⁻ᵀ δ_c: its unactuated part is Eq. (6)'s right-hand side, the rest τ₀.
-            self.col[i] = s;
+            self.col[i] = d.nle[i] + kdot(ai, &self.bdelta);
         }
         self.tau0.copy_from_slice(&self.col[off..]);
         Ok(())
@@ -922,14 +912,8 @@ fn accel_row(
         row[..nu].copy_from_slice(&bv[var * nv..var * nv + nu]);
         return bdelta[var];
     }
-    let mut shift = 0.0;
-    for (k, &ck) in tr.row(i).iter().enumerate() {
-        if ck != 0.0 {
-            kaxpy(ck, &bv[k * nv..k * nv + nu], &mut row[..nu]);
-            shift += ck * bdelta[k];
-        }
-    }
-    shift
+    add_combination(tr.row(i), bv, nv, nu, &mut row[..nu]);
+    kdot(tr.row(i), bdelta)
 }
 
 /// A torque row `c·τ` in `(u, f)` by Eq. (8), returning the shift `c·τ₀`.
