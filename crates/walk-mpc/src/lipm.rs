@@ -127,34 +127,42 @@ impl Prediction {
         self.height_over_gravity
     }
     /// Row `i` (sample k+1+i) of `P_ps` (3 entries).
+    #[inline]
     pub fn pps(&self, i: usize) -> &[f64] {
         &self.pps[3 * i..3 * i + 3]
     }
     /// Row `i` of `P_pu` (N entries).
+    #[inline]
     pub fn ppu(&self, i: usize) -> &[f64] {
         &self.ppu[self.n * i..self.n * (i + 1)]
     }
     /// Row `i` of `P_vs`, Eq. (11).
+    #[inline]
     pub fn pvs(&self, i: usize) -> &[f64] {
         &self.pvs[3 * i..3 * i + 3]
     }
     /// Row `i` of `P_vu`, Eq. (11).
+    #[inline]
     pub fn pvu(&self, i: usize) -> &[f64] {
         &self.pvu[self.n * i..self.n * (i + 1)]
     }
     /// Row `i` of `P_as`.
+    #[inline]
     pub fn pas(&self, i: usize) -> &[f64] {
         &self.pas[3 * i..3 * i + 3]
     }
     /// Row `i` of `P_au`.
+    #[inline]
     pub fn pau(&self, i: usize) -> &[f64] {
         &self.pau[self.n * i..self.n * (i + 1)]
     }
     /// Row `i` of `P_zs`, Eq. (12).
+    #[inline]
     pub fn pzs(&self, i: usize) -> &[f64] {
         &self.pzs[3 * i..3 * i + 3]
     }
     /// Row `i` of `P_zu`, Eq. (12).
+    #[inline]
     pub fn pzu(&self, i: usize) -> &[f64] {
         &self.pzu[self.n * i..self.n * (i + 1)]
     }

@@ -725,9 +725,14 @@ impl<S: QpSolver> HerdtMpc<S> {
         // Free responses and velocity references.
         let hs = [self.com[0], self.com[1]];
         let mut vmean = [0.0; 2];
+        // The command rotated by the heading at each sample, heading + ω (j + 1) T: one
+        // rotation by ω T per sample.
+        let mut v = rot(heading + cmd.omega * t, [cmd.vx, cmd.vy]);
+        let (sw, cw) = (cmd.omega * t).sin_cos();
         for j in 0..n {
-            let th = heading + cmd.omega * (j + 1) as f64 * t;
-            let v = rot(th, [cmd.vx, cmd.vy]);
+            if j > 0 {
+                v = [cw * v[0] - sw * v[1], sw * v[0] + cw * v[1]];
+            }
             for ax in 0..2 {
                 vmean[ax] += v[ax] / n as f64;
                 self.zs[ax][j] = dot3(self.pred.pzs(j), &hs[ax]);
@@ -863,9 +868,16 @@ impl<S: QpSolver> HerdtMpc<S> {
             }
         }
 
-        // ZMP constraints (16) at every sample.
-        qp.a.fill(0.0);
-        let ds_edges = double_support_edges(&foot, &f0, &fp, margin);
+        // ZMP constraints (16) at every sample (every entry of A is written below).
+        // The inner quadrilateral of both feet (a hull) only when a sample needs it.
+        let ds_edges = if self.support[..=n]
+            .iter()
+            .any(|s| matches!(s, SampleSupport::DoubleFixed | SampleSupport::Standing))
+        {
+            double_support_edges(&foot, &f0, &fp, margin)
+        } else {
+            [HalfPlane::default(); ZMP_ROWS]
+        };
         let var_edges = [
             foot.relative_edges(yaws[0], margin),
             foot.relative_edges(yaws[1], margin),
@@ -898,13 +910,18 @@ impl<S: QpSolver> HerdtMpc<S> {
             for (e, h) in edges.iter().enumerate() {
                 let r = ZMP_ROWS * j + e;
                 let row = &mut qp.a[r * nv..(r + 1) * nv];
-                for k in 0..=kmax {
-                    row[k] = h.nx * pzu[k];
-                    row[n + k] = h.ny * pzu[k];
+                let (rx, rest) = row.split_at_mut(n);
+                let (ry, rf) = rest.split_at_mut(n);
+                for ((ax, ay), p) in rx.iter_mut().zip(ry.iter_mut()).zip(&pzu[..=kmax]) {
+                    *ax = h.nx * p;
+                    *ay = h.ny * p;
                 }
+                rx[kmax + 1..].fill(0.0);
+                ry[kmax + 1..].fill(0.0);
+                rf.fill(0.0);
                 if let Some(i) = var {
-                    row[fx(i)] = -h.nx;
-                    row[fy(i)] = -h.ny;
+                    rf[i] = -h.nx;
+                    rf[STEPS + i] = -h.ny;
                 }
                 qp.lower[r] = f64::NEG_INFINITY;
                 qp.upper[r] = h.b - h.nx * zfree[0] - h.ny * zfree[1];
@@ -919,6 +936,7 @@ impl<S: QpSolver> HerdtMpc<S> {
                 let nw = rot(prev_yaw, [hl.nx, hl.ny]);
                 let r = base + ne * i + e;
                 let row = &mut qp.a[r * nv..(r + 1) * nv];
+                row.fill(0.0);
                 row[fx(i)] = nw[0];
                 row[fy(i)] = nw[1];
                 let mut ub = hl.b;
