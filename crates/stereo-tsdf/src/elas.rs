@@ -955,6 +955,7 @@ fn dense_match(
             if v < WIN || v + WIN >= h {
                 return;
             }
+            let row2 = &d2[v * w * DESC..(v + 1) * w * DESC];
             for u in WIN..w - WIN {
                 let t = tri[v * w + u];
                 if t == NO_TRIANGLE {
@@ -965,17 +966,23 @@ fn dense_match(
                     continue;
                 }
                 let [pa, pb, pc] = planes[t as usize];
-                let d_plane = (pa * u as f32 + pb * v as f32 + pc).round() as i32;
-                let lo = (d_plane - s.sradius).max(s.disp_min);
-                let hi = (d_plane + s.sradius).min(s.disp_max);
-                let warp = |d: i32| -> Option<usize> {
-                    let uw = if right_image {
+                let d_plane = round_i32(pa * u as f32 + pb * v as f32 + pc);
+                // disparities whose match lies inside [WIN, w - WIN) of the other view
+                let (d_ok_lo, d_ok_hi) = if right_image {
+                    (WIN as i32 - u as i32, (w - WIN) as i32 - 1 - u as i32)
+                } else {
+                    (u as i32 + WIN as i32 + 1 - w as i32, u as i32 - WIN as i32)
+                };
+                let warp = |d: i32| -> usize {
+                    (if right_image {
                         u as i32 + d
                     } else {
                         u as i32 - d
-                    };
-                    (uw >= WIN as i32 && uw < (w - WIN) as i32).then_some(uw as usize)
+                    }) as usize
                 };
+                let energy = |d: i32| sad(c, &row2[warp(d) * DESC..][..DESC]) as i32;
+                let lo = (d_plane - s.sradius).max(s.disp_min);
+                let hi = (d_plane + s.sradius).min(s.disp_max);
                 let mut best_e = i32::MAX;
                 let mut best_d = -1i32;
                 let cell = (v / gs) * grid.width + u / gs;
@@ -983,38 +990,30 @@ fn dense_match(
                     &grid.disps[grid.offsets[cell] as usize..grid.offsets[cell + 1] as usize];
                 for &dc in cands {
                     let dc = dc as i32;
-                    if dc >= lo && dc <= hi {
+                    if (dc >= lo && dc <= hi) || dc < d_ok_lo || dc > d_ok_hi {
                         continue;
                     }
-                    if let Some(uw) = warp(dc) {
-                        let e = sad(c, desc_at(d2, w, uw, v)) as i32;
-                        if e < best_e {
-                            best_e = e;
-                            best_d = dc;
-                        }
+                    let e = energy(dc);
+                    if e < best_e {
+                        best_e = e;
+                        best_d = dc;
                     }
                 }
-                for dc in lo..=hi {
-                    if let Some(uw) = warp(dc) {
-                        let e = sad(c, desc_at(d2, w, uw, v)) as i32
-                            + prior[(dc - d_plane).unsigned_abs() as usize];
-                        if e < best_e {
-                            best_e = e;
-                            best_d = dc;
-                        }
+                for dc in lo.max(d_ok_lo)..=hi.min(d_ok_hi) {
+                    let e = energy(dc) + prior[(dc - d_plane).unsigned_abs() as usize];
+                    if e < best_e {
+                        best_e = e;
+                        best_d = dc;
                     }
                 }
                 if best_d < 0 {
                     continue;
                 }
                 let mut d = best_d as f32;
-                if s.subpixel
-                    && let (Some(um), Some(u0), Some(up)) =
-                        (warp(best_d - 1), warp(best_d), warp(best_d + 1))
-                {
-                    let em = sad(c, desc_at(d2, w, um, v)) as f32;
-                    let e0 = sad(c, desc_at(d2, w, u0, v)) as f32;
-                    let ep = sad(c, desc_at(d2, w, up, v)) as f32;
+                if s.subpixel && best_d > d_ok_lo && best_d < d_ok_hi {
+                    let em = energy(best_d - 1) as f32;
+                    let e0 = energy(best_d) as f32;
+                    let ep = energy(best_d + 1) as f32;
                     let curv = em - 2.0 * e0 + ep;
                     if curv > 0.0 {
                         d += (0.5 * (em - ep) / curv).clamp(-0.5, 0.5);
@@ -1023,6 +1022,14 @@ fn dense_match(
                 row[u] = d;
             }
         });
+}
+
+/// `x.round() as i32` (half away from zero) without the libm call `roundf` is on x86-64
+/// baseline: truncation of `|x| + ½` in f64, exact for every f32 below 2³¹.
+#[inline(always)]
+fn round_i32(x: f32) -> i32 {
+    let r = (x.abs() as f64 + 0.5) as i32;
+    if x < 0.0 { -r } else { r }
 }
 
 /// Invalidates left disparities whose right counterpart differs by more than `threshold`.
