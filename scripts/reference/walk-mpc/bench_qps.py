@@ -5,7 +5,8 @@
 
 Checks every solution against walk-mpc's (objective and x), then reports per-QP medians:
 DAQP's own C solve time (info['solve_time'], cold and warm-started from the previous QP's
-active set), and the wall time of the Python call for DAQP and quadprog (includes the
+active set; with and without its setup_time, the factorisation of H every QP needs because the
+footstep rows of H change), and the wall time of the Python call for DAQP and quadprog (includes the
 Python/numpy overhead).
 """
 import json
@@ -41,7 +42,7 @@ def main(path, repeats=20):
     print(f"{len(qps)} QPs, {n} variables, {m} rows")
     sense = np.zeros(m, dtype=np.int32)
     worst = 0.0
-    c_cold, c_warm, w_daqp, w_qp, c_setup = [], [], [], [], []
+    c_cold, c_warm, w_daqp, w_qp, c_setup, c_warm_setup = [], [], [], [], [], []
     for _ in range(repeats):
         lam_prev = None
         for q in qps:
@@ -57,6 +58,8 @@ def main(path, repeats=20):
                                                  dual_start=lam_prev)
                 assert flag2 == 1
                 c_warm.append(info2["solve_time"])
+                c_warm_setup.append(info2["setup_time"])
+                worst = max(worst, float(np.max(np.abs(x2 - q["x"]))))
             lam_prev = np.array(info["lam"])
             # quadprog: min ½xᵀGx − aᵀx s.t. Cᵀx ≥ b; upper rows only (lower bounds are −inf).
             C = -q["A"].T
@@ -75,6 +78,7 @@ def main(path, repeats=20):
     print(f"DAQP C solve_time, warm:  median {median_us(c_warm):.2f} us")
     print(f"DAQP C setup_time:        median {median_us(c_setup):.2f} us")
     print(f"DAQP C setup + solve:     median {median_us(np.add(c_setup, c_cold)):.2f} us")
+    print(f"DAQP C setup + warm solve: median {median_us(np.add(c_warm_setup, c_warm)):.2f} us")
     print(f"DAQP python call, cold:   median {median_us(w_daqp):.2f} us")
     print(f"quadprog python call:     median {median_us(w_qp):.2f} us")
 

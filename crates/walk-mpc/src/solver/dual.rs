@@ -16,6 +16,10 @@
 //!   dependent are skipped, those with a negative multiplier dropped), which is a dual-feasible
 //!   start for Goldfarb-Idnani; the iteration then continues as from a cold start, so the
 //!   optimum is the same, only reached in fewer steps.
+//! * Kernels: dot products with independent accumulators, `L⁻¹ a` over the nonzeros of a
+//!   (the constraint normals are sparse), row norms only for rows found violated; on x86-64 the
+//!   whole solve is also compiled for AVX2 and that build is chosen at run time (same
+//!   operations in the same order, no FMA contraction: the results do not depend on it).
 
 use crate::error::QpError;
 use crate::qp::{QpOutcome, QpProblem, QpSolver, QpStatus, SizedQpSolver};
@@ -568,5 +572,46 @@ impl DualActiveSetSolver {
 impl SizedQpSolver for DualActiveSetSolver {
     fn for_dimensions(n_vars: usize, n_rows: usize) -> Self {
         DualActiveSetSolver::new(n_vars, n_rows)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{PatternGenerator, VelocityCommand, WalkConfig, mpc::HerdtMpc};
+
+    /// The portable build and the run-time selected one (AVX2 where the CPU has it) give the
+    /// same solutions on the walking QPs.
+    #[test]
+    fn portable_and_dispatched_builds_agree() {
+        let mut pg =
+            HerdtMpc::<DualActiveSetSolver>::standing(WalkConfig::default(), 0.0, 0.0, 0.0)
+                .unwrap();
+        pg.set_command(VelocityCommand::new(0.25, 0.05, 0.2))
+            .unwrap();
+        let (n, m) = WalkConfig::default().qp_dimensions();
+        let (mut a, mut b) = (
+            DualActiveSetSolver::new(n, m),
+            DualActiveSetSolver::new(n, m),
+        );
+        let (mut xa, mut xb) = (vec![0.0; n], vec![0.0; n]);
+        let mut last = 0;
+        let mut compared = 0;
+        for _ in 0..6000 {
+            let it = pg.tick().unwrap().status.iterations;
+            if it == last {
+                continue;
+            }
+            last = it;
+            let qp = pg.last_qp();
+            let oa = a.solve(qp, &mut xa).unwrap();
+            let ob = b.solve_body(qp, &mut xb);
+            assert_eq!(oa, ob);
+            for (u, v) in xa.iter().zip(&xb) {
+                assert!((u - v).abs() <= 1e-12 * (1.0 + u.abs()));
+            }
+            compared += 1;
+        }
+        assert!(compared > 50);
     }
 }
