@@ -182,7 +182,9 @@ pub fn convex_hull_by<T: Copy>(
         h[k] = *p;
         k += 1;
     }
-    let k = (k - 1).max(1);
+    // A hull has at most n vertices; non-finite positions (which never turn) could otherwise
+    // make the chain longer than the input.
+    let k = (k - 1).clamp(1, n);
     items[..k].copy_from_slice(&h[..k]);
     k
 }
@@ -295,5 +297,32 @@ impl<'a, T: Copy + Default, const N: usize> IntoIterator for &'a FixedList<T, N>
     type IntoIter = core::slice::Iter<'a, T>;
     fn into_iter(self) -> Self::IntoIter {
         self.iter()
+    }
+}
+
+#[cfg(test)]
+mod hull_tests {
+    use super::*;
+
+    #[test]
+    fn hull_with_non_finite_points_never_exceeds_its_input() {
+        // A NaN coordinate never makes a turn, so an unguarded chain would grow past n.
+        let inputs = [
+            vec![(0.0, 0.0), (1.0, 0.0), (f64::NAN, 0.5)],
+            vec![
+                (0.0, 0.0),
+                (f64::NAN, f64::NAN),
+                (1.0, 1.0),
+                (f64::INFINITY, 0.0),
+            ],
+            vec![(f64::NAN, 0.0), (f64::NAN, 1.0), (f64::NAN, 2.0)],
+        ];
+        for pts in inputs {
+            let mut p: Vec<Point2<f64>> = pts.iter().map(|&(x, y)| Point2::new(x, y)).collect();
+            let mut scratch = vec![Point2::origin(); 2 * p.len()];
+            let n = p.len();
+            let k = convex_hull_in_place(&mut p, &mut scratch);
+            assert!((1..=n).contains(&k), "{k} hull vertices from {n} points");
+        }
     }
 }

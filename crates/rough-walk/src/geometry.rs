@@ -6,7 +6,11 @@
 /// the call allocates nothing (it runs in the control loop).
 pub fn convex_hull(points: &[[f64; 2]], out: &mut Vec<[f64; 2]>) {
     out.clear();
-    out.extend_from_slice(points);
+    out.extend(
+        points
+            .iter()
+            .filter(|p| p[0].is_finite() && p[1].is_finite()),
+    );
     out.sort_unstable_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
     out.dedup();
     let n = out.len();
