@@ -9,7 +9,7 @@ use nalgebra::{Point3, Vector3};
 use sot_dynamics::{Data, Model, ReferenceFrame, algorithm};
 use walk_mpc::{Side, VelocityCommand};
 use walk_sim::sensors::Encoders;
-use walk_sim::sim::{SimSettings, Simulator};
+use walk_sim::sim::{SimSettings, Simulator, SoleCompliance};
 use walk_sim::terrain::{Terrain, TerrainSpec};
 
 use crate::controller::{ControlEvent, Controller, ControllerSettings, Sensors, StepRecord};
@@ -60,6 +60,8 @@ pub struct WalkSettings {
     pub deterministic: bool,
     /// MCAP log path.
     pub log: Option<PathBuf>,
+    /// Compliance of the simulated soles (HRP-2's rubber sole layer); `None`: rigid soles.
+    pub sole_compliance: Option<SoleCompliance>,
 }
 
 impl WalkSettings {
@@ -81,6 +83,10 @@ impl WalkSettings {
             seed: 0,
             deterministic: false,
             log: None,
+            sole_compliance: Some(SoleCompliance {
+                stiffness: 2e5,
+                damping: 2e3,
+            }),
         }
     }
 
@@ -337,7 +343,9 @@ impl Walk {
     pub fn new(settings: WalkSettings) -> Result<Self, RoughWalkError> {
         settings.validate()?;
         let terrain = Terrain::new(&settings.terrain)?;
-        let mut sim_settings = SimSettings::default().friction(settings.friction);
+        let mut sim_settings = SimSettings::default()
+            .friction(settings.friction)
+            .sole_compliance(settings.sole_compliance);
         sim_settings.noise.seed = settings.seed;
         let mut sim = Simulator::from_urdf(&settings.urdf, terrain, sim_settings)?;
         let q_ref = walk_sim::standing::half_sitting(sim.model());

@@ -51,5 +51,5 @@ pub mod standing;
 pub mod terrain;
 
 pub use error::{SimError, TerrainError};
-pub use sim::{SimSettings, Simulator};
+pub use sim::{SimSettings, Simulator, SoleCompliance};
 pub use terrain::{Terrain, TerrainSpec};

@@ -49,6 +49,9 @@ pub struct SimSettings {
     pub erp: f64,
     /// Speculative contact distance (m); default 5 mm.
     pub prediction: f64,
+    /// Compliance of the foot soles (a rubber sole layer); default `None`: rigid like every
+    /// other contact.
+    pub sole_compliance: Option<SoleCompliance>,
     /// Gravity (m/s², world); default (0, 0, −9.81).
     pub gravity: Vector3<f64>,
     /// Apply the model's joint damping; default true.
@@ -72,6 +75,7 @@ impl Default for SimSettings {
             pgs: PgsSettings::default(),
             erp: 0.2,
             prediction: 0.005,
+            sole_compliance: None,
             gravity: Vector3::new(0.0, 0.0, -9.81),
             joint_damping: true,
             torque_limits: true,
@@ -137,6 +141,12 @@ impl SimSettings {
         self.pgs = pgs;
         self
     }
+    /// Sets the sole compliance.
+    pub fn sole_compliance(mut self, c: Option<SoleCompliance>) -> Self {
+        self.sole_compliance = c;
+        self
+    }
+
     /// Sets sensor noise.
     pub fn noise(mut self, noise: SensorNoise) -> Self {
         self.noise = noise;
@@ -163,6 +173,14 @@ impl SimSettings {
         if !(0.0..=0.1).contains(&self.prediction) {
             return bad("prediction", self.prediction, "in [0, 0.1] m");
         }
+        if let Some(c) = self.sole_compliance {
+            if !(c.stiffness.is_finite() && c.stiffness > 0.0) {
+                return bad("sole_compliance.stiffness", c.stiffness, "finite, > 0 N/m");
+            }
+            if !(c.damping.is_finite() && c.damping >= 0.0) {
+                return bad("sole_compliance.damping", c.damping, "finite, ≥ 0 N·s/m");
+            }
+        }
         if self.pgs.max_iterations == 0 {
             return bad("pgs.max_iterations", 0.0, "≥ 1");
         }
@@ -171,6 +189,21 @@ impl SimSettings {
         }
         Ok(())
     }
+}
+
+/// A spring–damper normal law for the contact points of the feet (the rubber layer of a
+/// real sole), in the velocity-level solve: with stiffness k and damping c per point and step
+/// h, a penetration d < 0 is removed at the rate k h / (k h + c) per step and the normal row
+/// is regularised by 1 / (h (k h + c)) (the ERP/CFM form of a spring–damper). Besides being
+/// closer to a real foot, the regularisation makes the force distribution over the points of a
+/// sole resting on several stones unique (a rigid sole on four or more points is statically
+/// indeterminate, and the solver's choice among the solutions then flickers from step to step).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SoleCompliance {
+    /// Normal stiffness per contact point (N/m).
+    pub stiffness: f64,
+    /// Normal damping per contact point (N·s/m).
+    pub damping: f64,
 }
 
 /// A foot resolved on the model.
@@ -756,11 +789,20 @@ impl Simulator {
                 self.c[3 * i + r] = (0..6).map(|k| ai[r][k] * tw[k]).sum();
             }
             let d = self.active[i].cand.dist;
-            self.c[3 * i] += if d >= 0.0 {
-                d / dt
-            } else {
-                self.settings.erp * d / dt
+            let soft = self.settings.sole_compliance.filter(|_| {
+                self.collision.colliders[self.active[i].cand.collider]
+                    .foot
+                    .is_some()
+            });
+            let erp = match soft {
+                Some(s) => {
+                    let kh = s.stiffness * dt;
+                    self.w[(3 * i, 3 * i)] += 1.0 / (dt * (kh + s.damping));
+                    kh / (kh + s.damping)
+                }
+                None => self.settings.erp,
             };
+            self.c[3 * i] += if d >= 0.0 { d / dt } else { erp * d / dt };
         }
         // Warm start from the previous step's matching contacts.
         for i in 0..nc {
