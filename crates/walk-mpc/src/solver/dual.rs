@@ -88,8 +88,8 @@ pub struct DualActiveSetSolver {
     linvt: Vec<f64>,
     h_cache: Vec<f64>,
     cached: bool,
-    /// The unconstrained minimum −H⁻¹g.
-    xu: Vec<f64>,
+    /// L⁻¹ g (the unconstrained minimum is −L⁻ᵀ L⁻¹ g).
+    gl: Vec<f64>,
     /// Thin QR of L⁻¹ N: column k of Q at `q[k n..(k + 1) n]`; R upper, row-major, stride n.
     q: Vec<f64>,
     r: Vec<f64>,
@@ -126,7 +126,7 @@ impl DualActiveSetSolver {
             linvt: vec![0.0; n * n],
             h_cache: vec![0.0; n * n],
             cached: false,
-            xu: vec![0.0; n],
+            gl: vec![0.0; n],
             q: vec![0.0; n * n],
             r: vec![0.0; n * n],
             active: vec![0; n],
@@ -149,9 +149,9 @@ impl DualActiveSetSolver {
         self.n_warm = 0;
     }
 
-    #[inline(always)]
     /// Constraint `c` as `nᵀx ≥ b`: c < m is the upper bound of row c (n = −a, b = −u), c ≥ m
     /// the lower bound of row c − m (n = a, b = l). Writes n into `np`, returns b.
+    #[inline(always)]
     fn constraint(qp: &QpProblem, m: usize, c: usize, np: &mut [f64]) -> f64 {
         if c < m {
             for (o, a) in np.iter_mut().zip(qp.a_row(c)) {
@@ -164,9 +164,9 @@ impl DualActiveSetSolver {
         }
     }
 
-    #[inline(always)]
     /// H = L Lᵀ and L⁻¹, refactoring only from the first row whose lower triangle changed;
     /// false when H is not positive definite.
+    #[inline(always)]
     fn factor(&mut self, h: &[f64]) -> bool {
         let n = self.n;
         let c0 = if self.cached {
@@ -230,8 +230,8 @@ impl DualActiveSetSolver {
         true
     }
 
-    #[inline(always)]
     /// `out = L⁻¹ a`, skipping the zeros of a (constraint normals are sparse).
+    #[inline(always)]
     fn solve_l(linvt: &[f64], n: usize, a: &[f64], out: &mut [f64]) {
         out.fill(0.0);
         for k in 0..n {
@@ -241,8 +241,8 @@ impl DualActiveSetSolver {
         }
     }
 
-    #[inline(always)]
     /// `out = L⁻ᵀ a`.
+    #[inline(always)]
     fn solve_lt(linv: &[f64], n: usize, a: &[f64], out: &mut [f64]) {
         out.fill(0.0);
         for i in 0..n {
@@ -250,9 +250,9 @@ impl DualActiveSetSolver {
         }
     }
 
-    #[inline(always)]
     /// With `v = L⁻¹ n` set: `hq = Qᵀ v` and `w = v − Q hq` over the `nq` active columns
     /// (classical Gram-Schmidt twice, orthogonal to working precision). Returns |w|.
+    #[inline(always)]
     fn project(&mut self, nq: usize) -> f64 {
         let n = self.n;
         self.w.copy_from_slice(&self.v);
@@ -270,8 +270,8 @@ impl DualActiveSetSolver {
         dot(&self.w, &self.w).sqrt()
     }
 
-    #[inline(always)]
     /// Appends the constraint whose `hq`, `w` (and |w| = `wn`) are set as active column `nq`.
+    #[inline(always)]
     fn append(&mut self, nq: usize, wn: f64) {
         let n = self.n;
         for i in 0..nq {
@@ -287,8 +287,8 @@ impl DualActiveSetSolver {
         }
     }
 
-    #[inline(always)]
     /// `rr = R⁻¹ hq` over the `nq` active columns.
+    #[inline(always)]
     fn solve_r(&mut self, nq: usize) {
         let n = self.n;
         for i in (0..nq).rev() {
@@ -300,9 +300,9 @@ impl DualActiveSetSolver {
         }
     }
 
-    #[inline(always)]
     /// Drops active constraint `pos` of `nq`: its column leaves R, Givens rotations restore
     /// the triangle (and rotate the columns of Q alike).
+    #[inline(always)]
     fn remove(&mut self, pos: usize, nq: usize) {
         let n = self.n;
         self.is_active[self.active[pos]] = false;
@@ -336,10 +336,10 @@ impl DualActiveSetSolver {
         }
     }
 
+    /// Re-imposes the previous active set on `qp` (as equalities), dropping dependent
+    /// constraints and those with negative multipliers: a dual-feasible start (with none, the
+    /// unconstrained minimum). Sets `x` and the multipliers; returns the number active.
     #[inline(always)]
-    /// Re-imposes the previous active set on `qp` (as equalities) from the unconstrained
-    /// minimum, dropping dependent constraints and those with negative multipliers: a
-    /// dual-feasible start. Sets `x` and the multipliers; returns the number active.
     fn warm_start_from_previous(&mut self, qp: &QpProblem, x: &mut [f64]) -> usize {
         let (n, m) = (self.n, self.m);
         let mut nq = 0;
@@ -365,14 +365,18 @@ impl DualActiveSetSolver {
             }
         }
         loop {
-            // Minimum on the active set: y = R⁻ᵀ (b − Nᵀ x_u), x = x_u + L⁻ᵀ Q y, λ = R⁻¹ y.
+            // Minimum on the active set. With ĝ = L⁻¹g and L⁻¹N = QR:
+            // x = L⁻ᵀ (Q y − ĝ), y = R⁻ᵀ b + Qᵀ ĝ (so that Nᵀx = b), λ = R⁻¹ y.
             for k in 0..nq {
-                let b = Self::constraint(qp, m, self.active[k], &mut self.np);
-                let mut s = b - dot(&self.np, &self.xu);
+                let c = self.active[k];
+                let mut s = if c < m { -qp.upper[c] } else { qp.lower[c - m] };
                 for i in 0..k {
-                    s -= self.r[i * n + k] * self.hq[i];
+                    s -= self.r[i * n + k] * self.rr[i];
                 }
-                self.hq[k] = s / self.r[k * n + k];
+                self.rr[k] = s / self.r[k * n + k];
+            }
+            for k in 0..nq {
+                self.hq[k] = self.rr[k] + dot(&self.q[k * n..(k + 1) * n], &self.gl);
             }
             self.solve_r(nq);
             let (mut worst, mut drop) = (0.0, usize::MAX);
@@ -383,15 +387,14 @@ impl DualActiveSetSolver {
                 }
             }
             if drop == usize::MAX {
-                self.w.fill(0.0);
+                for (w, g) in self.w.iter_mut().zip(&self.gl) {
+                    *w = -g;
+                }
                 for k in 0..nq {
                     axpy(self.hq[k], &self.q[k * n..(k + 1) * n], &mut self.w);
                     self.u[k] = self.rr[k];
                 }
-                Self::solve_lt(&self.linv, n, &self.w, &mut self.z);
-                for i in 0..n {
-                    x[i] = self.xu[i] + self.z[i];
-                }
+                Self::solve_lt(&self.linv, n, &self.w, x);
                 return nq;
             }
             self.remove(drop, nq);
@@ -459,22 +462,15 @@ impl DualActiveSetSolver {
         if !self.factor(&qp.h) {
             return self.finish(0, QpStatus::NumericalError, 0);
         }
-        // x_u = −H⁻¹ g = −L⁻ᵀ L⁻¹ g.
-        Self::solve_l(&self.linvt, n, &qp.g, &mut self.v);
-        Self::solve_lt(&self.linv, n, &self.v, &mut self.xu);
-        for e in &mut self.xu {
-            *e = -*e;
-        }
+        // ĝ = L⁻¹ g; the start is the minimum on the previous active set (warm) or the
+        // unconstrained minimum −H⁻¹g = −L⁻ᵀ ĝ (cold).
+        Self::solve_l(&self.linvt, n, &qp.g, &mut self.gl);
         self.is_active.fill(false);
         self.row_norm.fill(f64::NAN);
-        let mut nq = if self.warm_start {
-            self.warm_start_from_previous(qp, x)
-        } else {
-            0
-        };
-        if nq == 0 {
-            x.copy_from_slice(&self.xu);
+        if !self.warm_start {
+            self.n_warm = 0;
         }
+        let mut nq = self.warm_start_from_previous(qp, x);
         let mut iterations = 0usize;
         loop {
             // Step 1: the most violated constraint (relative to its row norm).
