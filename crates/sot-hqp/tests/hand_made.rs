@@ -283,3 +283,64 @@ fn zero_variables_and_zero_rows_are_valid() {
     assert_eq!(s.status, Status::Optimal);
     assert!(s.levels.is_empty());
 }
+
+/// Least-squares level with more rows than free dimensions (the column-pivoted QR path), full
+/// column rank, and the same rows with a rank-deficient copy (the general path): both against a
+/// null-space least-squares reference (SVD), solved
+/// cold.
+#[test]
+fn tall_least_squares_level_matches_the_null_space_solution() {
+    use nalgebra::{DMatrix, DVector};
+    let n = 10;
+    let val = |i: usize| ((i * 7919 % 211) as f64 - 105.0) / 37.0;
+    let a0 = DMatrix::from_fn(4, n, |i, j| val(i * n + j + 1));
+    let b0 = DVector::from_fn(4, |i, _| val(i + 500));
+    for rank_deficient in [false, true] {
+        let mut a1 = DMatrix::from_fn(15, n, |i, j| val(i * n + j + 1000));
+        if rank_deficient {
+            // Rows 3.. are combinations of rows 0..3: rank 3 < 6 free dimensions.
+            for i in 3..15 {
+                let row = a1.row(i % 3) * (1.0 + i as f64 * 0.1) - a1.row((i + 1) % 3) * 0.5;
+                a1.set_row(i, &row);
+            }
+        }
+        let b1 = DVector::from_fn(15, |i, _| val(i + 2000));
+        let mut l0 = Level::with_capacity(n, 4);
+        for i in 0..4 {
+            l0.push_eq(a0.row(i).transpose().as_slice(), b0[i]).unwrap();
+        }
+        let mut l1 = Level::with_capacity(n, 15);
+        for i in 0..15 {
+            l1.push_eq(a1.row(i).transpose().as_slice(), b1[i]).unwrap();
+        }
+        let s = solve(n, &[l0, l1]);
+        assert_eq!(s.status, Status::Optimal);
+        // Reference: x = x0 + N z, N an orthonormal basis of ker A0, z the least-norm
+        // least-squares solution of (A1 N) z = b1 − A1 x0.
+        let svd = a0.clone().svd(true, true);
+        let x0 = svd.solve(&b0, 1e-12).unwrap();
+        // ker A0: the eigenvectors of A0ᵀA0 of the n − 4 zero eigenvalues.
+        let basis = {
+            let m = a0.transpose() * &a0;
+            let eig = m.symmetric_eigen();
+            let mut idx: Vec<usize> = (0..n).collect();
+            idx.sort_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j]));
+            DMatrix::from_fn(n, n - 4, |r, c| eig.eigenvectors[(r, idx[c])])
+        };
+        let p = &a1 * &basis;
+        let z = p
+            .clone()
+            .svd(true, true)
+            .solve(&(&b1 - &a1 * &x0), 1e-10)
+            .unwrap();
+        let x = &x0 + &basis * z;
+        for (got, want) in s.x.iter().zip(x.iter()) {
+            assert!(
+                (got - want).abs() < 1e-9,
+                "rank deficient {rank_deficient}: {got} vs {want}"
+            );
+        }
+        let viol: f64 = (&a1 * &x - &b1).norm_squared();
+        assert!((s.levels[1].violation_sq - viol).abs() < 1e-9 * (1.0 + viol));
+    }
+}

@@ -698,6 +698,7 @@ impl Workspace {
                 _ => None,
             };
             let mut appended_at_rank = None;
+            let mut tall = false;
             if let Some(i) = append {
                 // One more row in an otherwise unchanged level: project it through the level's
                 // reflectors and continue the LQ (Escande et al., Sec. 5: HCOD update).
@@ -714,6 +715,13 @@ impl Workspace {
                 m += 1;
                 f.m = m;
                 r = pivoted_lq(f, n, r, m);
+            } else if let Some(mq) =
+                tall_level(f, level, &state[base[k]..], n, rtol2, settings, colmajor)
+            {
+                // A tall level of full column rank: one column-pivoted QR (below).
+                m = mq;
+                r = nf;
+                tall = true;
             } else {
                 if f.eq_valid {
                     m = f.eq_m;
@@ -775,9 +783,14 @@ impl Workspace {
             for s in r..m {
                 f.t[s * n + r..s * n + nf].fill(0.0);
             }
-            f.left_qr = m > r && r > 0;
-            if f.left_qr {
-                left_qr(f, n, colmajor);
+            if tall {
+                // T = R is upper triangular with W from the QR: the left-QR layout.
+                f.left_qr = true;
+            } else {
+                f.left_qr = m > r && r > 0;
+                if f.left_qr {
+                    left_qr(f, n, colmajor);
+                }
             }
             solve_level(f, n, settings.damping, gram, rhs);
             // x_k = x_{k−1} + Z_{k−1} H_k [y_k; 0].
@@ -1000,6 +1013,134 @@ fn left_qr(f: &mut Factor, n: usize, cm: &mut [f64]) {
             *tic = cm[c * m + i];
         }
     }
+}
+
+/// A level with at least as many active rows as free dimensions (`m ≥ f`, e.g. a cost over
+/// the remaining freedom) and no cached equality LQ: gathers its active rows and factorises
+/// `F = A_k Z_{k−1}` directly by a column-pivoted Householder QR, `Wᵀ F Π = [R; 0]`, instead of
+/// a row-pivoted LQ followed by a left QR (half the work). `Π` is stored as the level's right
+/// reflectors: the swap of columns j and p is the reflector `v = e_j − e_p`, `β = 1`.
+/// Accepted only when every pivot is clearly non-zero (`|R_jj| > 10³ · tol · max ‖a_i‖`), so the
+/// rank is the full `f` the row-pivoted LQ would also find; otherwise `None` and the level takes
+/// the general path. Returns the number of active rows.
+#[allow(clippy::too_many_arguments)]
+fn tall_level(
+    f: &mut Factor,
+    level: &Level,
+    state: &[RowState],
+    n: usize,
+    rtol2: f64,
+    settings: &Settings,
+    cm: &mut [f64],
+) -> Option<usize> {
+    let nf = f.free;
+    if f.eq_valid || nf == 0 {
+        return None;
+    }
+    let rows = level.rows();
+    let mut m = 0;
+    let mut scale = 1.0f64;
+    for (i, st) in state[..rows].iter().enumerate() {
+        if *st != RowState::Inactive {
+            m += 1;
+            scale = scale.max(level.norm(i));
+        }
+    }
+    if m < nf {
+        return None;
+    }
+    m = 0;
+    for i in 0..rows {
+        let st = state[i];
+        if st != RowState::Inactive {
+            gather_row(f, level, i, st, m, n, rtol2);
+            m += 1;
+        }
+    }
+    let accept = 1e3 * settings.rank_tolerance * scale;
+    let cap = f.cap;
+    let cm = &mut cm[..m * nf];
+    for i in 0..m {
+        for (c, &tic) in f.t[i * n..i * n + nf].iter().enumerate() {
+            cm[c * m + i] = tic;
+        }
+    }
+    let tgt = &mut f.mult[..m];
+    tgt.copy_from_slice(&f.tgt[..m]);
+    // Remaining squared column norms (downdated, recomputed on cancellation) and references.
+    let (norms, refs) = (&mut f.remref[..nf], &mut f.thr[..nf]);
+    for c in 0..nf {
+        let col = &cm[c * m..(c + 1) * m];
+        norms[c] = dot(col, col);
+        refs[c] = norms[c];
+    }
+    for j in 0..nf {
+        let mut p = j;
+        for c in j + 1..nf {
+            if norms[c] > norms[p] {
+                p = c;
+            }
+        }
+        let hv = &mut f.hv[j * n + j..j * n + nf];
+        hv.fill(0.0);
+        hv[0] = 1.0;
+        if p != j {
+            let (a, b) = cm.split_at_mut(p * m);
+            a[j * m..(j + 1) * m].swap_with_slice(&mut b[..m]);
+            norms.swap(j, p);
+            refs.swap(j, p);
+            hv[p - j] = -1.0;
+            f.hbeta[j] = 1.0;
+        } else {
+            f.hbeta[j] = 0.0;
+        }
+        let len = m - j;
+        let v = &mut f.wv[j * cap..j * cap + len];
+        v.copy_from_slice(&cm[j * m + j..(j + 1) * m]);
+        let (beta, alpha) = make_householder(v);
+        // NaN-safe: a pivot that is not clearly non-zero sends the level to the general path.
+        if !(alpha.abs() > accept) {
+            return None;
+        }
+        f.wbeta[j] = beta;
+        if beta != 0.0 {
+            let v = &f.wv[j * cap..j * cap + len];
+            if j + 1 < nf {
+                let cols = nf - j - 1;
+                reflect_rows(
+                    v,
+                    beta,
+                    &mut cm[(j + 1) * m + j..],
+                    m,
+                    cols,
+                    &mut f.res[..cols],
+                );
+            }
+            apply_householder(v, beta, &mut tgt[j..m]);
+        }
+        let col = &mut cm[j * m + j..(j + 1) * m];
+        col[0] = alpha;
+        col[1..].fill(0.0);
+        for c in j + 1..nf {
+            let e = cm[c * m + j];
+            let down = norms[c] - e * e;
+            norms[c] = if down > 1e-6 * refs[c] {
+                down
+            } else {
+                let t = &cm[c * m + j + 1..(c + 1) * m];
+                refs[c] = dot(t, t);
+                refs[c]
+            };
+        }
+    }
+    for i in 0..m {
+        for (c, tic) in f.t[i * n..i * n + nf].iter_mut().enumerate() {
+            *tic = cm[c * m + i];
+        }
+    }
+    f.tgt[..m].copy_from_slice(&f.mult[..m]);
+    f.m = m;
+    Some(m)
 }
 
 /// The level's coordinates `y_k` (Eq. 23) and its residual `W_kᵀ(A x − b)`: zero on the `r`
