@@ -29,6 +29,25 @@ fn benches(c: &mut Criterion) {
                 .unwrap();
         })
     });
+    // the closed loop's resolution and range (crates/rough-walk: 320x240, disparities 0..64)
+    let calib_half = StereoCalibration::new(cam.downscaled(2), 0.12).unwrap();
+    let frame_half = render_stereo(
+        &terrain,
+        &calib_half,
+        &pose,
+        &Appearance {
+            noise_sigma: 1.0,
+            ..Default::default()
+        },
+    );
+    let mut elas_half = Elas::new(ElasSettings::robotics().with_disparity_range(0, 64));
+    c.bench_function("elas_disparity_320x240_d64", |b| {
+        b.iter(|| {
+            elas_half
+                .compute(black_box(&frame_half.left), black_box(&frame_half.right))
+                .unwrap();
+        })
+    });
     let disp = elas.compute(&frame.left, &frame.right).unwrap().clone();
     let mut depth = Image::filled(0, 0, 0.0);
     disparity_to_depth(&disp, &calib, &mut depth).unwrap();
@@ -53,6 +72,11 @@ fn benches(c: &mut Criterion) {
     let (d3, p3) = &exact[3];
     c.bench_function("tsdf_integrate_640x480", |b| {
         b.iter(|| vol.integrate(black_box(d3), &cam, p3).unwrap())
+    });
+    let cam_half = cam.downscaled(2);
+    let d3_half = render_depth(&terrain, &cam_half, p3);
+    c.bench_function("tsdf_integrate_320x240", |b| {
+        b.iter(|| vol.integrate(black_box(&d3_half), &cam_half, p3).unwrap())
     });
     let mut pred = SurfacePrediction::new(cam);
     c.bench_function("raycast_640x480", |b| {
