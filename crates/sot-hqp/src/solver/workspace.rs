@@ -1050,8 +1050,7 @@ fn tall_level(
         return None;
     }
     m = 0;
-    for i in 0..rows {
-        let st = state[i];
+    for (i, &st) in state[..rows].iter().enumerate() {
         if st != RowState::Inactive {
             gather_row(f, level, i, st, m, n, rtol2);
             m += 1;
@@ -1099,7 +1098,7 @@ fn tall_level(
         v.copy_from_slice(&cm[j * m + j..(j + 1) * m]);
         let (beta, alpha) = make_householder(v);
         // NaN-safe: a pivot that is not clearly non-zero sends the level to the general path.
-        if !(alpha.abs() > accept) {
+        if alpha.abs().is_nan() || alpha.abs() <= accept {
             return None;
         }
         f.wbeta[j] = beta;
