@@ -415,10 +415,18 @@ impl Elas {
                 d: p.d as f64,
             })
             .collect();
-        rasterize_planes(&left_pts, w, h, &mut self.left);
-        rasterize_planes(&right_pts, w, h, &mut self.right);
-        build_grid(&self.support, s, w, h, false, &mut self.left.grid);
-        build_grid(&self.support, s, w, h, true, &mut self.right.grid);
+        // the two views are independent (and each serial): one per thread
+        let (support, left, right) = (&self.support, &mut self.left, &mut self.right);
+        rayon::join(
+            || {
+                rasterize_planes(&left_pts, w, h, left);
+                build_grid(support, s, w, h, false, &mut left.grid);
+            },
+            || {
+                rasterize_planes(&right_pts, w, h, right);
+                build_grid(support, s, w, h, true, &mut right.grid);
+            },
+        );
         self.report.triangles = self.left.planes.len();
         self.report.support_points = self.support.len();
         lap(2, &mut self.report);
