@@ -168,7 +168,8 @@ fn pack(k: [i32; 3]) -> u64 {
     (f(k[0]) << 42) | (f(k[1]) << 21) | f(k[2])
 }
 
-/// One 8³ block: signed distances `F` and weights `W`, x fastest.
+/// One 8³ block: signed distance `F` and weight `W` of each voxel side by side (one cache
+/// line per sample), x fastest.
 #[derive(Clone)]
 struct Block {
     key: [i32; 3],
@@ -176,8 +177,7 @@ struct Block {
     /// Some observed voxel has `F < 0`; a block without one holds no zero crossing of the
     /// trilinear field inside it, so the ray cast crosses it in one jump.
     has_negative: bool,
-    tsdf: [f32; BLOCK_VOXELS],
-    weight: [f32; BLOCK_VOXELS],
+    voxels: [[f32; 2]; BLOCK_VOXELS],
 }
 
 /// Counts of one integration.
@@ -351,7 +351,7 @@ impl<'a> Reader<'a> {
                 let i = (((g[2] & MASK) as usize * BLOCK_SIDE + (g[1] & MASK) as usize)
                     * BLOCK_SIDE)
                     + (g[0] & MASK) as usize;
-                (b.tsdf[i], b.weight[i])
+                (b.voxels[i][0], b.voxels[i][1])
             }
             None => (1.0, 0.0),
         }
@@ -401,7 +401,7 @@ impl<'a> Reader<'a> {
             const S: usize = BLOCK_SIDE;
             const OFF: [usize; 8] = [0, 1, S, S + 1, S * S, S * S + 1, S * S + S, S * S + S + 1];
             for c in 0..8 {
-                let (tsdf, w) = (b.tsdf[base + OFF[c]], b.weight[base + OFF[c]]);
+                let [tsdf, w] = b.voxels[base + OFF[c]];
                 if w <= 0.0 {
                     return None;
                 }
@@ -779,8 +779,7 @@ impl TsdfVolume {
                                 key,
                                 stamp: 0,
                                 has_negative: false,
-                                tsdf: [1.0; BLOCK_VOXELS],
-                                weight: [0.0; BLOCK_VOXELS],
+                                voxels: [[1.0, 0.0]; BLOCK_VOXELS],
                             });
                             self.index.insert(packed, i as u32);
                             grow_bounds(&mut self.bounds, key);
@@ -857,17 +856,16 @@ impl TsdfVolume {
                                 continue;
                             };
                             let vi = base + i;
-                            let (f, wt) = fuse(b.tsdf[vi], b.weight[vi], f_new, wd, max_w);
-                            b.tsdf[vi] = f;
-                            b.weight[vi] = wt;
+                            let [f, wt] = b.voxels[vi];
+                            let (f, wt) = fuse(f, wt, f_new, wd, max_w);
+                            b.voxels[vi] = [f, wt];
                         }
                     }
                 }
                 b.has_negative = b
-                    .tsdf
+                    .voxels
                     .iter()
-                    .zip(&b.weight)
-                    .fold(false, |acc, (&f, &w)| acc | ((f < 0.0) & (w > 0.0)));
+                    .fold(false, |acc, &[f, w]| acc | ((f < 0.0) & (w > 0.0)));
             });
         // bounded memory: evict the blocks farthest from the camera
         if self.blocks.len() > s.max_blocks {
@@ -1296,7 +1294,7 @@ fn march(
         };
         let i = (((g[2] & MASK) as usize * BLOCK_SIDE + (g[1] & MASK) as usize) * BLOCK_SIDE)
             + (g[0] & MASK) as usize;
-        let (f, wgt) = (b.tsdf[i], b.weight[i]);
+        let [f, wgt] = b.voxels[i];
         if wgt <= 0.0 {
             // unobserved: the observed band is at least μ thick in front of a surface, so a
             // μ/2 step cannot jump over its positive half
