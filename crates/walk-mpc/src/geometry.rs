@@ -172,23 +172,27 @@ pub fn convex_hull(points: &[[f64; 2]], out: &mut [[f64; 2]; 16]) -> usize {
     let cross = |o: [f64; 2], a: [f64; 2], b: [f64; 2]| {
         (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
     };
+    // The chain closes on its first point: it needs n + 1 entries when every point is a vertex.
+    let mut h = [[0.0f64; 2]; 17];
     let mut k = 0usize;
     for i in 0..n {
-        while k >= 2 && cross(out[k - 2], out[k - 1], p[i]) <= 0.0 {
+        while k >= 2 && cross(h[k - 2], h[k - 1], p[i]) <= 0.0 {
             k -= 1;
         }
-        out[k] = p[i];
+        h[k] = p[i];
         k += 1;
     }
     let lower = k + 1;
     for i in (0..n - 1).rev() {
-        while k >= lower && cross(out[k - 2], out[k - 1], p[i]) <= 0.0 {
+        while k >= lower && cross(h[k - 2], h[k - 1], p[i]) <= 0.0 {
             k -= 1;
         }
-        out[k] = p[i];
+        h[k] = p[i];
         k += 1;
     }
-    k - 1
+    let k = (k - 1).min(16);
+    out[..k].copy_from_slice(&h[..k]);
+    k
 }
 
 /// Outward half-planes of a counter-clockwise convex polygon, each shrunk by `margin`.
@@ -385,6 +389,23 @@ mod tests {
 
     /// Two parallel feet side by side whose x differ by rounding only: the hull is the
     /// rectangle spanning both (a tolerance in the turn test used to drop a corner here).
+    #[test]
+    fn hull_of_sixteen_points_all_on_it_keeps_them_all() {
+        // Every point a vertex: the chain needs one entry more than the points.
+        let pts: Vec<[f64; 2]> = (0..16)
+            .map(|k| {
+                let a = k as f64 * std::f64::consts::TAU / 16.0;
+                [0.1 * a.cos(), 0.05 * a.sin()]
+            })
+            .collect();
+        let mut out = [[0.0; 2]; 16];
+        let n = convex_hull(&pts, &mut out);
+        assert_eq!(n, 16);
+        for p in &pts {
+            assert!(out.iter().any(|q| q == p), "{p:?} missing from the hull");
+        }
+    }
+
     #[test]
     fn hull_of_nearly_aligned_feet_is_the_spanning_rectangle() {
         let foot = FootGeometry {
