@@ -206,6 +206,40 @@ fn warm_started_dual_active_set_equals_the_cold_one_in_any_order() {
             }
         }
     }
+    // Hessians that change from the first row every fifth QP, with a coupling between the x and
+    // y jerks that fills zeros of L⁻¹ (the cached factor and its zero profile are rebuilt, then
+    // reused from the footstep rows again), against a fresh solver.
+    let mut warm = DualActiveSetSolver::new(n, m);
+    for (i, qp) in qps.iter().enumerate() {
+        let mut qp = qp.clone();
+        if i % 5 == 0 {
+            for a in 0..n {
+                qp.h[a * n + a] *= 1.0 + 1e-3 * (a + 1) as f64;
+            }
+            // + ε u uᵀ with u = e_1 + e_{N+1} (positive semidefinite: H stays definite).
+            let (a, b) = (1, WalkConfig::default().horizon + 1);
+            let e = 0.1 * qp.h[a * n + a];
+            for (r, c) in [(a, a), (a, b), (b, a), (b, b)] {
+                qp.h[r * n + c] += e;
+            }
+        }
+        let (mut xw, mut xf) = (vec![0.0; n], vec![0.0; n]);
+        assert_eq!(warm.solve(&qp, &mut xw).unwrap().status, QpStatus::Solved);
+        assert_eq!(
+            DualActiveSetSolver::new(n, m)
+                .solve(&qp, &mut xf)
+                .unwrap()
+                .status,
+            QpStatus::Solved
+        );
+        let scale = xf.iter().fold(1.0f64, |s, v| s.max(v.abs()));
+        for j in 0..n {
+            assert!(
+                (xw[j] - xf[j]).abs() < 1e-9 * scale,
+                "perturbed sequence, QP {i}"
+            );
+        }
+    }
     // In walking order the warm start does strictly less work.
     assert!(
         2 * warm_iterations < cold_iterations,

@@ -67,6 +67,33 @@ fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
     }
 }
 
+/// Where the rows of L⁻¹ before `split` (unchanged since this was computed) are zero: row i
+/// starts at `row_start[i]`, column k ends (within those rows) at `col_end[k]`. For the walking
+/// MPC this skips the zero coupling between the x and y jerk blocks.
+#[derive(Clone, Debug)]
+struct Profile {
+    split: usize,
+    row_start: Vec<usize>,
+    col_end: Vec<usize>,
+}
+
+impl Profile {
+    /// Recomputes the profile of the first `split` rows of L⁻¹ (`linv` row-major, `linvt` its
+    /// transpose).
+    #[inline(always)]
+    fn compute(&mut self, linv: &[f64], linvt: &[f64], n: usize, split: usize) {
+        self.split = split;
+        for i in 0..split {
+            self.row_start[i] = linv[i * n..i * n + i]
+                .iter()
+                .take_while(|v| **v == 0.0)
+                .count();
+            let col = &linvt[i * n + i..i * n + split];
+            self.col_end[i] = i + col.len() - col.iter().rev().take_while(|v| **v == 0.0).count();
+        }
+    }
+}
+
 /// Goldfarb-Idnani dual active set behind [`QpSolver`]. Every buffer is sized at construction;
 /// a solve allocates nothing. H must be positive definite (it is for the walking MPC).
 #[derive(Clone, Debug)]
@@ -86,6 +113,7 @@ pub struct DualActiveSetSolver {
     /// (L⁻¹)ᵀ, row-major (upper): the columns of L⁻¹ contiguous, so that L⁻¹ a is a sum of
     /// contiguous rows over the nonzeros of a.
     linvt: Vec<f64>,
+    profile: Profile,
     h_cache: Vec<f64>,
     cached: bool,
     /// L⁻¹ g (the unconstrained minimum is −L⁻ᵀ L⁻¹ g).
@@ -124,6 +152,11 @@ impl DualActiveSetSolver {
             l: vec![0.0; n * n],
             linv: vec![0.0; n * n],
             linvt: vec![0.0; n * n],
+            profile: Profile {
+                split: 0,
+                row_start: vec![0; n],
+                col_end: vec![0; n],
+            },
             h_cache: vec![0.0; n * n],
             cached: false,
             gl: vec![0.0; n],
@@ -181,6 +214,10 @@ impl DualActiveSetSolver {
         } else {
             0
         };
+        if c0 < n && c0 != self.profile.split {
+            // Rows before c0 stay: their zero profile holds until a refactor starts earlier.
+            self.profile.compute(&self.linv, &self.linvt, n, c0);
+        }
         for i in c0..n {
             // Columns before c0: L_{i,<c0}ᵀ = L_{<c0}⁻¹ H_{<c0,i}, independent products with the
             // kept rows of L⁻¹ (no substitution chain).
@@ -190,7 +227,8 @@ impl DualActiveSetSolver {
                 for k in 0..c0 {
                     let hik = h[i * n + k];
                     if hik != 0.0 {
-                        axpy(hik, &self.linvt[k * n + k..k * n + c0], &mut row[k..]);
+                        let end = self.profile.col_end[k];
+                        axpy(hik, &self.linvt[k * n + k..k * n + end], &mut row[k..end]);
                     }
                 }
             }
@@ -230,23 +268,32 @@ impl DualActiveSetSolver {
         true
     }
 
-    /// `out = L⁻¹ a`, skipping the zeros of a (constraint normals are sparse).
+    /// `out = L⁻¹ a`, skipping the zeros of a (constraint normals are sparse) and of L⁻¹.
     #[inline(always)]
-    fn solve_l(linvt: &[f64], n: usize, a: &[f64], out: &mut [f64]) {
+    fn solve_l(linvt: &[f64], p: &Profile, n: usize, a: &[f64], out: &mut [f64]) {
         out.fill(0.0);
-        for k in 0..n {
+        let s = p.split;
+        for k in 0..s {
+            if a[k] != 0.0 {
+                let e = p.col_end[k];
+                axpy(a[k], &linvt[k * n + k..k * n + e], &mut out[k..e]);
+                axpy(a[k], &linvt[k * n + s..(k + 1) * n], &mut out[s..]);
+            }
+        }
+        for k in s..n {
             if a[k] != 0.0 {
                 axpy(a[k], &linvt[k * n + k..(k + 1) * n], &mut out[k..]);
             }
         }
     }
 
-    /// `out = L⁻ᵀ a`.
+    /// `out = L⁻ᵀ a`, skipping the leading zeros of the rows of L⁻¹.
     #[inline(always)]
-    fn solve_lt(linv: &[f64], n: usize, a: &[f64], out: &mut [f64]) {
+    fn solve_lt(linv: &[f64], p: &Profile, n: usize, a: &[f64], out: &mut [f64]) {
         out.fill(0.0);
         for i in 0..n {
-            axpy(a[i], &linv[i * n..i * n + i + 1], &mut out[..i + 1]);
+            let b = if i < p.split { p.row_start[i] } else { 0 };
+            axpy(a[i], &linv[i * n + b..i * n + i + 1], &mut out[b..i + 1]);
         }
     }
 
@@ -354,7 +401,7 @@ impl DualActiveSetSolver {
                 continue;
             }
             Self::constraint(qp, m, c, &mut self.np);
-            Self::solve_l(&self.linvt, n, &self.np, &mut self.v);
+            Self::solve_l(&self.linvt, &self.profile, n, &self.np, &mut self.v);
             let vn = dot(&self.v, &self.v).sqrt();
             let wn = self.project(nq);
             if wn > DEPENDENT * vn {
@@ -394,7 +441,7 @@ impl DualActiveSetSolver {
                     axpy(self.hq[k], &self.q[k * n..(k + 1) * n], &mut self.w);
                     self.u[k] = self.rr[k];
                 }
-                Self::solve_lt(&self.linv, n, &self.w, x);
+                Self::solve_lt(&self.linv, &self.profile, n, &self.w, x);
                 return nq;
             }
             self.remove(drop, nq);
@@ -464,7 +511,7 @@ impl DualActiveSetSolver {
         }
         // ĝ = L⁻¹ g; the start is the minimum on the previous active set (warm) or the
         // unconstrained minimum −H⁻¹g = −L⁻ᵀ ĝ (cold).
-        Self::solve_l(&self.linvt, n, &qp.g, &mut self.gl);
+        Self::solve_l(&self.linvt, &self.profile, n, &qp.g, &mut self.gl);
         self.is_active.fill(false);
         self.row_norm.fill(f64::NAN);
         if !self.warm_start {
@@ -497,7 +544,7 @@ impl DualActiveSetSolver {
                 return self.finish(nq, QpStatus::Solved, iterations);
             }
             let bp = Self::constraint(qp, m, p, &mut self.np);
-            Self::solve_l(&self.linvt, n, &self.np, &mut self.v);
+            Self::solve_l(&self.linvt, &self.profile, n, &self.np, &mut self.v);
             let vn = dot(&self.v, &self.v).sqrt();
             let mut sp = dot(&self.np, x) - bp;
             let mut up = 0.0;
@@ -542,7 +589,7 @@ impl DualActiveSetSolver {
                     nq -= 1;
                     continue;
                 }
-                Self::solve_lt(&self.linv, n, &self.w, &mut self.z);
+                Self::solve_lt(&self.linv, &self.profile, n, &self.w, &mut self.z);
                 axpy(t, &self.z, x);
                 if t2 <= t1 {
                     // Full step: p becomes active.
