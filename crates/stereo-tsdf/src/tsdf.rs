@@ -848,12 +848,25 @@ impl TsdfVolume {
                             if wd <= 0.0 {
                                 continue;
                             }
-                            let dm = bilinear_depth(d, w, h, uf, vf).unwrap_or(d[pix]);
                             // η = D(x) − λ⁻¹‖t − p‖; with x the (sub-pixel) projection of p,
-                            // λ⁻¹‖t − p‖ is the z-depth of p in the camera
-                            let eta = dm - zs[i];
-                            let Some(f_new) = psi(eta, mu32) else {
+                            // λ⁻¹‖t − p‖ is the z-depth of p in the camera. The bilinear D is
+                            // within 2 % of the nearest pixel's (or is that pixel's), so far
+                            // from the band the nearest one decides: no update more than μ
+                            // behind, Ψ = 1 more than μ in front
+                            let dn = d[pix];
+                            let eta_n = dn - zs[i];
+                            let slack = 0.0201 * dn; // 2 % and a margin for rounding
+                            if eta_n + slack < -mu32 {
                                 continue;
+                            }
+                            let f_new = if eta_n - slack >= mu32 {
+                                1.0
+                            } else {
+                                let dm = bilinear_depth(d, w, h, uf, vf).unwrap_or(dn);
+                                let Some(f_new) = psi(dm - zs[i], mu32) else {
+                                    continue;
+                                };
+                                f_new
                             };
                             let vi = base + i;
                             let [f, wt] = b.voxels[vi];
