@@ -32,7 +32,51 @@ fn bench_problem(c: &mut Criterion, name: &str, levels: &[Level]) {
     g.finish();
 }
 
+/// Median of `reps` single calls of `f`, each timed alone (µs): the statistic of the DAQP
+/// side-by-side (its C-side solve time per call), far less disturbed by a loaded machine than
+/// criterion's batch means.
+fn per_call_median(reps: usize, mut f: impl FnMut()) -> f64 {
+    let mut t: Vec<f64> = (0..reps)
+        .map(|_| {
+            let clock = std::time::Instant::now();
+            f();
+            clock.elapsed().as_secs_f64() * 1e6
+        })
+        .collect();
+    t.sort_by(f64::total_cmp);
+    t[reps / 2]
+}
+
+fn per_call_report(a: &[Level], b: &[Level], seq: &[Vec<Level>]) {
+    let settings = Settings::default();
+    for (name, levels) in [("a_tsid_shape", a), ("b_inverse_dynamics", b)] {
+        let mut ws = Workspace::new(levels[0].n_vars(), &problems::capacities(levels));
+        let cold = per_call_median(300, || {
+            ws.reset_warm_start();
+            black_box(ws.solve(levels, &settings).unwrap().iterations);
+        });
+        let warm = per_call_median(300, || {
+            black_box(ws.solve(levels, &settings).unwrap().iterations);
+        });
+        eprintln!("{name}: per-call median cold {cold:.1} µs, warm (same data) {warm:.1} µs");
+    }
+    let mut ws = Workspace::new(problems::NVAR, &problems::capacities(&seq[0]));
+    let mut k = 0;
+    let warm = per_call_median(300, || {
+        black_box(ws.solve(&seq[k % seq.len()], &settings).unwrap().iterations);
+        k += 1;
+    });
+    eprintln!("c_sequence_100: per-call median warm {warm:.1} µs per solve (3 passes)");
+}
+
 fn benches(c: &mut Criterion) {
+    per_call_report(
+        &problems::tsid_shape(1),
+        &problems::inverse_dynamics(2, 0.0),
+        &(0..100)
+            .map(|s| problems::inverse_dynamics(2, 0.01 * s as f64))
+            .collect::<Vec<_>>(),
+    );
     bench_problem(c, "a_tsid_shape", &problems::tsid_shape(1));
     bench_problem(c, "b_inverse_dynamics", &problems::inverse_dynamics(2, 0.0));
 

@@ -90,7 +90,7 @@ def time_single(path, reps):
 
 def time_sequence(paths, reps):
     probs = [load(p) for p in paths]
-    per_run = []
+    per_run, each = [], []
     for _ in range(reps):
         n, A, up, lo, sense, bp, _ = probs[0]
         d = model(n, A, up, lo, sense, bp)
@@ -100,8 +100,9 @@ def time_sequence(paths, reps):
             _, _, flag, info = d.solve()
             assert flag >= 1, f"DAQP exitflag {flag}"
             total += info["solve_time"]
+            each.append(info["solve_time"])
         per_run.append(total)
-    return statistics.median(per_run)
+    return statistics.median(per_run), statistics.median(each)
 
 
 def main():
@@ -112,9 +113,9 @@ def main():
         print(f"{name}: DAQP cold {cold * 1e6:.1f} us, warm {warm * 1e6:.1f} us, "
               f"iterations {it}, violations {viol}")
     seq = sorted(glob.glob(os.path.join(root, "c_sequence_*.json")))
-    total = time_sequence(seq, max(reps // 20, 3))
+    total, each = time_sequence(seq, max(reps // 20, 3))
     print(f"c_sequence_100: DAQP warm {total * 1e3:.3f} ms per 100 solves "
-          f"({total * 1e6 / len(seq):.1f} us per solve)")
+          f"({total * 1e6 / len(seq):.1f} us per solve; per-call median {each * 1e6:.1f} us)")
 
 
 if __name__ == "__main__":

@@ -715,68 +715,74 @@ impl Workspace {
                 m += 1;
                 f.m = m;
                 r = pivoted_lq(f, n, r, m);
-            } else if let Some(mq) =
-                tall_level(f, level, &state[base[k]..], n, rtol2, settings, colmajor)
-            {
-                // A tall level of full column rank: one column-pivoted QR (below).
-                m = mq;
-                r = nf;
-                tall = true;
             } else {
-                if f.eq_valid {
-                    m = f.eq_m;
-                    r = f.eq_r;
-                    f.t[..m * n].copy_from_slice(&f.eq_t[..m * n]);
-                    f.tgt[..m].copy_from_slice(&f.eq_tgt[..m]);
-                    f.act[..m].copy_from_slice(&f.eq_act[..m]);
-                    f.rem[..m].copy_from_slice(&f.eq_rem[..m]);
-                    f.remref[..m].copy_from_slice(&f.eq_remref[..m]);
-                    f.thr[..m].copy_from_slice(&f.eq_thr[..m]);
-                    f.hv[..r * n].copy_from_slice(&f.eq_hv[..r * n]);
-                    f.hbeta[..r].copy_from_slice(&f.eq_hbeta[..r]);
+                let shape = tall_level(f, level, &state[base[k]..], n, rtol2, settings, colmajor);
+                if let Tall::Done(mq) = shape {
+                    // A tall level of full column rank: one column-pivoted QR (below).
+                    m = mq;
+                    r = nf;
+                    tall = true;
                 } else {
-                    m = 0;
+                    if f.eq_valid {
+                        m = f.eq_m;
+                        r = f.eq_r;
+                        f.t[..m * n].copy_from_slice(&f.eq_t[..m * n]);
+                        f.tgt[..m].copy_from_slice(&f.eq_tgt[..m]);
+                        f.act[..m].copy_from_slice(&f.eq_act[..m]);
+                        f.rem[..m].copy_from_slice(&f.eq_rem[..m]);
+                        f.remref[..m].copy_from_slice(&f.eq_remref[..m]);
+                        f.thr[..m].copy_from_slice(&f.eq_thr[..m]);
+                        f.hv[..r * n].copy_from_slice(&f.eq_hv[..r * n]);
+                        f.hbeta[..r].copy_from_slice(&f.eq_hbeta[..r]);
+                    } else {
+                        m = 0;
+                        if let Tall::Gathered(mg) = shape {
+                            // Already gathered by `tall_level` (all its active rows are these).
+                            m = mg;
+                        } else {
+                            for i in 0..level.rows() {
+                                if state[base[k] + i] == RowState::Equal {
+                                    gather_row(f, level, i, RowState::Equal, m, n, rtol2);
+                                    m += 1;
+                                }
+                            }
+                        }
+                        r = pivoted_lq(f, n, 0, m);
+                        // The cache only serves later changes of this level's inequality rows.
+                        if (0..level.rows()).any(|i| level.kind(i) != RowKind::Equality) {
+                            f.eq_m = m;
+                            f.eq_r = r;
+                            f.eq_t[..m * n].copy_from_slice(&f.t[..m * n]);
+                            f.eq_tgt[..m].copy_from_slice(&f.tgt[..m]);
+                            f.eq_act[..m].copy_from_slice(&f.act[..m]);
+                            f.eq_rem[..m].copy_from_slice(&f.rem[..m]);
+                            f.eq_remref[..m].copy_from_slice(&f.remref[..m]);
+                            f.eq_thr[..m].copy_from_slice(&f.thr[..m]);
+                            f.eq_hv[..r * n].copy_from_slice(&f.hv[..r * n]);
+                            f.eq_hbeta[..r].copy_from_slice(&f.hbeta[..r]);
+                            f.eq_valid = true;
+                        }
+                    }
+                    let m_eq = m;
                     for i in 0..level.rows() {
-                        if state[base[k] + i] == RowState::Equal {
-                            gather_row(f, level, i, RowState::Equal, m, n, rtol2);
+                        let st = state[base[k] + i];
+                        if matches!(st, RowState::Upper | RowState::Lower) {
+                            gather_row(f, level, i, st, m, n, rtol2);
                             m += 1;
                         }
                     }
-                    r = pivoted_lq(f, n, 0, m);
-                    // The cache only serves later changes of this level's inequality rows.
-                    if (0..level.rows()).any(|i| level.kind(i) != RowKind::Equality) {
-                        f.eq_m = m;
-                        f.eq_r = r;
-                        f.eq_t[..m * n].copy_from_slice(&f.t[..m * n]);
-                        f.eq_tgt[..m].copy_from_slice(&f.tgt[..m]);
-                        f.eq_act[..m].copy_from_slice(&f.act[..m]);
-                        f.eq_rem[..m].copy_from_slice(&f.rem[..m]);
-                        f.eq_remref[..m].copy_from_slice(&f.remref[..m]);
-                        f.eq_thr[..m].copy_from_slice(&f.thr[..m]);
-                        f.eq_hv[..r * n].copy_from_slice(&f.hv[..r * n]);
-                        f.eq_hbeta[..r].copy_from_slice(&f.hbeta[..r]);
-                        f.eq_valid = true;
+                    if m > m_eq {
+                        let block = &mut f.t[m_eq * n..];
+                        apply_reflectors_rows(&f.hv, n, &f.hbeta, r, nf, block, n, m - m_eq, false);
+                        for s in m_eq..m {
+                            let tail = &f.t[s * n + r..s * n + nf];
+                            f.rem[s] = dot(tail, tail);
+                            f.remref[s] = f.rem[s];
+                        }
                     }
+                    f.m = m;
+                    r = pivoted_lq(f, n, r, m);
                 }
-                let m_eq = m;
-                for i in 0..level.rows() {
-                    let st = state[base[k] + i];
-                    if matches!(st, RowState::Upper | RowState::Lower) {
-                        gather_row(f, level, i, st, m, n, rtol2);
-                        m += 1;
-                    }
-                }
-                if m > m_eq {
-                    let block = &mut f.t[m_eq * n..];
-                    apply_reflectors_rows(&f.hv, n, &f.hbeta, r, nf, block, n, m - m_eq, false);
-                    for s in m_eq..m {
-                        let tail = &f.t[s * n + r..s * n + nf];
-                        f.rem[s] = dot(tail, tail);
-                        f.remref[s] = f.rem[s];
-                    }
-                }
-                f.m = m;
-                r = pivoted_lq(f, n, r, m);
             }
             f.use_raw = false;
             f.rank = r;
@@ -1015,14 +1021,27 @@ fn left_qr(f: &mut Factor, n: usize, cm: &mut [f64]) {
     }
 }
 
+/// What [`tall_level`] did.
+enum Tall {
+    /// Not a tall level (or it has a cached equality LQ): nothing was gathered.
+    No,
+    /// Factorised by the QR: `m` active rows.
+    Done(usize),
+    /// Rank-deficient: its `m` active rows, all equalities, are gathered in push order, as the
+    /// general path's first step would leave them.
+    Gathered(usize),
+    /// Rank-deficient with active inequality rows: the general path starts over.
+    Rejected,
+}
+
 /// A level with at least as many active rows as free dimensions (`m ≥ f`, e.g. a cost over
 /// the remaining freedom) and no cached equality LQ: gathers its active rows and factorises
 /// `F = A_k Z_{k−1}` directly by a column-pivoted Householder QR, `Wᵀ F Π = [R; 0]`, instead of
 /// a row-pivoted LQ followed by a left QR (half the work). `Π` is stored as the level's right
 /// reflectors: the swap of columns j and p is the reflector `v = e_j − e_p`, `β = 1`.
 /// Accepted only when every pivot is clearly non-zero (`|R_jj| > 10³ · tol · max ‖a_i‖`), so the
-/// rank is the full `f` the row-pivoted LQ would also find; otherwise `None` and the level takes
-/// the general path. Returns the number of active rows.
+/// rank is the full `f` the row-pivoted LQ would also find; otherwise the level takes the
+/// general path. Scratch: the equality-cache buffers (unused while the cache is invalid).
 #[allow(clippy::too_many_arguments)]
 fn tall_level(
     f: &mut Factor,
@@ -1032,22 +1051,24 @@ fn tall_level(
     rtol2: f64,
     settings: &Settings,
     cm: &mut [f64],
-) -> Option<usize> {
+) -> Tall {
     let nf = f.free;
     if f.eq_valid || nf == 0 {
-        return None;
+        return Tall::No;
     }
     let rows = level.rows();
     let mut m = 0;
     let mut scale = 1.0f64;
+    let mut all_equal = true;
     for (i, st) in state[..rows].iter().enumerate() {
         if *st != RowState::Inactive {
             m += 1;
             scale = scale.max(level.norm(i));
+            all_equal &= *st == RowState::Equal;
         }
     }
     if m < nf {
-        return None;
+        return Tall::No;
     }
     m = 0;
     for (i, &st) in state[..rows].iter().enumerate() {
@@ -1067,7 +1088,7 @@ fn tall_level(
     let tgt = &mut f.mult[..m];
     tgt.copy_from_slice(&f.tgt[..m]);
     // Remaining squared column norms (downdated, recomputed on cancellation) and references.
-    let (norms, refs) = (&mut f.remref[..nf], &mut f.thr[..nf]);
+    let (norms, refs) = (&mut f.eq_rem[..nf], &mut f.eq_remref[..nf]);
     for c in 0..nf {
         let col = &cm[c * m..(c + 1) * m];
         norms[c] = dot(col, col);
@@ -1099,7 +1120,11 @@ fn tall_level(
         let (beta, alpha) = make_householder(v);
         // NaN-safe: a pivot that is not clearly non-zero sends the level to the general path.
         if alpha.abs().is_nan() || alpha.abs() <= accept {
-            return None;
+            return if all_equal {
+                Tall::Gathered(m)
+            } else {
+                Tall::Rejected
+            };
         }
         f.wbeta[j] = beta;
         if beta != 0.0 {
@@ -1112,7 +1137,7 @@ fn tall_level(
                     &mut cm[(j + 1) * m + j..],
                     m,
                     cols,
-                    &mut f.res[..cols],
+                    &mut f.eq_thr[..cols],
                 );
             }
             apply_householder(v, beta, &mut tgt[j..m]);
@@ -1139,7 +1164,7 @@ fn tall_level(
     }
     f.tgt[..m].copy_from_slice(&f.mult[..m]);
     f.m = m;
-    Some(m)
+    Tall::Done(m)
 }
 
 /// The level's coordinates `y_k` (Eq. 23) and its residual `W_kᵀ(A x − b)`: zero on the `r`

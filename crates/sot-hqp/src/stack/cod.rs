@@ -16,6 +16,9 @@ pub(crate) struct KernelDecomposition {
     a: Vec<f64>,
     perm: Vec<usize>,
     tau: Vec<f64>,
+    /// Remaining squared column norms of the pivoting and their last exact values.
+    cn: Vec<f64>,
+    cn_ref: Vec<f64>,
     /// The reflectors of Q = H_0 ⋯ H_{r−1} in the solver's layout: reflector k at
     /// `hv[k*nv + k ..][.. nv − k]` with a leading 1, factor `hbeta[k]`.
     hv: Vec<f64>,
@@ -71,6 +74,8 @@ impl KernelDecomposition {
             a: vec![0.0; nv * max_rows],
             perm: vec![0; max_rows],
             tau: vec![0.0; max_rows.min(nv)],
+            cn: vec![0.0; max_rows],
+            cn_ref: vec![0.0; max_rows],
             hv: vec![0.0; nv * max_rows.min(nv)],
             hbeta: vec![0.0; max_rows.min(nv)],
             rt: vec![0.0; max_rows * max_rows],
@@ -118,18 +123,36 @@ impl KernelDecomposition {
         let steps = m.min(n);
         let mut r00 = 0.0;
         let mut rank = 0;
+        // Remaining squared column norms, downdated after each step (LAPACK xLAQP2 style) and
+        // recomputed when cancellation would make them inaccurate.
+        for j in 0..m {
+            let col = &self.a[j * n..(j + 1) * n];
+            self.cn[j] = dot(col, col);
+            self.cn_ref[j] = self.cn[j];
+        }
         for k in 0..steps {
-            // Pivot: the remaining column of largest norm (rows k..n).
-            let (mut best, mut best_sq) = (k, -1.0);
-            for j in k..m {
-                let col = &self.a[j * n + k..(j + 1) * n];
-                let s = dot(col, col);
-                if s > best_sq {
-                    best_sq = s;
+            // Pivot: the remaining column of largest norm (rows k..n); the rank test uses its
+            // exact remaining norm.
+            let mut best = k;
+            for j in k + 1..m {
+                if self.cn[j] > self.cn[best] {
                     best = j;
                 }
             }
-            let norm = best_sq.max(0.0).sqrt();
+            let col = &self.a[best * n + k..(best + 1) * n];
+            let mut norm = dot(col, col).sqrt();
+            if k > 0 && norm <= tol * r00 {
+                // Before declaring the rank, the exact norms of every remaining column.
+                for j in k..m {
+                    let col = &self.a[j * n + k..(j + 1) * n];
+                    self.cn[j] = dot(col, col);
+                    self.cn_ref[j] = self.cn[j];
+                    if self.cn[j] > self.cn[best] {
+                        best = j;
+                    }
+                }
+                norm = self.cn[best].sqrt();
+            }
             if k == 0 {
                 r00 = norm;
             }
@@ -141,6 +164,8 @@ impl KernelDecomposition {
                     self.a.swap(k * n + i, best * n + i);
                 }
                 self.perm.swap(k, best);
+                self.cn.swap(k, best);
+                self.cn_ref.swap(k, best);
             }
             let (head, rest) = self.a.split_at_mut((k + 1) * n);
             let colk = &mut head[k * n + k..(k + 1) * n];
@@ -151,6 +176,17 @@ impl KernelDecomposition {
                     let x = &mut rest[j * n + k..(j + 1) * n];
                     reflect(&colk[1..], tau, x);
                 }
+            }
+            for j in 0..m - k - 1 {
+                let x = &rest[j * n + k..(j + 1) * n];
+                let c = k + 1 + j;
+                let down = self.cn[c] - x[0] * x[0];
+                self.cn[c] = if down > 1e-6 * self.cn_ref[c] {
+                    down
+                } else {
+                    self.cn_ref[c] = dot(&x[1..], &x[1..]);
+                    self.cn_ref[c]
+                };
             }
             rank = k + 1;
         }
