@@ -491,8 +491,12 @@ impl Walk {
         let period = self.controller.control_period();
         let control_tick = ((t / period) - (t / period).round()).abs() * period < 0.25 * dt_sim;
         self.update_stage(t)?;
-        // Vision (its own rate).
-        if let Some(v) = &mut self.vision {
+        // Vision (its own rate), once the controller has run: the camera pose comes from the
+        // stack's kinematics of the estimated state, which do not exist before the first cycle
+        // (a frame fused then lands metres off and stays in the map).
+        if let Some(v) = &mut self.vision
+            && !self.cycle_times.is_empty()
+        {
             let tv = Instant::now();
             let frame = v.maybe_capture(&self.sim, &self.controller)?;
             self.stages.vision += tv.elapsed();
