@@ -399,7 +399,7 @@ impl Controller {
         let (n, m) = cfg.qp_dimensions();
         let mut pg = DefaultMpc::with_feet(
             cfg,
-            walk_mpc::solver::HqpSolver::new(n, m),
+            walk_mpc::solver::DualActiveSetSolver::new(n, m),
             foot_pose(&soles[0]),
             foot_pose(&soles[1]),
         )?;
