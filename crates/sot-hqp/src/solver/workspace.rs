@@ -11,6 +11,10 @@
 //! solve per level (Eq. 23) and the lexicographic multipliers are triangular solves backwards
 //! through the levels, `T_jᵀ λ̃_j = −Y_jᵀ(∇f_k + Σ_{i>j} A_iᵀ λ_i)` (Eq. 31–33). A virtual last
 //! level `x ≈ 0` makes the solution the least-norm one among the lexicographic optima.
+//!
+//! A level with at least as many active rows as free dimensions and clearly full column rank is
+//! factorised by a column-pivoted QR, `W_kᵀ A_k Z_{k−1} Π = [R; 0]`, with the permutation stored as
+//! swap reflectors in `H_k` (so `T_k = R`, `Z_k` is empty and the rest is unchanged).
 
 use super::kernels::{
     add_combination, apply_householder, apply_reflectors, apply_reflectors_rows, axpy, dot,
