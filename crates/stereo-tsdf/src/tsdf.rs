@@ -558,6 +558,7 @@ impl TsdfVolume {
     /// distance), e.g. the ground left behind the robot.
     pub fn retain_within(&mut self, center: &Point3<f64>, radius: f64) {
         let bs = self.settings.voxel_size * BLOCK_SIDE as f64;
+        let n = self.blocks.len();
         let mut i = 0;
         while i < self.blocks.len() {
             let k = self.blocks[i].key;
@@ -569,8 +570,10 @@ impl TsdfVolume {
                 i += 1;
             }
         }
-        self.recompute_bounds();
-        self.rebuild_dense();
+        if self.blocks.len() < n {
+            self.recompute_bounds();
+            self.rebuild_dense();
+        }
     }
 
     fn remove_block(&mut self, i: usize) {
