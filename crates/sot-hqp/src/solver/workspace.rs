@@ -125,6 +125,9 @@ struct Factor {
     /// instead of being recomputed; `use_raw` says they are current for this factorisation.
     raw: Vec<f64>,
     use_raw: bool,
+    /// `(active rows, free dimensions)` of the last factorisation that found this level tall
+    /// but rank-deficient: the next one of the same shape skips the QR attempt.
+    tall_deficient: Option<(usize, usize)>,
     /// Remaining squared norms and rank thresholds of the row-pivoted LQ.
     rem: Vec<f64>,
     remref: Vec<f64>,
@@ -168,6 +171,7 @@ impl Factor {
             mult: vec![0.0; cap],
             raw: vec![0.0; cap * n],
             use_raw: false,
+            tall_deficient: None,
             rem: vec![0.0; cap],
             remref: vec![0.0; cap],
             thr: vec![0.0; cap],
@@ -786,6 +790,7 @@ impl Workspace {
                     }
                     f.m = m;
                     r = pivoted_lq(f, n, r, m);
+                    f.tall_deficient = (m >= nf && r < nf).then_some((m, nf));
                 }
             }
             f.use_raw = false;
@@ -1045,7 +1050,9 @@ enum Tall {
 /// reflectors: the swap of columns j and p is the reflector `v = e_j − e_p`, `β = 1`.
 /// Accepted only when every pivot is clearly non-zero (`|R_jj| > 10³ · tol · max ‖a_i‖`), so the
 /// rank is the full `f` the row-pivoted LQ would also find; otherwise the level takes the
-/// general path. Scratch: the equality-cache buffers (unused while the cache is invalid).
+/// general path (and the next factorisation of the same shape goes there directly, the data of
+/// consecutive solves being close). Scratch: the equality-cache buffers (unused while the cache
+/// is invalid).
 #[allow(clippy::too_many_arguments)]
 fn tall_level(
     f: &mut Factor,
@@ -1071,7 +1078,7 @@ fn tall_level(
             all_equal &= *st == RowState::Equal;
         }
     }
-    if m < nf {
+    if m < nf || f.tall_deficient == Some((m, nf)) {
         return Tall::No;
     }
     m = 0;
