@@ -945,6 +945,15 @@ impl TsdfVolume {
         out.range
             .resize(tw * th, [f32::INFINITY, f32::NEG_INFINITY]);
         let inv = pose.inverse();
+        // the smallest z-component of a unit pixel ray is at an image corner; rays sample
+        // only t >= near, so z >= near · that
+        let (wl, hl) = (w as f64 - 1.0, h as f64 - 1.0);
+        let dz_min = [(0.0, 0.0), (wl, 0.0), (0.0, hl), (wl, hl)]
+            .map(|(u, v)| 1.0 / camera.ray(u, v).norm())
+            .into_iter()
+            .fold(1.0, f64::min);
+        let z_clip = 0.99 * near * dz_min;
+        let half_diagonal = 0.5 * 3f64.sqrt() * bs;
         for b in self.blocks.iter().filter(|b| b.has_negative) {
             let lo = Vector3::new(b.key[0] as f64, b.key[1] as f64, b.key[2] as f64) * bs;
             let closest = Vector3::new(
@@ -953,7 +962,16 @@ impl TsdfVolume {
                 o.z.clamp(lo.z, lo.z + bs),
             );
             let t_lo = (closest - o).norm();
-            let (mut t_hi, mut in_front) = (0.0f64, true);
+            if t_lo > far {
+                continue;
+            }
+            // no ray samples in front of z_clip: a block wholly behind it is never met (the
+            // ground under and behind the robot), one crossing it may be met anywhere
+            let centre = inv * Point3::from(lo + Vector3::repeat(0.5 * bs));
+            if centre.z + half_diagonal < z_clip {
+                continue;
+            }
+            let (mut t_hi, mut all_ahead, mut any_ahead) = (0.0f64, true, false);
             let (mut u0, mut u1, mut v0, mut v1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
             for c in 0..8 {
                 let corner = lo
@@ -964,20 +982,24 @@ impl TsdfVolume {
                     );
                 t_hi = t_hi.max((corner - o).norm());
                 let pc = inv * Point3::from(corner);
-                match camera.project(&pc) {
-                    Some((u, v)) if pc.z > 1e-3 => {
-                        u0 = u0.min(u);
-                        u1 = u1.max(u);
-                        v0 = v0.min(v);
-                        v1 = v1.max(v);
-                    }
-                    _ => in_front = false,
+                if pc.z >= z_clip {
+                    any_ahead = true;
+                    let (u, v) = (
+                        camera.fx * pc.x / pc.z + camera.cx,
+                        camera.fy * pc.y / pc.z + camera.cy,
+                    );
+                    u0 = u0.min(u);
+                    u1 = u1.max(u);
+                    v0 = v0.min(v);
+                    v1 = v1.max(v);
+                } else {
+                    all_ahead = false;
                 }
             }
-            if t_hi < near || t_lo > far {
+            if t_hi < near || !any_ahead {
                 continue;
             }
-            let (tx0, tx1, ty0, ty1) = if in_front {
+            let (tx0, tx1, ty0, ty1) = if all_ahead {
                 if u1 < -1.0 || v1 < -1.0 || u0 > w as f64 || v0 > h as f64 {
                     continue;
                 }
