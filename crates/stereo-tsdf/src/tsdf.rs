@@ -1051,6 +1051,16 @@ impl TsdfVolume {
         self.height_with(&mut rd, x, y)
     }
 
+    /// Height and fused weight at world `(x, y)` like [`height_at`](Self::height_at), without
+    /// the normal: one column search instead of five (for maps and logs sampled on a grid).
+    pub fn height_and_weight_at(&self, x: f64, y: f64) -> Option<(f64, f64)> {
+        if !x.is_finite() || !y.is_finite() {
+            return None;
+        }
+        let mut rd = Reader::new(self);
+        self.surface_height(&mut rd, x, y)
+    }
+
     fn height_with(&self, rd: &mut Reader<'_>, x: f64, y: f64) -> Option<(f64, Vector3<f64>, f64)> {
         if !x.is_finite() || !y.is_finite() {
             return None;

@@ -62,8 +62,12 @@ fn psi_sign_and_band_on_a_plane() {
         assert!(h.abs() < 0.5e-3, "height {h} at ({x}, {y})");
         assert!(n.z > 0.999, "normal {n:?}");
         assert!(c > 0.0);
+        // the normal-free query is the same column search
+        assert_eq!(vol.height_and_weight_at(x, y), Some((h, c)));
     }
     assert!(vol.height_at(10.0, 0.0).is_none());
+    assert!(vol.height_and_weight_at(10.0, 0.0).is_none());
+    assert!(vol.height_and_weight_at(f64::NAN, 0.0).is_none());
 }
 
 #[test]
