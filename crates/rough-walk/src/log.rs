@@ -23,7 +23,6 @@ use std::io::BufWriter;
 use std::path::Path;
 use std::sync::Arc;
 
-use foot_compliance::GroundModel;
 use foxglove::schemas::{
     ArrowPrimitive, Color, CubePrimitive, FrameTransform, FrameTransforms, LinePrimitive, Log,
     PackedElementField, Point3, PointCloud, Pose, Quaternion, RawImage, SceneEntity, SceneUpdate,
@@ -887,8 +886,8 @@ impl WalkLog {
             for j in 0..60 {
                 let x = center[0] - 0.4 + i as f64 * step;
                 let y = center[1] - 0.6 + j as f64 * step;
-                if let Some(g) = ground.sample(x, y) {
-                    for v in [x as f32, y as f32, g.height as f32, g.confidence as f32] {
+                if let Some((height, confidence)) = ground.height_at(x, y) {
+                    for v in [x as f32, y as f32, height as f32, confidence as f32] {
                         data.extend_from_slice(&v.to_le_bytes());
                     }
                 }

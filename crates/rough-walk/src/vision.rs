@@ -76,6 +76,13 @@ impl GroundModel for TsdfGround {
 }
 
 impl TsdfGround {
+    /// Height and confidence at `(x, y)` without the normal (cheaper than
+    /// [`GroundModel::sample`]; for the log's reconstruction grid).
+    pub fn height_at(&self, x: f64, y: f64) -> Option<(f64, f64)> {
+        let (h, w) = self.volume.height_and_weight_at(x, y)?;
+        Some((h, w / (w + self.half_weight)))
+    }
+
     /// The TSDF volume.
     pub fn volume(&self) -> &TsdfVolume {
         &self.volume
@@ -108,6 +115,11 @@ pub struct Vision {
     depth: Image<f32>,
     filtered: Image<f32>,
     prediction: SurfacePrediction,
+    /// Half-resolution camera and depth of ICP: every second pixel of each row and column, as
+    /// ICP sampled before, so the ray-cast prediction it matches against needs a quarter of
+    /// the rays.
+    icp_camera: PinholeCamera,
+    icp_depth: Image<f32>,
     ground: TsdfGround,
     period: f64,
     next: f64,
@@ -139,6 +151,15 @@ impl Vision {
         let k = intrinsics;
         let camera = PinholeCamera::new(k.fx, k.fy, k.cx, k.cy, k.width, k.height)?;
         let calib = StereoCalibration::new(camera, baseline)?;
+        // Pixel (2u, 2v) of the full image is pixel (u, v) of the half-resolution one.
+        let icp_camera = PinholeCamera::new(
+            0.5 * k.fx,
+            0.5 * k.fy,
+            0.5 * k.cx,
+            0.5 * k.cy,
+            k.width.div_ceil(2),
+            k.height.div_ceil(2),
+        )?;
         let left_frame = sim
             .model()
             .frame_id(&head.left_frame)
@@ -154,7 +175,7 @@ impl Vision {
             elas: Elas::new(ElasSettings::robotics().with_disparity_range(0, s.max_disparity)),
             filter: BilateralFilter::new(1.5, 0.02)?,
             icp: Icp::new(IcpSettings {
-                stride: 2,
+                stride: 1,
                 max_iterations: 8,
                 // Only roll, pitch and height: on near-flat ground the along-track and yaw
                 // directions are weakly observed, and six free directions slid the camera
@@ -166,7 +187,9 @@ impl Vision {
             use_icp: s.icp,
             depth: Image::filled(s.width, s.height, 0.0),
             filtered: Image::filled(s.width, s.height, 0.0),
-            prediction: SurfacePrediction::new(camera),
+            prediction: SurfacePrediction::new(icp_camera),
+            icp_camera,
+            icp_depth: Image::filled(s.width.div_ceil(2), s.height.div_ceil(2), 0.0),
             ground: TsdfGround {
                 volume: TsdfVolume::new(tsdf)?,
                 half_weight: s.half_confidence_weight,
@@ -233,11 +256,20 @@ impl Vision {
         if self.use_icp && self.frames > 0 {
             self.ground
                 .volume
-                .raycast(&self.camera, &kinematic, &mut self.prediction);
+                .raycast(&self.icp_camera, &kinematic, &mut self.prediction);
             if self.prediction.density() > 0.05 {
-                let r =
-                    self.icp
-                        .align(&self.filtered, &self.camera, &self.prediction, &kinematic)?;
+                let (w, h) = self.icp_depth.size();
+                for v in 0..h {
+                    for u in 0..w {
+                        self.icp_depth.set(u, v, self.filtered.at(2 * u, 2 * v));
+                    }
+                }
+                let r = self.icp.align(
+                    &self.icp_depth,
+                    &self.icp_camera,
+                    &self.prediction,
+                    &kinematic,
+                )?;
                 status = Some(r.status);
                 if r.status == IcpStatus::Converged {
                     pose = r.pose;
@@ -259,10 +291,12 @@ impl Vision {
         self.timing[2] += t2.elapsed();
         if std::env::var_os("ROUGH_WALK_VISION_DEBUG").is_some() {
             eprintln!(
-                "vision frame {}: blocks {}, {:?}",
+                "vision frame {}: blocks {}, {:?}, ICP {:?}, correction {:.4} m",
                 self.frames,
                 self.ground.volume.block_count(),
-                t2.elapsed()
+                t2.elapsed(),
+                status,
+                (pose.translation.vector - kinematic.translation.vector).norm()
             );
         }
         self.pair = Some(pair);
