@@ -338,7 +338,16 @@ impl Controller {
             max_rows_per_task_level: 64,
             ..Capacity::default()
         };
-        let mut sot = StackOfTasks::new(model.clone(), capacity, StackSettings::default())?;
+        // Converged cycles of the walks take at most about 70 active-set iterations (after a
+        // contact change); a degenerate one can cycle to the solver's default limit of 1000
+        // (45 ms on the flat walk). 150 bounds such a cycle to a few milliseconds; its iterate
+        // keeps the dynamics, the contacts and the inactive inequalities.
+        let solver = sot_hqp::solver::Settings::default().max_iterations(150);
+        let mut sot = StackOfTasks::new(
+            model.clone(),
+            capacity,
+            StackSettings::default().solver(solver),
+        )?;
         let mut com_task = ComTask::new([true, true, false], settings.com.kp, settings.com.kd)?;
         com_task.set_reference(com, Vector3::zeros(), Vector3::zeros())?;
         sot.add_task("com", 0, com_task)?;
