@@ -225,6 +225,8 @@ pub struct CycleTiming {
 
 struct Foot {
     sole_frame: String,
+    /// `"<sole_frame>/"`: the prefix of this foot's contact names.
+    contact_prefix: String,
     landing: FootLanding,
     scheduled: Option<Footprint>,
     swing_task: String,
@@ -375,6 +377,7 @@ impl Controller {
             let landing = FootLanding::new(&name, SoleGeometry::hrp2(), settings.landing, sole)?;
             feet.push(Foot {
                 swing_task: format!("{name}/swing"),
+                contact_prefix: format!("{name}/"),
                 sole_frame: name,
                 landing,
                 scheduled: None,
@@ -598,7 +601,7 @@ impl Controller {
             let now = self.feet[i].landing.phase();
             if prev == LandingPhase::Stance && now == LandingPhase::SwingToMidpoint {
                 // Stance contacts beyond the landing's own slots (seeded from the sensors).
-                self.remove_foot_contacts(i)?;
+                self.remove_foot_contacts(i);
                 let f = &mut self.feet[i];
                 f.memory.clear();
                 f.slots = [None; STANCE_SLOTS];
@@ -678,7 +681,7 @@ impl Controller {
             return Ok(());
         }
         self.seeded[i] = true;
-        self.remove_foot_contacts(i)?;
+        self.remove_foot_contacts(i);
         let foot = &self.feet[i];
         let normal = sole.rotation * Vector3::z();
         for (k, v) in self.reduced.vertices.iter().enumerate() {
@@ -738,16 +741,7 @@ impl Controller {
                 return Ok(());
             }
             // Take over from the landing's (or the initial) contacts at full force.
-            let prefix = format!("{}/", foot.sole_frame);
-            let names: Vec<String> = self
-                .sot
-                .contact_names()
-                .filter(|n| n.starts_with(&prefix))
-                .map(str::to_string)
-                .collect();
-            for n in names {
-                self.sot.remove_contact(&n)?;
-            }
+            self.sot.remove_contacts_with_prefix(&foot.contact_prefix);
             foot.owned = true;
             foot.slots = [None; STANCE_SLOTS];
         }
@@ -813,18 +807,9 @@ impl Controller {
         Ok(())
     }
 
-    fn remove_foot_contacts(&mut self, i: usize) -> Result<(), RoughWalkError> {
-        let prefix = format!("{}/", self.feet[i].sole_frame);
-        let names: Vec<String> = self
-            .sot
-            .contact_names()
-            .filter(|n| n.starts_with(&prefix))
-            .map(str::to_string)
-            .collect();
-        for n in names {
-            self.sot.remove_contact(&n)?;
-        }
-        Ok(())
+    fn remove_foot_contacts(&mut self, i: usize) {
+        self.sot
+            .remove_contacts_with_prefix(&self.feet[i].contact_prefix);
     }
 
     /// Open-loop landing (`--no-compliance`): the foot is declared supported on its four
@@ -869,12 +854,13 @@ impl Controller {
         }
         for e in 0..4 {
             if foot.extremes_on[e] {
-                let n = foot.landing.plan().extreme_task_name(e).to_string();
-                self.sot.remove_task(&n)?;
+                self.sot
+                    .remove_task(foot.landing.plan().extreme_task_name(e))?;
                 foot.extremes_on[e] = false;
             }
         }
-        self.remove_foot_contacts(i)
+        self.remove_foot_contacts(i);
+        Ok(())
     }
 
     /// Turns foot `i`'s compliance plan into stack contacts and tasks.

@@ -184,3 +184,22 @@ fn names_types_and_capacities_are_checked() {
         Err(StackError::CapacityExceeded { .. })
     ));
 }
+
+#[test]
+fn contacts_are_removed_by_name_prefix() {
+    let mut sot = stack();
+    let c = |x: f64| PointContact::new("l_sole", Vector3::new(x, 0.0, 0.0), Vector3::z()).unwrap();
+    sot.add_contact("l_sole/0", c(0.1)).unwrap();
+    sot.add_contact("l_sole/1", c(-0.1)).unwrap();
+    sot.add_contact("l_sole_x", c(0.0)).unwrap();
+    sot.add_contact(
+        "r/0",
+        PointContact::new("r_sole", Vector3::zeros(), Vector3::z()).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(sot.remove_contacts_with_prefix("l_sole/"), 2);
+    assert_eq!(sot.contact_names().collect::<Vec<_>>(), ["l_sole_x", "r/0"]);
+    assert_eq!(sot.remove_contacts_with_prefix("l_sole/"), 0);
+    // the names are free again
+    sot.add_contact("l_sole/0", c(0.1)).unwrap();
+}

@@ -508,6 +508,18 @@ impl StackOfTasks {
         Ok(slot.contact)
     }
 
+    /// Removes every contact whose name starts with `prefix` (e.g. all the points of one sole,
+    /// named `"l_sole/…"`) and returns how many were removed. Allocates nothing.
+    pub fn remove_contacts_with_prefix(&mut self, prefix: &str) -> usize {
+        let before = self.contacts.len();
+        self.contacts.retain(|s| !s.name.starts_with(prefix));
+        let removed = before - self.contacts.len();
+        if removed > 0 {
+            self.ensure_sizes();
+        }
+        removed
+    }
+
     /// The contact `name`.
     pub fn contact(&self, name: &str) -> Result<&PointContact, StackError> {
         let i = self.contact_index(name)?;
