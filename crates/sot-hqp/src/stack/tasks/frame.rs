@@ -12,6 +12,56 @@ pub fn rotation_error(r: &Matrix3<f64>, r_ref: &Matrix3<f64>) -> nalgebra::Vecto
     log3(&(r * r_ref.transpose()))
 }
 
+/// The rows of a 6D task on an operational frame: `J q̈ = ë* − J̇ q̇` on the masked axes, with
+/// the LOCAL_WORLD_ALIGNED Jacobian and the classical drift of the frame origin. Shared by the
+/// tracking and the interpolation tasks, which differ only in `ë*`.
+#[derive(Debug, Clone)]
+pub(crate) struct FrameRows {
+    name: String,
+    pub(crate) id: usize,
+    jac: DMatrix<f64>,
+}
+
+impl FrameRows {
+    pub(crate) fn new(name: &str) -> Self {
+        Self {
+            name: name.to_string(),
+            id: usize::MAX,
+            jac: DMatrix::zeros(0, 0),
+        }
+    }
+
+    pub(crate) fn name(&self) -> &str {
+        &self.name
+    }
+
+    pub(crate) fn prepare(&mut self, model: &Model) -> Result<(), StackError> {
+        self.id = frame_id(model, &self.name)?;
+        self.jac = DMatrix::zeros(6, model.nv);
+        Ok(())
+    }
+
+    /// Pushes `J q̈ = acc − J̇ q̇` (linear then angular) on the axes of `mask`.
+    pub(crate) fn push(
+        &mut self,
+        ctx: &TaskContext<'_>,
+        mask: &[bool; 6],
+        acc: &[f64; 6],
+        rows: &mut TaskRows,
+    ) -> Result<(), StackError> {
+        let (m, d) = (ctx.model, ctx.data);
+        let lwa = ReferenceFrame::LocalWorldAligned;
+        let drift = algorithm::frame_classical_acceleration(m, d, self.id, lwa)?;
+        algorithm::frame_jacobian(m, d, self.id, lwa, &mut self.jac)?;
+        let mut rhs = *acc;
+        for k in 0..3 {
+            rhs[k] -= drift.linear[k];
+            rhs[k + 3] -= drift.angular[k];
+        }
+        rows.push_masked(&self.jac, mask, &rhs)
+    }
+}
+
 /// Desired pose, velocity and acceleration of a frame. Velocities and accelerations are in
 /// world axes at the frame origin (LOCAL_WORLD_ALIGNED), linear part first; the acceleration's
 /// linear part is the classical acceleration of the origin.
@@ -58,14 +108,12 @@ impl FrameReference {
 /// LOCAL_WORLD_ALIGNED and the drift is the classical one of the frame origin.
 #[derive(Debug, Clone)]
 pub struct FrameTask {
-    frame_name: String,
-    frame: usize,
+    frame: FrameRows,
     /// Controlled axes: linear x, y, z then angular x, y, z (world axes).
     pub mask: [bool; 6],
     kp: f64,
     kd: f64,
     reference: FrameReference,
-    jac: DMatrix<f64>,
     error: [f64; 6],
 }
 
@@ -74,13 +122,11 @@ impl FrameTask {
     pub fn new(frame: &str, mask: [bool; 6], kp: f64, kd: f64) -> Result<Self, StackError> {
         super::check_mask_gains(kp, kd)?;
         Ok(Self {
-            frame_name: frame.to_string(),
-            frame: usize::MAX,
+            frame: FrameRows::new(frame),
             mask,
             kp,
             kd,
             reference: FrameReference::at_rest(Se3::identity()),
-            jac: DMatrix::zeros(0, 0),
             error: [0.0; 6],
         })
     }
@@ -107,7 +153,7 @@ impl FrameTask {
 
     /// The frame name.
     pub fn frame(&self) -> &str {
-        &self.frame_name
+        self.frame.name()
     }
 
     /// The error `e` (position, then rotation vector) at the last update.
@@ -118,44 +164,29 @@ impl FrameTask {
 
 impl Task for FrameTask {
     fn prepare(&mut self, model: &Model) -> Result<(), StackError> {
-        self.frame = frame_id(model, &self.frame_name)?;
-        self.jac = DMatrix::zeros(6, model.nv);
-        Ok(())
+        self.frame.prepare(model)
     }
     fn max_rows(&self) -> usize {
         6
     }
     fn update(&mut self, ctx: &TaskContext<'_>, rows: &mut TaskRows) -> Result<(), StackError> {
         let (m, d) = (ctx.model, ctx.data);
-        let pose = d.o_m_f[self.frame];
-        let vel = algorithm::frame_velocity(m, d, self.frame, ReferenceFrame::LocalWorldAligned)?;
-        let drift = algorithm::frame_classical_acceleration(
-            m,
-            d,
-            self.frame,
-            ReferenceFrame::LocalWorldAligned,
-        )?;
-        algorithm::frame_jacobian(
-            m,
-            d,
-            self.frame,
-            ReferenceFrame::LocalWorldAligned,
-            &mut self.jac,
-        )?;
+        let id = self.frame.id;
+        let pose = d.o_m_f[id];
+        let vel = algorithm::frame_velocity(m, d, id, ReferenceFrame::LocalWorldAligned)?;
         let r = &self.reference;
         let ep = pose.translation - r.pose.translation;
         let er = rotation_error(&pose.rotation, &r.pose.rotation);
         let dv = vel.linear - r.velocity.linear;
         let dw = vel.angular - r.velocity.angular;
-        let mut rhs = [0.0; 6];
+        let mut acc = [0.0; 6];
         for k in 0..3 {
             self.error[k] = ep[k];
             self.error[k + 3] = er[k];
-            rhs[k] = r.acceleration.linear[k] - self.kp * ep[k] - self.kd * dv[k] - drift.linear[k];
-            rhs[k + 3] =
-                r.acceleration.angular[k] - self.kp * er[k] - self.kd * dw[k] - drift.angular[k];
+            acc[k] = r.acceleration.linear[k] - self.kp * ep[k] - self.kd * dv[k];
+            acc[k + 3] = r.acceleration.angular[k] - self.kp * er[k] - self.kd * dw[k];
         }
-        rows.push_masked(&self.jac, &self.mask, &rhs)
+        self.frame.push(ctx, &self.mask, &acc, rows)
     }
     impl_any!();
 }

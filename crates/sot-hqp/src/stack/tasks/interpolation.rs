@@ -1,11 +1,10 @@
 //! Interpolation task of Appendix A: reach an end pose and velocity at a fixed end time.
 
-use nalgebra::DMatrix;
 use sot_dynamics::spatial::{Motion, Se3};
 use sot_dynamics::{Model, ReferenceFrame, algorithm};
 
-use super::frame::rotation_error;
-use crate::stack::task::{Task, TaskContext, TaskRows, frame_id, impl_any};
+use super::frame::{FrameRows, rotation_error};
+use crate::stack::task::{Task, TaskContext, TaskRows, impl_any};
 use crate::stack::{StackError, error::check_finite};
 
 /// Eq. (A.4): the initial acceleration of the linear-acceleration profile that reaches
@@ -32,14 +31,12 @@ pub struct InterpolationTarget {
 /// is kept. The caller decides the phases and targets; without a target the task emits no row.
 #[derive(Debug, Clone)]
 pub struct InterpolationTask {
-    frame_name: String,
-    frame: usize,
+    frame: FrameRows,
     /// Controlled axes: linear x, y, z then angular x, y, z (world axes).
     pub mask: [bool; 6],
     threshold: f64,
     target: Option<InterpolationTarget>,
     previous: [f64; 6],
-    jac: DMatrix<f64>,
 }
 
 impl InterpolationTask {
@@ -51,13 +48,11 @@ impl InterpolationTask {
             });
         }
         Ok(Self {
-            frame_name: frame.to_string(),
-            frame: usize::MAX,
+            frame: FrameRows::new(frame),
             mask,
             threshold,
             target: None,
             previous: [0.0; 6],
-            jac: DMatrix::zeros(0, 0),
         })
     }
 
@@ -95,9 +90,7 @@ impl InterpolationTask {
 
 impl Task for InterpolationTask {
     fn prepare(&mut self, model: &Model) -> Result<(), StackError> {
-        self.frame = frame_id(model, &self.frame_name)?;
-        self.jac = DMatrix::zeros(6, model.nv);
-        Ok(())
+        self.frame.prepare(model)
     }
     fn max_rows(&self) -> usize {
         6
@@ -110,8 +103,8 @@ impl Task for InterpolationTask {
         let lwa = ReferenceFrame::LocalWorldAligned;
         let remaining = target.end_time - ctx.t;
         if remaining >= self.threshold {
-            let pose = d.o_m_f[self.frame];
-            let vel = algorithm::frame_velocity(m, d, self.frame, lwa)?;
+            let pose = d.o_m_f[self.frame.id];
+            let vel = algorithm::frame_velocity(m, d, self.frame.id, lwa)?;
             let dp = target.pose.translation - pose.translation;
             let dr = rotation_error(&target.pose.rotation, &pose.rotation);
             for k in 0..3 {
@@ -129,14 +122,7 @@ impl Task for InterpolationTask {
                 );
             }
         }
-        let drift = algorithm::frame_classical_acceleration(m, d, self.frame, lwa)?;
-        algorithm::frame_jacobian(m, d, self.frame, lwa, &mut self.jac)?;
-        let mut rhs = self.previous;
-        for k in 0..3 {
-            rhs[k] -= drift.linear[k];
-            rhs[k + 3] -= drift.angular[k];
-        }
-        rows.push_masked(&self.jac, &self.mask, &rhs)
+        self.frame.push(ctx, &self.mask, &self.previous, rows)
     }
     impl_any!();
 }
