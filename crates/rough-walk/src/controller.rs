@@ -748,20 +748,9 @@ impl Controller {
         // The hull, thinned to the slots by dropping the vertex of least area.
         let mut hull: [[f64; 2]; 2 * crate::support::MAX_REMEMBERED] =
             [[0.0; 2]; 2 * crate::support::MAX_REMEMBERED];
-        let mut n = hull_len.min(hull.len());
+        let n = hull_len.min(hull.len());
         hull[..n].copy_from_slice(&foot.memory.support()[..n]);
-        while n > STANCE_SLOTS {
-            let mut best = (f64::INFINITY, 0);
-            for k in 0..n {
-                let (a, b, c) = (hull[(k + n - 1) % n], hull[k], hull[(k + 1) % n]);
-                let area = ((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])).abs();
-                if area < best.0 {
-                    best = (area, k);
-                }
-            }
-            hull.copy_within(best.1 + 1..n, best.1);
-            n -= 1;
-        }
+        let n = walk_mpc::geometry::drop_least_area_vertices(&mut hull, n, STANCE_SLOTS);
         let hull = &hull[..n];
         let near = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).hypot(a[1] - b[1]) < merge;
         // Vertices that left the hull ramp out.

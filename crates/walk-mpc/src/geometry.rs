@@ -195,6 +195,26 @@ pub fn convex_hull(points: &[[f64; 2]], out: &mut [[f64; 2]; 16]) -> usize {
     k
 }
 
+/// Thins the convex polygon `poly[..n]` to at most `max` vertices by dropping, one at a time,
+/// the vertex whose triangle with its neighbours has the least area (an inner approximation).
+/// Returns the new vertex count.
+pub fn drop_least_area_vertices(poly: &mut [[f64; 2]], mut n: usize, max: usize) -> usize {
+    n = n.min(poly.len());
+    while n > max.max(3) {
+        let mut best = (f64::INFINITY, 0);
+        for k in 0..n {
+            let (a, b, c) = (poly[(k + n - 1) % n], poly[k], poly[(k + 1) % n]);
+            let area = ((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])).abs();
+            if area < best.0 {
+                best = (area, k);
+            }
+        }
+        poly.copy_within(best.1 + 1..n, best.1);
+        n -= 1;
+    }
+    n
+}
+
 /// Outward half-planes of a counter-clockwise convex polygon, each shrunk by `margin`.
 pub fn polygon_edges(vertices: &[[f64; 2]], margin: f64, out: &mut [HalfPlane]) {
     let n = vertices.len();
@@ -389,6 +409,18 @@ mod tests {
 
     /// Two parallel feet side by side whose x differ by rounding only: the hull is the
     /// rectangle spanning both (a tolerance in the turn test used to drop a corner here).
+    #[test]
+    fn thinning_drops_the_vertex_of_least_area_first() {
+        // A square with a vertex just outside the middle of its right edge.
+        let mut p = [[0.1, -0.1], [0.101, 0.0], [0.1, 0.1], [-0.1, 0.1], [-0.1, -0.1]];
+        let n = drop_least_area_vertices(&mut p, 5, 4);
+        assert_eq!(n, 4);
+        assert_eq!(p[..4], [[0.1, -0.1], [0.1, 0.1], [-0.1, 0.1], [-0.1, -0.1]]);
+        // Never below a triangle, never above the input.
+        assert_eq!(drop_least_area_vertices(&mut p, 4, 1), 3);
+        assert_eq!(drop_least_area_vertices(&mut p, 3, 8), 3);
+    }
+
     #[test]
     fn hull_of_sixteen_points_all_on_it_keeps_them_all() {
         // Every point a vertex: the chain needs one entry more than the points.

@@ -5,7 +5,8 @@
 use crate::config::{TouchdownMode, VelocityCommand, WalkConfig};
 use crate::error::WalkError;
 use crate::geometry::{
-    FootPose, HalfPlane, Side, convex_hull, double_support_edges, polygon_area, polygon_edges,
+    FootPose, HalfPlane, Side, convex_hull, double_support_edges, drop_least_area_vertices,
+    polygon_area, polygon_edges,
 };
 use crate::lipm::{AxisState, Prediction, dot3};
 use crate::qp::{QpOutcome, QpProblem, QpSolver, QpStatus, SizedQpSolver};
@@ -415,18 +416,7 @@ impl<S: QpSolver> HerdtMpc<S> {
                 what: "support polygon needs three points spanning an area".into(),
             });
         }
-        while n > ZMP_ROWS {
-            let mut best = (f64::INFINITY, 0);
-            for k in 0..n {
-                let (a, b, c) = (hull[(k + n - 1) % n], hull[k], hull[(k + 1) % n]);
-                let ar = ((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])).abs();
-                if ar < best.0 {
-                    best = (ar, k);
-                }
-            }
-            hull.copy_within(best.1 + 1..n, best.1);
-            n -= 1;
-        }
+        n = drop_least_area_vertices(&mut hull, n, ZMP_ROWS);
         let mut v = [[0.0; 2]; ZMP_ROWS];
         v[..n].copy_from_slice(&hull[..n]);
         self.sensed[side.index()] = Some((v, n));
