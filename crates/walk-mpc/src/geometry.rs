@@ -412,7 +412,13 @@ mod tests {
     #[test]
     fn thinning_drops_the_vertex_of_least_area_first() {
         // A square with a vertex just outside the middle of its right edge.
-        let mut p = [[0.1, -0.1], [0.101, 0.0], [0.1, 0.1], [-0.1, 0.1], [-0.1, -0.1]];
+        let mut p = [
+            [0.1, -0.1],
+            [0.101, 0.0],
+            [0.1, 0.1],
+            [-0.1, 0.1],
+            [-0.1, -0.1],
+        ];
         let n = drop_least_area_vertices(&mut p, 5, 4);
         assert_eq!(n, 4);
         assert_eq!(p[..4], [[0.1, -0.1], [0.1, 0.1], [-0.1, 0.1], [-0.1, -0.1]]);
