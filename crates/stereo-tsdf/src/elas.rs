@@ -672,6 +672,81 @@ fn sad(a: &[u8], b: &[u8]) -> u32 {
     }
 }
 
+/// Largest span of disparities evaluated at once by [`sad_span`] (a stack buffer).
+const SPAN: usize = 256;
+
+/// `out[k] = SAD(c, k-th descriptor of descs)` (`ACC`: `out[k] +=`) for `k < n` over
+/// contiguous 16-byte descriptors. AVX2 (eight descriptors per step) when the CPU has it,
+/// else one `sad` per descriptor; the sums are exact integers, so both give the same values.
+/// The AVX2 path may also fill `out[n..]` (up to the next multiple of 8) where `descs` and
+/// `out` are long enough, instead of finishing the last few one by one.
+#[inline]
+fn sad_span<const ACC: bool>(c: &[u8], descs: &[u8], out: &mut [i32], n: usize) {
+    debug_assert!(n <= out.len() && n * DESC <= descs.len());
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports AVX2 (checked just above).
+        unsafe { sad_span_avx2::<ACC>(c, descs, out, n) };
+        return;
+    }
+    sad_span_scalar::<ACC>(c, &descs[..n * DESC], &mut out[..n]);
+}
+
+/// The portable [`sad_span`] (every descriptor of `descs`).
+#[inline]
+fn sad_span_scalar<const ACC: bool>(c: &[u8], descs: &[u8], out: &mut [i32]) {
+    for (o, d) in out.iter_mut().zip(descs.chunks_exact(DESC)) {
+        let e = sad(c, d) as i32;
+        *o = if ACC { *o + e } else { e };
+    }
+}
+
+/// [`sad_span`] with AVX2: `vpsadbw` on two descriptors per register, the partial sums of
+/// four registers packed into one register of eight `i32` in descriptor order.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn sad_span_avx2<const ACC: bool>(c: &[u8], descs: &[u8], out: &mut [i32], n: usize) {
+    use std::arch::x86_64::*;
+    let room = out.len().min(descs.len() / DESC);
+    let c: &[u8; DESC] = c.try_into().expect("descriptor");
+    let p = descs.as_ptr();
+    let o = out.as_mut_ptr();
+    let mut k = 0;
+    // SAFETY: every load reads 32 bytes at descriptor k + 2j (j < 4) with k + 8 <= room, inside
+    // `descs`; every store writes 8 i32 at k inside `out`; all unaligned.
+    unsafe {
+        let cc = _mm_loadu_si128(c.as_ptr() as *const __m128i);
+        let c2 = _mm256_broadcastsi128_si256(cc);
+        // lanes after the unpack hold descriptors 0 2 4 6 | 1 3 5 7
+        let order = _mm256_setr_epi32(0, 4, 1, 5, 2, 6, 3, 7);
+        while k < n && k + 8 <= room {
+            let q = p.add(k * DESC);
+            let a = _mm256_sad_epu8(_mm256_loadu_si256(q as *const __m256i), c2);
+            let b = _mm256_sad_epu8(_mm256_loadu_si256(q.add(32) as *const __m256i), c2);
+            let e = _mm256_sad_epu8(_mm256_loadu_si256(q.add(64) as *const __m256i), c2);
+            let f = _mm256_sad_epu8(_mm256_loadu_si256(q.add(96) as *const __m256i), c2);
+            // i32 lanes [a0l b0l a0h b0h | a1l b1l a1h b1h] (each 64-bit sum < 2^12)
+            let x = _mm256_or_si256(a, _mm256_slli_epi64::<32>(b));
+            let y = _mm256_or_si256(e, _mm256_slli_epi64::<32>(f));
+            // low + high halves: lanes 0, 1 (and 4, 5) hold a0 b0 (a1 b1)
+            let x = _mm256_add_epi32(x, _mm256_shuffle_epi32::<0b01_00_11_10>(x));
+            let y = _mm256_add_epi32(y, _mm256_shuffle_epi32::<0b01_00_11_10>(y));
+            let z = _mm256_permutevar8x32_epi32(_mm256_unpacklo_epi64(x, y), order);
+            let dst = o.add(k) as *mut __m256i;
+            let z = if ACC {
+                _mm256_add_epi32(z, _mm256_loadu_si256(dst))
+            } else {
+                z
+            };
+            _mm256_storeu_si256(dst, z);
+            k += 8;
+        }
+    }
+    if k < n {
+        sad_span_scalar::<ACC>(c, &descs[k * DESC..n * DESC], &mut out[k..n]);
+    }
+}
+
 /// Texture of a descriptor: its SAD to the flat (all 128) descriptor.
 #[inline(always)]
 fn texture(a: &[u8]) -> u32 {
@@ -708,39 +783,61 @@ fn support_match(
     if texture(c) < s.support_texture {
         return None;
     }
-    let blocks = [
-        c,
-        desc_at(d1, w, u, v - STEP),
-        desc_at(d1, w, u, v + STEP),
-        desc_at(d1, w, u - STEP, v),
-        desc_at(d1, w, u + STEP, v),
+    // the five blocks (centre, up, down, left, right) as (du, dv) offsets
+    let offsets: [(isize, isize); 5] = [
+        (0, 0),
+        (0, -(STEP as isize)),
+        (0, STEP as isize),
+        (-(STEP as isize), 0),
+        (STEP as isize, 0),
     ];
+    let at = |u: usize, o: (isize, isize)| (u.wrapping_add_signed(o.0), v.wrapping_add_signed(o.1));
+    // disparities whose match column lies inside [WIN + STEP, w - WIN - STEP)
+    let (uw_min, uw_max) = ((WIN + STEP) as i32, (w - WIN - STEP) as i32 - 1);
+    let (d_lo, d_hi) = if right_image {
+        (uw_min - u as i32, uw_max - u as i32)
+    } else {
+        (u as i32 - uw_max, u as i32 - uw_min)
+    };
+    let (d_lo, d_hi) = (d_lo.max(s.disp_min), d_hi.min(s.disp_max));
     let (mut e1, mut e2) = (u32::MAX, u32::MAX);
     let (mut b1, mut b2) = (-1i32, -1i32);
-    for d in s.disp_min..=s.disp_max {
-        let uw = if right_image {
-            u as i64 + d as i64
+    let mut energy = [0i32; SPAN];
+    let mut d0 = d_lo;
+    while d0 <= d_hi {
+        let n = ((d_hi - d0 + 1) as usize).min(SPAN);
+        // the n match columns are contiguous: from u - (d0 + n - 1) (left) or u + d0 (right)
+        let uw0 = if right_image {
+            u + d0 as usize
         } else {
-            u as i64 - d as i64
+            u - (d0 as usize + n - 1)
         };
-        if uw < (WIN + STEP) as i64 || uw + ((WIN + STEP) as i64) >= w as i64 {
-            continue;
+        for (b, &o) in offsets.iter().enumerate() {
+            let (cu, cv) = at(u, o);
+            let (mu, mv) = at(uw0, o);
+            let c = desc_at(d1, w, cu, cv);
+            let i = (mv * w + mu) * DESC;
+            let span = &d2[i..i + n * DESC];
+            if b == 0 {
+                sad_span::<false>(c, span, &mut energy[..n], n);
+            } else {
+                sad_span::<true>(c, span, &mut energy[..n], n);
+            }
         }
-        let uw = uw as usize;
-        let e = sad(blocks[0], desc_at(d2, w, uw, v))
-            + sad(blocks[1], desc_at(d2, w, uw, v - STEP))
-            + sad(blocks[2], desc_at(d2, w, uw, v + STEP))
-            + sad(blocks[3], desc_at(d2, w, uw - STEP, v))
-            + sad(blocks[4], desc_at(d2, w, uw + STEP, v));
-        if e < e1 {
-            e2 = e1;
-            b2 = b1;
-            e1 = e;
-            b1 = d;
-        } else if e < e2 {
-            e2 = e;
-            b2 = d;
+        for k in 0..n {
+            let d = d0 + k as i32;
+            let e = energy[if right_image { k } else { n - 1 - k }] as u32;
+            if e < e1 {
+                e2 = e1;
+                b2 = b1;
+                e1 = e;
+                b1 = d;
+            } else if e < e2 {
+                e2 = e;
+                b2 = d;
+            }
         }
+        d0 += n as i32;
     }
     (b1 >= 0 && b2 >= 0 && (e1 as f32) < s.support_threshold * e2 as f32).then_some(b1)
 }
@@ -1354,6 +1451,37 @@ mod tests {
             }
         }
         assert!(full > 100 && partial > 100);
+    }
+
+    #[test]
+    fn sad_span_matches_one_sad_per_descriptor() {
+        // pseudo-random descriptors (an LCG), spans of every length around the AVX2 group
+        let mut x = 12345u32;
+        let mut next = || {
+            x = x.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (x >> 24) as u8
+        };
+        let descs: Vec<u8> = (0..40 * DESC).map(|_| next()).collect();
+        let c: Vec<u8> = (0..DESC).map(|_| next()).collect();
+        for n in 0..=33 {
+            let want: Vec<i32> = (0..n)
+                .map(|k| sad(&c, &descs[k * DESC..(k + 1) * DESC]) as i32)
+                .collect();
+            let mut got = vec![7i32; 40];
+            sad_span::<false>(&c, &descs, &mut got, n);
+            assert_eq!(&got[..n], &want[..], "n = {n}");
+            let mut acc = vec![3i32; n];
+            sad_span::<true>(&c, &descs[..n * DESC], &mut acc, n);
+            assert!(acc.iter().zip(&want).all(|(a, w)| *a == w + 3), "n = {n}");
+            let mut scalar = vec![0i32; n];
+            sad_span_scalar::<false>(&c, &descs[..n * DESC], &mut scalar);
+            assert_eq!(scalar, want);
+        }
+        // the extremes of the per-descriptor sum (all 0 against all 255)
+        let zeros = [0u8; 8 * DESC];
+        let mut out = [0i32; 8];
+        sad_span::<false>(&[255u8; DESC], &zeros, &mut out, 8);
+        assert!(out.iter().all(|&e| e == 255 * DESC as i32));
     }
 
     #[test]
