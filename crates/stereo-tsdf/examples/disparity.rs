@@ -44,12 +44,16 @@ fn run(a: &Args) -> Result<(), String> {
     };
     let mut elas = Elas::new(base.with_disparity_range(a.min_disp, a.max_disp));
     let mut times = Vec::new();
+    let mut stages: [Vec<f64>; 5] = Default::default();
     let mut disp = None;
     for _ in 0..a.repeat.max(1) {
         let t = std::time::Instant::now();
         let d = elas.compute(&left, &right).map_err(|e| e.to_string())?;
         times.push(t.elapsed().as_secs_f64() * 1e3);
         disp = Some(d.clone());
+        for (s, ms) in stages.iter_mut().zip(elas.report().stage_ms) {
+            s.push(ms);
+        }
     }
     let disp = disp.expect("at least one run");
     times.sort_by(f64::total_cmp);
@@ -77,9 +81,13 @@ fn run(a: &Args) -> Result<(), String> {
         r.density,
         rayon::current_num_threads()
     );
+    let stage_medians = stages.map(|mut s| {
+        s.sort_by(f64::total_cmp);
+        s[s.len() / 2]
+    });
     println!(
-        "stages (last run, ms): descriptors, support, triangulation+grid, dense, post = {:.1?}",
-        r.stage_ms
+        "stages (median, ms): descriptors, support, triangulation+grid, dense, post = {:.1?}",
+        stage_medians
     );
     Ok(())
 }

@@ -1061,13 +1061,21 @@ fn dense_match(
                 return;
             }
             let row2 = &d2[v * w * DESC..(v + 1) * w * DESC];
+            let cell_row = (v / gs) * grid.width;
+            // u / gs, counted instead of divided per pixel
+            let (mut cell_u, mut cell_end) = (WIN / gs, (WIN / gs + 1) * gs);
             for u in WIN..w - WIN {
+                if u == cell_end {
+                    cell_u += 1;
+                    cell_end += gs;
+                }
                 let t = tri[v * w + u];
                 if t == NO_TRIANGLE {
                     continue;
                 }
                 let c = desc_at(d1, w, u, v);
-                if texture(c) < s.match_texture {
+                // (every texture passes a threshold of 0)
+                if s.match_texture > 0 && texture(c) < s.match_texture {
                     continue;
                 }
                 let [pa, pb, pc] = planes[t as usize];
@@ -1089,8 +1097,10 @@ fn dense_match(
                 let lo = (d_plane - s.sradius).max(s.disp_min);
                 let hi = (d_plane + s.sradius).min(s.disp_max);
                 let mut best_e = i32::MAX;
+                // the data energy of the best disparity (without the prior)
+                let mut best_sad = 0i32;
                 let mut best_d = -1i32;
-                let cell = (v / gs) * grid.width + u / gs;
+                let cell = cell_row + cell_u;
                 let cands =
                     &grid.disps[grid.offsets[cell] as usize..grid.offsets[cell + 1] as usize];
                 for &dc in cands {
@@ -1101,13 +1111,16 @@ fn dense_match(
                     let e = energy(dc);
                     if e < best_e {
                         best_e = e;
+                        best_sad = e;
                         best_d = dc;
                     }
                 }
                 for dc in lo.max(d_ok_lo)..=hi.min(d_ok_hi) {
-                    let e = energy(dc) + prior[(dc - d_plane).unsigned_abs() as usize];
+                    let e_sad = energy(dc);
+                    let e = e_sad + prior[(dc - d_plane).unsigned_abs() as usize];
                     if e < best_e {
                         best_e = e;
+                        best_sad = e_sad;
                         best_d = dc;
                     }
                 }
@@ -1117,7 +1130,7 @@ fn dense_match(
                 let mut d = best_d as f32;
                 if s.subpixel && best_d > d_ok_lo && best_d < d_ok_hi {
                     let em = energy(best_d - 1) as f32;
-                    let e0 = energy(best_d) as f32;
+                    let e0 = best_sad as f32;
                     let ep = energy(best_d + 1) as f32;
                     let curv = em - 2.0 * e0 + ep;
                     if curv > 0.0 {
