@@ -299,7 +299,7 @@ pub struct Elas {
     right: ViewState,
     prior: Vec<i32>,
     seg_label: Vec<u32>,
-    seg_stack: Vec<u32>,
+    seg_stack: Vec<(u32, u32)>,
     seg_members: Vec<u32>,
     col_count: Vec<u32>,
     scratch: Vec<f32>,
@@ -1160,8 +1160,9 @@ fn left_right_check(dl: &mut [f32], dr: &[f32], w: usize, threshold: f32) {
                 if d1 < 0.0 {
                     continue;
                 }
-                let u2 = (u as f32 - d1).round();
-                let ok = u2 >= 0.0 && {
+                // `(u - d1).round() >= 0` (round half away from zero; -0.5 rounds to -1)
+                let u2 = round_i32(u as f32 - d1);
+                let ok = u2 >= 0 && {
                     let d2 = r[u2 as usize];
                     d2 >= 0.0 && (d1 - d2).abs() <= threshold
                 };
@@ -1181,7 +1182,7 @@ fn remove_small_segments(
     sim: f32,
     min_size: usize,
     label: &mut Vec<u32>,
-    stack: &mut Vec<u32>,
+    stack: &mut Vec<(u32, u32)>,
     members: &mut Vec<u32>,
 ) {
     if min_size <= 1 {
@@ -1195,30 +1196,31 @@ fn remove_small_segments(
         }
         stack.clear();
         members.clear();
-        stack.push(start as u32);
+        // (u, v) on the stack: no division per pixel
+        stack.push(((start % w) as u32, (start / w) as u32));
         label[start] = 1;
-        while let Some(i) = stack.pop() {
-            let i = i as usize;
+        while let Some((u, v)) = stack.pop() {
+            let (u, v) = (u as usize, v as usize);
+            let i = v * w + u;
             members.push(i as u32);
-            let (u, v) = (i % w, i / w);
             let di = d[i];
-            let mut visit = |j: usize| {
+            let mut visit = |j: usize, uj: usize, vj: usize| {
                 if label[j] == 0 && d[j] >= 0.0 && (d[j] - di).abs() <= sim {
                     label[j] = 1;
-                    stack.push(j as u32);
+                    stack.push((uj as u32, vj as u32));
                 }
             };
             if u > 0 {
-                visit(i - 1);
+                visit(i - 1, u - 1, v);
             }
             if u + 1 < w {
-                visit(i + 1);
+                visit(i + 1, u + 1, v);
             }
             if v > 0 {
-                visit(i - w);
+                visit(i - w, u, v - 1);
             }
             if v + 1 < h {
-                visit(i + w);
+                visit(i + w, u, v + 1);
             }
         }
         if members.len() < min_size {
