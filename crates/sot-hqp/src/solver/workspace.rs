@@ -107,9 +107,32 @@ struct Factor {
     /// Right reflectors `H_k` (reflector j on columns `j..f`, stored at `hv[j*n + j..]`).
     hv: Vec<f64>,
     hbeta: Vec<f64>,
-    /// Reflector j of `W_k` in `wv[j*cap ..][.. m-j]`.
+    /// Reflector j of `W_k` in `wv[j*cap ..][.. m-j]`, `wn` of them (the rank when `W_k` was
+    /// formed; a tall-level update lowers the rank but keeps them).
     wv: Vec<f64>,
     wbeta: Vec<f64>,
+    wn: usize,
+    /// Plane rotations applied to `W_kᵀ` after its reflectors (tall-level updates): rotation
+    /// `g` mixes rows `gi[g]` and `gi[g] + 1` by `(gc[g], gs[g])`; `gn` of at most `gi.len()`.
+    gi: Vec<usize>,
+    gc: Vec<f64>,
+    gs: Vec<f64>,
+    gn: usize,
+    /// Whether the level was factorised by the column-pivoted QR of a tall level (and updated
+    /// since), and its column order: column c of `R` is column `perm[c]` of `A_k Z_{k−1}`.
+    tall_qr: bool,
+    perm: Vec<usize>,
+    /// Set by the level above when this level's factorisation is current for the new
+    /// `Z_{k−1}` (updated or unchanged): only the targets are recomputed.
+    reuse: bool,
+    /// With `reuse`: whether the targets were updated with the factorisation.
+    tgt_current: bool,
+    /// Whether `raw` holds `a_i Z_{k−1}` of every active row (false after a tall-level update,
+    /// which does not form them).
+    raw_current: bool,
+    /// Scratch of the permutation's swap sequence.
+    swap_cur: Vec<usize>,
+    swap_at: Vec<usize>,
     /// Orthonormal basis `Z_{k−1}` (`n × f`) of the null space of the active rows above, and
     /// the solution `x_{k−1}` of the levels above.
     z: Vec<f64>,
@@ -164,6 +187,19 @@ impl Factor {
             hbeta: vec![0.0; rmax],
             wv: vec![0.0; cap * rmax],
             wbeta: vec![0.0; rmax],
+            wn: 0,
+            // At most 3 f rotations per update while f falls from rmax: 3 rmax² / 2, capped.
+            gi: vec![0; (3 * rmax * rmax / 2).min(64 * n)],
+            gc: vec![0.0; (3 * rmax * rmax / 2).min(64 * n)],
+            gs: vec![0.0; (3 * rmax * rmax / 2).min(64 * n)],
+            gn: 0,
+            tall_qr: false,
+            perm: vec![0; rmax],
+            reuse: false,
+            tgt_current: false,
+            raw_current: false,
+            swap_cur: vec![0; rmax],
+            swap_at: vec![0; rmax],
             z: vec![0.0; n * n],
             x_in: vec![0.0; n],
             y: vec![0.0; rmax],
@@ -205,7 +241,13 @@ impl Factor {
         if !self.left_qr {
             return;
         }
-        for j in (0..self.rank).rev() {
+        for g in (0..self.gn).rev() {
+            let (i, c, s) = (self.gi[g], self.gc[g], self.gs[g]);
+            let (a, b) = (v[i], v[i + 1]);
+            v[i] = c * a - s * b;
+            v[i + 1] = s * a + c * b;
+        }
+        for j in (0..self.wn).rev() {
             let len = self.m - j;
             apply_householder(
                 &self.wv[j * self.cap..j * self.cap + len],
@@ -260,6 +302,11 @@ pub struct Workspace {
     prev_kind: Vec<RowKind>,
     prev_settings: (f64, f64),
     factors_current: bool,
+    /// Whether factorisations are updated (tall levels, targets) when one row enters a level;
+    /// `false` only in tests, which compare against refactorising.
+    updates: bool,
+    /// Tall-level updates done (for the tests).
+    tall_updates: usize,
     solution: Solution,
     spare: Vec<LevelReport>,
 }
@@ -316,6 +363,8 @@ impl Workspace {
             prev_kind: vec![RowKind::Equality; total],
             prev_settings: (0.0, 0.0),
             factors_current: false,
+            updates: true,
+            tall_updates: 0,
             spare,
         }
     }
@@ -678,6 +727,8 @@ impl Workspace {
             rhs,
             xs,
             u,
+            updates,
+            tall_updates,
             ..
         } = self;
         if p == 0 {
@@ -697,126 +748,180 @@ impl Workspace {
             if k > from {
                 f.eq_valid = false;
             }
-            // Equality rows first: their LQ does not change during a solve while the levels above
-            // stay, so it is cached and only the inequality rows are redone.
-            let mut m;
-            let mut r;
-            let append = match appended {
-                Some((ka, i)) if ka == k && k == from && f.eq_valid && !f.left_qr => Some(i),
-                _ => None,
-            };
             let mut appended_at_rank = None;
-            let mut tall = false;
-            if let Some(i) = append {
-                // One more row in an otherwise unchanged level: project it through the level's
-                // reflectors and continue the LQ (Escande et al., Sec. 5: HCOD update).
-                m = f.m;
-                r = f.rank;
-                appended_at_rank = Some(r);
-                let st = state[base[k] + i];
-                gather_row(f, level, i, st, m, n, rtol2);
-                let row = &mut f.t[m * n..m * n + nf];
-                apply_reflectors(&f.hv, n, &f.hbeta, r, nf, row, false);
-                let tail = &row[r..];
-                f.rem[m] = dot(tail, tail);
-                f.remref[m] = f.rem[m];
-                m += 1;
-                f.m = m;
-                r = pivoted_lq(f, n, r, m);
+            // Whether the level had no dependent rows before the append.
+            let mut clean_append = false;
+            if f.reuse {
+                // The level's factorisation is current for the new `Z_{k−1}` (a tall-level
+                // update, or `Z_{k−1}` unchanged): only `x_{k−1}` moved.
+                f.reuse = false;
+                if !f.tgt_current {
+                    refresh_targets(f, level, &state[base[k]..]);
+                }
+                f.tgt_current = false;
             } else {
-                let shape = tall_level(f, level, &state[base[k]..], n, rtol2, settings, colmajor);
-                if let Tall::Done(mq) = shape {
-                    // A tall level of full column rank: one column-pivoted QR (below).
-                    m = mq;
-                    r = nf;
-                    tall = true;
-                } else {
-                    if f.eq_valid {
-                        m = f.eq_m;
-                        r = f.eq_r;
-                        f.t[..m * n].copy_from_slice(&f.eq_t[..m * n]);
-                        f.tgt[..m].copy_from_slice(&f.eq_tgt[..m]);
-                        f.act[..m].copy_from_slice(&f.eq_act[..m]);
-                        f.rem[..m].copy_from_slice(&f.eq_rem[..m]);
-                        f.remref[..m].copy_from_slice(&f.eq_remref[..m]);
-                        f.thr[..m].copy_from_slice(&f.eq_thr[..m]);
-                        f.hv[..r * n].copy_from_slice(&f.eq_hv[..r * n]);
-                        f.hbeta[..r].copy_from_slice(&f.eq_hbeta[..r]);
-                    } else {
-                        m = 0;
-                        if let Tall::Gathered(mg) = shape {
-                            // Already gathered by `tall_level` (all its active rows are these).
-                            m = mg;
-                        } else {
-                            for i in 0..level.rows() {
-                                if state[base[k] + i] == RowState::Equal {
-                                    gather_row(f, level, i, RowState::Equal, m, n, rtol2);
-                                    m += 1;
-                                }
-                            }
-                        }
-                        r = pivoted_lq(f, n, 0, m);
-                        // The cache only serves later changes of this level's inequality rows.
-                        if (0..level.rows()).any(|i| level.kind(i) != RowKind::Equality) {
-                            f.eq_m = m;
-                            f.eq_r = r;
-                            f.eq_t[..m * n].copy_from_slice(&f.t[..m * n]);
-                            f.eq_tgt[..m].copy_from_slice(&f.tgt[..m]);
-                            f.eq_act[..m].copy_from_slice(&f.act[..m]);
-                            f.eq_rem[..m].copy_from_slice(&f.rem[..m]);
-                            f.eq_remref[..m].copy_from_slice(&f.remref[..m]);
-                            f.eq_thr[..m].copy_from_slice(&f.thr[..m]);
-                            f.eq_hv[..r * n].copy_from_slice(&f.hv[..r * n]);
-                            f.eq_hbeta[..r].copy_from_slice(&f.hbeta[..r]);
-                            f.eq_valid = true;
-                        }
-                    }
-                    let m_eq = m;
-                    for i in 0..level.rows() {
-                        let st = state[base[k] + i];
-                        if matches!(st, RowState::Upper | RowState::Lower) {
-                            gather_row(f, level, i, st, m, n, rtol2);
-                            m += 1;
-                        }
-                    }
-                    if m > m_eq {
-                        let block = &mut f.t[m_eq * n..];
-                        apply_reflectors_rows(&f.hv, n, &f.hbeta, r, nf, block, n, m - m_eq, false);
-                        for s in m_eq..m {
-                            let tail = &f.t[s * n + r..s * n + nf];
-                            f.rem[s] = dot(tail, tail);
-                            f.remref[s] = f.rem[s];
-                        }
-                    }
+                // Equality rows first: their LQ does not change during a solve while the levels above
+                // stay, so it is cached and only the inequality rows are redone.
+                let mut m;
+                let mut r;
+                let append = match appended {
+                    Some((ka, i)) if ka == k && k == from && f.eq_valid && !f.left_qr => Some(i),
+                    _ => None,
+                };
+                let mut tall = false;
+                if let Some(i) = append {
+                    // One more row in an otherwise unchanged level: project it through the level's
+                    // reflectors and continue the LQ (Escande et al., Sec. 5: HCOD update).
+                    m = f.m;
+                    r = f.rank;
+                    appended_at_rank = Some(r);
+                    clean_append = m == r;
+                    let st = state[base[k] + i];
+                    gather_row(f, level, i, st, m, n, rtol2);
+                    let row = &mut f.t[m * n..m * n + nf];
+                    apply_reflectors(&f.hv, n, &f.hbeta, r, nf, row, false);
+                    let tail = &row[r..];
+                    f.rem[m] = dot(tail, tail);
+                    f.remref[m] = f.rem[m];
+                    m += 1;
                     f.m = m;
                     r = pivoted_lq(f, n, r, m);
-                    f.tall_deficient = (m >= nf && r < nf).then_some((m, nf));
+                } else {
+                    let shape =
+                        tall_level(f, level, &state[base[k]..], n, rtol2, settings, colmajor);
+                    if let Tall::Done(mq) = shape {
+                        // A tall level of full column rank: one column-pivoted QR (below).
+                        m = mq;
+                        r = nf;
+                        tall = true;
+                    } else {
+                        if f.eq_valid {
+                            m = f.eq_m;
+                            r = f.eq_r;
+                            f.t[..m * n].copy_from_slice(&f.eq_t[..m * n]);
+                            f.tgt[..m].copy_from_slice(&f.eq_tgt[..m]);
+                            f.act[..m].copy_from_slice(&f.eq_act[..m]);
+                            f.rem[..m].copy_from_slice(&f.eq_rem[..m]);
+                            f.remref[..m].copy_from_slice(&f.eq_remref[..m]);
+                            f.thr[..m].copy_from_slice(&f.eq_thr[..m]);
+                            f.hv[..r * n].copy_from_slice(&f.eq_hv[..r * n]);
+                            f.hbeta[..r].copy_from_slice(&f.eq_hbeta[..r]);
+                        } else {
+                            m = 0;
+                            if let Tall::Gathered(mg) = shape {
+                                // Already gathered by `tall_level` (all its active rows are these).
+                                m = mg;
+                            } else {
+                                for i in 0..level.rows() {
+                                    if state[base[k] + i] == RowState::Equal {
+                                        gather_row(f, level, i, RowState::Equal, m, n, rtol2);
+                                        m += 1;
+                                    }
+                                }
+                            }
+                            r = pivoted_lq(f, n, 0, m);
+                            // The cache only serves later changes of this level's inequality rows.
+                            if (0..level.rows()).any(|i| level.kind(i) != RowKind::Equality) {
+                                f.eq_m = m;
+                                f.eq_r = r;
+                                f.eq_t[..m * n].copy_from_slice(&f.t[..m * n]);
+                                f.eq_tgt[..m].copy_from_slice(&f.tgt[..m]);
+                                f.eq_act[..m].copy_from_slice(&f.act[..m]);
+                                f.eq_rem[..m].copy_from_slice(&f.rem[..m]);
+                                f.eq_remref[..m].copy_from_slice(&f.remref[..m]);
+                                f.eq_thr[..m].copy_from_slice(&f.thr[..m]);
+                                f.eq_hv[..r * n].copy_from_slice(&f.hv[..r * n]);
+                                f.eq_hbeta[..r].copy_from_slice(&f.hbeta[..r]);
+                                f.eq_valid = true;
+                            }
+                        }
+                        let m_eq = m;
+                        for i in 0..level.rows() {
+                            let st = state[base[k] + i];
+                            if matches!(st, RowState::Upper | RowState::Lower) {
+                                gather_row(f, level, i, st, m, n, rtol2);
+                                m += 1;
+                            }
+                        }
+                        if m > m_eq {
+                            let block = &mut f.t[m_eq * n..];
+                            apply_reflectors_rows(
+                                &f.hv,
+                                n,
+                                &f.hbeta,
+                                r,
+                                nf,
+                                block,
+                                n,
+                                m - m_eq,
+                                false,
+                            );
+                            for s in m_eq..m {
+                                let tail = &f.t[s * n + r..s * n + nf];
+                                f.rem[s] = dot(tail, tail);
+                                f.remref[s] = f.rem[s];
+                            }
+                        }
+                        f.m = m;
+                        r = pivoted_lq(f, n, r, m);
+                        f.tall_deficient = (m >= nf && r < nf).then_some((m, nf));
+                    }
+                }
+                f.use_raw = false;
+                f.rank = r;
+                for s in r..m {
+                    f.t[s * n + r..s * n + nf].fill(0.0);
+                }
+                if tall {
+                    // T = R is upper triangular with W from the QR: the left-QR layout.
+                    f.left_qr = true;
+                } else {
+                    f.left_qr = m > r && r > 0;
+                    if f.left_qr {
+                        left_qr(f, n, colmajor);
+                    }
+                }
+                f.gn = 0;
+                f.tall_qr = tall;
+                f.raw_current = true;
+                if !f.left_qr {
+                    f.wn = 0;
                 }
             }
-            f.use_raw = false;
-            f.rank = r;
-            for s in r..m {
-                f.t[s * n + r..s * n + nf].fill(0.0);
-            }
-            if tall {
-                // T = R is upper triangular with W from the QR: the left-QR layout.
-                f.left_qr = true;
-            } else {
-                f.left_qr = m > r && r > 0;
-                if f.left_qr {
-                    left_qr(f, n, colmajor);
-                }
-            }
+            let r = f.rank;
             solve_level(f, n, settings.damping, gram, rhs);
+            let last = k + 1 == p;
+            // One independent row appended to a level without dependent rows (undamped): `y_k`
+            // gains one entry and keeps the others, `H_k` keeps its first `r − 1` columns, so
+            // `x_k` moves by `y_k[r−1]` times the new column of `Y_k`, the first column of
+            // `Z_k P` that the `Z_k` update below forms anyway (O(n) instead of O(n f)).
+            let incremental = match appended_at_rank {
+                Some(r_old) if *updates && !last && clean_append && settings.damping == 0.0 => {
+                    let next = &rest[0];
+                    r == r_old + 1 && f.m == r && !next.z_identity && next.free == nf - r_old
+                }
+                _ => false,
+            };
             // x_k = x_{k−1} + Z_{k−1} H_k [y_k; 0].
             let du = &mut u[..nf];
-            du[..r].copy_from_slice(&f.y[..r]);
-            du[r..].fill(0.0);
-            apply_reflectors(&f.hv, n, &f.hbeta, r, nf, du, true);
-            let last = k + 1 == p;
+            if incremental {
+                // Below.
+            } else if f.tall_qr {
+                // H_k is the column permutation of the tall QR.
+                du.fill(0.0);
+                for (c, &pc) in f.perm[..r].iter().enumerate() {
+                    du[pc] = f.y[c];
+                }
+            } else {
+                du[..r].copy_from_slice(&f.y[..r]);
+                du[r..].fill(0.0);
+                apply_reflectors(&f.hv, n, &f.hbeta, r, nf, du, true);
+            }
             let x_out: &mut [f64] = if last { xs } else { &mut rest[0].x_in };
-            x_out.copy_from_slice(&f.x_in);
-            if r == 0 {
+            if !incremental {
+                x_out.copy_from_slice(&f.x_in);
+            }
+            if r == 0 || incremental {
                 // No step at this level.
             } else if f.z_identity {
                 axpy(1.0, du, x_out);
@@ -845,24 +950,50 @@ impl Workspace {
                 // One row appended to this level and nothing else changed: `Z_k` and the
                 // next level's rows `a Z_k` gain the new reflector and lose their first
                 // column (Escande et al. 2014, Sec. 5) — O(n f) instead of forming `Z_k`.
+                // A tall next level of full column rank keeps it (its columns span a subspace of
+                // the old ones) and is updated by plane rotations instead of refactorised.
+                let tall_next = *updates
+                    && next.tall_qr
+                    && next.left_qr
+                    && next.rank == old_free
+                    && old_free >= 2
+                    && next.gn + 3 * old_free <= next.gi.len();
                 if r == r_old + 1 {
                     let v = &f.hv[r_old * n + r_old..r_old * n + nf];
                     let beta = f.hbeta[r_old];
+                    let dx = incremental.then(|| f.y[r_old]);
                     for q in 0..n {
                         let row = &mut next.z[q * n..q * n + old_free];
                         apply_householder(v, beta, row);
+                        if let Some(d) = dx {
+                            next.x_in[q] += d * row[0];
+                        }
                         row.copy_within(1.., 0);
                     }
-                    let below = &levels[k + 1];
-                    for i in 0..below.rows() {
-                        if state[base[k + 1] + i] != RowState::Inactive {
-                            let row = &mut next.raw[i * n..i * n + old_free];
-                            apply_householder(v, beta, row);
-                            row.copy_within(1.., 0);
+                    if tall_next {
+                        tall_update(next, v, beta, old_free, n, dx);
+                        *tall_updates += 1;
+                        next.reuse = true;
+                        next.raw_current = false;
+                    } else if next.raw_current {
+                        let below = &levels[k + 1];
+                        for i in 0..below.rows() {
+                            if state[base[k + 1] + i] != RowState::Inactive {
+                                let row = &mut next.raw[i * n..i * n + old_free];
+                                apply_householder(v, beta, row);
+                                row.copy_within(1.., 0);
+                            }
                         }
+                        next.use_raw = true;
                     }
+                } else if *updates {
+                    // The new row depends on this level's others: `Z_k` is unchanged, and so is
+                    // the next level's factorisation (`use_raw` stays false: a later
+                    // factorisation may gather rows that were inactive when `raw` was formed).
+                    next.reuse = true;
+                } else {
+                    next.use_raw = next.raw_current;
                 }
-                next.use_raw = true;
                 continue;
             }
             if f.z_identity {
@@ -991,6 +1122,7 @@ impl Workspace {
 /// (`cm`, at least `m r` long): the rows are short (`r`), the columns long (`m`).
 fn left_qr(f: &mut Factor, n: usize, cm: &mut [f64]) {
     let (m, r, cap) = (f.m, f.rank, f.cap);
+    f.wn = r;
     let cm = &mut cm[..m * r];
     for i in 0..m {
         for (c, &tic) in f.t[i * n..i * n + r].iter().enumerate() {
@@ -1100,6 +1232,9 @@ fn tall_level(
     tgt.copy_from_slice(&f.tgt[..m]);
     // Remaining squared column norms (downdated, recomputed on cancellation) and references.
     let (norms, refs) = (&mut f.eq_rem[..nf], &mut f.eq_remref[..nf]);
+    for (c, pc) in f.perm[..nf].iter_mut().enumerate() {
+        *pc = c;
+    }
     for c in 0..nf {
         let col = &cm[c * m..(c + 1) * m];
         norms[c] = dot(col, col);
@@ -1120,6 +1255,7 @@ fn tall_level(
             a[j * m..(j + 1) * m].swap_with_slice(&mut b[..m]);
             norms.swap(j, p);
             refs.swap(j, p);
+            f.perm.swap(j, p);
             hv[p - j] = -1.0;
             f.hbeta[j] = 1.0;
         } else {
@@ -1175,7 +1311,170 @@ fn tall_level(
     }
     f.tgt[..m].copy_from_slice(&f.mult[..m]);
     f.m = m;
+    f.wn = nf;
     Tall::Done(m)
+}
+
+/// Plane rotation `(c, s)` with `[c s; −s c] [a; b] = [ρ; 0]`; returns `(c, s, ρ)`.
+#[inline]
+fn givens(a: f64, b: f64) -> (f64, f64, f64) {
+    if b == 0.0 {
+        return (1.0, 0.0, a);
+    }
+    let rho = a.hypot(b);
+    (a / rho, b / rho, rho)
+}
+
+/// Rows `i` and `i + 1` of the row-major `t` (stride `n`), columns `c0..c1`, rotated by `(c, s)`,
+/// and the rotation recorded as the next one of `W_kᵀ`.
+fn rotate_rows(f: &mut Factor, n: usize, i: usize, c0: usize, c1: usize, c: f64, s: f64) {
+    let (top, bottom) = f.t.split_at_mut((i + 1) * n);
+    let (a, b) = (&mut top[i * n + c0..i * n + c1], &mut bottom[c0..c1]);
+    for (x, y) in a.iter_mut().zip(b.iter_mut()) {
+        let (p, q) = (*x, *y);
+        *x = c * p + s * q;
+        *y = c * q - s * p;
+    }
+    let g = f.gn;
+    f.gi[g] = i;
+    f.gc[g] = c;
+    f.gs[g] = s;
+    f.gn += 1;
+}
+
+/// Tall-level update (Escande et al. 2014, Sec. 5, with the QR of a tall level): the level
+/// above gained one pivot, so `Z_{k−1}` became `(Z_{k−1} P)[:, 1..]` with `P = I − β v vᵀ`
+/// (`v` in the old `Z_{k−1}` coordinates, `nf` of them). With `Wᵀ A_k Z_{k−1} Π = [R; 0]`,
+/// `Wᵀ A_k Z_{k−1} P Π = [R − β (R ṽ) ṽᵀ; 0]` (`ṽ = Πᵀ v`): a rank-one update of the triangle,
+/// restored by `2 (nf − 1)` plane rotations of its rows (Golub & Van Loan, Sec. 12.5.1); then
+/// column `Π⁻¹(0)` leaves and the Hessenberg part it leaves behind is rotated back. The rotations
+/// join `Wᵀ`; the rank falls by one, O(nf²) instead of the O(m nf²) QR of the `m` projected rows.
+///
+/// With `dx = Some(d)`, `x_{k−1}` moved by `d` times the column `Π⁻¹(0)` leaves,
+/// `Z_{k−1} P e₀`, whose image `Wᵀ A_k Z_{k−1} P e₀ = [R P̃ e_{c0}; 0] = [R e_{c0} − β R ṽ; 0]`
+/// (`ṽ_{c0} = v₀ = 1`) updates the targets in O(nf) instead of forming `A_k x_{k−1}`.
+fn tall_update(f: &mut Factor, v: &[f64], beta: f64, nf: usize, n: usize, dx: Option<f64>) {
+    let mut vt = std::mem::take(&mut f.rem);
+    let mut u = std::mem::take(&mut f.remref);
+    for c in 0..nf {
+        vt[c] = v[f.perm[c]];
+    }
+    for s in 0..nf {
+        u[s] = dot(&f.t[s * n + s..s * n + nf], &vt[s..nf]);
+    }
+    let c0 = f.perm[..nf].iter().position(|&p| p == 0).unwrap_or(0);
+    if let Some(d) = dx {
+        for (s, (ts, us)) in f.tgt[..nf].iter_mut().zip(&u[..nf]).enumerate() {
+            let rc = if s <= c0 { f.t[s * n + c0] } else { 0.0 };
+            *ts -= d * (rc - beta * us);
+        }
+    }
+    let g0 = f.gn;
+    // u → ρ e₀ from the bottom up; R becomes upper Hessenberg.
+    for s in (0..nf - 1).rev() {
+        let (c, sn, rho) = givens(u[s], u[s + 1]);
+        u[s] = rho;
+        if sn != 0.0 {
+            rotate_rows(f, n, s, s, nf, c, sn);
+        }
+    }
+    // The rank-one term now lives in row 0.
+    axpy(-beta * u[0], &vt[..nf], &mut f.t[..nf]);
+    // Hessenberg → triangular.
+    for s in 0..nf - 1 {
+        let (c, sn, rho) = givens(f.t[s * n + s], f.t[(s + 1) * n + s]);
+        if sn != 0.0 {
+            rotate_rows(f, n, s, s + 1, nf, c, sn);
+        }
+        f.t[s * n + s] = rho;
+        f.t[(s + 1) * n + s] = 0.0;
+    }
+    // Natural column 0 of the old Z_{k−1} joined the level above: remove it.
+    for s in 0..nf {
+        let row = &mut f.t[s * n..s * n + nf];
+        row.copy_within(c0 + 1..nf, c0);
+        row[nf - 1] = 0.0;
+    }
+    f.perm.copy_within(c0 + 1..nf, c0);
+    for p in &mut f.perm[..nf - 1] {
+        *p -= 1;
+    }
+    for s in c0..nf - 1 {
+        let (c, sn, rho) = givens(f.t[s * n + s], f.t[(s + 1) * n + s]);
+        if sn != 0.0 {
+            rotate_rows(f, n, s, s + 1, nf - 1, c, sn);
+        }
+        f.t[s * n + s] = rho;
+        f.t[(s + 1) * n + s] = 0.0;
+    }
+    f.t[(nf - 1) * n..(nf - 1) * n + nf].fill(0.0);
+    // The new Π as swap reflectors (`v = e_j − e_p`), as `tall_level` stores it.
+    let nf = nf - 1;
+    for c in 0..nf {
+        f.swap_cur[c] = c;
+        f.swap_at[c] = c;
+    }
+    for j in 0..nf {
+        let p = f.swap_at[f.perm[j]];
+        let hv = &mut f.hv[j * n + j..j * n + nf];
+        hv.fill(0.0);
+        hv[0] = 1.0;
+        if p != j {
+            hv[p - j] = -1.0;
+            f.hbeta[j] = 1.0;
+            let (a, b) = (f.swap_cur[j], f.swap_cur[p]);
+            f.swap_cur.swap(j, p);
+            f.swap_at[a] = p;
+            f.swap_at[b] = j;
+        } else {
+            f.hbeta[j] = 0.0;
+        }
+    }
+    f.rank = nf;
+    f.free = nf;
+    f.rem = vt;
+    f.remref = u;
+    f.tgt_current = dx.is_some();
+    if f.tgt_current {
+        for g in g0..f.gn {
+            let (i, c, s) = (f.gi[g], f.gc[g], f.gs[g]);
+            let (a, b) = (f.tgt[i], f.tgt[i + 1]);
+            f.tgt[i] = c * a + s * b;
+            f.tgt[i + 1] = c * b - s * a;
+        }
+    }
+}
+
+/// Targets `W_kᵀ (b_k − A_k x_{k−1})` of a level whose factorisation is kept (active rows in
+/// factor order): `W_k`'s reflectors, then its rotations.
+fn refresh_targets(f: &mut Factor, level: &Level, state: &[RowState]) {
+    for s in 0..f.m {
+        let i = f.act[s];
+        let target = if state[i] == RowState::Upper {
+            level.upper(i)
+        } else {
+            level.lower(i)
+        };
+        f.tgt[s] = target - level.dot(i, &f.x_in);
+    }
+    if !f.left_qr {
+        return;
+    }
+    let m = f.m;
+    for j in 0..f.wn {
+        let len = m - j;
+        apply_householder(
+            &f.wv[j * f.cap..j * f.cap + len],
+            f.wbeta[j],
+            &mut f.tgt[j..m],
+        );
+    }
+    for g in 0..f.gn {
+        let (i, c, s) = (f.gi[g], f.gc[g], f.gs[g]);
+        let (a, b) = (f.tgt[i], f.tgt[i + 1]);
+        f.tgt[i] = c * a + s * b;
+        f.tgt[i + 1] = c * b - s * a;
+    }
 }
 
 /// The level's coordinates `y_k` (Eq. 23) and its residual `W_kᵀ(A x − b)`: zero on the `r`
@@ -1404,4 +1703,285 @@ fn pivoted_lq(f: &mut Factor, n: usize, r0: usize, m: usize) -> usize {
         r += 1;
     }
     r
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn uniform(rng: &mut impl Rng) -> f64 {
+        2.0 * rng.random::<f64>() - 1.0
+    }
+
+    /// An orthonormal `n × f` basis (row-major, stride `n`) by twice-iterated Gram–Schmidt.
+    fn orthonormal(rng: &mut impl Rng, n: usize, f: usize, z: &mut [f64]) {
+        let mut cols: Vec<Vec<f64>> = Vec::new();
+        while cols.len() < f {
+            let mut c: Vec<f64> = (0..n).map(|_| uniform(rng)).collect();
+            for _ in 0..2 {
+                for q in &cols {
+                    let d = dot(&c, q);
+                    axpy(-d, q, &mut c);
+                }
+            }
+            let norm = dot(&c, &c).sqrt();
+            if norm > 1e-3 {
+                c.iter_mut().for_each(|x| *x /= norm);
+                cols.push(c);
+            }
+        }
+        for (j, c) in cols.iter().enumerate() {
+            for q in 0..n {
+                z[q * n + j] = c[q];
+            }
+        }
+    }
+
+    /// Largest entry-wise error of an updated tall factor against its definition for the
+    /// current `Z` and `x_in`: `W [R; 0] Πᵀ = A_k Z`, `W tgt = b − A_k x_in`, `R` triangular, the
+    /// swap reflectors equal to `Π`, and the step `Π R⁻¹ tgt` equal to a fresh factorisation's.
+    fn factor_error(
+        f: &Factor,
+        level: &Level,
+        state: &[RowState],
+        n: usize,
+        settings: &Settings,
+    ) -> f64 {
+        let (m, nf) = (f.m, f.free);
+        assert_eq!(f.rank, nf);
+        let mut err = 0.0f64;
+        let mut fz = vec![0.0; n];
+        for c in 0..nf {
+            let mut col = vec![0.0; m];
+            for (s, cs) in col.iter_mut().enumerate().take(nf) {
+                *cs = f.t[s * n + c];
+                if s > c {
+                    err = err.max(cs.abs());
+                }
+            }
+            f.apply_w(&mut col);
+            for (s, cs) in col.iter().enumerate() {
+                level.times(f.act[s], &f.z, n, nf, &mut fz);
+                err = err.max((cs - fz[f.perm[c]]).abs());
+            }
+        }
+        for s in nf..m {
+            for c in 0..nf {
+                err = err.max(f.t[s * n + c].abs());
+            }
+        }
+        let mut w = f.tgt[..m].to_vec();
+        f.apply_w(&mut w);
+        for (s, ws) in w.iter().enumerate() {
+            let i = f.act[s];
+            let target = if state[i] == RowState::Upper {
+                level.upper(i)
+            } else {
+                level.lower(i)
+            };
+            err = err.max((ws - (target - level.dot(i, &f.x_in))).abs());
+        }
+        // The swap reflectors are Π.
+        let y: Vec<f64> = (0..nf).map(|c| 1.0 + c as f64).collect();
+        let mut du = y.clone();
+        apply_reflectors(&f.hv, n, &f.hbeta, nf, nf, &mut du, true);
+        for c in 0..nf {
+            err = err.max((du[f.perm[c]] - y[c]).abs());
+        }
+        // Same least-squares step as a fresh column-pivoted QR of the same rows.
+        let step = |f: &mut Factor| {
+            let (mut gram, mut rhs) = (vec![0.0; n * n], vec![0.0; n]);
+            solve_level(f, n, 0.0, &mut gram, &mut rhs);
+            let mut du = vec![0.0; nf];
+            for c in 0..nf {
+                du[f.perm[c]] = f.y[c];
+            }
+            du
+        };
+        let mut upd = f.clone();
+        let mut fresh = Factor::new(n, f.cap);
+        fresh.free = nf;
+        fresh.z_identity = false;
+        fresh.z.copy_from_slice(&f.z);
+        fresh.x_in.copy_from_slice(&f.x_in);
+        let mut cm = vec![0.0; f.cap * n];
+        let rtol2 = settings.rank_tolerance * settings.rank_tolerance;
+        assert!(matches!(
+            tall_level(&mut fresh, level, state, n, rtol2, settings, &mut cm),
+            Tall::Done(_)
+        ));
+        fresh.rank = nf;
+        fresh.left_qr = true;
+        for (a, b) in step(&mut upd).iter().zip(&step(&mut fresh)) {
+            err = err.max((a - b).abs() / (1.0 + b.abs()));
+        }
+        err
+    }
+
+    /// A tall level updated by rotations, one column of `Z_{k−1}` leaving at a time (random
+    /// reflectors, as the level above gains pivots), against its definition and a fresh
+    /// factorisation after every update, down to one free dimension.
+    #[test]
+    fn tall_update_matches_a_fresh_factorisation() {
+        let mut rng = ChaCha8Rng::seed_from_u64(2014);
+        let settings = Settings::default();
+        let rtol2 = settings.rank_tolerance * settings.rank_tolerance;
+        let (mut worst, mut updates) = (0.0f64, 0);
+        for trial in 0..40 {
+            let n = rng.random_range(4..40);
+            let mut nf = rng.random_range(2..=n);
+            let m = nf + rng.random_range(0..12);
+            let mut level = Level::with_capacity(n, m);
+            let mut state = vec![RowState::Equal; m];
+            let mut a = vec![0.0; n];
+            for (i, st) in state.iter_mut().enumerate() {
+                a.iter_mut().for_each(|x| *x = 3.0 * uniform(&mut rng));
+                let b = uniform(&mut rng);
+                if i % 3 == 0 {
+                    level.push_ineq(&a, b - 1.0, b + 1.0).unwrap();
+                    *st = if i % 2 == 0 {
+                        RowState::Upper
+                    } else {
+                        RowState::Lower
+                    };
+                } else {
+                    level.push_eq(&a, b).unwrap();
+                }
+            }
+            let mut f = Factor::new(n, m);
+            f.free = nf;
+            f.z_identity = false;
+            orthonormal(&mut rng, n, nf, &mut f.z);
+            f.x_in.iter_mut().for_each(|x| *x = uniform(&mut rng));
+            let mut cm = vec![0.0; m * n];
+            assert!(matches!(
+                tall_level(&mut f, &level, &state, n, rtol2, &settings, &mut cm),
+                Tall::Done(_)
+            ));
+            f.rank = nf;
+            f.left_qr = true;
+            f.tall_qr = true;
+            f.gn = 0;
+            while nf >= 2 && f.gn + 3 * nf <= f.gi.len() {
+                let mut v: Vec<f64> = (0..nf).map(|_| uniform(&mut rng)).collect();
+                let (beta, _) = make_householder(&mut v);
+                let d = uniform(&mut rng);
+                let moved = (trial + nf) % 2 == 0;
+                for q in 0..n {
+                    let row = &mut f.z[q * n..q * n + nf];
+                    apply_householder(&v, beta, row);
+                    if moved {
+                        f.x_in[q] += d * row[0];
+                    }
+                    row.copy_within(1.., 0);
+                }
+                tall_update(&mut f, &v, beta, nf, n, moved.then_some(d));
+                if !moved {
+                    refresh_targets(&mut f, &level, &state);
+                }
+                nf -= 1;
+                updates += 1;
+                let err = factor_error(&f, &level, &state, n, &settings);
+                assert!(err < 1e-10, "trial {trial}, {nf} free: error {err:e}");
+                worst = worst.max(err);
+            }
+        }
+        eprintln!("{updates} tall updates, worst error {worst:e}");
+        assert!(updates > 200);
+    }
+
+    /// Levels shaped like benchmark (a) (equalities and inequalities, then a tall cost), with
+    /// extra levels, bounds and infeasible variants, solved cold and then warm-started along
+    /// perturbed data (rows entering and leaving): with the updates and with every level
+    /// refactorised, the same solution.
+    #[test]
+    fn updated_solves_match_refactorised_solves() {
+        let mut rng = ChaCha8Rng::seed_from_u64(44);
+        let (mut worst, mut updates, mut solves) = (0.0f64, 0, 0);
+        for case in 0..60 {
+            let n = rng.random_range(8..50);
+            let neq = rng.random_range(0..n / 2);
+            let nin = rng.random_range(1..n);
+            let ncost = n + rng.random_range(0..10);
+            let third = case % 3 == 0;
+            let infeasible = case % 5 == 0;
+            let x0: Vec<f64> = (0..n).map(|_| uniform(&mut rng)).collect();
+            let rows: Vec<Vec<f64>> = (0..neq + nin + ncost + 6)
+                .map(|_| (0..n).map(|_| uniform(&mut rng)).collect())
+                .collect();
+            let noise: Vec<f64> = (0..rows.len()).map(|_| uniform(&mut rng)).collect();
+            let build = |t: f64| {
+                let mut hard = Level::with_capacity(n, neq + nin + 3);
+                for i in 0..neq {
+                    hard.push_eq(&rows[i], dot(&rows[i], &x0) + 0.1 * t * noise[i])
+                        .unwrap();
+                }
+                for i in neq..neq + nin {
+                    let s = dot(&rows[i], &x0) + t * noise[i];
+                    let (lo, up) = (s - 1.0 - noise[i].abs(), s + 0.2 * noise[i].abs());
+                    let (lo, up) = match i % 4 {
+                        0 => (f64::NEG_INFINITY, up),
+                        1 => (lo, f64::INFINITY),
+                        _ => (lo, up),
+                    };
+                    hard.push_ineq(&rows[i], lo, up).unwrap();
+                }
+                hard.push_bound(0, -0.5, 0.5).unwrap();
+                if infeasible {
+                    // The same row as equality 0 with another target.
+                    let r = &rows[neq + nin + ncost];
+                    hard.push_eq(r, dot(r, &x0) + 0.5).unwrap();
+                    hard.push_ineq(r, dot(r, &x0) - 1.0, dot(r, &x0) - 0.5)
+                        .unwrap();
+                } else {
+                    hard.push_bound(1, -0.8, 0.9).unwrap();
+                }
+                let mut cost = Level::with_capacity(n, ncost);
+                for i in neq + nin..neq + nin + ncost {
+                    cost.push_eq(&rows[i], dot(&rows[i], &x0) + 3.0 * noise[i] + t)
+                        .unwrap();
+                }
+                let mut levels = vec![hard, cost];
+                if third {
+                    let mut last = Level::with_capacity(n, 3);
+                    for i in 0..3 {
+                        let r = &rows[neq + nin + ncost + 3 + i];
+                        last.push_ineq(r, -0.1, 0.1 + t).unwrap();
+                    }
+                    levels.insert(1, last);
+                }
+                levels
+            };
+            let caps: Vec<usize> = build(0.0).iter().map(|l| l.capacity()).collect();
+            let mut upd = Workspace::new(n, &caps);
+            let mut refac = Workspace::new(n, &caps);
+            refac.updates = false;
+            for step in 0..6 {
+                let levels = build(0.05 * step as f64);
+                let settings = Settings::default().warm_start(step % 3 != 0);
+                let a = upd.solve(&levels, &settings).unwrap().clone();
+                let b = refac.solve(&levels, &settings).unwrap();
+                assert_eq!(a.status, b.status, "case {case} step {step}");
+                for (k, (va, vb)) in a.violations().zip(b.violations()).enumerate() {
+                    let err = (va - vb).abs() / (1.0 + vb);
+                    assert!(
+                        err < 1e-10,
+                        "case {case} step {step} level {k}: {va} vs {vb}"
+                    );
+                }
+                for (xa, xb) in a.x.iter().zip(&b.x) {
+                    let err = (xa - xb).abs() / (1.0 + xb.abs());
+                    worst = worst.max(err);
+                    assert!(err < 1e-10, "case {case} step {step}: x {xa} vs {xb}");
+                }
+                solves += 1;
+            }
+            updates += upd.tall_updates;
+            assert_eq!(refac.tall_updates, 0);
+        }
+        eprintln!("{solves} solves, {updates} tall updates, worst x difference {worst:e}");
+        assert!(updates > 200, "only {updates} tall updates");
+    }
 }
