@@ -889,7 +889,17 @@ impl Workspace {
                 }
             }
             let r = f.rank;
-            solve_level(f, n, settings.damping, gram, rhs);
+            // After a clean append (no dependent rows, undamped) the first r − 1 coordinates
+            // keep their values: the forward substitution resumes at the new row.
+            let first = match appended_at_rank {
+                Some(r_old)
+                    if *updates && clean_append && !f.left_qr && settings.damping == 0.0 =>
+                {
+                    r_old.min(r)
+                }
+                _ => 0,
+            };
+            solve_level(f, n, settings.damping, first, gram, rhs);
             let last = k + 1 == p;
             // One independent row appended to a level without dependent rows (undamped): `y_k`
             // gains one entry and keeps the others, `H_k` keeps its first `r − 1` columns, so
@@ -962,13 +972,13 @@ impl Workspace {
                     let v = &f.hv[r_old * n + r_old..r_old * n + nf];
                     let beta = f.hbeta[r_old];
                     let dx = incremental.then(|| f.y[r_old]);
+                    // Rows of Z_k P (four at a time); their first entries are Z_k P e₀.
+                    reflect_rows(v, beta, &mut next.z, n, n, u);
                     for q in 0..n {
-                        let row = &mut next.z[q * n..q * n + old_free];
-                        apply_householder(v, beta, row);
                         if let Some(d) = dx {
-                            next.x_in[q] += d * row[0];
+                            next.x_in[q] += d * u[q];
                         }
-                        row.copy_within(1.., 0);
+                        next.z.copy_within(q * n + 1..q * n + old_free, q * n);
                     }
                     if tall_next {
                         tall_update(next, v, beta, old_free, n, dx);
@@ -1321,7 +1331,11 @@ fn givens(a: f64, b: f64) -> (f64, f64, f64) {
     if b == 0.0 {
         return (1.0, 0.0, a);
     }
-    let rho = a.hypot(b);
+    let mut rho = (a * a + b * b).sqrt();
+    if !(rho.is_finite() && rho > 0.0) {
+        // Overflow or underflow of the squares.
+        rho = a.hypot(b);
+    }
     (a / rho, b / rho, rho)
 }
 
@@ -1479,7 +1493,15 @@ fn refresh_targets(f: &mut Factor, level: &Level, state: &[RowState]) {
 
 /// The level's coordinates `y_k` (Eq. 23) and its residual `W_kᵀ(A x − b)`: zero on the `r`
 /// pivot rows (undamped), fixed by the higher levels on the dependent rows.
-fn solve_level(f: &mut Factor, n: usize, damping: f64, gram: &mut [f64], rhs: &mut [f64]) {
+/// `first > 0` (lower-triangular layout, undamped): `y_k[..first]` is already current.
+fn solve_level(
+    f: &mut Factor,
+    n: usize,
+    damping: f64,
+    first: usize,
+    gram: &mut [f64],
+    rhs: &mut [f64],
+) {
     let (m, r) = (f.m, f.rank);
     if damping > 0.0 && r > 0 {
         // min ‖T y − s‖² + μ²‖y‖² by Cholesky of TᵀT + μ²I (r × r).
@@ -1538,7 +1560,7 @@ fn solve_level(f: &mut Factor, n: usize, damping: f64, gram: &mut [f64], rhs: &m
             f.res[s] = 0.0;
         }
     } else {
-        for s in 0..r {
+        for s in first..r {
             let acc = dot(&f.t[s * n..s * n + s], &f.y[..s]);
             f.y[s] = (f.tgt[s] - acc) / f.t[s * n + s];
             f.res[s] = 0.0;
@@ -1793,7 +1815,7 @@ mod tests {
         // Same least-squares step as a fresh column-pivoted QR of the same rows.
         let step = |f: &mut Factor| {
             let (mut gram, mut rhs) = (vec![0.0; n * n], vec![0.0; n]);
-            solve_level(f, n, 0.0, &mut gram, &mut rhs);
+            solve_level(f, n, 0.0, 0, &mut gram, &mut rhs);
             let mut du = vec![0.0; nf];
             for c in 0..nf {
                 du[f.perm[c]] = f.y[c];
