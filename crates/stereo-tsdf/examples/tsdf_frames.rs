@@ -133,11 +133,24 @@ fn main() -> Result<(), String> {
                 n += 1;
             }
             let (rc_bias, rc_rms) = (s1 / n as f64, (s2 / n as f64).sqrt());
+            // FNV-1a over the bits of the outputs (stderr): equal digests, identical outputs
+            let mut digest = [0xcbf2_9ce4_8422_2325u64; 3];
+            let mut eat = |k: usize, x: f32| {
+                digest[k] = (digest[k] ^ x.to_bits() as u64).wrapping_mul(0x100_0000_01b3);
+            };
+            for (k, p) in [&pred, &pred2].into_iter().enumerate() {
+                for x in p.vertices.iter().chain(&p.normals).flatten() {
+                    eat(k, *x);
+                }
+            }
             let (mut h1, mut h2, mut hn) = (0.0, 0.0, 0);
             for i in 0..=100 {
                 for j in 0..=80 {
                     let (x, y) = (0.9 + 0.01 * i as f64, -0.4 + 0.01 * j as f64);
-                    if let Some((h, _, _)) = vol.height_at(x, y) {
+                    if let Some((h, nrm, c)) = vol.height_at(x, y) {
+                        for q in [h, nrm.x, nrm.y, nrm.z, c] {
+                            eat(2, q as f32);
+                        }
                         let e = h - terrain.height(x, y);
                         h1 += e;
                         h2 += e * e;
@@ -158,6 +171,10 @@ fn main() -> Result<(), String> {
                 1e3 * (h2 / hn as f64).sqrt(),
                 hn as f64 / (101.0 * 81.0),
                 rayon::current_num_threads()
+            );
+            eprintln!(
+                "digest: raycast640 {:016x} raycast320 {:016x} heights {:016x}",
+                digest[0], digest[1], digest[2]
             );
         }
         _ => {

@@ -308,13 +308,26 @@ impl DenseIndex {
     }
 }
 
+/// An integer triple as two words (a bijection), compared in registers: comparing the
+/// `[i32; 3]` itself went through the stack, a 64-bit load of three fresh 32-bit stores that
+/// the CPU cannot forward (a stall on every ray step).
+#[inline(always)]
+fn triple_id(k: [i32; 3]) -> (u64, u32) {
+    (
+        (k[0] as u32 as u64) | ((k[1] as u32 as u64) << 32),
+        k[2] as u32,
+    )
+}
+
 /// Read-only voxel access with a one-block cache.
 struct Reader<'a> {
     vol: &'a TsdfVolume,
-    key: [i32; 3],
+    /// [`triple_id`] of the cached block's key.
+    key: (u64, u32),
     block: Option<&'a Block>,
-    /// The last trilinear cell: its base voxel, corner `F` and `W` (`W[0] = 0`: unobserved).
-    cell_g: [i32; 3],
+    /// The last trilinear cell: [`triple_id`] of its base voxel, corner `F` and `W`
+    /// (`W[0] = 0`: unobserved).
+    cell_g: (u64, u32),
     cell_f: [f32; 8],
     cell_w: [f32; 8],
 }
@@ -323,18 +336,19 @@ impl<'a> Reader<'a> {
     fn new(vol: &'a TsdfVolume) -> Self {
         Self {
             vol,
-            key: [i32::MIN; 3],
+            key: triple_id([i32::MIN; 3]),
             block: None,
-            cell_g: [i32::MIN; 3],
+            cell_g: triple_id([i32::MIN; 3]),
             cell_f: [0.0; 8],
             cell_w: [0.0; 8],
         }
     }
 
-    #[inline]
+    #[inline(always)]
     fn block(&mut self, key: [i32; 3]) -> Option<&'a Block> {
-        if key != self.key {
-            self.key = key;
+        let id = triple_id(key);
+        if id != self.key {
+            self.key = id;
             self.block = self.vol.lookup(key);
         }
         self.block
@@ -369,11 +383,12 @@ impl<'a> Reader<'a> {
             (q.y - g[1] as f64) as f32,
             (q.z - g[2] as f64) as f32,
         );
-        if g == self.cell_g {
+        let id = triple_id(g);
+        if id == self.cell_g {
             return (self.cell_w[0] > 0.0).then_some((self.cell_f, self.cell_w, f));
         }
         let r = self.fetch_cell(g);
-        self.cell_g = g;
+        self.cell_g = id;
         match r {
             Some((fs, ws)) => {
                 (self.cell_f, self.cell_w) = (fs, ws);
@@ -613,6 +628,18 @@ impl TsdfVolume {
         camera: &PinholeCamera,
         pose: &Isometry3<f64>,
     ) -> Result<IntegrationReport> {
+        self.integrate_with(depth, camera, pose, true)
+    }
+
+    /// [`TsdfVolume::integrate`]; `simd`: the voxel rows with AVX2 where the CPU has it (the
+    /// same arithmetic, so the same volume; `false` is for the test that checks this).
+    fn integrate_with(
+        &mut self,
+        depth: &Image<f32>,
+        camera: &PinholeCamera,
+        pose: &Isometry3<f64>,
+        simd: bool,
+    ) -> Result<IntegrationReport> {
         let (w, h) = depth.size();
         if (w, h) != (camera.width, camera.height) {
             return Err(StereoTsdfError::SizeMismatch {
@@ -804,11 +831,20 @@ impl TsdfVolume {
         let ax = (rot * Vector3::x() * vs).cast::<f32>();
         let ay = (rot * Vector3::y() * vs).cast::<f32>();
         let az = (rot * Vector3::z() * vs).cast::<f32>();
-        let weights = &self.weights[..];
-        let (fx, fy, cx, cy) = (cam.fx as f32, cam.fy as f32, cam.cx as f32, cam.cy as f32);
-        let (wmax, hmax) = ((w - 1) as f32, (h - 1) as f32);
-        let mu32 = mu as f32;
-        let max_w = s.max_weight;
+        let ctx = RowContext {
+            depth: d,
+            weights: &self.weights[..],
+            width: w,
+            height: h,
+            fx: cam.fx as f32,
+            fy: cam.fy as f32,
+            cx: cam.cx as f32,
+            cy: cam.cy as f32,
+            mu: mu as f32,
+            max_weight: s.max_weight,
+            ax: [ax.x, ax.y, ax.z],
+        };
+        let simd = simd && avx2_available();
         self.blocks
             .par_iter_mut()
             .filter(|b| b.stamp == frame)
@@ -823,59 +859,17 @@ impl TsdfVolume {
                     for j in 0..BLOCK_SIDE {
                         let row0 = c0 + az * k as f32 + ay * j as f32;
                         let base = (k * BLOCK_SIDE + j) * BLOCK_SIDE;
-                        // project the row of 8 voxels first (straight-line code the compiler
-                        // vectorises), then update the ones that land in the image
-                        let (mut us, mut vs_, mut zs) = ([0f32; 8], [0f32; 8], [0f32; 8]);
-                        let mut inside = [false; 8];
-                        for i in 0..BLOCK_SIDE {
-                            let x = row0.x + ax.x * i as f32;
-                            let y = row0.y + ax.y * i as f32;
-                            let z = row0.z + ax.z * i as f32;
-                            let iz = 1.0 / z;
-                            let uf = fx * x * iz + cx;
-                            let vf = fy * y * iz + cy;
-                            inside[i] = (z > 1e-4)
-                                & (uf >= 0.0)
-                                & (vf >= 0.0)
-                                & (uf <= wmax)
-                                & (vf <= hmax);
-                            (us[i], vs_[i], zs[i]) = (uf, vf, z);
+                        let row: &mut [[f32; 2]; BLOCK_SIDE] = (&mut b.voxels
+                            [base..base + BLOCK_SIDE])
+                            .try_into()
+                            .expect("a row of a block");
+                        #[cfg(target_arch = "x86_64")]
+                        if simd {
+                            // SAFETY: AVX2 is available (checked by `avx2_available`).
+                            unsafe { ctx.integrate_row_avx2([row0.x, row0.y, row0.z], row) };
+                            continue;
                         }
-                        for i in 0..BLOCK_SIDE {
-                            if !inside[i] {
-                                continue;
-                            }
-                            let (uf, vf) = (us[i], vs_[i]);
-                            let pix = (vf + 0.5) as usize * w + (uf + 0.5) as usize;
-                            let wd = weights[pix];
-                            if wd <= 0.0 {
-                                continue;
-                            }
-                            // η = D(x) − λ⁻¹‖t − p‖; with x the (sub-pixel) projection of p,
-                            // λ⁻¹‖t − p‖ is the z-depth of p in the camera. The bilinear D is
-                            // within 2 % of the nearest pixel's (or is that pixel's), so far
-                            // from the band the nearest one decides: no update more than μ
-                            // behind, Ψ = 1 more than μ in front
-                            let dn = d[pix];
-                            let eta_n = dn - zs[i];
-                            let slack = 0.0201 * dn; // 2 % and a margin for rounding
-                            if eta_n + slack < -mu32 {
-                                continue;
-                            }
-                            let f_new = if eta_n - slack >= mu32 {
-                                1.0
-                            } else {
-                                let dm = bilinear_depth(d, w, h, uf, vf).unwrap_or(dn);
-                                let Some(f_new) = psi(dm - zs[i], mu32) else {
-                                    continue;
-                                };
-                                f_new
-                            };
-                            let vi = base + i;
-                            let [f, wt] = b.voxels[vi];
-                            let (f, wt) = fuse(f, wt, f_new, wd, max_w);
-                            b.voxels[vi] = [f, wt];
-                        }
+                        ctx.integrate_row([row0.x, row0.y, row0.z], row);
                     }
                 }
                 b.has_negative = b
@@ -1173,6 +1167,225 @@ fn bilinear_depth(d: &[f32], w: usize, h: usize, u: f32, v: f32) -> Option<f32> 
     Some((a * (1.0 - fu) + b * fu) * (1.0 - fv) + (c * (1.0 - fu) + e * fu) * fv)
 }
 
+/// Whether the CPU has AVX2 (the integration's vector path).
+#[inline]
+fn avx2_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// What the integration of one row of 8 voxels reads: the frame, its per-pixel weights, the
+/// intrinsics, μ, the weight cap and the camera-frame step `ax` between voxels of a row.
+struct RowContext<'a> {
+    depth: &'a [f32],
+    weights: &'a [f32],
+    width: usize,
+    height: usize,
+    fx: f32,
+    fy: f32,
+    cx: f32,
+    cy: f32,
+    mu: f32,
+    max_weight: f32,
+    ax: [f32; 3],
+}
+
+impl RowContext<'_> {
+    /// Integrates the row of 8 voxels whose first centre is `row0` (camera frame).
+    #[inline]
+    fn integrate_row(&self, row0: [f32; 3], row: &mut [[f32; 2]; BLOCK_SIDE]) {
+        let (d, weights, w, h) = (self.depth, self.weights, self.width, self.height);
+        let (wmax, hmax) = ((w - 1) as f32, (h - 1) as f32);
+        let (mu32, max_w, ax) = (self.mu, self.max_weight, self.ax);
+        // project the row of 8 voxels first (straight-line code the compiler vectorises),
+        // then update the ones that land in the image
+        let (mut us, mut vs_, mut zs) = ([0f32; 8], [0f32; 8], [0f32; 8]);
+        let mut inside = [false; 8];
+        for i in 0..BLOCK_SIDE {
+            let x = row0[0] + ax[0] * i as f32;
+            let y = row0[1] + ax[1] * i as f32;
+            let z = row0[2] + ax[2] * i as f32;
+            let iz = 1.0 / z;
+            let uf = self.fx * x * iz + self.cx;
+            let vf = self.fy * y * iz + self.cy;
+            inside[i] = (z > 1e-4) & (uf >= 0.0) & (vf >= 0.0) & (uf <= wmax) & (vf <= hmax);
+            (us[i], vs_[i], zs[i]) = (uf, vf, z);
+        }
+        for i in 0..BLOCK_SIDE {
+            if !inside[i] {
+                continue;
+            }
+            let (uf, vf) = (us[i], vs_[i]);
+            let pix = (vf + 0.5) as usize * w + (uf + 0.5) as usize;
+            let wd = weights[pix];
+            if wd <= 0.0 {
+                continue;
+            }
+            // η = D(x) − λ⁻¹‖t − p‖; with x the (sub-pixel) projection of p, λ⁻¹‖t − p‖ is
+            // the z-depth of p in the camera. The bilinear D is within 2 % of the nearest
+            // pixel's (or is that pixel's), so far from the band the nearest one decides: no
+            // update more than μ behind, Ψ = 1 more than μ in front
+            let dn = d[pix];
+            let eta_n = dn - zs[i];
+            let slack = 0.0201 * dn; // 2 % and a margin for rounding
+            if eta_n + slack < -mu32 {
+                continue;
+            }
+            let f_new = if eta_n - slack >= mu32 {
+                1.0
+            } else {
+                let dm = bilinear_depth(d, w, h, uf, vf).unwrap_or(dn);
+                let Some(f_new) = psi(dm - zs[i], mu32) else {
+                    continue;
+                };
+                f_new
+            };
+            let [f, wt] = row[i];
+            let (f, wt) = fuse(f, wt, f_new, wd, max_w);
+            row[i] = [f, wt];
+        }
+    }
+
+    /// [`RowContext::integrate_row`] with AVX2, all 8 voxels at once and without branches:
+    /// the same IEEE operations in the same order (no FMA; `minps`/`maxps` are
+    /// [`fmin`]/[`fmax`]), masked gathers of the weight, depth and bilinear corners, and a
+    /// blend of the updated voxels, so the same values.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn integrate_row_avx2(&self, row0: [f32; 3], row: &mut [[f32; 2]; BLOCK_SIDE]) {
+        use std::arch::x86_64::*;
+        let (w, h) = (self.width, self.height);
+        debug_assert!(self.depth.len() >= w * h && self.weights.len() >= w * h);
+        debug_assert!(w * h < i32::MAX as usize);
+        let ps = _mm256_set1_ps;
+        let lane = _mm256_setr_ps(0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0);
+        let x = _mm256_add_ps(ps(row0[0]), _mm256_mul_ps(ps(self.ax[0]), lane));
+        let y = _mm256_add_ps(ps(row0[1]), _mm256_mul_ps(ps(self.ax[1]), lane));
+        let z = _mm256_add_ps(ps(row0[2]), _mm256_mul_ps(ps(self.ax[2]), lane));
+        let iz = _mm256_div_ps(ps(1.0), z);
+        let uf = _mm256_add_ps(
+            _mm256_mul_ps(_mm256_mul_ps(ps(self.fx), x), iz),
+            ps(self.cx),
+        );
+        let vf = _mm256_add_ps(
+            _mm256_mul_ps(_mm256_mul_ps(ps(self.fy), y), iz),
+            ps(self.cy),
+        );
+        let zero = _mm256_setzero_ps();
+        let inside = _mm256_and_ps(
+            _mm256_and_ps(
+                _mm256_cmp_ps::<_CMP_GT_OQ>(z, ps(1e-4)),
+                _mm256_cmp_ps::<_CMP_GE_OQ>(uf, zero),
+            ),
+            _mm256_and_ps(
+                _mm256_and_ps(
+                    _mm256_cmp_ps::<_CMP_GE_OQ>(vf, zero),
+                    _mm256_cmp_ps::<_CMP_LE_OQ>(uf, ps((w - 1) as f32)),
+                ),
+                _mm256_cmp_ps::<_CMP_LE_OQ>(vf, ps((h - 1) as f32)),
+            ),
+        );
+        if _mm256_movemask_ps(inside) == 0 {
+            return;
+        }
+        let wi = _mm256_set1_epi32(w as i32);
+        // nearest pixel (u, v in [0, w - 1] x [0, h - 1] where inside)
+        let pu = _mm256_cvttps_epi32(_mm256_add_ps(uf, ps(0.5)));
+        let pv = _mm256_cvttps_epi32(_mm256_add_ps(vf, ps(0.5)));
+        let pix = _mm256_add_epi32(_mm256_mullo_epi32(pv, wi), pu);
+        let dp = self.depth.as_ptr();
+        // SAFETY (all gathers): a lane is read only where its mask is set, and every masked
+        // lane's index is a pixel inside the w x h image (inside: 0 <= u <= w - 1,
+        // 0 <= v <= h - 1; the bilinear corners are clamped to the image)
+        let wd = unsafe { _mm256_mask_i32gather_ps::<4>(zero, self.weights.as_ptr(), pix, inside) };
+        // !(wd <= 0)
+        let m1 = _mm256_and_ps(inside, _mm256_cmp_ps::<_CMP_NLE_UQ>(wd, zero));
+        let dn = unsafe { _mm256_mask_i32gather_ps::<4>(zero, dp, pix, m1) };
+        let eta_n = _mm256_sub_ps(dn, z);
+        let slack = _mm256_mul_ps(ps(0.0201), dn);
+        let mu = ps(self.mu);
+        let neg_mu = ps(-self.mu);
+        let behind = _mm256_cmp_ps::<_CMP_LT_OQ>(_mm256_add_ps(eta_n, slack), neg_mu);
+        let m2 = _mm256_andnot_ps(behind, m1);
+        let in_front = _mm256_cmp_ps::<_CMP_GE_OQ>(_mm256_sub_ps(eta_n, slack), mu);
+        let need = _mm256_andnot_ps(in_front, m2);
+        let mut f_new = ps(1.0);
+        let mut update = _mm256_and_ps(m2, in_front);
+        if _mm256_movemask_ps(need) != 0 {
+            // bilinear depth (`bilinear_depth`), the nearest pixel's where it declines
+            let u0 = _mm256_cvttps_epi32(uf);
+            let v0 = _mm256_cvttps_epi32(vf);
+            let one_i = _mm256_set1_epi32(1);
+            let u1 = _mm256_min_epi32(_mm256_add_epi32(u0, one_i), _mm256_set1_epi32(w as i32 - 1));
+            let v1 = _mm256_min_epi32(_mm256_add_epi32(v0, one_i), _mm256_set1_epi32(h as i32 - 1));
+            let r0 = _mm256_mullo_epi32(v0, wi);
+            let r1 = _mm256_mullo_epi32(v1, wi);
+            let (a, b, c, e) = unsafe {
+                (
+                    _mm256_mask_i32gather_ps::<4>(zero, dp, _mm256_add_epi32(r0, u0), need),
+                    _mm256_mask_i32gather_ps::<4>(zero, dp, _mm256_add_epi32(r0, u1), need),
+                    _mm256_mask_i32gather_ps::<4>(zero, dp, _mm256_add_epi32(r1, u0), need),
+                    _mm256_mask_i32gather_ps::<4>(zero, dp, _mm256_add_epi32(r1, u1), need),
+                )
+            };
+            let lo = _mm256_min_ps(_mm256_min_ps(a, b), _mm256_min_ps(c, e));
+            let hi = _mm256_max_ps(_mm256_max_ps(a, b), _mm256_max_ps(c, e));
+            // lo > 0 && !(hi - lo > 0.02 lo)
+            let valid = _mm256_and_ps(
+                _mm256_cmp_ps::<_CMP_GT_OQ>(lo, zero),
+                _mm256_cmp_ps::<_CMP_NGT_UQ>(_mm256_sub_ps(hi, lo), _mm256_mul_ps(ps(0.02), lo)),
+            );
+            let fu = _mm256_sub_ps(uf, _mm256_cvtepi32_ps(u0));
+            let fv = _mm256_sub_ps(vf, _mm256_cvtepi32_ps(v0));
+            let one = ps(1.0);
+            let (gu, gv) = (_mm256_sub_ps(one, fu), _mm256_sub_ps(one, fv));
+            let top = _mm256_add_ps(_mm256_mul_ps(a, gu), _mm256_mul_ps(b, fu));
+            let bottom = _mm256_add_ps(_mm256_mul_ps(c, gu), _mm256_mul_ps(e, fu));
+            let bil = _mm256_add_ps(_mm256_mul_ps(top, gv), _mm256_mul_ps(bottom, fv));
+            let dm = _mm256_blendv_ps(dn, bil, valid);
+            // Ψ: η ≥ −μ, min(η/μ, 1)
+            let eta = _mm256_sub_ps(dm, z);
+            let ok = _mm256_cmp_ps::<_CMP_GE_OQ>(eta, neg_mu);
+            let psi = _mm256_min_ps(_mm256_div_ps(eta, mu), one);
+            f_new = _mm256_blendv_ps(psi, f_new, in_front);
+            update = _mm256_or_ps(update, _mm256_and_ps(need, ok));
+        }
+        if _mm256_movemask_ps(update) == 0 {
+            return;
+        }
+        // the row's (F, W) pairs, de-interleaved into natural lane order
+        let p = row.as_mut_ptr() as *mut f32;
+        // SAFETY: `row` is 8 pairs of f32: 64 bytes, two unaligned 32-byte loads and stores
+        let (v0, v1) = unsafe { (_mm256_loadu_ps(p), _mm256_loadu_ps(p.add(8))) };
+        // lanes [0 1 4 5 | 2 3 6 7] after the shuffle; the permutation is its own inverse
+        let order = _mm256_setr_epi32(0, 1, 4, 5, 2, 3, 6, 7);
+        let f = _mm256_permutevar8x32_ps(_mm256_shuffle_ps::<0b10_00_10_00>(v0, v1), order);
+        let wt = _mm256_permutevar8x32_ps(_mm256_shuffle_ps::<0b11_01_11_01>(v0, v1), order);
+        // `fuse`
+        let ws = _mm256_add_ps(wt, wd);
+        let f_fused = _mm256_div_ps(
+            _mm256_add_ps(_mm256_mul_ps(wt, f), _mm256_mul_ps(wd, f_new)),
+            ws,
+        );
+        let w_fused = _mm256_min_ps(ws, ps(self.max_weight));
+        let f = _mm256_permutevar8x32_ps(_mm256_blendv_ps(f, f_fused, update), order);
+        let wt = _mm256_permutevar8x32_ps(_mm256_blendv_ps(wt, w_fused, update), order);
+        unsafe {
+            _mm256_storeu_ps(p, _mm256_unpacklo_ps(f, wt));
+            _mm256_storeu_ps(p.add(8), _mm256_unpackhi_ps(f, wt));
+        }
+    }
+}
+
 /// First observed + → − crossing going down the column of voxel centres at `(x, y)`, linearly
 /// interpolated; returns the height and the weight there.
 fn column_crossing(
@@ -1437,6 +1650,41 @@ mod tests {
                 .unwrap();
         }
         (vol, cam, head_pose(0.07, 0.02))
+    }
+
+    #[test]
+    fn vector_and_scalar_integration_give_the_same_volume() {
+        use crate::synthetic::{Terrain, head_pose, render_depth};
+        // noisy depth (a step and stones; a hash of the pixel index as noise), so voxels land
+        // in every branch: behind, in front, in the band, bilinear declined at edges
+        let cam = PinholeCamera::new(150.0, 150.0, 79.5, 59.5, 160, 120).unwrap();
+        let terrain = Terrain::rough();
+        let mut vols = [true, false].map(|_| TsdfVolume::new(TsdfSettings::default()).unwrap());
+        for k in 0..4 {
+            let pose = head_pose(0.04 * k as f64, 0.01 * k as f64);
+            let mut depth = render_depth(&terrain, &cam, &pose);
+            for (i, z) in depth.data_mut().iter_mut().enumerate() {
+                let x = (i as u64 + 7 * k as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 40;
+                if *z > 0.0 {
+                    *z += 0.004 * ((x % 1000) as f32 / 500.0 - 1.0);
+                }
+            }
+            for (vol, simd) in vols.iter_mut().zip([true, false]) {
+                vol.integrate_with(&depth, &cam, &pose, simd).unwrap();
+            }
+        }
+        let [a, b] = &vols;
+        assert_eq!(a.blocks.len(), b.blocks.len());
+        let mut updated = 0;
+        for (ba, bb) in a.blocks.iter().zip(&b.blocks) {
+            assert_eq!(ba.key, bb.key);
+            assert_eq!(ba.has_negative, bb.has_negative);
+            for (va, vb) in ba.voxels.iter().zip(&bb.voxels) {
+                assert_eq!(va.map(f32::to_bits), vb.map(f32::to_bits));
+                updated += (va[1] > 0.0) as usize;
+            }
+        }
+        assert!(updated > 10_000, "{updated} voxels observed");
     }
 
     #[test]
