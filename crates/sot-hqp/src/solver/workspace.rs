@@ -974,10 +974,10 @@ impl Workspace {
                     let dx = incremental.then(|| f.y[r_old]);
                     // Rows of Z_k P (four at a time); their first entries are Z_k P e₀.
                     reflect_rows(v, beta, &mut next.z, n, n, u);
+                    if let Some(d) = dx {
+                        axpy(d, &u[..n], &mut next.x_in);
+                    }
                     for q in 0..n {
-                        if let Some(d) = dx {
-                            next.x_in[q] += d * u[q];
-                        }
                         next.z.copy_within(q * n + 1..q * n + old_free, q * n);
                     }
                     if tall_next {
