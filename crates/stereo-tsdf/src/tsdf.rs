@@ -295,7 +295,7 @@ const NO_BLOCK: u32 = u32::MAX;
 const DENSE_MAX_CELLS: usize = 1 << 22;
 
 impl DenseIndex {
-    #[inline]
+    #[inline(always)]
     fn get(&self, key: [i32; 3]) -> Option<u32> {
         let x = key[0].wrapping_sub(self.lo[0]) as u32 as usize;
         let y = key[1].wrapping_sub(self.lo[1]) as u32 as usize;
@@ -510,7 +510,7 @@ impl TsdfVolume {
     }
 
     /// The block holding block key `key`, if allocated.
-    #[inline]
+    #[inline(always)]
     fn lookup(&self, key: [i32; 3]) -> Option<&Block> {
         let i = if self.dense.slots.is_empty() {
             self.index.get(&pack(key)).copied()
@@ -1421,10 +1421,21 @@ fn column_crossing(
 /// `floor(x)` as an integer without a libm call (x86-64 baseline has no `roundsd`) nor a
 /// branch: truncation of `x + 2²⁰`, exact for |x| < 2²⁰ voxels (10 km at 1 cm) up to the
 /// rounding of the sum (points within 2⁻³² of a voxel face may land on either side).
+/// The truncation is one `cvttsd2si` on x86-64 (the saturating `as i32` adds a NaN and
+/// range clamp to every call, on the ray march's critical path); the two differ only outside
+/// that range (there `cvttsd2si` gives `i32::MIN`), where neither is a floor.
 #[inline(always)]
 fn ifloor(x: f64) -> i32 {
     const OFFSET: f64 = (1 << 20) as f64;
-    ((x + OFFSET) as i32).wrapping_sub(1 << 20)
+    #[cfg(target_arch = "x86_64")]
+    let t = {
+        use std::arch::x86_64::{_mm_cvttsd_si32, _mm_set_sd};
+        // SAFETY: SSE2 is part of the x86-64 baseline.
+        unsafe { _mm_cvttsd_si32(_mm_set_sd(x + OFFSET)) }
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let t = (x + OFFSET) as i32;
+    t.wrapping_sub(1 << 20)
 }
 
 type Bounds = Option<([i32; 3], [i32; 3])>;
