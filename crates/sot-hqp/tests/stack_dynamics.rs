@@ -148,6 +148,45 @@ fn forces_are_unilateral_and_inside_the_friction_pyramids() {
 }
 
 #[test]
+fn minimum_normal_force_keeps_every_contact_loaded() {
+    // The CoM pushed 6 cm to the left and forward: without a minimum, the right foot's outer
+    // and rear corners carry (almost) nothing.
+    let model = hrp2(RootJoint::FreeFlyer);
+    let q = half_sitting(&model);
+    let v = vec![0.0; model.nv];
+    let shift = Vector3::new(0.04, 0.06, 0.0);
+    let f_min = 15.0;
+    for f in [Formulation::Full, Formulation::Condensed] {
+        let mut sot = walking_stack(&q, settings(f), &FEET, None, shift);
+        let free = sot.compute(0.0, &q, &v).unwrap().contact_forces.clone();
+        let least = free.iter().map(|c| c.z).fold(f64::INFINITY, f64::min);
+        assert!(
+            least < f_min,
+            "{f:?}: least normal force {least} without a minimum"
+        );
+        let names: Vec<String> = sot.contact_names().map(str::to_owned).collect();
+        for name in &names {
+            let c = sot.contact(name).unwrap().clone();
+            sot.remove_contact(name).unwrap();
+            sot.add_contact(name, c.with_min_normal_force(f_min).unwrap())
+                .unwrap();
+        }
+        let out = sot.compute(0.0, &q, &v).unwrap().clone();
+        assert_eq!(out.status, Status::Optimal);
+        for (k, c) in out.contact_forces.iter().enumerate() {
+            assert!(c.z >= f_min - 1e-7, "{f:?}: contact {k} pushes {} N", c.z);
+        }
+        let res = dynamics_residual(&sot, &q, &v);
+        assert!(res < 1e-8, "{f:?}: residual {res:e}");
+        // During a ramp below the minimum, the ramped maximum bounds the force on both sides.
+        let c = sot.contact_mut(&names[0]).unwrap();
+        c.ramp_max_normal_force(0.0, 0.1, 0.0).unwrap();
+        assert!((c.min_normal_force_at(0.095) - c.max_normal_force_at(0.095)).abs() < 1e-12);
+        assert!(c.max_normal_force_at(0.095) < f_min);
+    }
+}
+
+#[test]
 fn maximum_normal_force_ramps_down_before_release() {
     let model = hrp2(RootJoint::FreeFlyer);
     let q = half_sitting(&model);

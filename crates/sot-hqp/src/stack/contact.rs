@@ -20,8 +20,9 @@ struct Ramp {
 
 /// A point contact: a point of a body that must not accelerate (`J_c q̈ + J̇_c q̇ = 0`, Eq. 3,
 /// with the classical drift of the point), with a reaction force `f` (world axes, applied by the
-/// environment on the robot) such that `0 ≤ n·f ≤ f_max` (Eq. 4) and, unless disabled, inside the
-/// friction pyramid of `faces` faces inscribed in the cone of coefficient `μ`.
+/// environment on the robot) such that `f_min ≤ n·f ≤ f_max` (Eq. 4, with `f_min = 0` by default)
+/// and, unless disabled, inside the friction pyramid of `faces` faces inscribed in the cone of
+/// coefficient `μ`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PointContact {
     frame_name: String,
@@ -32,6 +33,7 @@ pub struct PointContact {
     faces: usize,
     friction: bool,
     max_normal_force: f64,
+    min_normal_force: f64,
     ramp: Option<Ramp>,
     pub(crate) joint: usize,
     pub(crate) placement: Se3,
@@ -67,6 +69,7 @@ impl PointContact {
             faces: 4,
             friction: true,
             max_normal_force: f64::INFINITY,
+            min_normal_force: 0.0,
             ramp: None,
             joint: usize::MAX,
             placement: Se3::identity(),
@@ -86,7 +89,7 @@ impl PointContact {
         Ok(self)
     }
 
-    /// Disables the friction pyramid (only `0 ≤ n·f ≤ f_max` remains).
+    /// Disables the friction pyramid (only `f_min ≤ n·f ≤ f_max` remains).
     pub fn without_friction(mut self) -> Self {
         self.friction = false;
         self
@@ -98,6 +101,26 @@ impl PointContact {
         self.max_normal_force = f_max;
         self.ramp = None;
         Ok(self)
+    }
+
+    /// Sets a minimum normal force `f_min ≥ 0` (finite; default 0): the contact must push at
+    /// least this much, as TSID's `min_normal_force`. It keeps every point of a supporting
+    /// foot loaded, so the foot's own centre of pressure stays off its edges and the sole
+    /// stays pressed flat. While the maximum normal force is below it (a ramp in or out),
+    /// the maximum is the bound on both sides.
+    pub fn with_min_normal_force(mut self, f_min: f64) -> Result<Self, StackError> {
+        if !(f_min.is_finite() && f_min >= 0.0) {
+            return Err(StackError::InvalidParameter {
+                what: format!("minimum normal force {f_min} (need finite, ≥ 0)"),
+            });
+        }
+        self.min_normal_force = f_min;
+        Ok(self)
+    }
+
+    /// The minimum normal force at time `t`: `min(f_min, f_max(t))`.
+    pub fn min_normal_force_at(&self, t: f64) -> f64 {
+        self.min_normal_force.min(self.max_normal_force_at(t))
     }
 
     /// Ramps the maximum normal force linearly from its value at `t0` to `target` (finite,
@@ -194,7 +217,11 @@ impl PointContact {
         mut row_sink: impl FnMut([f64; 3], f64, f64) -> Result<(), StackError>,
     ) -> Result<(), StackError> {
         let n = self.normal;
-        row_sink([n.x, n.y, n.z], 0.0, self.max_normal_force_at(t))?;
+        row_sink(
+            [n.x, n.y, n.z],
+            self.min_normal_force_at(t),
+            self.max_normal_force_at(t),
+        )?;
         let k = self.faces();
         if k > 0 {
             let mu = self.mu * (std::f64::consts::PI / k as f64).cos();

@@ -4,7 +4,7 @@
 //! * Tasks ([`tasks`]) implement [`Task`]: they emit rows `J q̈ = ë* − J̇ q̇` (Eq. 5) or bounds
 //!   on q̈ or τ, knowing nothing of the solver or of each other. Jacobians are
 //!   LOCAL_WORLD_ALIGNED; point tasks and contacts use the classical drift of their point.
-//! * [`PointContact`]s give `J_c q̈ + J̇_c q̇ = 0` (3), `0 ≤ n·f ≤ f_max` (4) and a friction
+//! * [`PointContact`]s give `J_c q̈ + J̇_c q̇ = 0` (3), `f_min ≤ n·f ≤ f_max` (4) and a friction
 //!   pyramid. Contact forces are the reactions of the environment on the robot, so the
 //!   dynamics read `A q̈ + b − J_cᵀ f = Sᵀ τ` (Eq. 1 with the paper's `f` = −reaction).
 //! * [`StackOfTasks`] assembles `dynamics ≺ contacts ≺ forces ≺ tasks by priority ≺
