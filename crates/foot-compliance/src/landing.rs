@@ -14,7 +14,7 @@ use crate::contacts::{
     ReductionSettings,
 };
 use crate::error::ComplianceError;
-use crate::geometry::{EXTREMES, FixedList, SoleGeometry, inside_margin};
+use crate::geometry::{EXTREMES, FixedList, SoleGeometry, cross, inside_margin};
 use crate::ground::GroundModel;
 use crate::heuristics::{ContactCase, ExtremeSet, decide};
 use crate::swing::{Footprint, HeightSource, SwingPlan, SwingSettings, SwingTarget, plan_swing};
@@ -191,6 +191,13 @@ pub enum PlanReason {
     /// Three or more contacts but the ZMP margin is not held yet: the remaining extreme
     /// tasks go on.
     ThinSupport,
+    /// Three or more contacts, no extreme task left, and the ZMP reference outside the
+    /// polygon by less than the margin: the sole tilts about the polygon edge nearest the
+    /// ZMP reference (the edge it lies beyond). The contacts off that edge are released and
+    /// the extremes beyond it are driven down, as the two-contact case of Fig. 2 does about
+    /// its line; the foot on an obstacle's edge of Fig. 8 rotates this way until its heel is
+    /// down.
+    Pivoting,
     /// Support polygon established this tick: touchdown.
     SupportEstablished,
     /// Aborted (see the fallback).
@@ -265,6 +272,12 @@ pub struct LandingSettings {
     /// Contacts in the first `lift_off_grace` seconds after lift-off are the old support
     /// letting go and are ignored (s). Default 20 ms.
     pub lift_off_grace: f64,
+    /// How many times one landing may tilt about the edge of a support polygon that cannot
+    /// hold the ZMP margin once its extreme tasks are spent (see [`PlanReason::Pivoting`]);
+    /// 0 reports [`Fallback::SupportTooSmall`] at once, as Sec. 3.2 prints it. Default 0
+    /// (in rough-walk's closed loop on gravel the pivots lengthen the landings more than
+    /// they widen the supports; see its README).
+    pub max_pivots: u8,
 }
 
 impl Default for LandingSettings {
@@ -281,6 +294,7 @@ impl Default for LandingSettings {
             zmp_reference: Point2::origin(),
             zmp_margin: 0.01,
             lift_off_grace: 0.02,
+            max_pivots: 0,
         }
     }
 }
@@ -439,6 +453,9 @@ pub struct FootLanding {
     slots: [Option<SupportSlot>; MAX_SUPPORT],
     tasks: [Option<TaskState>; EXTREMES],
     exhausted: ExtremeSet,
+    /// The support edge the sole tilts about (sole plane), while pivoting.
+    pivot: Option<[Point2<f64>; 2]>,
+    pivots: u8,
     first_contact_time: f64,
     plan: CompliancePlan,
 }
@@ -482,6 +499,8 @@ impl FootLanding {
             slots,
             tasks: [None; EXTREMES],
             exhausted: ExtremeSet::EMPTY,
+            pivot: None,
+            pivots: 0,
             first_contact_time: f64::NAN,
             plan,
         };
@@ -604,6 +623,8 @@ impl FootLanding {
         }
         self.clear_tasks();
         self.exhausted = ExtremeSet::EMPTY;
+        self.pivot = None;
+        self.pivots = 0;
         self.first_contact_time = f64::NAN;
         self.descent = None;
         self.replan = false;
@@ -705,6 +726,7 @@ impl FootLanding {
     }
 
     fn abort(&mut self, time: f64, pose: &Isometry3<f64>, reason: Fallback) {
+        self.pivot = None;
         self.phase = LandingPhase::Aborted;
         self.plan.reason = PlanReason::Aborted;
         self.plan.fallback = Some(reason);
@@ -743,7 +765,7 @@ impl FootLanding {
         self.phase = LandingPhase::Complying;
         self.plan.reason = PlanReason::FirstContact;
         if self.reduced.count() == ContactCount::ThreeOrMore {
-            self.support_check(time, pose);
+            self.support_check(time, pose, ground);
             return Ok(());
         }
         self.set_tasks(decision.extremes, pose, ground);
@@ -758,9 +780,14 @@ impl FootLanding {
         ground: &G,
     ) -> Result<(), ComplianceError> {
         self.reducer.reduce(pose, contacts, &mut self.reduced)?;
+        self.drop_contacts_off_pivot();
         let added = self.sync_contacts();
         let count = self.reduced.count();
-        self.plan.reason = PlanReason::Complying;
+        self.plan.reason = if self.pivot.is_some() {
+            PlanReason::Pivoting
+        } else {
+            PlanReason::Complying
+        };
         // Sec. 3.2: each new contact removes the z-task of the extreme closest to it (a
         // contact nearest an extreme already down removes nothing).
         for c in added.iter() {
@@ -784,7 +811,7 @@ impl FootLanding {
                 self.plan.reason = PlanReason::NewContact;
             }
         }
-        if count == ContactCount::ThreeOrMore && self.support_check(time, pose) {
+        if count == ContactCount::ThreeOrMore && self.support_check(time, pose, ground) {
             return Ok(());
         }
         for i in 0..EXTREMES {
@@ -808,7 +835,7 @@ impl FootLanding {
         }
         if self.tasks.iter().all(Option::is_none) {
             if count == ContactCount::ThreeOrMore {
-                self.support_check(time, pose);
+                self.support_check(time, pose, ground);
                 return Ok(());
             }
             let decision = decide(&self.sole, &self.reduced, self.settings.on_line_tolerance);
@@ -829,9 +856,16 @@ impl FootLanding {
     /// Three or more contacts: the support polygon is established when the ZMP reference
     /// is inside it by the margin; the remaining extreme tasks are then removed. While the
     /// margin is not held and extreme tasks remain, they go on (the polygon is still
-    /// thin). When none remains the foot is supported anyway and the event reports
+    /// thin). When none remains, the sole tilts about the edge nearest the ZMP reference
+    /// ([`PlanReason::Pivoting`], at most [`LandingSettings::max_pivots`] times); when it
+    /// cannot, the foot is supported anyway and the event reports
     /// [`Fallback::SupportTooSmall`]. Returns true on touchdown.
-    fn support_check(&mut self, time: f64, pose: &Isometry3<f64>) -> bool {
+    fn support_check<G: GroundModel + ?Sized>(
+        &mut self,
+        time: f64,
+        pose: &Isometry3<f64>,
+        ground: &G,
+    ) -> bool {
         let (pts, n) = self.reduced.sole_points();
         let margin = inside_margin(&pts[..n], self.settings.zmp_reference);
         if margin >= self.settings.zmp_margin {
@@ -839,6 +873,9 @@ impl FootLanding {
             return true;
         }
         if self.tasks.iter().all(Option::is_none) {
+            if self.start_pivot(&pts[..n], pose, ground) {
+                return false;
+            }
             self.plan.fallback = Some(Fallback::SupportTooSmall {
                 margin,
                 required: self.settings.zmp_margin,
@@ -850,6 +887,70 @@ impl FootLanding {
         false
     }
 
+    /// Tilts the sole about the edge of the support polygon `poly` (counter-clockwise, sole
+    /// plane) that the ZMP reference lies furthest beyond: the extremes beyond that edge get
+    /// z-tasks, the contacts off it are released. False when no pivot is left or no
+    /// unexhausted extreme lies beyond the edge.
+    fn start_pivot<G: GroundModel + ?Sized>(
+        &mut self,
+        poly: &[Point2<f64>],
+        pose: &Isometry3<f64>,
+        ground: &G,
+    ) -> bool {
+        if self.pivots >= self.settings.max_pivots || poly.len() < 3 {
+            return false;
+        }
+        let z = self.settings.zmp_reference;
+        let mut edge = None;
+        let mut worst = f64::INFINITY;
+        for i in 0..poly.len() {
+            let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
+            let len = (b - a).norm();
+            if len < self.settings.contact_match_tolerance {
+                continue;
+            }
+            let d = cross(b - a, z - a) / len;
+            if d < worst {
+                worst = d;
+                edge = Some([a, b]);
+            }
+        }
+        let Some(edge) = edge else { return false };
+        let mut beyond = ExtremeSet::EMPTY;
+        for (i, e) in self.sole.extremes().iter().enumerate() {
+            if edge_distance(&edge, *e) < -self.settings.on_line_tolerance {
+                beyond.insert(i);
+            }
+        }
+        let set = beyond.minus(self.exhausted);
+        if set.is_empty() {
+            return false;
+        }
+        self.pivot = Some(edge);
+        self.pivots += 1;
+        self.drop_contacts_off_pivot();
+        self.sync_contacts();
+        self.set_tasks(set, pose, ground);
+        self.plan.reason = PlanReason::Pivoting;
+        true
+    }
+
+    /// While pivoting, the contacts on the far side of the pivot edge (more than the
+    /// contact-match tolerance inside it) are the ones the sole tilts off: they leave the
+    /// reduced set.
+    fn drop_contacts_off_pivot(&mut self) {
+        let Some(edge) = self.pivot else { return };
+        let tol = self.settings.contact_match_tolerance;
+        let mut k = 0;
+        while k < self.reduced.vertices.len() {
+            if edge_distance(&edge, self.reduced.vertices.as_slice()[k].sole) > tol {
+                self.reduced.vertices.remove(k);
+            } else {
+                k += 1;
+            }
+        }
+    }
+
     fn touchdown(&mut self, time: f64, pose: &Isometry3<f64>) {
         let mut poly = FixedList::<Point2<f64>, MAX_SUPPORT>::new();
         for v in self.reduced.vertices.iter() {
@@ -857,6 +958,7 @@ impl FootLanding {
         }
         let margin = inside_margin(poly.as_slice(), self.settings.zmp_reference);
         self.clear_tasks();
+        self.pivot = None;
         self.phase = LandingPhase::Stance;
         self.plan.reason = PlanReason::SupportEstablished;
         self.plan.swing = SwingCommand::Off;
@@ -1000,6 +1102,13 @@ impl FootLanding {
             }
         }
     }
+}
+
+/// Signed distance of `p` from the line through `edge` (positive on its left, the inside
+/// of a counter-clockwise polygon).
+fn edge_distance(edge: &[Point2<f64>; 2], p: Point2<f64>) -> f64 {
+    let e = edge[1] - edge[0];
+    cross(e, p - edge[0]) / e.norm().max(f64::MIN_POSITIVE)
 }
 
 fn planned(i: usize, s: &SupportSlot) -> PlannedContact {

@@ -377,15 +377,8 @@ fn toe_stubbing_a_step_up_lowers_the_heel() {
     );
 }
 
-#[test]
-fn a_polygon_too_small_for_the_zmp_margin_is_reported() {
-    // Three or more contacts, all on the front 2 cm of the sole: supported at once (no
-    // extreme task to widen it), but the ZMP reference (the centre) is 10 cm outside.
-    let mut f = foot();
-    f.schedule_step(STEP).unwrap();
-    let g = FlatGround::new(0.0);
-    f.update(0.0, &flat_pose(0.0, 0.0, 0.0, 0.0), &[], &g)
-        .unwrap();
+/// The sole 25 cm ahead, resting flat on a 1 cm obstacle under its front 2 cm only.
+fn front_on_obstacle() -> (nalgebra::Isometry3<f64>, Vec<ContactObservation>) {
     let pose = flat_pose(0.25, 0.0, 0.01, 0.0);
     let force = Vector3::new(0.0, 0.0, 20.0);
     let pts = [
@@ -395,10 +388,24 @@ fn a_polygon_too_small_for_the_zmp_margin_is_reported() {
         (0.10, 0.07),
         (0.11, 0.0),
     ];
-    let obs: Vec<ContactObservation> = pts
+    let obs = pts
         .iter()
         .map(|&(x, y)| ContactObservation::new(pose * Point3::new(x, y, 0.0), force))
         .collect();
+    (pose, obs)
+}
+
+#[test]
+fn a_polygon_too_small_for_the_zmp_margin_is_reported() {
+    // Three or more contacts, all on the front 2 cm of the sole, and no pivot allowed (the
+    // default): supported at once (no extreme task to widen it), but the ZMP reference (the
+    // centre) is 10 cm outside.
+    let mut f = foot();
+    f.schedule_step(STEP).unwrap();
+    let g = FlatGround::new(0.0);
+    f.update(0.0, &flat_pose(0.0, 0.0, 0.0, 0.0), &[], &g)
+        .unwrap();
+    let (pose, obs) = front_on_obstacle();
     let plan = f.update(0.7, &pose, &obs, &g).unwrap();
     let td = plan.touchdown().expect("touchdown");
     assert_eq!(td.case, ContactCase::Supported { contacts: 4 });
@@ -410,6 +417,86 @@ fn a_polygon_too_small_for_the_zmp_margin_is_reported() {
         "{margin}"
     );
     assert_eq!(plan.contacts.len(), 4);
+    assert!(plan.extreme_tasks.is_empty());
+    assert_eq!(plan.phase, LandingPhase::Stance);
+}
+
+#[test]
+fn a_sole_on_an_obstacle_edge_tilts_about_it_until_the_heel_is_down() {
+    // Fig. 8: the same front-only support, with pivots allowed. The ZMP reference lies
+    // beyond the polygon's rear edge (x = 0.10): the sole tilts about it, the toe contacts
+    // are released, the heel extremes 0 and 3 go down.
+    let settings = LandingSettings {
+        max_pivots: 2,
+        ..LandingSettings::default()
+    };
+    let mut f = FootLanding::new(
+        "right_sole",
+        SoleGeometry::hrp2(),
+        settings,
+        &flat_pose(0.0, 0.0, 0.0, 0.0),
+    )
+    .unwrap();
+    f.schedule_step(STEP).unwrap();
+    let g = FlatGround::new(0.0);
+    f.update(0.0, &flat_pose(0.0, 0.0, 0.0, 0.0), &[], &g)
+        .unwrap();
+    let (pose, obs) = front_on_obstacle();
+    let plan = f.update(0.7, &pose, &obs, &g).unwrap().clone();
+    assert_eq!(plan.phase, LandingPhase::Complying);
+    assert_eq!(plan.reason, PlanReason::Pivoting);
+    assert!(plan.touchdown().is_none());
+    let mut tasks: Vec<usize> = plan.extreme_tasks.iter().map(|t| t.extreme).collect();
+    tasks.sort();
+    assert_eq!(tasks, vec![0, 3]);
+    for t in plan.extreme_tasks.iter() {
+        assert!(t.sole_point.x < 0.0 && t.target_z < t.current_z);
+    }
+    // Only the contacts on the pivot edge stay in the stack.
+    assert_eq!(plan.contacts.len(), 2, "{:?}", plan.contacts);
+    assert!(
+        plan.contacts
+            .iter()
+            .all(|c| (c.sole_point.x - 0.10).abs() < 1e-9)
+    );
+    // Still pivoting while only the edge touches.
+    let edge: Vec<ContactObservation> = obs
+        .iter()
+        .zip([true, false, false, true, false])
+        .filter(|(_, on_edge)| *on_edge)
+        .map(|(o, _)| *o)
+        .collect();
+    let plan = f.update(0.701, &pose, &edge, &g).unwrap();
+    assert_eq!(plan.reason, PlanReason::Pivoting);
+    assert_eq!(plan.extreme_tasks.len(), 2);
+    // Tilted about the edge until the heel touches the floor 1 cm lower: supported on the
+    // edge and the heel corners, the ZMP reference 7 cm inside.
+    let pitch = -(0.01f64 / 0.22).asin();
+    let edge_world = pose * Point3::new(0.10, 0.0, 0.0);
+    let tilted = nalgebra::Isometry3::from_parts(
+        nalgebra::Translation3::from(edge_world.coords),
+        UnitQuaternion::from_euler_angles(0.0, pitch, 0.0),
+    ) * nalgebra::Translation3::new(-0.10, 0.0, 0.0);
+    let force = Vector3::new(0.0, 0.0, 20.0);
+    let landed: Vec<ContactObservation> =
+        [(0.10, -0.07), (0.10, 0.07), (-0.12, -0.07), (-0.12, 0.07)]
+            .iter()
+            .map(|&(x, y)| ContactObservation::new(tilted * Point3::new(x, y, 0.0), force))
+            .collect();
+    assert!(
+        (landed[2].point.z).abs() < 1e-9,
+        "heel at {}",
+        landed[2].point.z
+    );
+    let plan = f.update(0.8, &tilted, &landed, &g).unwrap();
+    let td = plan.touchdown().expect("touchdown");
+    assert!(
+        !matches!(td.fallback, Some(Fallback::SupportTooSmall { .. })),
+        "{:?}",
+        td.fallback
+    );
+    assert!((td.zmp_margin - 0.07).abs() < 1e-9, "{}", td.zmp_margin);
+    assert_eq!(td.support_polygon.len(), 4);
     assert!(plan.extreme_tasks.is_empty());
     assert_eq!(plan.phase, LandingPhase::Stance);
 }
