@@ -415,15 +415,46 @@ impl<'a> Reader<'a> {
                 + (g[0] & MASK) as usize;
             const S: usize = BLOCK_SIDE;
             const OFF: [usize; 8] = [0, 1, S, S + 1, S * S, S * S + 1, S * S + S, S * S + S + 1];
-            for c in 0..8 {
-                let [tsdf, w] = b.voxels[base + OFF[c]];
-                if w <= 0.0 {
-                    return None;
+            #[cfg(target_arch = "x86_64")]
+            {
+                use std::arch::x86_64::*;
+                // the corners come in x-adjacent pairs, 16 bytes [F W F W] each: four loads,
+                // F and W de-interleaved, one test of the eight weights (`!(w <= 0)`)
+                let pairs = [OFF[0], OFF[2], OFF[4], OFF[6]].map(|o| {
+                    let pair = &b.voxels[base + o..base + o + 2];
+                    // SAFETY: SSE2 is baseline; 16-byte unaligned load of two [f32; 2]
+                    unsafe { _mm_loadu_ps(pair.as_ptr() as *const f32) }
+                });
+                // SAFETY: SSE2 shuffles, compares and stores into 8-float arrays
+                unsafe {
+                    let f_lo = _mm_shuffle_ps::<0b10_00_10_00>(pairs[0], pairs[1]);
+                    let f_hi = _mm_shuffle_ps::<0b10_00_10_00>(pairs[2], pairs[3]);
+                    let w_lo = _mm_shuffle_ps::<0b11_01_11_01>(pairs[0], pairs[1]);
+                    let w_hi = _mm_shuffle_ps::<0b11_01_11_01>(pairs[2], pairs[3]);
+                    let zero = _mm_setzero_ps();
+                    let observed = _mm_and_ps(_mm_cmpnle_ps(w_lo, zero), _mm_cmpnle_ps(w_hi, zero));
+                    if _mm_movemask_ps(observed) != 0b1111 {
+                        return None;
+                    }
+                    _mm_storeu_ps(fs.as_mut_ptr(), f_lo);
+                    _mm_storeu_ps(fs.as_mut_ptr().add(4), f_hi);
+                    _mm_storeu_ps(ws.as_mut_ptr(), w_lo);
+                    _mm_storeu_ps(ws.as_mut_ptr().add(4), w_hi);
                 }
-                fs[c] = tsdf;
-                ws[c] = w;
+                return Some((fs, ws));
             }
-            return Some((fs, ws));
+            #[cfg(not(target_arch = "x86_64"))]
+            {
+                for c in 0..8 {
+                    let [tsdf, w] = b.voxels[base + OFF[c]];
+                    if w <= 0.0 {
+                        return None;
+                    }
+                    fs[c] = tsdf;
+                    ws[c] = w;
+                }
+                return Some((fs, ws));
+            }
         }
         for c in 0..8 {
             let (tsdf, w) =
@@ -1578,7 +1609,9 @@ fn march(
         if f >= 0.0 {
             prev = Some(t);
             in_front = true;
-            t += (0.8 * f as f64 * mu).max(0.5 * vs);
+            // (F is finite: the select is `max`)
+            let step = 0.8 * f as f64 * mu;
+            t += if step > 0.5 * vs { step } else { 0.5 * vs };
             continue;
         }
         match refine(rd, o, dir, t, prev, t_lo, vs, mu) {
