@@ -15,6 +15,12 @@
 //! A level with at least as many active rows as free dimensions and clearly full column rank is
 //! factorised by a column-pivoted QR, `W_kᵀ A_k Z_{k−1} Π = [R; 0]`, with the permutation stored as
 //! swap reflectors in `H_k` (so `T_k = R`, `Z_k` is empty and the rest is unchanged).
+//!
+//! HCOD update (Sec. 5). When one row enters level j and raises its rank, `Z_j` becomes
+//! `(Z_j P)[:, 1..]` for the new reflector `P`, the next level's rows `a Z_j` follow by the same
+//! reflector, and a tall level below keeps its QR through a rank-one update of `R` by plane
+//! rotations (the leaving column rotated out; the rotations join `W`), its targets and `x_j` moving
+//! by the one new column of `Y_j`: O(n f) per added row instead of refactorising the levels below.
 
 use super::kernels::{
     add_combination, apply_householder, apply_reflectors, apply_reflectors_rows, axpy, dot,
