@@ -209,6 +209,9 @@ pub struct SurfacePrediction {
     range: Vec<[f32; 2]>,
 }
 
+/// Rays the ray cast advances alternately per row.
+const RAYS_IN_FLIGHT: usize = 2;
+
 /// Pixel tile side of the ray cast's range image.
 const RANGE_TILE: usize = 4;
 
@@ -1052,17 +1055,50 @@ impl TsdfVolume {
             .zip(out.normals.par_chunks_mut(w))
             .enumerate()
             .for_each(|(v, (vrow, nrow))| {
-                let mut rd = Reader::new(self);
-                for u in 0..w {
+                let lim = MarchLimits {
+                    vs,
+                    mu,
+                    bs,
+                    stop_at_back_face: true,
+                };
+                // the ray of pixel u, if its tile holds a surface block in range
+                let ray_of = |u: usize| {
                     let [r0, r1] = range[(v / RANGE_TILE) * tw + u / RANGE_TILE];
                     let (t0, t1) = ((r0 as f64).max(near), (r1 as f64).min(far));
                     if !(t0 < t1) {
-                        continue;
+                        return None;
                     }
                     let dir = (pose.rotation * camera.ray(u as f64, v as f64)).normalize();
-                    if let Some((p, n)) = march(&mut rd, &o, &dir, t0, t1, near, vs, mu, bs, true) {
-                        vrow[u] = [p.x as f32, p.y as f32, p.z as f32];
-                        nrow[u] = [n.x as f32, n.y as f32, n.z as f32];
+                    Some(RayMarch::new(o, dir, t0, t1, near, vs))
+                };
+                // two rays in flight, stepped alternately (each with its own caches); a
+                // finished one is replaced by the next pixel's
+                let mut rd: [Reader<'_>; RAYS_IN_FLIGHT] =
+                    std::array::from_fn(|_| Reader::new(self));
+                let mut slots: [Option<(usize, RayMarch)>; RAYS_IN_FLIGHT] =
+                    std::array::from_fn(|_| None);
+                let mut next = 0;
+                loop {
+                    for slot in slots.iter_mut() {
+                        while slot.is_none() && next < w {
+                            *slot = ray_of(next).map(|r| (next, r));
+                            next += 1;
+                        }
+                    }
+                    if slots.iter().all(Option::is_none) {
+                        break;
+                    }
+                    for (slot, rd) in slots.iter_mut().zip(rd.iter_mut()) {
+                        let Some((u, ray)) = slot else {
+                            continue;
+                        };
+                        if let Some(hit) = ray.step(rd, &lim) {
+                            if let Some((p, n)) = hit {
+                                vrow[*u] = [p.x as f32, p.y as f32, p.z as f32];
+                                nrow[*u] = [n.x as f32, n.y as f32, n.z as f32];
+                            }
+                            *slot = None;
+                        }
                     }
                 }
             });
@@ -1559,28 +1595,90 @@ fn march(
     bs: f64,
     stop_at_back_face: bool,
 ) -> Option<(Vector3<f64>, Vector3<f64>)> {
-    const SHIFT: u32 = BLOCK_SIDE.trailing_zeros();
-    const MASK: i32 = BLOCK_SIDE as i32 - 1;
-    let inv_vs = 1.0 / vs;
-    let inv_dir = dir.map(|d| 1.0 / d);
-    let mut t = t0;
-    // the last positive voxel sample, and whether the ray is in front of a surface (came
-    // through observed positive space) rather than in unknown space
-    let mut prev: Option<f64> = None;
-    let mut in_front = false;
-    while t <= t1 {
+    let lim = MarchLimits {
+        vs,
+        mu,
+        bs,
+        stop_at_back_face,
+    };
+    let mut ray = RayMarch::new(*o, *dir, t0, t1, t_lo, vs);
+    loop {
+        if let Some(hit) = ray.step(rd, &lim) {
+            return hit;
+        }
+    }
+}
+
+/// The constants of a march: voxel size, truncation μ, block side, whether a back face
+/// ends the ray.
+struct MarchLimits {
+    vs: f64,
+    mu: f64,
+    bs: f64,
+    stop_at_back_face: bool,
+}
+
+/// The state of one [`march`] between two of its steps, so that the ray cast can advance two
+/// rays alternately: each step is a chain of dependent loads, and two independent chains
+/// overlap in the CPU where one stalls on its own.
+struct RayMarch {
+    o: Vector3<f64>,
+    dir: Vector3<f64>,
+    inv_dir: Vector3<f64>,
+    inv_vs: f64,
+    t: f64,
+    t1: f64,
+    t_lo: f64,
+    /// The last positive voxel sample.
+    prev: Option<f64>,
+    /// Whether the ray is in front of a surface (came through observed positive space)
+    /// rather than in unknown space.
+    in_front: bool,
+}
+
+impl RayMarch {
+    #[inline]
+    fn new(o: Vector3<f64>, dir: Vector3<f64>, t0: f64, t1: f64, t_lo: f64, vs: f64) -> Self {
+        Self {
+            o,
+            dir,
+            inv_dir: dir.map(|d| 1.0 / d),
+            inv_vs: 1.0 / vs,
+            t: t0,
+            t1,
+            t_lo,
+            prev: None,
+            in_front: false,
+        }
+    }
+
+    /// One step of the march: `None` while it goes on, `Some(result)` at its end.
+    #[allow(clippy::option_option)]
+    #[inline(always)]
+    fn step(
+        &mut self,
+        rd: &mut Reader<'_>,
+        lim: &MarchLimits,
+    ) -> Option<Option<(Vector3<f64>, Vector3<f64>)>> {
+        const SHIFT: u32 = BLOCK_SIDE.trailing_zeros();
+        const MASK: i32 = BLOCK_SIDE as i32 - 1;
+        let (o, dir, t) = (&self.o, &self.dir, self.t);
+        let (vs, mu, bs) = (lim.vs, lim.mu, lim.bs);
+        if !(t <= self.t1) {
+            return Some(None);
+        }
         let p = o + dir * t;
         let g = [
-            ifloor(p.x * inv_vs),
-            ifloor(p.y * inv_vs),
-            ifloor(p.z * inv_vs),
+            ifloor(p.x * self.inv_vs),
+            ifloor(p.y * self.inv_vs),
+            ifloor(p.z * self.inv_vs),
         ];
         let key = [g[0] >> SHIFT, g[1] >> SHIFT, g[2] >> SHIFT];
         let block = rd.block(key);
         let Some(b) = block.filter(|b| b.has_negative) else {
             // empty, or no crossing inside: jump to where the ray leaves the block
-            prev = None;
-            in_front = block.is_some();
+            self.prev = None;
+            self.in_front = block.is_some();
             let mut t_exit = f64::INFINITY;
             for k in 0..3 {
                 let edge = if dir[k] > 0.0 {
@@ -1590,10 +1688,13 @@ fn march(
                 } else {
                     continue;
                 };
-                t_exit = t_exit.min((edge - o[k]) * inv_dir[k]);
+                let t_k = (edge - o[k]) * self.inv_dir[k];
+                // `t_exit.min(t_k)` as one select (same result, NaN included)
+                t_exit = if t_k < t_exit { t_k } else { t_exit };
             }
-            t = (t_exit + 1e-4 * vs).max(t + 0.05 * vs);
-            continue;
+            let (a, b) = (t_exit + 1e-4 * vs, t + 0.05 * vs);
+            self.t = if a > b { a } else { b };
+            return None;
         };
         let i = (((g[2] & MASK) as usize * BLOCK_SIDE + (g[1] & MASK) as usize) * BLOCK_SIDE)
             + (g[0] & MASK) as usize;
@@ -1601,40 +1702,40 @@ fn march(
         if wgt <= 0.0 {
             // unobserved: the observed band is at least μ thick in front of a surface, so a
             // μ/2 step cannot jump over its positive half
-            prev = None;
-            in_front = false;
-            t += 0.5 * mu;
-            continue;
+            self.prev = None;
+            self.in_front = false;
+            self.t = t + 0.5 * mu;
+            return None;
         }
         if f >= 0.0 {
-            prev = Some(t);
-            in_front = true;
+            self.prev = Some(t);
+            self.in_front = true;
             // (F is finite: the select is `max`)
             let step = 0.8 * f as f64 * mu;
-            t += if step > 0.5 * vs { step } else { 0.5 * vs };
-            continue;
+            self.t = t + if step > 0.5 * vs { step } else { 0.5 * vs };
+            return None;
         }
-        match refine(rd, o, dir, t, prev, t_lo, vs, mu) {
+        match refine(rd, o, dir, t, self.prev, self.t_lo, vs, mu) {
             Refine::Hit(ts) => {
                 let ps = o + dir * ts;
-                return rd.normal(&ps).map(|n| (ps, n));
+                return Some(rd.normal(&ps).map(|n| (ps, n)));
             }
             Refine::Positive => {
-                prev = Some(t);
-                in_front = true;
+                self.prev = Some(t);
+                self.in_front = true;
             }
             Refine::Miss => {
                 // entered behind a surface (a back face)
-                if !in_front && stop_at_back_face {
-                    return None;
+                if !self.in_front && lim.stop_at_back_face {
+                    return Some(None);
                 }
-                prev = None;
-                in_front = false;
+                self.prev = None;
+                self.in_front = false;
             }
         }
-        t += 0.5 * vs;
+        self.t = t + 0.5 * vs;
+        None
     }
-    None
 }
 
 #[cfg(test)]
