@@ -194,10 +194,11 @@ impl Factor {
             wv: vec![0.0; cap * rmax],
             wbeta: vec![0.0; rmax],
             wn: 0,
-            // At most 3 f rotations per update while f falls from rmax: 3 rmax² / 2, capped.
-            gi: vec![0; (3 * rmax * rmax / 2).min(64 * n)],
-            gc: vec![0.0; (3 * rmax * rmax / 2).min(64 * n)],
-            gs: vec![0.0; (3 * rmax * rmax / 2).min(64 * n)],
+            // At most 3 f rotations per update while f falls from rmax: 3 rmax² / 2, capped at 16 n
+            // (when full, the level is refactorised and the list restarts).
+            gi: vec![0; (3 * rmax * rmax / 2).min(16 * n)],
+            gc: vec![0.0; (3 * rmax * rmax / 2).min(16 * n)],
+            gs: vec![0.0; (3 * rmax * rmax / 2).min(16 * n)],
             gn: 0,
             tall_qr: false,
             perm: vec![0; rmax],
