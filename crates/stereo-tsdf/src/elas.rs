@@ -305,6 +305,8 @@ pub struct Elas {
     scratch: Vec<f32>,
     output: DisparityMap,
     report: ElasReport,
+    /// Dense matching without the AVX2 candidate loop (for the test that compares the two).
+    scalar_dense: bool,
 }
 
 impl Elas {
@@ -332,6 +334,7 @@ impl Elas {
             scratch: Vec::new(),
             output: Image::filled(0, 0, INVALID_DISPARITY),
             report: ElasReport::default(),
+            scalar_dense: false,
         }
     }
 
@@ -431,6 +434,7 @@ impl Elas {
         self.report.support_points = self.support.len();
         lap(2, &mut self.report);
         // 4.-5. dense matching, both views
+        let simd = !self.scalar_dense && avx2_available();
         dense_match(
             &self.desc_left,
             &self.desc_right,
@@ -439,6 +443,7 @@ impl Elas {
             s,
             &self.prior,
             false,
+            simd,
             &mut self.left,
         );
         dense_match(
@@ -449,6 +454,7 @@ impl Elas {
             s,
             &self.prior,
             true,
+            simd,
             &mut self.right,
         );
         lap(3, &mut self.report);
@@ -1036,7 +1042,14 @@ fn build_grid(
     }
 }
 
-/// Dense MAP matching of every pixel of view 1 (left unless `right_image`), paper Eq. 8.
+/// Dense MAP matching of every pixel of view 1 (left unless `right_image`), paper Eq. 8
+/// (`simd`: AVX2 is available and may be used).
+///
+/// Per pixel: the candidates of its grid cell outside the prior window (data energy only),
+/// then the window `d_plane ± sradius` (data energy + prior), each in ascending order, the
+/// first strict minimum kept. With AVX2 the candidate loop runs for 8 neighbouring pixels of
+/// one grid cell at once (they share the candidate list; their match descriptors are
+/// contiguous for each candidate), lane by lane the same comparisons in the same order.
 #[allow(clippy::too_many_arguments)]
 fn dense_match(
     d1: &[u8],
@@ -1046,9 +1059,9 @@ fn dense_match(
     s: &ElasSettings,
     prior: &[i32],
     right_image: bool,
+    simd: bool,
     view: &mut ViewState,
 ) {
-    const WIN: usize = 2;
     view.disp.clear();
     view.disp.resize(w * h, INVALID_DISPARITY);
     let (planes, tri, grid) = (&view.planes, &view.tri_of_pixel, &view.grid);
@@ -1057,89 +1070,343 @@ fn dense_match(
         .par_chunks_mut(w)
         .enumerate()
         .for_each(|(v, row)| {
-            if v < WIN || v + WIN >= h {
+            if v < DENSE_WIN || v + DENSE_WIN >= h {
                 return;
             }
-            let row2 = &d2[v * w * DESC..(v + 1) * w * DESC];
+            let m = DenseRow {
+                d1,
+                row2: &d2[v * w * DESC..(v + 1) * w * DESC],
+                w,
+                v,
+                s,
+                prior,
+                right_image,
+                planes,
+                tri,
+            };
             let cell_row = (v / gs) * grid.width;
-            // u / gs, counted instead of divided per pixel
-            let (mut cell_u, mut cell_end) = (WIN / gs, (WIN / gs + 1) * gs);
-            for u in WIN..w - WIN {
-                if u == cell_end {
-                    cell_u += 1;
-                    cell_end += gs;
-                }
-                let t = tri[v * w + u];
-                if t == NO_TRIANGLE {
-                    continue;
-                }
-                let c = desc_at(d1, w, u, v);
-                // (every texture passes a threshold of 0)
-                if s.match_texture > 0 && texture(c) < s.match_texture {
-                    continue;
-                }
-                let [pa, pb, pc] = planes[t as usize];
-                let d_plane = round_i32(pa * u as f32 + pb * v as f32 + pc);
-                // disparities whose match lies inside [WIN, w - WIN) of the other view
-                let (d_ok_lo, d_ok_hi) = if right_image {
-                    (WIN as i32 - u as i32, (w - WIN) as i32 - 1 - u as i32)
-                } else {
-                    (u as i32 + WIN as i32 + 1 - w as i32, u as i32 - WIN as i32)
-                };
-                let warp = |d: i32| -> usize {
-                    (if right_image {
-                        u as i32 + d
-                    } else {
-                        u as i32 - d
-                    }) as usize
-                };
-                let energy = |d: i32| sad(c, &row2[warp(d) * DESC..][..DESC]) as i32;
-                let lo = (d_plane - s.sradius).max(s.disp_min);
-                let hi = (d_plane + s.sradius).min(s.disp_max);
-                let mut best_e = i32::MAX;
-                // the data energy of the best disparity (without the prior)
-                let mut best_sad = 0i32;
-                let mut best_d = -1i32;
-                let cell = cell_row + cell_u;
+            let mut u = DENSE_WIN;
+            while u < w - DENSE_WIN {
+                // a run of pixels of one grid cell, at most 8
+                let cell = cell_row + u / gs;
+                let cell_end = ((u / gs + 1) * gs).min(w - DENSE_WIN);
+                let n = (cell_end - u).min(8);
                 let cands =
                     &grid.disps[grid.offsets[cell] as usize..grid.offsets[cell + 1] as usize];
-                for &dc in cands {
-                    let dc = dc as i32;
-                    if (dc >= lo && dc <= hi) || dc < d_ok_lo || dc > d_ok_hi {
-                        continue;
+                #[cfg(target_arch = "x86_64")]
+                if simd && m.group_fits(u, cands) {
+                    let mut g = DenseGroup::default();
+                    for k in 0..n {
+                        if let Some(p) = m.pixel(u + k) {
+                            g.set(k, &p);
+                        }
                     }
-                    let e = energy(dc);
-                    if e < best_e {
-                        best_e = e;
-                        best_sad = e;
-                        best_d = dc;
+                    if g.any() {
+                        // SAFETY: AVX2 is available; `group_fits` checked the loads' range
+                        let (best_e, best_d) = unsafe { m.candidates_avx2(u, &g, cands) };
+                        for k in 0..n {
+                            if g.valid[k] {
+                                let p = g.get(k);
+                                row[u + k] = m.finish(u + k, &p, best_e[k], best_e[k], best_d[k]);
+                            }
+                        }
                     }
-                }
-                for dc in lo.max(d_ok_lo)..=hi.min(d_ok_hi) {
-                    let e_sad = energy(dc);
-                    let e = e_sad + prior[(dc - d_plane).unsigned_abs() as usize];
-                    if e < best_e {
-                        best_e = e;
-                        best_sad = e_sad;
-                        best_d = dc;
-                    }
-                }
-                if best_d < 0 {
+                    u += n;
                     continue;
                 }
-                let mut d = best_d as f32;
-                if s.subpixel && best_d > d_ok_lo && best_d < d_ok_hi {
-                    let em = energy(best_d - 1) as f32;
-                    let e0 = best_sad as f32;
-                    let ep = energy(best_d + 1) as f32;
-                    let curv = em - 2.0 * e0 + ep;
-                    if curv > 0.0 {
-                        d += (0.5 * (em - ep) / curv).clamp(-0.5, 0.5);
+                let _ = simd;
+                for (uu, out) in row.iter_mut().enumerate().skip(u).take(n) {
+                    if let Some(p) = m.pixel(uu) {
+                        let (best_e, best_d) = m.candidates(uu, &p, cands);
+                        *out = m.finish(uu, &p, best_e, best_e, best_d);
                     }
                 }
-                row[u] = d;
+                u += n;
             }
         });
+}
+
+/// Half size of the descriptor window kept off the image border in dense matching.
+const DENSE_WIN: usize = 2;
+
+/// Whether the CPU has AVX2.
+#[inline]
+fn avx2_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// One row of [`dense_match`]: the images, the row of the other view's descriptors and the
+/// settings.
+struct DenseRow<'a> {
+    d1: &'a [u8],
+    row2: &'a [u8],
+    w: usize,
+    v: usize,
+    s: &'a ElasSettings,
+    prior: &'a [i32],
+    right_image: bool,
+    planes: &'a [[f32; 3]],
+    tri: &'a [u32],
+}
+
+/// [`DensePixel`]s of 8 neighbouring pixels, lane by lane; a lane without a pixel has an
+/// empty warp range (so the candidate loop never updates it).
+struct DenseGroup {
+    valid: [bool; 8],
+    d_plane: [i32; 8],
+    lo: [i32; 8],
+    hi: [i32; 8],
+    d_ok_lo: [i32; 8],
+    d_ok_hi: [i32; 8],
+}
+
+impl Default for DenseGroup {
+    fn default() -> Self {
+        Self {
+            valid: [false; 8],
+            d_plane: [0; 8],
+            lo: [0; 8],
+            hi: [0; 8],
+            d_ok_lo: [i32::MAX; 8],
+            d_ok_hi: [i32::MIN; 8],
+        }
+    }
+}
+
+impl DenseGroup {
+    #[inline(always)]
+    fn set(&mut self, k: usize, p: &DensePixel) {
+        self.valid[k] = true;
+        self.d_plane[k] = p.d_plane;
+        self.lo[k] = p.lo;
+        self.hi[k] = p.hi;
+        self.d_ok_lo[k] = p.d_ok_lo;
+        self.d_ok_hi[k] = p.d_ok_hi;
+    }
+
+    #[inline(always)]
+    fn get(&self, k: usize) -> DensePixel {
+        DensePixel {
+            d_plane: self.d_plane[k],
+            lo: self.lo[k],
+            hi: self.hi[k],
+            d_ok_lo: self.d_ok_lo[k],
+            d_ok_hi: self.d_ok_hi[k],
+        }
+    }
+
+    #[inline(always)]
+    fn any(&self) -> bool {
+        self.valid.iter().any(|&v| v)
+    }
+}
+
+/// The per-pixel quantities of [`dense_match`]: plane prior, its window, the warp range.
+#[derive(Clone, Copy)]
+struct DensePixel {
+    d_plane: i32,
+    /// The prior window `[lo, hi]`.
+    lo: i32,
+    hi: i32,
+    /// Disparities whose match lies inside `[WIN, w - WIN)` of the other view.
+    d_ok_lo: i32,
+    d_ok_hi: i32,
+}
+
+impl DenseRow<'_> {
+    /// The set-up of pixel `u`, `None` where it has no triangle or too little texture.
+    #[inline]
+    fn pixel(&self, u: usize) -> Option<DensePixel> {
+        let (w, v, s) = (self.w, self.v, self.s);
+        let t = self.tri[v * w + u];
+        if t == NO_TRIANGLE {
+            return None;
+        }
+        // (every texture passes a threshold of 0)
+        if s.match_texture > 0 && texture(desc_at(self.d1, w, u, v)) < s.match_texture {
+            return None;
+        }
+        let [pa, pb, pc] = self.planes[t as usize];
+        let d_plane = round_i32(pa * u as f32 + pb * v as f32 + pc);
+        let (d_ok_lo, d_ok_hi) = if self.right_image {
+            (
+                DENSE_WIN as i32 - u as i32,
+                (w - DENSE_WIN) as i32 - 1 - u as i32,
+            )
+        } else {
+            (
+                u as i32 + DENSE_WIN as i32 + 1 - w as i32,
+                u as i32 - DENSE_WIN as i32,
+            )
+        };
+        Some(DensePixel {
+            d_plane,
+            lo: (d_plane - s.sradius).max(s.disp_min),
+            hi: (d_plane + s.sradius).min(s.disp_max),
+            d_ok_lo,
+            d_ok_hi,
+        })
+    }
+
+    /// Data energy of pixel `u` at disparity `d` (inside its warp range).
+    #[inline(always)]
+    fn energy(&self, u: usize, d: i32) -> i32 {
+        let uw = (if self.right_image {
+            u as i32 + d
+        } else {
+            u as i32 - d
+        }) as usize;
+        sad(
+            desc_at(self.d1, self.w, u, self.v),
+            &self.row2[uw * DESC..][..DESC],
+        ) as i32
+    }
+
+    /// The candidate loop of pixel `u`: `(best energy, best disparity)` over the candidates
+    /// outside the prior window (`(i32::MAX, -1)` if none).
+    #[inline]
+    fn candidates(&self, u: usize, p: &DensePixel, cands: &[i16]) -> (i32, i32) {
+        let (mut best_e, mut best_d) = (i32::MAX, -1i32);
+        for &dc in cands {
+            let dc = dc as i32;
+            if (dc >= p.lo && dc <= p.hi) || dc < p.d_ok_lo || dc > p.d_ok_hi {
+                continue;
+            }
+            let e = self.energy(u, dc);
+            if e < best_e {
+                best_e = e;
+                best_d = dc;
+            }
+        }
+        (best_e, best_d)
+    }
+
+    /// Whether the 8 pixels from `u` and their matches at every candidate lie inside the rows
+    /// (the loads of [`DenseRow::candidates_avx2`]).
+    #[inline]
+    fn group_fits(&self, u: usize, cands: &[i16]) -> bool {
+        let (Some(&first), Some(&last)) = (cands.first(), cands.last()) else {
+            return false;
+        };
+        let (first, last) = (first as i64, last as i64);
+        let (u, w) = (u as i64, self.w as i64);
+        let (lo, hi) = if self.right_image {
+            (u + first, u + last)
+        } else {
+            (u - last, u - first)
+        };
+        u + 8 <= w && lo >= 0 && hi + 8 <= w
+    }
+
+    /// [`DenseRow::candidates`] for the pixels `u..u + 8` (`None`: not matched) at once:
+    /// `vpsadbw` of their 8 descriptors against the 8 contiguous match descriptors of each
+    /// candidate, then per lane the same masks and strict comparison.
+    ///
+    /// # Safety
+    /// AVX2 must be available and [`DenseRow::group_fits`] true for `u` and `cands`.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn candidates_avx2(
+        &self,
+        u: usize,
+        g: &DenseGroup,
+        cands: &[i16],
+    ) -> ([i32; 8], [i32; 8]) {
+        use std::arch::x86_64::*;
+        // SAFETY: unaligned loads of 8 i32
+        let lane = |a: &[i32; 8]| unsafe { _mm256_loadu_si256(a.as_ptr() as *const __m256i) };
+        let (lo, hi, ok_lo, ok_hi) = (lane(&g.lo), lane(&g.hi), lane(&g.d_ok_lo), lane(&g.d_ok_hi));
+        let a = self.d1.as_ptr().wrapping_add((self.v * self.w + u) * DESC);
+        // SAFETY: u + 8 <= w (group_fits): 128 bytes of row v of view 1
+        let c =
+            unsafe { [0, 1, 2, 3].map(|j| _mm256_loadu_si256(a.add(32 * j) as *const __m256i)) };
+        let order = _mm256_setr_epi32(0, 4, 1, 5, 2, 6, 3, 7);
+        let mut best_e = _mm256_set1_epi32(i32::MAX);
+        let mut best_d = _mm256_set1_epi32(-1);
+        for &dc in cands {
+            let dc = dc as i32;
+            let uw = if self.right_image {
+                u as i32 + dc
+            } else {
+                u as i32 - dc
+            } as usize;
+            let b = self.row2.as_ptr().wrapping_add(uw * DESC);
+            // SAFETY: uw .. uw + 8 inside the row (group_fits)
+            let sads = unsafe {
+                [0, 1, 2, 3].map(|j| {
+                    _mm256_sad_epu8(c[j], _mm256_loadu_si256(b.add(32 * j) as *const __m256i))
+                })
+            };
+            // 8 sums in pixel order (as in `sad_span_avx2`)
+            let x = _mm256_or_si256(sads[0], _mm256_slli_epi64::<32>(sads[1]));
+            let y = _mm256_or_si256(sads[2], _mm256_slli_epi64::<32>(sads[3]));
+            let x = _mm256_add_epi32(x, _mm256_shuffle_epi32::<0b01_00_11_10>(x));
+            let y = _mm256_add_epi32(y, _mm256_shuffle_epi32::<0b01_00_11_10>(y));
+            let e = _mm256_permutevar8x32_epi32(_mm256_unpacklo_epi64(x, y), order);
+            let d = _mm256_set1_epi32(dc);
+            // skip: inside the window (lo <= dc <= hi) or outside the warp range
+            let in_window = _mm256_andnot_si256(
+                _mm256_or_si256(_mm256_cmpgt_epi32(lo, d), _mm256_cmpgt_epi32(d, hi)),
+                _mm256_set1_epi32(-1),
+            );
+            let outside =
+                _mm256_or_si256(_mm256_cmpgt_epi32(ok_lo, d), _mm256_cmpgt_epi32(d, ok_hi));
+            let better = _mm256_cmpgt_epi32(best_e, e);
+            let update = _mm256_andnot_si256(_mm256_or_si256(in_window, outside), better);
+            best_e = _mm256_blendv_epi8(best_e, e, update);
+            best_d = _mm256_blendv_epi8(best_d, d, update);
+        }
+        let (mut e_out, mut d_out) = ([0i32; 8], [0i32; 8]);
+        // SAFETY: unaligned stores of 8 i32
+        unsafe {
+            _mm256_storeu_si256(e_out.as_mut_ptr() as *mut __m256i, best_e);
+            _mm256_storeu_si256(d_out.as_mut_ptr() as *mut __m256i, best_d);
+        }
+        (e_out, d_out)
+    }
+
+    /// The prior window after the candidate loop's `(best_e, best_sad, best_d)`, then the
+    /// sub-pixel parabola: the disparity of pixel `u`, or [`INVALID_DISPARITY`].
+    #[inline]
+    fn finish(
+        &self,
+        u: usize,
+        p: &DensePixel,
+        mut best_e: i32,
+        mut best_sad: i32,
+        mut best_d: i32,
+    ) -> f32 {
+        for dc in p.lo.max(p.d_ok_lo)..=p.hi.min(p.d_ok_hi) {
+            let e_sad = self.energy(u, dc);
+            let e = e_sad + self.prior[(dc - p.d_plane).unsigned_abs() as usize];
+            if e < best_e {
+                best_e = e;
+                best_sad = e_sad;
+                best_d = dc;
+            }
+        }
+        if best_d < 0 {
+            return INVALID_DISPARITY;
+        }
+        let mut d = best_d as f32;
+        if self.s.subpixel && best_d > p.d_ok_lo && best_d < p.d_ok_hi {
+            let em = self.energy(u, best_d - 1) as f32;
+            let e0 = best_sad as f32;
+            let ep = self.energy(u, best_d + 1) as f32;
+            let curv = em - 2.0 * e0 + ep;
+            if curv > 0.0 {
+                d += (0.5 * (em - ep) / curv).clamp(-0.5, 0.5);
+            }
+        }
+        d
+    }
 }
 
 /// `x.round() as i32` (half away from zero) without the libm call `roundf` is on x86-64
@@ -1497,6 +1764,31 @@ mod tests {
         let mut out = [0i32; 8];
         sad_span::<false>(&[255u8; DESC], &zeros, &mut out, 8);
         assert!(out.iter().all(|&e| e == 255 * DESC as i32));
+    }
+
+    #[test]
+    fn vector_and_scalar_dense_matching_agree() {
+        use crate::synthetic::{Appearance, Terrain, head_pose, render_stereo};
+        use crate::{PinholeCamera, StereoCalibration};
+        let camera = PinholeCamera::new(150.0, 150.0, 79.5, 59.5, 160, 120).unwrap();
+        let calib = StereoCalibration::new(camera, 0.12).unwrap();
+        let frame = render_stereo(
+            &Terrain::rough(),
+            &calib,
+            &head_pose(0.0, 0.0),
+            &Appearance::default(),
+        );
+        for settings in [ElasSettings::robotics(), ElasSettings::middlebury()] {
+            let settings = settings.with_disparity_range(0, 40);
+            let mut simd = Elas::new(settings.clone());
+            let mut scalar = Elas::new(settings);
+            scalar.scalar_dense = true;
+            let a = simd.compute(&frame.left, &frame.right).unwrap().clone();
+            let b = scalar.compute(&frame.left, &frame.right).unwrap();
+            let bits = |d: &DisparityMap| d.data().iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&a), bits(b));
+            assert!(simd.report().density > 0.5);
+        }
     }
 
     #[test]
