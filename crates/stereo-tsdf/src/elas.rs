@@ -1104,10 +1104,36 @@ fn dense_match(
                     if g.any() {
                         // SAFETY: AVX2 is available; `group_fits` checked the loads' range
                         let (best_e, best_d) = unsafe { m.candidates_avx2(u, &g, cands) };
-                        for k in 0..n {
-                            if g.valid[k] {
-                                let p = g.get(k);
-                                row[u + k] = m.finish(u + k, &p, best_e[k], best_e[k], best_d[k]);
+                        match g
+                            .window_span(m.s.sradius)
+                            .filter(|&sp| m.window_fits(u, sp))
+                        {
+                            Some(span) => {
+                                // SAFETY: AVX2; `window_fits` checked the loads' range
+                                let (best_sad, best_d, sads) =
+                                    unsafe { m.window_avx2(u, &g, span, best_e, best_d) };
+                                for k in 0..n {
+                                    if g.valid[k] {
+                                        let p = g.get(k);
+                                        let energy = |d: i32| {
+                                            if d >= span.0 && d <= span.1 {
+                                                sads[(d - span.0) as usize][k]
+                                            } else {
+                                                m.energy(u + k, d)
+                                            }
+                                        };
+                                        row[u + k] = m.subpixel(&p, best_sad[k], best_d[k], energy);
+                                    }
+                                }
+                            }
+                            None => {
+                                for k in 0..n {
+                                    if g.valid[k] {
+                                        let p = g.get(k);
+                                        row[u + k] =
+                                            m.finish(u + k, &p, best_e[k], best_e[k], best_d[k]);
+                                    }
+                                }
                             }
                         }
                     }
@@ -1205,6 +1231,24 @@ impl DenseGroup {
     #[inline(always)]
     fn any(&self) -> bool {
         self.valid.iter().any(|&v| v)
+    }
+
+    /// The disparities `[lo, hi]` of the valid lanes' prior windows (radius `sradius`)
+    /// when they span at most [`WINDOW_SPAN`].
+    #[inline]
+    fn window_span(&self, sradius: i32) -> Option<(i32, i32)> {
+        let (mut lo, mut hi) = (i32::MAX, i32::MIN);
+        for k in 0..8 {
+            if self.valid[k] {
+                lo = lo.min(self.d_plane[k]);
+                hi = hi.max(self.d_plane[k]);
+            }
+        }
+        if lo > hi || sradius > WINDOW_MAX as i32 {
+            return None;
+        }
+        let (lo, hi) = (lo - sradius, hi + sradius);
+        (((hi - lo) as usize) < WINDOW_SPAN).then_some((lo, hi))
     }
 }
 
@@ -1392,14 +1436,27 @@ impl DenseRow<'_> {
                 best_d = dc;
             }
         }
+        self.subpixel(p, best_sad, best_d, |d| self.energy(u, d))
+    }
+
+    /// The sub-pixel parabola through the data energies (`energy`) at `best_d - 1`,
+    /// `best_d`, `best_d + 1`: the disparity, or [`INVALID_DISPARITY`] if `best_d < 0`.
+    #[inline(always)]
+    fn subpixel(
+        &self,
+        p: &DensePixel,
+        best_sad: i32,
+        best_d: i32,
+        energy: impl Fn(i32) -> i32,
+    ) -> f32 {
         if best_d < 0 {
             return INVALID_DISPARITY;
         }
         let mut d = best_d as f32;
         if self.s.subpixel && best_d > p.d_ok_lo && best_d < p.d_ok_hi {
-            let em = self.energy(u, best_d - 1) as f32;
+            let em = energy(best_d - 1) as f32;
             let e0 = best_sad as f32;
-            let ep = self.energy(u, best_d + 1) as f32;
+            let ep = energy(best_d + 1) as f32;
             let curv = em - 2.0 * e0 + ep;
             if curv > 0.0 {
                 d += (0.5 * (em - ep) / curv).clamp(-0.5, 0.5);
@@ -1407,7 +1464,118 @@ impl DenseRow<'_> {
         }
         d
     }
+
+    /// Whether the vector window over the disparities `span` fits for the group at `u`:
+    /// all match columns inside the row.
+    #[inline]
+    fn window_fits(&self, u: usize, span: (i32, i32)) -> bool {
+        let (u, w) = (u as i64, self.w as i64);
+        let (d0, d1) = (span.0 as i64, span.1 as i64);
+        let (lo, hi) = if self.right_image {
+            (u + d0, u + d1)
+        } else {
+            (u - d1, u - d0)
+        };
+        u + 8 <= w && lo >= 0 && hi + 8 <= w
+    }
+
+    /// The prior windows of 8 pixels (inside the disparities `span`), after the candidate
+    /// loop's `(best_e, best_d)`: `(best_sad, best_d)` per lane and the data energies of
+    /// the disparities of `span` (for the sub-pixel fit), lane by lane the same masks,
+    /// priors and strict comparisons in the same (ascending) order as [`DenseRow::finish`].
+    ///
+    /// # Safety
+    /// AVX2 must be available and [`DenseRow::window_fits`] true for `u` and `dp`.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[allow(clippy::type_complexity)]
+    unsafe fn window_avx2(
+        &self,
+        u: usize,
+        g: &DenseGroup,
+        span: (i32, i32),
+        best_e: [i32; 8],
+        best_d: [i32; 8],
+    ) -> ([i32; 8], [i32; 8], [[i32; 8]; WINDOW_SPAN]) {
+        use std::arch::x86_64::*;
+        // SAFETY: unaligned loads of 8 i32
+        let lane = |a: &[i32; 8]| unsafe { _mm256_loadu_si256(a.as_ptr() as *const __m256i) };
+        let (lo, hi, ok_lo, ok_hi) = (lane(&g.lo), lane(&g.hi), lane(&g.d_ok_lo), lane(&g.d_ok_hi));
+        let mut best_e = lane(&best_e);
+        // the candidate loop's best data energy is its best energy
+        let mut best_sad = best_e;
+        let mut best_d = lane(&best_d);
+        let a = self.d1.as_ptr().wrapping_add((self.v * self.w + u) * DESC);
+        // SAFETY: u + 8 <= w (window_fits): 128 bytes of row v of view 1
+        let c =
+            unsafe { [0, 1, 2, 3].map(|j| _mm256_loadu_si256(a.add(32 * j) as *const __m256i)) };
+        let order = _mm256_setr_epi32(0, 4, 1, 5, 2, 6, 3, 7);
+        let mut sads = [[0i32; 8]; WINDOW_SPAN];
+        let d_plane = lane(&g.d_plane);
+        // prior[|dc - d_plane|] per lane from a register (indices clamped to 7: beyond the
+        // radius the lane is outside its window and masked)
+        let mut table = [0i32; 8];
+        for (t, p) in table.iter_mut().zip(self.prior) {
+            *t = *p;
+        }
+        let table = lane(&table);
+        for dc in span.0..=span.1 {
+            let uw = if self.right_image {
+                u as i32 + dc
+            } else {
+                u as i32 - dc
+            } as usize;
+            let b = self.row2.as_ptr().wrapping_add(uw * DESC);
+            // SAFETY: uw .. uw + 8 inside the row (window_fits)
+            let s4 = unsafe {
+                [0, 1, 2, 3].map(|k| {
+                    _mm256_sad_epu8(c[k], _mm256_loadu_si256(b.add(32 * k) as *const __m256i))
+                })
+            };
+            let x = _mm256_or_si256(s4[0], _mm256_slli_epi64::<32>(s4[1]));
+            let y = _mm256_or_si256(s4[2], _mm256_slli_epi64::<32>(s4[3]));
+            let x = _mm256_add_epi32(x, _mm256_shuffle_epi32::<0b01_00_11_10>(x));
+            let y = _mm256_add_epi32(y, _mm256_shuffle_epi32::<0b01_00_11_10>(y));
+            let e_sad = _mm256_permutevar8x32_epi32(_mm256_unpacklo_epi64(x, y), order);
+            // SAFETY: an unaligned store of 8 i32
+            unsafe {
+                _mm256_storeu_si256(
+                    sads[(dc - span.0) as usize].as_mut_ptr() as *mut __m256i,
+                    e_sad,
+                )
+            };
+            let d = _mm256_set1_epi32(dc);
+            let index = _mm256_min_epi32(
+                _mm256_abs_epi32(_mm256_sub_epi32(d, d_plane)),
+                _mm256_set1_epi32(7),
+            );
+            let e = _mm256_add_epi32(e_sad, _mm256_permutevar8x32_epi32(table, index));
+            // evaluated where lo <= dc <= hi and d_ok_lo <= dc <= d_ok_hi
+            let skip = _mm256_or_si256(
+                _mm256_or_si256(_mm256_cmpgt_epi32(lo, d), _mm256_cmpgt_epi32(d, hi)),
+                _mm256_or_si256(_mm256_cmpgt_epi32(ok_lo, d), _mm256_cmpgt_epi32(d, ok_hi)),
+            );
+            let update = _mm256_andnot_si256(skip, _mm256_cmpgt_epi32(best_e, e));
+            best_e = _mm256_blendv_epi8(best_e, e, update);
+            best_sad = _mm256_blendv_epi8(best_sad, e_sad, update);
+            best_d = _mm256_blendv_epi8(best_d, d, update);
+        }
+        let (mut s_out, mut d_out) = ([0i32; 8], [0i32; 8]);
+        // SAFETY: unaligned stores of 8 i32
+        unsafe {
+            _mm256_storeu_si256(s_out.as_mut_ptr() as *mut __m256i, best_sad);
+            _mm256_storeu_si256(d_out.as_mut_ptr() as *mut __m256i, best_d);
+        }
+        (s_out, d_out, sads)
+    }
 }
+
+/// Largest prior radius `sradius` the vector window of dense matching handles (the presets
+/// use 2).
+const WINDOW_MAX: usize = 4;
+/// Largest span of disparities (the union of 8 neighbouring pixels' prior windows) the
+/// vector window evaluates.
+const WINDOW_SPAN: usize = 2 * WINDOW_MAX + 5;
 
 /// `x.round() as i32` (half away from zero) without the libm call `roundf` is on x86-64
 /// baseline: truncation of `|x| + ½` in f64, exact for every f32 below 2³¹.
