@@ -344,3 +344,34 @@ fn tall_least_squares_level_matches_the_null_space_solution() {
         assert!((s.levels[1].violation_sq - viol).abs() < 1e-9 * (1.0 + viol));
     }
 }
+
+#[path = "../benches/shared/problems.rs"]
+mod problems;
+
+/// Damped solves of the benchmark shapes terminate (a damped level's active row sits just inside
+/// its bound, and removing it made the next step cross it again: a two-step cycle that used to run
+/// to the iteration limit) and stay within O(μ) of the undamped optimum.
+#[test]
+fn damped_benchmark_problems_terminate_near_the_undamped_optimum() {
+    for levels in [problems::tsid_shape(1), problems::inverse_dynamics(2, 0.0)] {
+        let n = levels[0].n_vars();
+        let mut ws = Workspace::new(n, &problems::capacities(&levels));
+        let exact: Vec<f64> = ws
+            .solve(&levels, &Settings::default())
+            .unwrap()
+            .violations()
+            .collect();
+        for mu in [1e-4, 1e-3] {
+            ws.reset_warm_start();
+            let s = ws.solve(&levels, &Settings::default().damping(mu)).unwrap();
+            assert_eq!(s.status, Status::Optimal, "μ = {mu}");
+            assert!(s.iterations < 100, "μ = {mu}: {} iterations", s.iterations);
+            for (k, (w, e)) in s.violations().zip(&exact).enumerate() {
+                assert!(
+                    (w - e).abs() <= 1e-3 * (1.0 + e),
+                    "μ = {mu}, level {k}: {w} vs undamped {e}"
+                );
+            }
+        }
+    }
+}

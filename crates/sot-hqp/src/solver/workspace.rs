@@ -286,6 +286,11 @@ pub struct Workspace {
     base: Vec<usize>,
     state: Vec<RowState>,
     locked: Vec<bool>,
+    /// Rows the dual check may not remove in this solve (damped solves only): twice removed and
+    /// blocking the very next primal step at once, the two-step cycle of a damped level whose
+    /// active row sits just inside its bound (the damping pulls it in) while the step without
+    /// it crosses the bound. Undamped solves leave such rows to the method (they do resolve).
+    pinned: Vec<bool>,
     ax: Vec<f64>,
     ax_star: Vec<f64>,
     unlocked: Vec<usize>,
@@ -352,6 +357,7 @@ impl Workspace {
             base,
             state: vec![RowState::Inactive; total],
             locked: vec![false; total],
+            pinned: vec![false; total],
             ax: vec![0.0; total],
             ax_star: vec![0.0; total],
 
@@ -522,6 +528,13 @@ impl Workspace {
         // The one row added since the last factorisation, when nothing else changed.
         let mut appended: Option<(usize, usize)> = None;
         let mut infeasible = !warm;
+        // The row the last dual check removed, until the next primal step, and the last row
+        // that blocked the step right after its removal.
+        let mut removed: Option<usize> = None;
+        let mut reblocked: Option<usize> = None;
+        for (k, level) in levels.iter().enumerate() {
+            self.pinned[self.base[k]..self.base[k] + level.rows()].fill(false);
+        }
         for (k, level) in levels.iter().enumerate() {
             for i in 0..level.rows() {
                 let g = self.base[k] + i;
@@ -599,6 +612,14 @@ impl Workspace {
                 }
             }
             if let Some((k, g, st)) = block {
+                if removed == Some(g) && settings.damping > 0.0 {
+                    if reblocked == Some(g) {
+                        // The second time round the same two-step cycle: keep the row.
+                        self.pinned[g] = true;
+                    }
+                    reblocked = Some(g);
+                }
+                removed = None;
                 for (xi, xsi) in self.x.iter_mut().zip(&self.xs) {
                     *xi += tau * (xsi - *xi);
                 }
@@ -612,6 +633,7 @@ impl Workspace {
                 appended = Some((k, g - self.base[k]));
                 continue;
             }
+            removed = None;
             self.x.copy_from_slice(&self.xs);
             for (q, state) in self.state.iter().enumerate() {
                 if *state == RowState::Inactive {
@@ -631,6 +653,7 @@ impl Workspace {
             match self.dual_check(levels, settings) {
                 Some((k, i)) => {
                     let g = self.base[k] + i;
+                    removed = Some(g);
                     self.state[g] = RowState::Inactive;
                     self.ax[g] = levels[k].dot(i, &self.x);
                     self.ax_star[g] = self.ax[g];
@@ -1069,8 +1092,8 @@ impl Workspace {
             self.unlocked[k] = 0;
             for i in 0..level.rows() {
                 let g = self.base[k] + i;
-                self.locked[g] = false;
-                if matches!(self.state[g], RowState::Upper | RowState::Lower) {
+                self.locked[g] = self.pinned[g];
+                if !self.pinned[g] && matches!(self.state[g], RowState::Upper | RowState::Lower) {
                     self.unlocked[k] += 1;
                 }
             }
@@ -1923,8 +1946,8 @@ mod tests {
 
     /// Levels shaped like benchmark (a) (equalities and inequalities, then a tall cost), with
     /// extra levels, bounds and infeasible variants, solved cold and then warm-started along
-    /// perturbed data (rows entering and leaving): with the updates and with every level
-    /// refactorised, the same solution.
+    /// perturbed data (rows entering and leaving), some damped: with the updates and with every
+    /// level refactorised, the same solution.
     #[test]
     fn updated_solves_match_refactorised_solves() {
         let mut rng = ChaCha8Rng::seed_from_u64(44);
@@ -1989,10 +2012,14 @@ mod tests {
             refac.updates = false;
             for step in 0..6 {
                 let levels = build(0.05 * step as f64);
-                let settings = Settings::default().warm_start(step % 3 != 0);
+                let damped = case % 4 == 1;
+                let settings = Settings::default()
+                    .warm_start(step % 3 != 0)
+                    .damping(if damped { 1e-3 } else { 0.0 });
                 let a = upd.solve(&levels, &settings).unwrap().clone();
                 let b = refac.solve(&levels, &settings).unwrap();
                 assert_eq!(a.status, b.status, "case {case} step {step}");
+                assert_ne!(a.status, Status::IterationLimit, "case {case} step {step}");
                 for (k, (va, vb)) in a.violations().zip(b.violations()).enumerate() {
                     let err = (va - vb).abs() / (1.0 + vb);
                     assert!(
