@@ -1946,8 +1946,8 @@ mod tests {
 
     /// Levels shaped like benchmark (a) (equalities and inequalities, then a tall cost), with
     /// extra levels, bounds and infeasible variants, solved cold and then warm-started along
-    /// perturbed data (rows entering and leaving), some damped: with the updates and with every
-    /// level refactorised, the same solution.
+    /// perturbed data (rows entering and leaving, levels kept from the previous solve, repeated
+    /// data), some damped: with the updates and with every level refactorised, the same solution.
     #[test]
     fn updated_solves_match_refactorised_solves() {
         let mut rng = ChaCha8Rng::seed_from_u64(44);
@@ -1964,7 +1964,8 @@ mod tests {
                 .map(|_| (0..n).map(|_| uniform(&mut rng)).collect())
                 .collect();
             let noise: Vec<f64> = (0..rows.len()).map(|_| uniform(&mut rng)).collect();
-            let build = |t: f64| {
+            // `t` moves the hard level (and the third), `tc` the cost only.
+            let build = |t: f64, tc: f64| {
                 let mut hard = Level::with_capacity(n, neq + nin + 3);
                 for i in 0..neq {
                     hard.push_eq(&rows[i], dot(&rows[i], &x0) + 0.1 * t * noise[i])
@@ -1992,7 +1993,7 @@ mod tests {
                 }
                 let mut cost = Level::with_capacity(n, ncost);
                 for i in neq + nin..neq + nin + ncost {
-                    cost.push_eq(&rows[i], dot(&rows[i], &x0) + 3.0 * noise[i] + t)
+                    cost.push_eq(&rows[i], dot(&rows[i], &x0) + 3.0 * noise[i] + tc)
                         .unwrap();
                 }
                 let mut levels = vec![hard, cost];
@@ -2006,15 +2007,19 @@ mod tests {
                 }
                 levels
             };
-            let caps: Vec<usize> = build(0.0).iter().map(|l| l.capacity()).collect();
+            let caps: Vec<usize> = build(0.0, 0.0).iter().map(|l| l.capacity()).collect();
             let mut upd = Workspace::new(n, &caps);
             let mut refac = Workspace::new(n, &caps);
             refac.updates = false;
-            for step in 0..6 {
-                let levels = build(0.05 * step as f64);
+            for step in 0..9 {
+                // Every third step keeps the data above the cost (those levels keep their
+                // factors, rows still enter them), every third repeats the last data.
+                let t = 0.05 * (step / 3) as f64;
+                let tc = 0.05 * (step - step % 3 / 2) as f64;
+                let levels = build(t, tc);
                 let damped = case % 4 == 1;
                 let settings = Settings::default()
-                    .warm_start(step % 3 != 0)
+                    .warm_start(step % 4 != 0)
                     .damping(if damped { 1e-3 } else { 0.0 });
                 let a = upd.solve(&levels, &settings).unwrap().clone();
                 let b = refac.solve(&levels, &settings).unwrap();
