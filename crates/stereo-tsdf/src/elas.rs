@@ -1085,6 +1085,8 @@ fn dense_match(
                 tri,
             };
             let cell_row = (v / gs) * grid.width;
+            // the vector window's data energies (written before they are read)
+            let mut sads = [[0i32; 8]; WINDOW_SPAN];
             let mut u = DENSE_WIN;
             while u < w - DENSE_WIN {
                 // a run of pixels of one grid cell, at most 8
@@ -1110,8 +1112,9 @@ fn dense_match(
                         {
                             Some(span) => {
                                 // SAFETY: AVX2; `window_fits` checked the loads' range
-                                let (best_sad, best_d, sads) =
-                                    unsafe { m.window_avx2(u, &g, span, best_e, best_d) };
+                                let (best_sad, best_d) = unsafe {
+                                    m.window_avx2(u, &g, span, best_e, best_d, &mut sads)
+                                };
                                 for k in 0..n {
                                     if g.valid[k] {
                                         let p = g.get(k);
@@ -1481,8 +1484,9 @@ impl DenseRow<'_> {
 
     /// The prior windows of 8 pixels (inside the disparities `span`), after the candidate
     /// loop's `(best_e, best_d)`: `(best_sad, best_d)` per lane and the data energies of
-    /// the disparities of `span` (for the sub-pixel fit), lane by lane the same masks,
-    /// priors and strict comparisons in the same (ascending) order as [`DenseRow::finish`].
+    /// the disparities of `span` into `sads` (for the sub-pixel fit), lane by lane the same
+    /// masks, priors and strict comparisons in the same (ascending) order as
+    /// [`DenseRow::finish`].
     ///
     /// # Safety
     /// AVX2 must be available and [`DenseRow::window_fits`] true for `u` and `dp`.
@@ -1496,7 +1500,8 @@ impl DenseRow<'_> {
         span: (i32, i32),
         best_e: [i32; 8],
         best_d: [i32; 8],
-    ) -> ([i32; 8], [i32; 8], [[i32; 8]; WINDOW_SPAN]) {
+        sads: &mut [[i32; 8]; WINDOW_SPAN],
+    ) -> ([i32; 8], [i32; 8]) {
         use std::arch::x86_64::*;
         // SAFETY: unaligned loads of 8 i32
         let lane = |a: &[i32; 8]| unsafe { _mm256_loadu_si256(a.as_ptr() as *const __m256i) };
@@ -1510,7 +1515,6 @@ impl DenseRow<'_> {
         let c =
             unsafe { [0, 1, 2, 3].map(|j| _mm256_loadu_si256(a.add(32 * j) as *const __m256i)) };
         let order = _mm256_setr_epi32(0, 4, 1, 5, 2, 6, 3, 7);
-        let mut sads = [[0i32; 8]; WINDOW_SPAN];
         let d_plane = lane(&g.d_plane);
         // prior[|dc - d_plane|] per lane from a register (indices clamped to 7: beyond the
         // radius the lane is outside its window and masked)
@@ -1566,7 +1570,7 @@ impl DenseRow<'_> {
             _mm256_storeu_si256(s_out.as_mut_ptr() as *mut __m256i, best_sad);
             _mm256_storeu_si256(d_out.as_mut_ptr() as *mut __m256i, best_d);
         }
-        (s_out, d_out, sads)
+        (s_out, d_out)
     }
 }
 
