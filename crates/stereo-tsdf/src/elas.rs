@@ -625,7 +625,19 @@ fn compute_descriptors(img: &GrayImage, du: &mut Vec<u8>, dv: &mut Vec<u8>, desc
                 return;
             }
             let at = |img: &[u8], u: usize, vv: usize| img[vv * w + u];
-            for u in 2..w - 2 {
+            // 16 pixels at a time: the 16 source rows, transposed (SSE2 is x86-64 baseline)
+            #[cfg(target_arch = "x86_64")]
+            let start = {
+                let mut u = 2;
+                while u + 18 <= w {
+                    descriptors16(du, dv, w, u, v, &mut row[u * DESC..(u + 16) * DESC]);
+                    u += 16;
+                }
+                u
+            };
+            #[cfg(not(target_arch = "x86_64"))]
+            let start = 2;
+            for u in start..w - 2 {
                 let d = &mut row[u * DESC..(u + 1) * DESC];
                 d[0] = at(du, u, v - 2);
                 d[1] = at(du, u - 2, v - 1);
@@ -645,6 +657,58 @@ fn compute_descriptors(img: &GrayImage, du: &mut Vec<u8>, dv: &mut Vec<u8>, desc
                 d[15] = at(dv, u, v + 1);
             }
         });
+}
+
+/// The (source image, column offset, row offset) of the 16 descriptor bytes.
+const DESC_TAPS: [(bool, isize, isize); DESC] = [
+    (false, 0, -2),
+    (false, -2, -1),
+    (false, 0, -1),
+    (false, 2, -1),
+    (false, -1, 0),
+    (false, 0, 0),
+    (false, 0, 0),
+    (false, 1, 0),
+    (false, -2, 1),
+    (false, 0, 1),
+    (false, 2, 1),
+    (false, 0, 2),
+    (true, 0, -1),
+    (true, -1, 0),
+    (true, 1, 0),
+    (true, 0, 1),
+];
+
+/// The descriptors of pixels `u..u + 16` of row `v` (`2 <= u`, `u + 18 <= w`,
+/// `2 <= v < h - 2`) into `out` (16 x 16 bytes): each tap's 16 bytes loaded as one row, the
+/// 16 x 16 byte matrix transposed by four rounds of interleaving its halves (`punpck*bw`).
+#[cfg(target_arch = "x86_64")]
+#[inline]
+fn descriptors16(du: &[u8], dv: &[u8], w: usize, u: usize, v: usize, out: &mut [u8]) {
+    use std::arch::x86_64::*;
+    assert!(out.len() == 16 * DESC && u >= 2 && u + 18 <= w && v >= 2);
+    let mut x = DESC_TAPS.map(|(vertical, ou, ov)| {
+        let img = if vertical { dv } else { du };
+        let i = v.wrapping_add_signed(ov) * w + u.wrapping_add_signed(ou);
+        let src = &img[i..i + 16];
+        // SAFETY: SSE2 is baseline; a 16-byte unaligned load of `src`
+        unsafe { _mm_loadu_si128(src.as_ptr() as *const __m128i) }
+    });
+    for _ in 0..4 {
+        // SAFETY: SSE2 is baseline
+        x = std::array::from_fn(|k| unsafe {
+            let (a, b) = (x[k / 2], x[k / 2 + 8]);
+            if k % 2 == 0 {
+                _mm_unpacklo_epi8(a, b)
+            } else {
+                _mm_unpackhi_epi8(a, b)
+            }
+        });
+    }
+    for (j, d) in out.chunks_exact_mut(DESC).enumerate() {
+        // SAFETY: SSE2 is baseline; a 16-byte unaligned store into `d`
+        unsafe { _mm_storeu_si128(d.as_mut_ptr() as *mut __m128i, x[j]) };
+    }
 }
 
 /// Sum of absolute differences of two 16-byte descriptors (`psadbw` on x86-64).
@@ -1960,6 +2024,30 @@ mod tests {
             let bits = |d: &DisparityMap| d.data().iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             assert_eq!(bits(&a), bits(b));
             assert!(simd.report().density > 0.5);
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn sixteen_descriptors_at_once_match_the_taps() {
+        let (w, h) = (40, 7);
+        let mut x = 99u32;
+        let mut next = || {
+            x = x.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (x >> 24) as u8
+        };
+        let du: Vec<u8> = (0..w * h).map(|_| next()).collect();
+        let dv: Vec<u8> = (0..w * h).map(|_| next()).collect();
+        for u in [2, 5, w - 18] {
+            let mut out = [0u8; 16 * DESC];
+            descriptors16(&du, &dv, w, u, 3, &mut out);
+            for j in 0..16 {
+                for (k, &(vertical, ou, ov)) in DESC_TAPS.iter().enumerate() {
+                    let img = if vertical { &dv } else { &du };
+                    let want = img[(3 + ov) as usize * w + (u + j).wrapping_add_signed(ou)];
+                    assert_eq!(out[j * DESC + k], want, "u {u} pixel {j} tap {k}");
+                }
+            }
         }
     }
 
