@@ -912,12 +912,15 @@ fn support_match(
     (b1 >= 0 && b2 >= 0 && (e1 as f32) < s.support_threshold * e2 as f32).then_some(b1)
 }
 
-/// Drops support candidates with fewer than `incon_min_support` similar neighbours.
+/// Drops support candidates with fewer than `incon_min_support` similar neighbours (rows in
+/// parallel: each reads the unfiltered copy).
 fn remove_inconsistent(c: &mut [i32], tmp: &mut Vec<i32>, cw: usize, ch: usize, s: &ElasSettings) {
     tmp.clear();
     tmp.extend_from_slice(c);
+    let tmp = &tmp[..];
     let r = s.incon_window_size as i64;
-    for v in 0..ch as i64 {
+    c.par_chunks_mut(cw).enumerate().for_each(|(v, row)| {
+        let v = v as i64;
         for u in 0..cw as i64 {
             let d = tmp[(v as usize) * cw + u as usize];
             if d < 0 {
@@ -933,10 +936,10 @@ fn remove_inconsistent(c: &mut [i32], tmp: &mut Vec<i32>, cw: usize, ch: usize, 
                 }
             }
             if support < s.incon_min_support {
-                c[(v as usize) * cw + u as usize] = -1;
+                row[u as usize] = -1;
             }
         }
-    }
+    });
 }
 
 /// Drops support candidates whose nearest neighbours on both sides (within `max_dist`
