@@ -98,3 +98,37 @@ fn solve_and_push_allocate_nothing() {
     );
     assert_eq!(after - before, 0, "allocations during push and solve");
 }
+
+#[path = "../benches/shared/problems.rs"]
+mod problems;
+
+/// The benchmark shapes, cold (benchmark (a): 15 rows enter level 0 one at a time, each a
+/// tall-level update of level 1) and warm along the changing sequence (c), allocate nothing.
+#[test]
+fn benchmark_solves_with_updates_allocate_nothing() {
+    let a = problems::tsid_shape(1);
+    let seq: Vec<Vec<Level>> = (0..5)
+        .map(|s| problems::inverse_dynamics(2, 0.01 * s as f64))
+        .collect();
+    let mut wa = Workspace::new(a[0].n_vars(), &problems::capacities(&a));
+    let mut wc = Workspace::new(problems::NVAR, &problems::capacities(&seq[0]));
+    let settings = Settings::default();
+    wa.solve(&a, &settings).unwrap();
+    wc.solve(&seq[0], &settings).unwrap();
+
+    COUNTING.with(|c| c.set(true));
+    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    let mut iterations = 0;
+    for levels in &seq {
+        wa.reset_warm_start();
+        iterations += wa.solve(&a, &settings).unwrap().iterations;
+        iterations += wc.solve(levels, &settings).unwrap().iterations;
+    }
+    let after = ALLOCATIONS.load(Ordering::SeqCst);
+    COUNTING.with(|c| c.set(false));
+    assert!(
+        iterations >= 5 * 16,
+        "the solves did work: {iterations} iterations"
+    );
+    assert_eq!(after - before, 0, "allocations during the solves");
+}
