@@ -252,8 +252,13 @@ struct Foot {
     held: Vec<(f64, Vector3<f64>, Vector3<f64>)>,
 }
 
-/// Most stance contacts per foot from the contact memory.
-const STANCE_SLOTS: usize = 6;
+/// Most stance contacts per foot from the contact memory: a hull of at most
+/// [`STANCE_HULL`] vertices, and as many again ramping out when the hull changes, so that a
+/// new hull never waits for free slots.
+const STANCE_SLOTS: usize = 2 * STANCE_HULL;
+
+/// Most vertices of the stance hull given to the stack.
+const STANCE_HULL: usize = 6;
 
 /// The controller.
 pub struct Controller {
@@ -334,7 +339,7 @@ impl Controller {
         let waist_height = waist.translation.z - ground;
 
         let capacity = Capacity {
-            max_contacts: 16,
+            max_contacts: 2 * STANCE_SLOTS + foot_compliance::MAX_SUPPORT,
             max_tasks: 24,
             max_task_levels: 6,
             max_rows_per_task_level: 64,
@@ -750,7 +755,7 @@ impl Controller {
             [[0.0; 2]; 2 * crate::support::MAX_REMEMBERED];
         let n = hull_len.min(hull.len());
         hull[..n].copy_from_slice(&foot.memory.support()[..n]);
-        let n = walk_mpc::geometry::drop_least_area_vertices(&mut hull, n, STANCE_SLOTS);
+        let n = walk_mpc::geometry::drop_least_area_vertices(&mut hull, n, STANCE_HULL);
         let hull = &hull[..n];
         let near = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).hypot(a[1] - b[1]) < merge;
         // Vertices that left the hull ramp out.
@@ -783,9 +788,12 @@ impl Controller {
             let Some(k) = foot.slots.iter().position(Option::is_none) else {
                 break;
             };
+            // A finite maximum from the start, so that a later release ramps down from it
+            // (a ramp from an unbounded maximum starts at its target).
             let mut contact =
                 PointContact::new(&foot.sole_frame, Vector3::new(h[0], h[1], 0.0), normal)?
-                    .with_friction(self.settings.friction, 4)?;
+                    .with_friction(self.settings.friction, 4)?
+                    .with_max_normal_force(f_max)?;
             if !first && ramp > 0.0 {
                 contact = contact.with_max_normal_force(0.0)?;
                 contact.ramp_max_normal_force(t, ramp, f_max)?;

@@ -152,7 +152,9 @@ impl ContactMemory {
             0.0
         };
         self.last_update = t;
-        let a = if s.steadiness_time > 0.0 {
+        // The filter starts at its first sample (a fresh stance is not rocking because of
+        // the filter's own rise time).
+        let a = if s.steadiness_time > 0.0 && dt > 0.0 {
             (dt / s.steadiness_time).min(1.0)
         } else {
             1.0
@@ -252,6 +254,36 @@ mod tests {
         }
         assert!(!m.is_rocking());
         assert_eq!(m.support(), m.hull());
+    }
+
+    #[test]
+    fn a_fresh_stance_on_three_loaded_points_is_steady_from_its_first_tick() {
+        // The steadiness filter starts at its first sample: a foot landed flat gets its whole
+        // hull at once, not the rocking support for the filter's rise time.
+        let corners = [[0.1, 0.05], [-0.1, 0.05], [-0.1, -0.05], [0.1, -0.05]];
+        for cleared in [false, true] {
+            let mut m = ContactMemory::new(MemorySettings::default());
+            if cleared {
+                m.observe(0.0, [0.0, 0.0, 0.0], 100.0);
+                m.update(0.0);
+                m.clear();
+            }
+            for c in corners {
+                m.observe(1.0, [c[0], c[1], 0.0], 100.0);
+            }
+            m.update(1.0);
+            assert!(!m.is_rocking(), "cleared {cleared}");
+            assert_eq!(m.support(), m.hull());
+        }
+        // One loaded point per tick from the first tick: rocking.
+        let mut m = ContactMemory::new(MemorySettings::default());
+        for k in 0..20 {
+            let t = k as f64 * 1e-3;
+            let c = corners[k % 4];
+            m.observe(t, [c[0], c[1], 0.0], 100.0);
+            m.update(t);
+            assert!(m.is_rocking());
+        }
     }
 
     #[test]

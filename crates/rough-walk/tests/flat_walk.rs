@@ -35,26 +35,35 @@ fn check(r: &WalkReport) {
             .all(|s| s.record.contacts >= 3 && !s.record.aborted)
     );
     // The measured centre of pressure stays 5 mm inside the contact hull in 99% of the ticks
-    // (the criterion); the planned ZMP is 1 cm inside it in most ticks, not all: it
-    // leaves the hull around touchdowns and at the stop (see the crate README).
+    // (the criterion); the planned ZMP is 1 cm inside it in 99% of the ticks, not
+    // all: it leaves the hull during the stop, while the last stance foot rolls onto its heel
+    // (see the crate README).
     assert!(
         r.cop_inside_fraction >= 0.99,
         "CoP inside in {} of ticks",
         r.cop_inside_fraction
     );
     assert!(
-        r.zmp_inside_fraction >= 0.95,
+        r.zmp_inside_fraction >= 0.99,
         "planned ZMP inside in {} of ticks",
         r.zmp_inside_fraction
     );
     // The CoM follows the pattern generator to the millimetre.
     assert!(r.com_rms < 0.005, "CoM RMS {}", r.com_rms);
-    // The robot's weight is carried: the landing peak stays within the weight plus 50%.
+    // The robot's weight is carried: each landing peak stays within the weight plus 50%, and
+    // every foot but the last (which ends the walk in double support, sharing the weight)
+    // takes at least 80% of it.
     let weight = 58.0 * 9.81;
+    let (last, carried) = r.steps.split_last().unwrap();
     assert!(
-        r.steps
-            .iter()
-            .all(|s| s.peak_impact > 0.8 * weight && s.peak_impact < 1.5 * weight)
+        carried.iter().all(|s| s.peak_impact > 0.8 * weight),
+        "{:?}",
+        r.steps.iter().map(|s| s.peak_impact).collect::<Vec<_>>()
+    );
+    assert!(
+        r.steps.iter().all(|s| s.peak_impact < 1.5 * weight) && last.peak_impact > 0.5 * weight,
+        "{:?}",
+        r.steps.iter().map(|s| s.peak_impact).collect::<Vec<_>>()
     );
 }
 
