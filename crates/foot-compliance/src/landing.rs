@@ -164,6 +164,14 @@ pub enum Fallback {
         /// Effective number of contacts (1 or 2).
         contacts: usize,
     },
+    /// The caller ended the complying phase ([`FootLanding::settle`]) before the support
+    /// polygon was established.
+    Settled {
+        /// Time since the first contact (s).
+        complying_for: f64,
+        /// Contacts of the support at that moment.
+        contacts: usize,
+    },
 }
 
 /// Why this tick's plan is what it is (for logging).
@@ -557,6 +565,26 @@ impl FootLanding {
             }
         }
         Ok(())
+    }
+
+    /// Ends a complying landing now on the contacts it has (e.g. because the walk cannot wait
+    /// longer for the support polygon): the foot is supported, its extreme tasks are removed
+    /// and this tick's plan carries the touchdown, with [`Fallback::Settled`]. Call it after
+    /// this tick's [`FootLanding::update`]. Returns false (and changes nothing) when the foot
+    /// is not complying or has no contact.
+    pub fn settle(&mut self, time: f64, pose: &Isometry3<f64>) -> Result<bool, ComplianceError> {
+        check_pose(pose)?;
+        if self.phase != LandingPhase::Complying || self.reduced.vertices.is_empty() {
+            return Ok(false);
+        }
+        self.plan.fallback = Some(Fallback::Settled {
+            complying_for: time - self.first_contact_time,
+            contacts: self.reduced.vertices.len(),
+        });
+        self.touchdown(time, pose);
+        self.plan.phase = self.phase;
+        self.fill_lists(pose);
+        Ok(true)
     }
 
     /// One control tick: the sole pose (world), the contacts observed on this foot (world),

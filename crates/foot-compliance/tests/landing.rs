@@ -501,6 +501,45 @@ fn a_sole_on_an_obstacle_edge_tilts_about_it_until_the_heel_is_down() {
     assert_eq!(plan.phase, LandingPhase::Stance);
 }
 
+#[test]
+fn settle_ends_a_complying_landing_on_the_contacts_it_has() {
+    let mut f = foot();
+    f.schedule_step(STEP).unwrap();
+    let g = FlatGround::new(0.0);
+    let start = flat_pose(0.0, 0.0, 0.0, 0.0);
+    f.update(0.0, &start, &[], &g).unwrap();
+    // Not complying: nothing to settle.
+    assert!(!f.settle(0.0, &start).unwrap());
+    // One contact under the heel: complying with z-tasks on the toe extremes.
+    let pose = flat_pose(0.25, 0.0, 0.01, 0.0);
+    let c = ContactObservation::new(
+        pose * Point3::new(-0.11, 0.0, 0.0),
+        Vector3::new(0.0, 0.0, 30.0),
+    );
+    let plan = f.update(0.7, &pose, &[c], &g).unwrap();
+    assert_eq!(plan.phase, LandingPhase::Complying);
+    assert!(!plan.extreme_tasks.is_empty());
+    f.update(0.75, &pose, &[c], &g).unwrap();
+    assert!(f.settle(0.75, &pose).unwrap());
+    let plan = f.plan();
+    assert_eq!(plan.phase, LandingPhase::Stance);
+    assert!(plan.extreme_tasks.is_empty());
+    assert!(!plan.extreme_tasks_removed.is_empty());
+    let td = plan.touchdown().expect("touchdown");
+    let Some(Fallback::Settled {
+        complying_for,
+        contacts,
+    }) = td.fallback
+    else {
+        panic!("{:?}", td.fallback)
+    };
+    assert!((complying_for - 0.05).abs() < 1e-12 && contacts == 1);
+    assert_eq!(td.support_polygon.len(), 1);
+    assert_eq!(f.phase(), LandingPhase::Stance);
+    // Settled once: a second call does nothing.
+    assert!(!f.settle(0.76, &pose).unwrap());
+}
+
 struct Unsure;
 impl GroundModel for Unsure {
     fn sample(&self, _x: f64, _y: f64) -> Option<GroundSample> {

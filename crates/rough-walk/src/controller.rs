@@ -109,6 +109,20 @@ pub struct ControllerSettings {
     pub estimator: EstimatorSettings,
     /// Frame names.
     pub frames: RobotFrames,
+    /// A landed foot whose support polygon holds the sole centre by less than this (m) is on
+    /// a small support: walk-mpc gets the polygon (the ZMP of its single support stays in it)
+    /// and that single support lasts `short_single_support`. Default 2 cm.
+    pub small_support_margin: f64,
+    /// Duration of a single support on a small support (s), so that the next footstep comes
+    /// before the CoM has left the small polygon far behind; `None` keeps the nominal one.
+    /// Default 0.4 s (nominal 0.7 s).
+    pub short_single_support: Option<f64>,
+    /// Announce a landing foot to walk-mpc at its first contact (the ZMP may then move onto
+    /// it, instead of the CoM plan running ahead of a ZMP held on the old foot while the foot
+    /// complies), hold the double support until foot compliance establishes the support, and
+    /// settle the landing on the contacts it has after this long (s). `None`: walk-mpc hears
+    /// of the landing only at touchdown, however long it complies. Default 0.1 s.
+    pub early_touchdown: Option<f64>,
 }
 
 impl Default for ControllerSettings {
@@ -134,6 +148,9 @@ impl Default for ControllerSettings {
             },
             estimator: EstimatorSettings::default(),
             frames: RobotFrames::default(),
+            small_support_margin: 0.02,
+            short_single_support: Some(0.4),
+            early_touchdown: Some(0.1),
         }
     }
 }
@@ -246,6 +263,8 @@ struct Foot {
     /// removed).
     owned: bool,
     stance_since: f64,
+    /// When walk-mpc was told of this landing at its first contact.
+    announced: Option<f64>,
     /// Contact reports of the last `landing_hold` seconds (time, sole point, sole force),
     /// given to the landing as if reported now: on gravel the simulator reports a different
     /// one or two loaded points per tick, and the landing needs the set it rests on.
@@ -303,6 +322,26 @@ impl Controller {
         posture: &[f64],
         settings: ControllerSettings,
     ) -> Result<Self, RoughWalkError> {
+        let short_ok = settings.short_single_support.is_none_or(|d| {
+            d.is_finite()
+                && d >= 2.0 * settings.walk.sampling_period
+                && d <= settings.walk.single_support
+        });
+        let early_ok = settings
+            .early_touchdown
+            .is_none_or(|d| d.is_finite() && d >= 0.0);
+        if !(short_ok && early_ok && settings.small_support_margin.is_finite()) {
+            return Err(RoughWalkError::InvalidSetting {
+                what: format!(
+                    "short single support {:?} s (need 2 T ≤ d ≤ {} s), early touchdown {:?} s \
+                     (need ≥ 0), small-support margin {} m (need finite)",
+                    settings.short_single_support,
+                    settings.walk.single_support,
+                    settings.early_touchdown,
+                    settings.small_support_margin
+                ),
+            });
+        }
         if !(settings.control_period > 0.0 && settings.control_period <= 0.01) {
             return Err(RoughWalkError::InvalidSetting {
                 what: format!(
@@ -398,6 +437,7 @@ impl Controller {
                 slot_names: std::array::from_fn(|k| format!("{}/s{k}", fr.soles[i])),
                 owned: false,
                 stance_since: 0.0,
+                announced: None,
                 held: Vec::with_capacity(64),
             });
         }
@@ -589,6 +629,13 @@ impl Controller {
             let prev = foot.landing.phase();
             if compliance {
                 foot.landing.update(t, &sole, &self.observations, ground)?;
+                // A landing announced to walk-mpc at its first contact that is still
+                // complying when the held double support runs out ends on what it has.
+                if let (Some(t0), Some(max)) = (foot.announced, self.settings.early_touchdown)
+                    && t - t0 > max
+                {
+                    foot.landing.settle(t, &sole)?;
+                }
             } else {
                 // Open loop: no contact is looked at; the foot lands at its planned time.
                 foot.landing.update(t, &sole, &[], ground)?;
@@ -633,10 +680,14 @@ impl Controller {
         for i in 0..2 {
             let side = side_of(i);
             let f = &self.feet[i];
+            let hull = f.memory.hull();
+            let small = hull.len() >= 3
+                && crate::geometry::signed_margin(hull, [0.0, 0.0])
+                    < self.settings.small_support_margin;
             let sensed = f.owned
                 && f.landing.phase() == LandingPhase::Stance
-                && f.memory.is_rocking()
-                && f.memory.hull().len() >= 3;
+                && (f.memory.is_rocking() || small)
+                && hull.len() >= 3;
             if !(sensed && self.pg.set_support_polygon(side, f.memory.hull()).is_ok()) {
                 self.pg.clear_support_polygon(side);
             }
@@ -985,6 +1036,27 @@ impl Controller {
                 side,
                 case: plan.case,
             });
+            let single_on_other = matches!(
+                self.reference.support.kind,
+                SupportKind::Single { support } if support == side.other()
+            );
+            if self.settings.early_touchdown.is_some()
+                && single_on_other
+                && foot.landing.phase() == LandingPhase::Complying
+            {
+                let sole = self.estimator.sole_pose(i);
+                self.pg.touchdown(Touchdown {
+                    side,
+                    pose: foot_pose(&sole),
+                })?;
+                self.pg.hold_double_support(true);
+                foot.announced = Some(t);
+            }
+        }
+        if let (Some(t0), Some(max)) = (foot.announced, self.settings.early_touchdown)
+            && t - t0 > max
+        {
+            self.pg.hold_double_support(false);
         }
         if let Some(f) = plan.fallback
             && plan.reason != foot_compliance::PlanReason::Standing
@@ -1012,10 +1084,18 @@ impl Controller {
                 };
                 foot.scheduled = None;
                 foot.first_contact = None;
-                self.pg.touchdown(Touchdown {
-                    side,
-                    pose: foot_pose(&ev.landed_pose),
-                })?;
+                if foot.announced.take().is_some() {
+                    self.pg.hold_double_support(false);
+                } else {
+                    self.pg.touchdown(Touchdown {
+                        side,
+                        pose: foot_pose(&ev.landed_pose),
+                    })?;
+                }
+                let short = ev.zmp_margin < self.settings.small_support_margin;
+                self.pg.set_next_single_support(
+                    self.settings.short_single_support.filter(|_| short),
+                )?;
                 self.events.push(ControlEvent::Touchdown(record));
             }
             Some(LandingEvent::Aborted { time, pose, reason }) => {

@@ -219,6 +219,10 @@ pub struct HerdtMpc<S> {
     // Sensed support polygons of each foot in its own frame (at most ZMP_ROWS vertices,
     // counter-clockwise); `None` constrains the ZMP to the nominal sole.
     sensed: [Option<([[f64; 2]; ZMP_ROWS], usize)>; 2],
+    // Duration of the next single support, when it differs from the configuration's.
+    next_single_support: Option<f64>,
+    // While set, a double support does not end (see `HerdtMpc::hold_double_support`).
+    hold_double: bool,
     // Walk state.
     time: f64,
     com: [AxisState; 2],
@@ -343,6 +347,8 @@ impl<S: QpSolver> HerdtMpc<S> {
             vref: [vec![0.0; n], vec![0.0; n]],
             reach_local,
             sensed: [None; 2],
+            next_single_support: None,
+            hold_double: false,
             time: 0.0,
             com,
             solve_com: com,
@@ -421,6 +427,56 @@ impl<S: QpSolver> HerdtMpc<S> {
         v[..n].copy_from_slice(&hull[..n]);
         self.sensed[side.index()] = Some((v, n));
         Ok(())
+    }
+
+    /// Sets the duration (s) of the next single support, the one that begins when the
+    /// current (or next) double support ends; later ones keep
+    /// [`WalkConfig::single_support`]. `None` goes back to the configured duration. A short
+    /// single support on a support polygon smaller than the sole (uneven ground) brings the
+    /// next footstep, which the MPC places to catch the CoM (Eq. 16), before the CoM has left
+    /// the small polygon far behind. It takes effect at the next MPC iteration. The duration
+    /// must be finite and between two sampling periods and the configured one.
+    pub fn set_next_single_support(&mut self, duration: Option<f64>) -> Result<(), WalkError> {
+        if let Some(d) = duration {
+            let lo = 2.0 * self.cfg.sampling_period;
+            if !(d.is_finite() && d >= lo - EPS && d <= self.cfg.single_support + EPS) {
+                return Err(WalkError::InvalidConfig {
+                    what: format!(
+                        "next single support {d} s (need {lo} ≤ d ≤ {} s)",
+                        self.cfg.single_support
+                    ),
+                });
+            }
+        }
+        if self.next_single_support != duration {
+            self.next_single_support = duration;
+            self.solve_due = true;
+        }
+        Ok(())
+    }
+
+    /// The duration of the next single support (see [`HerdtMpc::set_next_single_support`]).
+    pub fn next_single_support(&self) -> f64 {
+        self.next_single_support.unwrap_or(self.cfg.single_support)
+    }
+
+    /// Holds the current double support (`true`) until released (`false`): while held, a
+    /// double support does not end at its nominal duration, and the preview assumes it ends
+    /// one sample from now (like a late foot in single support). For a landing foot whose
+    /// support is still being established (foot compliance, Sec. 3.2), announced with
+    /// [`PatternGenerator::touchdown`] at its first contact, so that the ZMP may move onto
+    /// it instead of staying on the old support while the CoM runs ahead. Takes effect at
+    /// the next tick.
+    pub fn hold_double_support(&mut self, hold: bool) {
+        if self.hold_double != hold {
+            self.hold_double = hold;
+            self.solve_due = true;
+        }
+    }
+
+    /// Whether the double support is held ([`HerdtMpc::hold_double_support`]).
+    pub fn double_support_held(&self) -> bool {
+        self.hold_double
     }
 
     /// Goes back to the nominal sole as the support polygon of foot `side`.
@@ -592,8 +648,12 @@ impl<S: QpSolver> HerdtMpc<S> {
                 duration: Some(d),
                 ..
             } => {
-                let rem = (d - elapsed).max(0.0);
-                let td1 = rem + ss;
+                let rem = if self.hold_double {
+                    (d - elapsed).max(c.sampling_period)
+                } else {
+                    (d - elapsed).max(0.0)
+                };
+                let td1 = rem + self.next_single_support();
                 let lo2 = td1 + ds;
                 Some((
                     next_support,
@@ -1198,13 +1258,14 @@ impl<S: QpSolver> PatternGenerator for HerdtMpc<S> {
                 elapsed,
                 duration: Some(d),
                 ..
-            } if elapsed >= d - EPS => {
+            } if elapsed >= d - EPS && !self.hold_double => {
                 self.liftoff = (self.time, self.feet[next_support.other().index()]);
                 self.phase = Phase::Single {
                     support: next_support,
                     elapsed: 0.0,
-                    duration: self.cfg.single_support,
+                    duration: self.next_single_support(),
                 };
+                self.next_single_support = None;
             }
             Phase::Single {
                 support,

@@ -337,3 +337,112 @@ fn impossible_landing_is_reported_not_a_panic() {
     check::<walk_mpc::solver::HqpSolver>();
     check::<walk_mpc::solver::DualActiveSetSolver>();
 }
+
+/// Durations of the single and double supports of a log, in order (s).
+fn phase_durations(log: &Log) -> (Vec<f64>, Vec<f64>) {
+    let (mut single, mut double) = (Vec::new(), Vec::new());
+    let mut start = 0.0;
+    let mut prev: Option<SupportKind> = None;
+    for r in &log.refs {
+        let kind = r.support.kind;
+        let same = match (prev, kind) {
+            (Some(SupportKind::Single { .. }), SupportKind::Single { .. }) => true,
+            (Some(SupportKind::Double { .. }), SupportKind::Double { .. }) => true,
+            _ => false,
+        };
+        if !same {
+            match prev {
+                Some(SupportKind::Single { .. }) => single.push(r.time - start),
+                Some(SupportKind::Double { .. }) => double.push(r.time - start),
+                _ => {}
+            }
+            start = r.time;
+        }
+        prev = Some(kind);
+    }
+    (single, double)
+}
+
+#[test]
+fn the_next_single_support_can_be_shortened() {
+    // External touchdowns at the planned times; the single support after the 3rd double
+    // support is set to 0.4 s when that double support begins, the others keep 0.7 s.
+    let cfg = external_cfg();
+    let mut pg = mpc(cfg.clone());
+    pg.set_command(VelocityCommand::new(0.2, 0.0, 0.0)).unwrap();
+    let mut driver = external_touchdowns(|_| 0.0, |_, p| p);
+    let mut doubles = 0;
+    let mut in_double = false;
+    let log = run(&mut pg, 6.0, |t, pg| {
+        driver(t, pg);
+        let double = matches!(pg.reference().support.kind, SupportKind::Double { .. });
+        if double && !in_double {
+            doubles += 1;
+            if doubles == 3 {
+                pg.set_next_single_support(Some(0.4)).unwrap();
+                assert!((pg.next_single_support() - 0.4).abs() < 1e-12);
+            }
+        }
+        in_double = double;
+    });
+    assert!(all_solved(&log));
+    assert!(log.max_violation <= ZMP_TOL, "{}", log.max_violation);
+    let (single, _) = phase_durations(&log);
+    assert!(single.len() >= 5, "{single:?}");
+    for (k, d) in single.iter().enumerate() {
+        let want = if k == 2 { 0.4 } else { 0.7 };
+        assert!(
+            (d - want).abs() < 2e-3,
+            "single support {k}: {d} s ({single:?})"
+        );
+    }
+    // The setting was used once; out of range values are errors and change nothing.
+    assert!((pg.next_single_support() - 0.7).abs() < 1e-12);
+    for bad in [f64::NAN, 0.1, 0.8] {
+        assert!(pg.set_next_single_support(Some(bad)).is_err(), "{bad}");
+    }
+    assert!((pg.next_single_support() - 0.7).abs() < 1e-12);
+}
+
+#[test]
+fn a_held_double_support_lasts_until_released() {
+    let cfg = external_cfg();
+    let mut pg = mpc(cfg.clone());
+    pg.set_command(VelocityCommand::new(0.2, 0.0, 0.0)).unwrap();
+    let mut driver = external_touchdowns(|_| 0.0, |_, p| p);
+    // Hold the 2nd double support after a touchdown for 0.5 s (0.1 s nominal).
+    let mut entered: Option<f64> = None;
+    let mut doubles = 0;
+    let mut in_double = false;
+    let log = run(&mut pg, 6.0, |t, pg| {
+        driver(t, pg);
+        let double = matches!(pg.reference().support.kind, SupportKind::Double { .. });
+        if double && !in_double {
+            doubles += 1;
+            if doubles == 3 {
+                pg.hold_double_support(true);
+                entered = Some(t);
+            }
+        }
+        in_double = double;
+        if let Some(t0) = entered
+            && t - t0 >= 0.5 - 1e-9
+            && pg.double_support_held()
+        {
+            pg.hold_double_support(false);
+        }
+    });
+    assert!(all_solved(&log));
+    assert!(log.max_violation <= ZMP_TOL, "{}", log.max_violation);
+    let (single, double) = phase_durations(&log);
+    // The start double support, then the ones after touchdowns: the held one is the 3rd.
+    assert!(double.len() >= 5, "{double:?}");
+    for (k, d) in double.iter().enumerate().skip(1) {
+        let want = if k == 2 { 0.5 } else { cfg.double_support };
+        assert!(
+            (d - want).abs() < 2e-3,
+            "double support {k}: {d} s ({double:?})"
+        );
+    }
+    assert!(single.iter().all(|d| (d - 0.7).abs() < 2e-3), "{single:?}");
+}
