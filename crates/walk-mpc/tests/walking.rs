@@ -345,11 +345,11 @@ fn phase_durations(log: &Log) -> (Vec<f64>, Vec<f64>) {
     let mut prev: Option<SupportKind> = None;
     for r in &log.refs {
         let kind = r.support.kind;
-        let same = match (prev, kind) {
-            (Some(SupportKind::Single { .. }), SupportKind::Single { .. }) => true,
-            (Some(SupportKind::Double { .. }), SupportKind::Double { .. }) => true,
-            _ => false,
-        };
+        let same = matches!(
+            (prev, kind),
+            (Some(SupportKind::Single { .. }), SupportKind::Single { .. })
+                | (Some(SupportKind::Double { .. }), SupportKind::Double { .. })
+        );
         if !same {
             match prev {
                 Some(SupportKind::Single { .. }) => single.push(r.time - start),
