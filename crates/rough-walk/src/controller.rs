@@ -109,19 +109,22 @@ pub struct ControllerSettings {
     pub estimator: EstimatorSettings,
     /// Frame names.
     pub frames: RobotFrames,
-    /// A landed foot whose support polygon holds the sole centre by less than this (m) is on
-    /// a small support: walk-mpc gets the polygon (the ZMP of its single support stays in it)
-    /// and that single support lasts `short_single_support`. Default 2 cm.
+    /// With `short_single_support`: a landed foot whose support polygon holds the sole centre
+    /// by less than this (m) is on a small support; walk-mpc gets the polygon (the ZMP of its
+    /// single support stays in it) and that single support lasts `short_single_support`.
+    /// Default 2 cm.
     pub small_support_margin: f64,
     /// Duration of a single support on a small support (s), so that the next footstep comes
-    /// before the CoM has left the small polygon far behind; `None` keeps the nominal one.
-    /// Default 0.4 s (nominal 0.7 s).
+    /// before the CoM has left the small polygon far behind; `None` (the default) keeps the
+    /// nominal one. 0.4 s gives more, shorter steps on gravel but no longer walks before a
+    /// fall (see the crate README).
     pub short_single_support: Option<f64>,
     /// Announce a landing foot to walk-mpc at its first contact (the ZMP may then move onto
     /// it, instead of the CoM plan running ahead of a ZMP held on the old foot while the foot
     /// complies), hold the double support until foot compliance establishes the support, and
-    /// settle the landing on the contacts it has after this long (s). `None`: walk-mpc hears
-    /// of the landing only at touchdown, however long it complies. Default 0.1 s.
+    /// settle the landing on the contacts it has after this long (s). `None` (the default):
+    /// walk-mpc hears of the landing only at touchdown, however long it complies. 0.1 s gives
+    /// more steps on gravel but no longer walks before a fall (see the crate README).
     pub early_touchdown: Option<f64>,
 }
 
@@ -149,8 +152,8 @@ impl Default for ControllerSettings {
             estimator: EstimatorSettings::default(),
             frames: RobotFrames::default(),
             small_support_margin: 0.02,
-            short_single_support: Some(0.4),
-            early_touchdown: Some(0.1),
+            short_single_support: None,
+            early_touchdown: None,
         }
     }
 }
@@ -681,7 +684,8 @@ impl Controller {
             let side = side_of(i);
             let f = &self.feet[i];
             let hull = f.memory.hull();
-            let small = hull.len() >= 3
+            let small = self.settings.short_single_support.is_some()
+                && hull.len() >= 3
                 && crate::geometry::signed_margin(hull, [0.0, 0.0])
                     < self.settings.small_support_margin;
             let sensed = f.owned
