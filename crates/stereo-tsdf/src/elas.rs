@@ -16,6 +16,7 @@
 //!
 //! Every dense stage runs row-parallel with rayon over buffers held in [`Elas`].
 
+use crate::cpu::avx2_available;
 use crate::error::{Result, StereoTsdfError};
 use crate::image::{GrayImage, Image};
 use rayon::prelude::*;
@@ -754,7 +755,7 @@ const SPAN: usize = 256;
 fn sad_span<const ACC: bool>(c: &[u8], descs: &[u8], out: &mut [i32], n: usize) {
     debug_assert!(n <= out.len() && n * DESC <= descs.len());
     #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx2") {
+    if avx2_available() {
         // SAFETY: the CPU supports AVX2 (checked just above).
         unsafe { sad_span_avx2::<ACC>(c, descs, out, n) };
         return;
@@ -1224,19 +1225,6 @@ fn dense_match(
 
 /// Half size of the descriptor window kept off the image border in dense matching.
 const DENSE_WIN: usize = 2;
-
-/// Whether the CPU has AVX2.
-#[inline]
-fn avx2_available() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::is_x86_feature_detected!("avx2")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
-}
 
 /// One row of [`dense_match`]: the images, the row of the other view's descriptors and the
 /// settings.

@@ -8,6 +8,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod camera;
+mod cpu;
 pub mod depth;
 pub mod elas;
 pub mod error;

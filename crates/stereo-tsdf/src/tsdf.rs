@@ -10,6 +10,7 @@
 //! positive in free space, `F = Ψ(η) = min(1, η/μ)` for `η ≥ −μ`, no update otherwise.
 
 use crate::camera::PinholeCamera;
+use crate::cpu::avx2_available;
 use crate::error::{Result, StereoTsdfError, positive};
 use crate::image::Image;
 use nalgebra::{Isometry3, Point3, Vector3};
@@ -1232,19 +1233,6 @@ fn bilinear_depth(d: &[f32], w: usize, h: usize, u: f32, v: f32) -> Option<f32> 
     }
     let (fu, fv) = (u - u0 as f32, v - v0 as f32);
     Some((a * (1.0 - fu) + b * fu) * (1.0 - fv) + (c * (1.0 - fu) + e * fu) * fv)
-}
-
-/// Whether the CPU has AVX2 (the integration's vector path).
-#[inline]
-fn avx2_available() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::is_x86_feature_detected!("avx2")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
 }
 
 /// What the integration of one row of 8 voxels reads: the frame, its per-pixel weights, the
