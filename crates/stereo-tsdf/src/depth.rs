@@ -3,6 +3,7 @@
 //! Depth maps are z-depth in metres; a sample is valid when finite and `> 0` (invalid = 0).
 
 use crate::camera::StereoCalibration;
+use crate::cpu::avx2_available;
 use crate::error::{Result, StereoTsdfError, positive};
 use crate::image::Image;
 use rayon::prelude::*;
@@ -117,18 +118,41 @@ impl BilateralFilter {
 
     /// Filters `input` into `output` (resized as needed; invalid input stays invalid).
     pub fn apply(&self, input: &Image<f32>, output: &mut Image<f32>) {
+        self.apply_with(input, output, true);
+    }
+
+    /// [`BilateralFilter::apply`]; `simd`: 8 pixels at a time with AVX2 where the CPU has it
+    /// (the same sums; `false` is for the test that checks this).
+    fn apply_with(&self, input: &Image<f32>, output: &mut Image<f32>, simd: bool) {
         let (w, h) = input.size();
         output.resize(w, h, 0.0);
         let src = input.data();
         let r = self.radius;
         let n = 2 * r + 1;
         let inv = RANGE_LUT as f32 / (RANGE_CUT * self.sigma_range);
+        let simd = simd && avx2_available();
         output
             .data_mut()
             .par_chunks_mut(w)
             .enumerate()
             .for_each(|(v, row)| {
+                // the pixels whose whole window row lies inside the image, 8 at a time
+                let mut vector_end = 0;
+                #[cfg(target_arch = "x86_64")]
+                if simd {
+                    let mut u = r;
+                    while u + 8 + r <= w {
+                        // SAFETY: AVX2 is available; r <= u and u + 8 + r <= w
+                        unsafe { self.apply8_avx2(src, w, h, v, u, inv, &mut row[u..u + 8]) };
+                        u += 8;
+                    }
+                    vector_end = u;
+                }
+                let _ = simd;
                 for (u, out) in row.iter_mut().enumerate() {
+                    if u >= r && u < vector_end {
+                        continue;
+                    }
                     let z0 = src[v * w + u];
                     if !(z0 > 0.0 && z0.is_finite()) {
                         *out = 0.0;
@@ -156,6 +180,70 @@ impl BilateralFilter {
                 }
             });
     }
+
+    /// [`BilateralFilter::apply`] for the 8 pixels `u..u + 8` of row `v`, whose windows lie
+    /// inside the image horizontally (`r <= u`, `u + 8 + r <= w`): the same taps in the same
+    /// order per lane (no FMA; the table index clamped before the truncation, which gives the
+    /// same index), so the same sums.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn apply8_avx2(
+        &self,
+        src: &[f32],
+        w: usize,
+        h: usize,
+        v: usize,
+        u: usize,
+        inv: f32,
+        out: &mut [f32],
+    ) {
+        use std::arch::x86_64::*;
+        let r = self.radius;
+        let n = 2 * r + 1;
+        assert!(u >= r && u + 8 + r <= w && out.len() == 8 && src.len() >= w * h);
+        assert!(self.range_lut.len() == RANGE_LUT + 1);
+        // SAFETY (loads): 8 floats of row v (or vv) from u (or u - r + dx <= w - 8)
+        let z0 = unsafe { _mm256_loadu_ps(src.as_ptr().add(v * w + u)) };
+        let zero = _mm256_setzero_ps();
+        let far = _mm256_set1_ps(FAR);
+        let abs_mask = _mm256_castsi256_ps(_mm256_set1_epi32(i32::MAX));
+        let inv = _mm256_set1_ps(inv);
+        let top = _mm256_set1_ps(RANGE_LUT as f32);
+        let (mut num, mut den) = (zero, zero);
+        let v0 = v.saturating_sub(r);
+        let v1 = (v + r).min(h - 1);
+        for vv in v0..=v1 {
+            let krow = &self.spatial[(vv + r - v) * n..(vv + r - v + 1) * n];
+            let base = src.as_ptr().wrapping_add(vv * w + u - r);
+            for (dx, &ks) in krow.iter().enumerate() {
+                let z = unsafe { _mm256_loadu_ps(base.add(dx)) };
+                let valid = _mm256_and_ps(
+                    _mm256_cmp_ps::<_CMP_GT_OQ>(z, zero),
+                    _mm256_cmp_ps::<_CMP_LT_OQ>(z, far),
+                );
+                let zq = _mm256_blendv_ps(far, z, valid);
+                let diff = _mm256_and_ps(_mm256_sub_ps(zq, z0), abs_mask);
+                let idx = _mm256_cvttps_epi32(_mm256_min_ps(_mm256_mul_ps(diff, inv), top));
+                // SAFETY: every index is in 0..=RANGE_LUT, inside the table
+                let lut = unsafe { _mm256_i32gather_ps::<4>(self.range_lut.as_ptr(), idx) };
+                let wgt = _mm256_mul_ps(_mm256_set1_ps(ks), lut);
+                num = _mm256_add_ps(num, _mm256_mul_ps(wgt, zq));
+                den = _mm256_add_ps(den, wgt);
+            }
+        }
+        // invalid centres (not > 0, or not finite) give 0
+        let centre_ok = _mm256_and_ps(
+            _mm256_cmp_ps::<_CMP_GT_OQ>(z0, zero),
+            _mm256_cmp_ps::<_CMP_LT_OQ>(_mm256_and_ps(z0, abs_mask), _mm256_set1_ps(f32::INFINITY)),
+        );
+        let res = _mm256_and_ps(_mm256_div_ps(num, den), centre_ok);
+        // SAFETY: 8 floats into `out`
+        unsafe { _mm256_storeu_ps(out.as_mut_ptr(), res) };
+    }
 }
 
 #[cfg(test)]
@@ -171,6 +259,35 @@ mod tests {
         let mut z = Image::filled(0, 0, 0.0);
         disparity_to_depth(&d, &calib, &mut z).unwrap();
         assert_eq!(z.data(), &[1.0, 0.0, 2.0, 0.0, 5.0, 0.5, 10.0, 50.0]);
+    }
+
+    #[test]
+    fn vector_and_scalar_bilateral_agree() {
+        // steps, noise, invalid pixels (0, NaN, inf) and a border strip: every lane case
+        let (w, h) = (61, 23);
+        let mut z = Image::filled(w, h, 0.0f32);
+        let mut x = 7u32;
+        for v in 0..h {
+            for u in 0..w {
+                x = x.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                let base = if (u / 9 + v / 7) % 2 == 0 { 1.0 } else { 1.3 };
+                let d = match x >> 28 {
+                    0 => 0.0,
+                    1 if u % 5 == 0 => f32::NAN,
+                    1 if u % 5 == 1 => f32::INFINITY,
+                    _ => base + (x >> 8) as f32 / (1u32 << 24) as f32 * 0.03,
+                };
+                z.set(u, v, d);
+            }
+        }
+        for sigma in [1.0, 1.5, 3.0] {
+            let f = BilateralFilter::new(sigma, 0.02).unwrap();
+            let (mut a, mut b) = (Image::filled(0, 0, 0.0), Image::filled(0, 0, 0.0));
+            f.apply_with(&z, &mut a, true);
+            f.apply_with(&z, &mut b, false);
+            let bits = |i: &Image<f32>| i.data().iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&a), bits(&b), "sigma {sigma}");
+        }
     }
 
     #[test]
