@@ -195,8 +195,19 @@ pub struct StepRecord {
     pub aborted: bool,
 }
 
-/// Something that happened this cycle (for the event log).
-#[derive(Clone, Debug, PartialEq)]
+/// A task of one foot in the stack: the swing interpolation (App. A) or the z-task of one
+/// extreme of the sole (Sec. 3.2).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FootTask {
+    /// The swing interpolation task.
+    Swing,
+    /// The z-task of extreme `0..4`.
+    Extreme(u8),
+}
+
+/// Something that happened this cycle (for the event log). Plain data: recording an event
+/// allocates nothing.
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub enum ControlEvent {
     /// A foot left the ground.
     LiftOff {
@@ -212,10 +223,12 @@ pub enum ControlEvent {
     },
     /// A foot is supported again.
     Touchdown(StepRecord),
-    /// A stack task was added or removed.
+    /// A task of a foot was added to or removed from the stack.
     Task {
-        /// Its name.
-        name: String,
+        /// Which foot.
+        side: Side,
+        /// Which task.
+        task: FootTask,
         /// Added (true) or removed.
         added: bool,
     },
@@ -223,8 +236,17 @@ pub enum ControlEvent {
     Fallback {
         /// Which foot.
         side: Side,
-        /// The fallback, in words.
-        what: String,
+        /// The fallback.
+        fallback: foot_compliance::Fallback,
+    },
+    /// A landing was aborted.
+    LandingAborted {
+        /// Which foot.
+        side: Side,
+        /// When (s).
+        time: f64,
+        /// Why.
+        reason: foot_compliance::Fallback,
     },
 }
 
@@ -970,7 +992,8 @@ impl Controller {
                     )?;
                     foot.swing_on = true;
                     self.events.push(ControlEvent::Task {
-                        name: foot.swing_task.clone(),
+                        side,
+                        task: FootTask::Swing,
                         added: true,
                     });
                 }
@@ -983,7 +1006,8 @@ impl Controller {
                     self.sot.remove_task(&foot.swing_task)?;
                     foot.swing_on = false;
                     self.events.push(ControlEvent::Task {
-                        name: foot.swing_task.clone(),
+                        side,
+                        task: FootTask::Swing,
                         added: false,
                     });
                 }
@@ -996,7 +1020,8 @@ impl Controller {
                 self.sot.remove_task(n)?;
                 foot.extremes_on[*e] = false;
                 self.events.push(ControlEvent::Task {
-                    name: n.to_string(),
+                    side,
+                    task: FootTask::Extreme(*e as u8),
                     added: false,
                 });
             }
@@ -1013,7 +1038,8 @@ impl Controller {
                 foot.extremes_on[x.extreme] = true;
                 foot.extreme_ref[x.extreme] = x.current_z;
                 self.events.push(ControlEvent::Task {
-                    name: n.to_string(),
+                    side,
+                    task: FootTask::Extreme(x.extreme as u8),
                     added: true,
                 });
             }
@@ -1067,10 +1093,8 @@ impl Controller {
             && t > 0.0
             && plan.event.is_some()
         {
-            self.events.push(ControlEvent::Fallback {
-                side,
-                what: format!("{f:?}"),
-            });
+            self.events
+                .push(ControlEvent::Fallback { side, fallback: f });
         }
         match plan.event {
             Some(LandingEvent::Touchdown(ev)) => {
@@ -1102,12 +1126,9 @@ impl Controller {
                 )?;
                 self.events.push(ControlEvent::Touchdown(record));
             }
-            Some(LandingEvent::Aborted { time, pose, reason }) => {
-                self.events.push(ControlEvent::Fallback {
-                    side,
-                    what: format!("landing aborted at {time:.3} s: {reason:?}"),
-                });
-                let _ = pose;
+            Some(LandingEvent::Aborted { time, reason, .. }) => {
+                self.events
+                    .push(ControlEvent::LandingAborted { side, time, reason });
             }
             None => {}
         }

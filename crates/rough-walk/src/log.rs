@@ -218,6 +218,21 @@ pub struct WalkLog {
     robot_scene: SceneUpdate,
     landed: Vec<[[f64; 3]; 4]>,
     tick: u64,
+    /// Sole frame names `[left, right]`, which prefix the feet's task names.
+    soles: [String; 2],
+}
+
+/// The stack name of a foot's task, e.g. `l_sole/swing` or `l_sole/e2`.
+fn task_name(
+    soles: &[String; 2],
+    side: walk_mpc::Side,
+    task: crate::controller::FootTask,
+) -> String {
+    let sole = &soles[side.index()];
+    match task {
+        crate::controller::FootTask::Swing => format!("{sole}/swing"),
+        crate::controller::FootTask::Extreme(k) => format!("{sole}/e{k}"),
+    }
 }
 
 fn ts(t: f64) -> Timestamp {
@@ -444,6 +459,7 @@ impl WalkLog {
             robot_scene,
             landed: Vec::new(),
             tick: 0,
+            soles: settings.controller.frames.soles.clone(),
         };
         me.terrain(settings, terrain);
         Ok(me)
@@ -807,11 +823,21 @@ impl WalkLog {
                         ),
                     )
                 }
-                ControlEvent::Task { name, added } => (
+                ControlEvent::Task { side, task, added } => (
                     1,
-                    format!("task {name} {}", if *added { "added" } else { "removed" }),
+                    format!(
+                        "task {} {}",
+                        task_name(&self.soles, *side, *task),
+                        if *added { "added" } else { "removed" }
+                    ),
                 ),
-                ControlEvent::Fallback { side, what } => (3, format!("fallback {side:?}: {what}")),
+                ControlEvent::Fallback { side, fallback } => {
+                    (3, format!("fallback {side:?}: {fallback:?}"))
+                }
+                ControlEvent::LandingAborted { side, time, reason } => (
+                    3,
+                    format!("fallback {side:?}: landing aborted at {time:.3} s: {reason:?}"),
+                ),
             };
             self.log_event(t, level, &msg);
         }

@@ -332,6 +332,8 @@ pub struct Walk {
     stages: StageTotals,
     wall: Instant,
     foot_joints: Vec<usize>,
+    /// The torques of the last control cycle (held between cycles).
+    tau: Vec<f64>,
     hull_pts: Vec<[f64; 2]>,
     hull: Vec<[f64; 2]>,
     sole_frames: [usize; 2],
@@ -438,6 +440,7 @@ impl Walk {
             stages: StageTotals::default(),
             wall: Instant::now(),
             foot_joints,
+            tau: vec![0.0; sim.n_actuated()],
             hull_pts: Vec::with_capacity(512),
             hull: Vec::with_capacity(3 * 512), // sort buffer + hull scratch
             sole_frames,
@@ -545,7 +548,9 @@ impl Walk {
                 Some(v) if self.settings.controller.compliance => v.ground(),
                 _ => &self.flat,
             };
-            let tau = self.controller.step(t, &sensors, ground)?.to_vec();
+            let tau = self.controller.step(t, &sensors, ground)?;
+            self.tau.clear();
+            self.tau.extend_from_slice(tau);
             let elapsed = tc.elapsed();
             self.cycle_times.push(elapsed);
             let tm = self.controller.timing();
@@ -556,12 +561,12 @@ impl Walk {
             self.stages.hqp += tm.hqp;
             self.handle_events(t);
             let ts = Instant::now();
-            self.sim.step(&tau)?;
+            self.sim.step(&self.tau)?;
             self.stages.simulator += ts.elapsed();
         } else {
-            let tau: Vec<f64> = self.sim.applied_torques().as_slice()[6..].to_vec();
+            // Between control ticks the last torques are held.
             let ts = Instant::now();
-            self.sim.step(&tau)?;
+            self.sim.step(&self.tau)?;
             self.stages.simulator += ts.elapsed();
         }
         self.measure(control_tick)?;
