@@ -36,6 +36,8 @@ pub struct PointContact {
     min_normal_force: f64,
     ramp: Option<Ramp>,
     pub(crate) joint: usize,
+    /// The frame's placement in its joint (resolved by `prepare`).
+    frame_placement: Se3,
     pub(crate) placement: Se3,
 }
 
@@ -72,6 +74,7 @@ impl PointContact {
             min_normal_force: 0.0,
             ramp: None,
             joint: usize::MAX,
+            frame_placement: Se3::identity(),
             placement: Se3::identity(),
         })
     }
@@ -171,6 +174,23 @@ impl PointContact {
         }
     }
 
+    /// Moves the contact to `point` (coordinates in its frame), e.g. when a parked contact
+    /// is reused for another point of the same sole ([`crate::stack::StackOfTasks::park_contact`]).
+    pub fn set_point(&mut self, point: Vector3<f64>) -> Result<(), StackError> {
+        check_finite("contact point", point.as_slice())?;
+        self.point = point;
+        self.placement = self.frame_placement.mul(&Se3::from_translation(point));
+        Ok(())
+    }
+
+    /// Sets a constant maximum normal force (`≥ 0`, `+∞` allowed) in place, ending any ramp.
+    pub fn set_max_normal_force(&mut self, f_max: f64) -> Result<(), StackError> {
+        check_max(f_max)?;
+        self.max_normal_force = f_max;
+        self.ramp = None;
+        Ok(())
+    }
+
     /// Sets the world contact normal (normalised here).
     pub fn set_normal(&mut self, normal: Vector3<f64>) -> Result<(), StackError> {
         let c = Self::new(&self.frame_name, self.point, normal)?;
@@ -204,6 +224,7 @@ impl PointContact {
     pub(crate) fn prepare(&mut self, model: &Model) -> Result<(), StackError> {
         let f = &model.frames()[frame_id(model, &self.frame_name)?];
         self.joint = f.parent_joint;
+        self.frame_placement = f.placement;
         self.placement = f.placement.mul(&Se3::from_translation(self.point));
         Ok(())
     }

@@ -147,6 +147,9 @@ pub struct StackOfTasks {
     off: usize,
     contacts: Vec<ContactSlot>,
     tasks: Vec<TaskSlot>,
+    /// Contacts and tasks kept out of the problem with their storage (see `park_contact`).
+    parked_contacts: Vec<ContactSlot>,
+    parked_tasks: Vec<TaskSlot>,
     priorities: Vec<usize>,
     jc: Vec<f64>,
     drift: Vec<f64>,
@@ -215,6 +218,8 @@ impl StackOfTasks {
             off,
             contacts: Vec::with_capacity(capacity.max_contacts),
             tasks: Vec::with_capacity(capacity.max_tasks),
+            parked_contacts: Vec::with_capacity(capacity.max_contacts),
+            parked_tasks: Vec::with_capacity(capacity.max_tasks),
             priorities: Vec::with_capacity(capacity.max_task_levels + 1),
             jc: vec![0.0; mc * nv],
             drift: vec![0.0; mc],
@@ -327,35 +332,69 @@ impl StackOfTasks {
         &mut self,
         name: &str,
         priority: usize,
-        mut task: Box<dyn Task>,
+        task: Box<dyn Task>,
     ) -> Result<(), StackError> {
-        if self.tasks.iter().any(|s| s.name == name) {
-            return Err(StackError::DuplicateName {
-                what: "task",
-                name: name.to_string(),
-            });
-        }
         if self.tasks.len() == self.cap.max_tasks {
             return Err(StackError::CapacityExceeded {
                 what: "tasks",
                 capacity: self.cap.max_tasks,
             });
         }
+        let slot = self.new_task_slot(name, priority, task)?;
+        self.check_level_room(priority, slot.rows_capacity(), None)?;
+        self.tasks.push(slot);
+        self.update_priorities();
+        Ok(())
+    }
+
+    /// Adds `task` under `name` at `priority`, parked: registered (frames resolved, storage
+    /// kept) but out of the problem until [`StackOfTasks::unpark_task`].
+    pub fn add_parked_task<T: Task>(
+        &mut self,
+        name: &str,
+        priority: usize,
+        task: T,
+    ) -> Result<(), StackError> {
+        let slot = self.new_task_slot(name, priority, Box::new(task))?;
+        self.parked_tasks.push(slot);
+        Ok(())
+    }
+
+    fn new_task_slot(
+        &self,
+        name: &str,
+        priority: usize,
+        mut task: Box<dyn Task>,
+    ) -> Result<TaskSlot, StackError> {
+        if self
+            .tasks
+            .iter()
+            .chain(&self.parked_tasks)
+            .any(|s| s.name == name)
+        {
+            return Err(StackError::DuplicateName {
+                what: "task",
+                name: name.to_string(),
+            });
+        }
         task.prepare(&self.model)?;
         let rows = task.max_rows();
-        self.check_level_room(priority, rows, None)?;
+        if rows > self.cap.max_rows_per_task_level {
+            return Err(StackError::CapacityExceeded {
+                what: "rows per task level",
+                capacity: self.cap.max_rows_per_task_level,
+            });
+        }
         let cols = match task.space() {
             RowSpace::Acceleration => self.nv,
             RowSpace::Torque => self.na,
         };
-        self.tasks.push(TaskSlot {
+        Ok(TaskSlot {
             name: name.to_string(),
             priority,
             task,
             rows: TaskRows::new(cols, rows),
-        });
-        self.update_priorities();
-        Ok(())
+        })
     }
 
     fn check_level_room(
@@ -439,14 +478,60 @@ impl StackOfTasks {
             .ok_or_else(|| StackError::WrongTaskType(name.to_string()))
     }
 
-    /// The task `name` as its concrete type, to change its reference or target.
+    /// The task `name` (in the stack or parked) as its concrete type, to change its reference
+    /// or target.
     pub fn task_mut<T: Task>(&mut self, name: &str) -> Result<&mut T, StackError> {
-        let i = self.task_index(name)?;
-        self.tasks[i]
-            .task
+        let slot = match self.tasks.iter().position(|s| s.name == name) {
+            Some(i) => &mut self.tasks[i],
+            None => {
+                let i = self.parked_task_index(name)?;
+                &mut self.parked_tasks[i]
+            }
+        };
+        slot.task
             .as_any_mut()
             .downcast_mut::<T>()
             .ok_or_else(|| StackError::WrongTaskType(name.to_string()))
+    }
+
+    fn parked_task_index(&self, name: &str) -> Result<usize, StackError> {
+        self.parked_tasks
+            .iter()
+            .position(|s| s.name == name)
+            .ok_or_else(|| StackError::UnknownName {
+                what: "task",
+                name: name.to_string(),
+            })
+    }
+
+    /// Takes the task `name` out of the problem but keeps it, with its storage, for
+    /// [`StackOfTasks::unpark_task`]: a controller that switches the same tasks on and off
+    /// (a swing task, the extremes' z-tasks) registers them once and then allocates nothing.
+    pub fn park_task(&mut self, name: &str) -> Result<(), StackError> {
+        let i = self.task_index(name)?;
+        let slot = self.tasks.remove(i);
+        self.parked_tasks.push(slot);
+        self.update_priorities();
+        Ok(())
+    }
+
+    /// Puts the parked task `name` back into the problem at its priority.
+    pub fn unpark_task(&mut self, name: &str) -> Result<(), StackError> {
+        let i = self.parked_task_index(name)?;
+        let (priority, rows) = {
+            let s = &self.parked_tasks[i];
+            (s.priority, s.rows_capacity())
+        };
+        self.check_level_room(priority, rows, None)?;
+        let slot = self.parked_tasks.swap_remove(i);
+        self.tasks.push(slot);
+        self.update_priorities();
+        Ok(())
+    }
+
+    /// Whether a task `name` is parked.
+    pub fn is_task_parked(&self, name: &str) -> bool {
+        self.parked_tasks.iter().any(|s| s.name == name)
     }
 
     /// Whether a task `name` is in the stack.
@@ -462,17 +547,45 @@ impl StackOfTasks {
     // ---------------------------------------------------------------- contacts
 
     /// Adds a point contact under `name`.
-    pub fn add_contact(&mut self, name: &str, mut contact: PointContact) -> Result<(), StackError> {
-        if self.contacts.iter().any(|s| s.name == name) {
-            return Err(StackError::DuplicateName {
-                what: "contact",
-                name: name.to_string(),
-            });
-        }
+    pub fn add_contact(&mut self, name: &str, contact: PointContact) -> Result<(), StackError> {
         if self.contacts.len() == self.cap.max_contacts {
             return Err(StackError::CapacityExceeded {
                 what: "contacts",
                 capacity: self.cap.max_contacts,
+            });
+        }
+        let slot = self.new_contact_slot(name, contact)?;
+        self.contacts.push(slot);
+        self.ensure_sizes();
+        Ok(())
+    }
+
+    /// Adds a point contact under `name`, parked: registered (frame resolved, storage kept)
+    /// but out of the problem until [`StackOfTasks::unpark_contact`].
+    pub fn add_parked_contact(
+        &mut self,
+        name: &str,
+        contact: PointContact,
+    ) -> Result<(), StackError> {
+        let slot = self.new_contact_slot(name, contact)?;
+        self.parked_contacts.push(slot);
+        Ok(())
+    }
+
+    fn new_contact_slot(
+        &self,
+        name: &str,
+        mut contact: PointContact,
+    ) -> Result<ContactSlot, StackError> {
+        if self
+            .contacts
+            .iter()
+            .chain(&self.parked_contacts)
+            .any(|s| s.name == name)
+        {
+            return Err(StackError::DuplicateName {
+                what: "contact",
+                name: name.to_string(),
             });
         }
         if contact.faces() > self.cap.max_friction_faces {
@@ -482,12 +595,10 @@ impl StackOfTasks {
             });
         }
         contact.prepare(&self.model)?;
-        self.contacts.push(ContactSlot {
+        Ok(ContactSlot {
             name: name.to_string(),
             contact,
-        });
-        self.ensure_sizes();
-        Ok(())
+        })
     }
 
     fn contact_index(&self, name: &str) -> Result<usize, StackError> {
@@ -526,10 +637,75 @@ impl StackOfTasks {
         Ok(&self.contacts[i].contact)
     }
 
-    /// The contact `name`, to ramp its force or change its normal. Its frame cannot change.
+    /// The contact `name` (in the stack or parked), to move its point, ramp its force or
+    /// change its normal. Its frame cannot change.
     pub fn contact_mut(&mut self, name: &str) -> Result<&mut PointContact, StackError> {
+        if let Some(i) = self.contacts.iter().position(|s| s.name == name) {
+            return Ok(&mut self.contacts[i].contact);
+        }
+        let i = self.parked_contact_index(name)?;
+        Ok(&mut self.parked_contacts[i].contact)
+    }
+
+    fn parked_contact_index(&self, name: &str) -> Result<usize, StackError> {
+        self.parked_contacts
+            .iter()
+            .position(|s| s.name == name)
+            .ok_or_else(|| StackError::UnknownName {
+                what: "contact",
+                name: name.to_string(),
+            })
+    }
+
+    /// Takes the contact `name` out of the problem but keeps it, with its storage, for
+    /// [`StackOfTasks::unpark_contact`] (after [`PointContact::set_point`] if it is reused
+    /// for another point of its frame). Registering a foot's contacts once and parking and
+    /// unparking them allocates nothing, except the first time the problem takes a new size.
+    pub fn park_contact(&mut self, name: &str) -> Result<(), StackError> {
         let i = self.contact_index(name)?;
-        Ok(&mut self.contacts[i].contact)
+        let slot = self.contacts.remove(i);
+        self.parked_contacts.push(slot);
+        self.ensure_sizes();
+        Ok(())
+    }
+
+    /// Parks every contact whose name starts with `prefix`; returns how many.
+    pub fn park_contacts_with_prefix(&mut self, prefix: &str) -> usize {
+        let mut n = 0;
+        let mut i = 0;
+        while i < self.contacts.len() {
+            if self.contacts[i].name.starts_with(prefix) {
+                let slot = self.contacts.remove(i);
+                self.parked_contacts.push(slot);
+                n += 1;
+            } else {
+                i += 1;
+            }
+        }
+        if n > 0 {
+            self.ensure_sizes();
+        }
+        n
+    }
+
+    /// Puts the parked contact `name` back into the problem.
+    pub fn unpark_contact(&mut self, name: &str) -> Result<(), StackError> {
+        let i = self.parked_contact_index(name)?;
+        if self.contacts.len() == self.cap.max_contacts {
+            return Err(StackError::CapacityExceeded {
+                what: "contacts",
+                capacity: self.cap.max_contacts,
+            });
+        }
+        let slot = self.parked_contacts.swap_remove(i);
+        self.contacts.push(slot);
+        self.ensure_sizes();
+        Ok(())
+    }
+
+    /// Whether a contact `name` is parked.
+    pub fn is_contact_parked(&self, name: &str) -> bool {
+        self.parked_contacts.iter().any(|s| s.name == name)
     }
 
     /// Whether a contact `name` is in the stack.
