@@ -296,6 +296,9 @@ struct Foot {
     held: Vec<(f64, Vector3<f64>, Vector3<f64>)>,
 }
 
+/// Priority of the swing and extreme tasks (CoM 0 ≺ waist 1 ≺ feet 2 ≺ posture 3).
+const FOOT_TASK_PRIORITY: usize = 2;
+
 /// Most stance contacts per foot from the contact memory: a hull of at most
 /// [`STANCE_HULL`] vertices, and as many again ramping out when the hull changes, so that a
 /// new hull never waits for free slots.
@@ -471,6 +474,40 @@ impl Controller {
             .map_err(|_| RoughWalkError::InvalidSetting {
                 what: "two feet".into(),
             })?;
+        // Every contact and foot task the walk can use, registered once and parked: the
+        // control cycles switch them in and out and move the contacts' points, so the loop
+        // allocates nothing (but for the stack's first solve of each new problem size).
+        for foot in &feet {
+            let contact = PointContact::new(&foot.sole_frame, Vector3::zeros(), Vector3::z())?
+                .with_friction(settings.friction, 4)?;
+            for name in &foot.slot_names {
+                sot.add_parked_contact(name, contact.clone())?;
+            }
+            let plan = foot.landing.plan();
+            for k in 0..foot_compliance::MAX_SUPPORT {
+                let name = plan.contact_name(foot_compliance::ContactId(k as u8));
+                sot.add_parked_contact(name, contact.clone())?;
+            }
+            sot.add_parked_task(
+                &foot.swing_task,
+                FOOT_TASK_PRIORITY,
+                InterpolationTask::new(&foot.sole_frame, [true; 6], 0.01)?,
+            )?;
+            let sole = foot.landing.sole();
+            for e in 0..foot_compliance::EXTREMES {
+                let g = settings.extreme;
+                sot.add_parked_task(
+                    plan.extreme_task_name(e),
+                    FOOT_TASK_PRIORITY,
+                    VerticalPointTask::new(
+                        &foot.sole_frame,
+                        sole.extreme_3d(e).coords,
+                        g.kp,
+                        g.kd,
+                    )?,
+                )?;
+            }
+        }
 
         let cfg = settings
             .walk
@@ -770,15 +807,14 @@ impl Controller {
             let name = foot
                 .landing
                 .plan()
-                .contact_name(foot_compliance::ContactId(k as u8))
-                .to_string();
-            let contact = PointContact::new(
-                &foot.sole_frame,
+                .contact_name(foot_compliance::ContactId(k as u8));
+            activate_contact(
+                &mut self.sot,
+                name,
                 Vector3::new(v.sole.x, v.sole.y, 0.0),
                 normal,
-            )?
-            .with_friction(self.settings.friction, 4)?;
-            self.sot.add_contact(&name, contact)?;
+                MaxForce::Constant(f64::INFINITY),
+            )?;
         }
         Ok(())
     }
@@ -810,7 +846,7 @@ impl Controller {
             if let Some((_, Some(r))) = foot.slots[k]
                 && t >= r + ramp
             {
-                self.sot.remove_contact(&foot.slot_names[k])?;
+                self.sot.park_contact(&foot.slot_names[k])?;
                 foot.slots[k] = None;
             }
         }
@@ -823,7 +859,7 @@ impl Controller {
                 return Ok(());
             }
             // Take over from the landing's (or the initial) contacts at full force.
-            self.sot.remove_contacts_with_prefix(&foot.contact_prefix);
+            self.sot.park_contacts_with_prefix(&foot.contact_prefix);
             foot.owned = true;
             foot.slots = [None; STANCE_SLOTS];
         }
@@ -845,7 +881,7 @@ impl Controller {
                     c.ramp_max_normal_force(t, ramp, 0.0)?;
                     foot.slots[k] = Some((p, Some(t)));
                 } else {
-                    self.sot.remove_contact(&foot.slot_names[k])?;
+                    self.sot.park_contact(&foot.slot_names[k])?;
                     foot.slots[k] = None;
                 }
             }
@@ -867,15 +903,22 @@ impl Controller {
             };
             // A finite maximum from the start, so that a later release ramps down from it
             // (a ramp from an unbounded maximum starts at its target).
-            let mut contact =
-                PointContact::new(&foot.sole_frame, Vector3::new(h[0], h[1], 0.0), normal)?
-                    .with_friction(self.settings.friction, 4)?
-                    .with_max_normal_force(f_max)?;
-            if !first && ramp > 0.0 {
-                contact = contact.with_max_normal_force(0.0)?;
-                contact.ramp_max_normal_force(t, ramp, f_max)?;
-            }
-            self.sot.add_contact(&foot.slot_names[k], contact)?;
+            let max = if !first && ramp > 0.0 {
+                MaxForce::Ramp {
+                    t0: t,
+                    duration: ramp,
+                    to: f_max,
+                }
+            } else {
+                MaxForce::Constant(f_max)
+            };
+            activate_contact(
+                &mut self.sot,
+                &foot.slot_names[k],
+                Vector3::new(h[0], h[1], 0.0),
+                normal,
+                max,
+            )?;
             foot.slots[k] = Some((h, None));
         }
         Ok(())
@@ -883,7 +926,7 @@ impl Controller {
 
     fn remove_foot_contacts(&mut self, i: usize) {
         self.sot
-            .remove_contacts_with_prefix(&self.feet[i].contact_prefix);
+            .park_contacts_with_prefix(&self.feet[i].contact_prefix);
     }
 
     /// Open-loop landing (`--no-compliance`): the foot is declared supported on its four
@@ -923,13 +966,13 @@ impl Controller {
     fn clear_foot_tasks(&mut self, i: usize) -> Result<(), RoughWalkError> {
         let foot = &mut self.feet[i];
         if foot.swing_on {
-            self.sot.remove_task(&foot.swing_task)?;
+            park_swing(&mut self.sot, &foot.swing_task)?;
             foot.swing_on = false;
         }
         for e in 0..4 {
             if foot.extremes_on[e] {
                 self.sot
-                    .remove_task(foot.landing.plan().extreme_task_name(e))?;
+                    .park_task(foot.landing.plan().extreme_task_name(e))?;
                 foot.extremes_on[e] = false;
             }
         }
@@ -946,27 +989,28 @@ impl Controller {
         for id in plan.contacts_removed.iter() {
             let n = plan.contact_name(*id);
             if self.sot.has_contact(n) {
-                self.sot.remove_contact(n)?;
+                self.sot.park_contact(n)?;
             }
         }
         let sole_rot = self.estimator.sole_pose(i).rotation;
         for c in plan.contacts_added.iter() {
-            let n = plan.contact_name(c.id);
-            if self.sot.has_contact(n) {
-                self.sot.remove_contact(n)?;
-            }
             let normal = sole_rot * Vector3::z();
-            let mut contact = PointContact::new(&foot.sole_frame, c.sole_point.coords, normal)?
-                .with_friction(self.settings.friction, 4)?;
-            if t > 0.0 && self.settings.contact_ramp > 0.0 {
-                contact = contact.with_max_normal_force(0.0)?;
-                contact.ramp_max_normal_force(
-                    t,
-                    self.settings.contact_ramp,
-                    4.0 * self.sot.model().total_mass() * 9.81,
-                )?;
-            }
-            self.sot.add_contact(n, contact)?;
+            let max = if t > 0.0 && self.settings.contact_ramp > 0.0 {
+                MaxForce::Ramp {
+                    t0: t,
+                    duration: self.settings.contact_ramp,
+                    to: 4.0 * self.sot.model().total_mass() * 9.81,
+                }
+            } else {
+                MaxForce::Constant(f64::INFINITY)
+            };
+            activate_contact(
+                &mut self.sot,
+                plan.contact_name(c.id),
+                c.sole_point.coords,
+                normal,
+                max,
+            )?;
         }
         // Swing interpolation task (App. A).
         let target = match plan.swing {
@@ -985,11 +1029,7 @@ impl Controller {
         match target {
             Some(tg) => {
                 if !foot.swing_on {
-                    self.sot.add_task(
-                        &foot.swing_task,
-                        2,
-                        InterpolationTask::new(&foot.sole_frame, [true; 6], 0.01)?,
-                    )?;
+                    self.sot.unpark_task(&foot.swing_task)?;
                     foot.swing_on = true;
                     self.events.push(ControlEvent::Task {
                         side,
@@ -1003,7 +1043,7 @@ impl Controller {
             }
             None => {
                 if foot.swing_on {
-                    self.sot.remove_task(&foot.swing_task)?;
+                    park_swing(&mut self.sot, &foot.swing_task)?;
                     foot.swing_on = false;
                     self.events.push(ControlEvent::Task {
                         side,
@@ -1017,7 +1057,7 @@ impl Controller {
         for e in plan.extreme_tasks_removed.iter() {
             if foot.extremes_on[*e] {
                 let n = plan.extreme_task_name(*e);
-                self.sot.remove_task(n)?;
+                self.sot.park_task(n)?;
                 foot.extremes_on[*e] = false;
                 self.events.push(ControlEvent::Task {
                     side,
@@ -1029,12 +1069,7 @@ impl Controller {
         for x in plan.extreme_tasks.iter() {
             let n = plan.extreme_task_name(x.extreme);
             if !foot.extremes_on[x.extreme] {
-                let g = self.settings.extreme;
-                self.sot.add_task(
-                    n,
-                    2,
-                    VerticalPointTask::new(&foot.sole_frame, x.sole_point.coords, g.kp, g.kd)?,
-                )?;
+                self.sot.unpark_task(n)?;
                 foot.extremes_on[x.extreme] = true;
                 foot.extreme_ref[x.extreme] = x.current_z;
                 self.events.push(ControlEvent::Task {
@@ -1187,4 +1222,45 @@ impl Controller {
     pub fn settings(&self) -> &ControllerSettings {
         &self.settings
     }
+}
+
+/// The maximum normal force a contact comes into the stack with.
+#[derive(Clone, Copy, Debug)]
+enum MaxForce {
+    /// A constant maximum (N; `∞` allowed).
+    Constant(f64),
+    /// A ramp from 0 at `t0` to `to` over `duration` seconds.
+    Ramp { t0: f64, duration: f64, to: f64 },
+}
+
+/// Moves the registered contact `name` to `point` (sole frame) with the world `normal` and
+/// maximum force `max`, and puts it into the problem. Allocates nothing.
+fn activate_contact(
+    sot: &mut StackOfTasks,
+    name: &str,
+    point: Vector3<f64>,
+    normal: Vector3<f64>,
+    max: MaxForce,
+) -> Result<(), RoughWalkError> {
+    let c = sot.contact_mut(name)?;
+    c.set_point(point)?;
+    c.set_normal(normal)?;
+    match max {
+        MaxForce::Constant(f) => c.set_max_normal_force(f)?,
+        MaxForce::Ramp { t0, duration, to } => {
+            c.set_max_normal_force(0.0)?;
+            c.ramp_max_normal_force(t0, duration, to)?;
+        }
+    }
+    if sot.is_contact_parked(name) {
+        sot.unpark_contact(name)?;
+    }
+    Ok(())
+}
+
+/// Takes the swing task out of the problem with its target cleared (as a new task).
+fn park_swing(sot: &mut StackOfTasks, name: &str) -> Result<(), RoughWalkError> {
+    sot.task_mut::<InterpolationTask>(name)?.clear_target();
+    sot.park_task(name)?;
+    Ok(())
 }

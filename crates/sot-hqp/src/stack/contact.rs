@@ -55,13 +55,7 @@ impl PointContact {
             });
         }
         let n = normal / norm;
-        let e = if n.x.abs() < 0.9 {
-            Vector3::x()
-        } else {
-            Vector3::y()
-        };
-        let t1 = n.cross(&e).normalize();
-        let t2 = n.cross(&t1);
+        let [t1, t2] = tangents(&n);
         Ok(Self {
             frame_name: frame.to_string(),
             point,
@@ -191,11 +185,17 @@ impl PointContact {
         Ok(())
     }
 
-    /// Sets the world contact normal (normalised here).
+    /// Sets the world contact normal (normalised here). Allocates nothing.
     pub fn set_normal(&mut self, normal: Vector3<f64>) -> Result<(), StackError> {
-        let c = Self::new(&self.frame_name, self.point, normal)?;
-        self.normal = c.normal;
-        self.tangents = c.tangents;
+        check_finite("contact normal", normal.as_slice())?;
+        let norm = normal.norm();
+        if norm < 1e-12 {
+            return Err(StackError::InvalidParameter {
+                what: "contact normal is zero".into(),
+            });
+        }
+        self.normal = normal / norm;
+        self.tangents = tangents(&self.normal);
         Ok(())
     }
 
@@ -254,6 +254,17 @@ impl PointContact {
         }
         Ok(())
     }
+}
+
+/// Two unit tangents completing the unit normal `n` to a right-handed frame.
+fn tangents(n: &Vector3<f64>) -> [Vector3<f64>; 2] {
+    let e = if n.x.abs() < 0.9 {
+        Vector3::x()
+    } else {
+        Vector3::y()
+    };
+    let t1 = n.cross(&e).normalize();
+    [t1, n.cross(&t1)]
 }
 
 fn check_max(f_max: f64) -> Result<(), StackError> {

@@ -285,6 +285,13 @@ impl StackOfTasks {
         self.cond.ensure(self.nv - r + nc3);
     }
 
+    /// How many problem sizes (of both formulations) have a workspace. A new size, met the
+    /// first time a set of contacts has a new count or rank, gets one between cycles: the only
+    /// allocation of a loop that changes contacts through parking.
+    pub fn prepared_sizes(&self) -> usize {
+        self.full.by_size.len() + self.cond.by_size.len()
+    }
+
     /// The model.
     pub fn model(&self) -> &Model {
         &self.model
