@@ -55,7 +55,11 @@ fn parking_is_removing_without_allocating() {
     let shift = Vector3::new(0.02, 0.03, 0.0);
     for f in [Formulation::Condensed, Formulation::Full] {
         let settings = StackSettings::default().formulation(f);
-        let both = tau(&mut walking_stack(&q, settings.clone(), &FEET, None, shift), &q, &v);
+        let both = tau(
+            &mut walking_stack(&q, settings.clone(), &FEET, None, shift),
+            &q,
+            &v,
+        );
         let left = tau(
             &mut walking_stack(&q, settings.clone(), &["l_sole"], None, shift),
             &q,
