@@ -65,13 +65,14 @@ mod avx2_fma {
         axpy(-s, v, r);
     }
 
-    /// See [`super::add_combination`]. Register-blocked: each block of 16 (then 4, then a
-    /// masked tail) output entries stays in registers while the rows of `z` stream past, so
-    /// `out` is loaded and stored once per block instead of once per row; the non-zero
-    /// coefficients are listed first (branch-free), in batches of 64.
+    /// See [`super::add_combination`]. Register-blocked: each block of up to 32 output entries
+    /// (eight vectors, the last one masked) stays in registers while the rows of `z` stream past
+    /// in one pass, so `out` is loaded and stored once per block and the block's vectors are
+    /// independent FMA chains (blocks of at most four vectors split the rows into two chains
+    /// each, to hide the FMA latency); the non-zero coefficients are listed first
+    /// (branch-free), in batches of 64.
     #[target_feature(enable = "avx2,fma")]
     pub fn combination(c: &[f64], z: &[f64], stride: usize, f: usize, out: &mut [f64]) {
-        use std::arch::x86_64::*;
         let rows = c.len();
         if rows == 0 || f == 0 {
             return;
@@ -87,48 +88,110 @@ mod avx2_fma {
             }
             let idx = &idx[..nnz];
             let mut j = 0;
-            // SAFETY: every load of z reads a row q < rows at columns j..j+16 (or the masked
-            // lanes below f) within (rows − 1)·stride + f ≤ z.len(); out is accessed below f
-            // (assert); every q in idx is < rows.
+            // SAFETY: every block reads rows q < rows (idx) at columns below f, within
+            // (rows − 1)·stride + f ≤ z.len(), and writes out below f (assert).
             unsafe {
-                while j + 16 <= f {
-                    let mut a = [0, 4, 8, 12].map(|o| _mm256_loadu_pd(op.add(j + o)));
-                    for &q in idx {
-                        let cv = _mm256_set1_pd(*c.get_unchecked(q));
-                        let zr = zp.add(q * stride + j);
-                        for (k, ak) in a.iter_mut().enumerate() {
-                            *ak = _mm256_fmadd_pd(cv, _mm256_loadu_pd(zr.add(4 * k)), *ak);
-                        }
-                    }
-                    for (k, ak) in a.iter().enumerate() {
-                        _mm256_storeu_pd(op.add(j + 4 * k), *ak);
-                    }
-                    j += 16;
+                while j + 32 <= f {
+                    block::<8, false>(c, idx, zp, stride, op, j, 0);
+                    j += 32;
                 }
-                while j + 4 <= f {
-                    let mut a = _mm256_loadu_pd(op.add(j));
-                    for &q in idx {
-                        let cv = _mm256_set1_pd(*c.get_unchecked(q));
-                        a = _mm256_fmadd_pd(cv, _mm256_loadu_pd(zp.add(q * stride + j)), a);
-                    }
-                    _mm256_storeu_pd(op.add(j), a);
-                    j += 4;
+                let w = f - j;
+                let full = w.is_multiple_of(4);
+                match (w.div_ceil(4), full) {
+                    (0, _) => {}
+                    (1, true) => block::<1, false>(c, idx, zp, stride, op, j, w),
+                    (1, false) => block::<1, true>(c, idx, zp, stride, op, j, w),
+                    (2, true) => block::<2, false>(c, idx, zp, stride, op, j, w),
+                    (2, false) => block::<2, true>(c, idx, zp, stride, op, j, w),
+                    (3, true) => block::<3, false>(c, idx, zp, stride, op, j, w),
+                    (3, false) => block::<3, true>(c, idx, zp, stride, op, j, w),
+                    (4, true) => block::<4, false>(c, idx, zp, stride, op, j, w),
+                    (4, false) => block::<4, true>(c, idx, zp, stride, op, j, w),
+                    (5, true) => block::<5, false>(c, idx, zp, stride, op, j, w),
+                    (5, false) => block::<5, true>(c, idx, zp, stride, op, j, w),
+                    (6, true) => block::<6, false>(c, idx, zp, stride, op, j, w),
+                    (6, false) => block::<6, true>(c, idx, zp, stride, op, j, w),
+                    (7, true) => block::<7, false>(c, idx, zp, stride, op, j, w),
+                    (7, false) => block::<7, true>(c, idx, zp, stride, op, j, w),
+                    _ => block::<8, true>(c, idx, zp, stride, op, j, w),
                 }
-                if j < f {
-                    let left = (f - j) as i64;
-                    let mask = _mm256_setr_epi64x(
-                        -1,
-                        if left > 1 { -1 } else { 0 },
-                        if left > 2 { -1 } else { 0 },
-                        0,
-                    );
-                    let mut a = _mm256_maskload_pd(op.add(j), mask);
-                    for &q in idx {
-                        let cv = _mm256_set1_pd(*c.get_unchecked(q));
-                        let zr = _mm256_maskload_pd(zp.add(q * stride + j), mask);
-                        a = _mm256_fmadd_pd(cv, zr, a);
+            }
+        }
+    }
+
+    /// `out[j..j + 4K] += Σ_{q ∈ idx} c_q z[q·stride + j ..]` in `K` vector accumulators (the
+    /// last one masked to `w − 4(K − 1)` lanes when `MASKED`), in two chains when `K ≤ 4`.
+    ///
+    /// # Safety
+    /// Rows `q ∈ idx` of `z` must hold the block's columns, and so must `out`.
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn block<const K: usize, const MASKED: bool>(
+        c: &[f64],
+        idx: &[usize],
+        zp: *const f64,
+        stride: usize,
+        op: *mut f64,
+        j: usize,
+        w: usize,
+    ) {
+        use std::arch::x86_64::*;
+        let left = if MASKED { (w + 4 - 4 * K) as i64 } else { 4 };
+        let mask = _mm256_setr_epi64x(
+            -1,
+            if left > 1 { -1 } else { 0 },
+            if left > 2 { -1 } else { 0 },
+            if left > 3 { -1 } else { 0 },
+        );
+        // SAFETY: within the block's columns of the rows in idx and of out (caller).
+        unsafe {
+            let load = |p: *const f64, k: usize| {
+                if MASKED && k + 1 == K {
+                    _mm256_maskload_pd(p.add(4 * k), mask)
+                } else {
+                    _mm256_loadu_pd(p.add(4 * k))
+                }
+            };
+            let mut a: [__m256d; K] = std::array::from_fn(|k| load(op.add(j), k));
+            if K <= 4 {
+                let mut b = [_mm256_setzero_pd(); K];
+                let pairs = idx.chunks_exact(2);
+                let tail = pairs.remainder();
+                for pq in pairs {
+                    let (q0, q1) = (pq[0], pq[1]);
+                    let c0 = _mm256_set1_pd(*c.get_unchecked(q0));
+                    let c1 = _mm256_set1_pd(*c.get_unchecked(q1));
+                    let (z0, z1) = (zp.add(q0 * stride + j), zp.add(q1 * stride + j));
+                    for (k, (ak, bk)) in a.iter_mut().zip(b.iter_mut()).enumerate() {
+                        *ak = _mm256_fmadd_pd(c0, load(z0, k), *ak);
+                        *bk = _mm256_fmadd_pd(c1, load(z1, k), *bk);
                     }
-                    _mm256_maskstore_pd(op.add(j), mask, a);
+                }
+                for &q in tail {
+                    let cv = _mm256_set1_pd(*c.get_unchecked(q));
+                    let zr = zp.add(q * stride + j);
+                    for (k, ak) in a.iter_mut().enumerate() {
+                        *ak = _mm256_fmadd_pd(cv, load(zr, k), *ak);
+                    }
+                }
+                for (ak, bk) in a.iter_mut().zip(b) {
+                    *ak = _mm256_add_pd(*ak, bk);
+                }
+            } else {
+                for &q in idx {
+                    let cv = _mm256_set1_pd(*c.get_unchecked(q));
+                    let zr = zp.add(q * stride + j);
+                    for (k, ak) in a.iter_mut().enumerate() {
+                        *ak = _mm256_fmadd_pd(cv, load(zr, k), *ak);
+                    }
+                }
+            }
+            for (k, ak) in a.iter().enumerate() {
+                if MASKED && k + 1 == K {
+                    _mm256_maskstore_pd(op.add(j + 4 * k), mask, *ak);
+                } else {
+                    _mm256_storeu_pd(op.add(j + 4 * k), *ak);
                 }
             }
         }
@@ -145,14 +208,130 @@ mod avx2_fma {
         x: &mut [f64],
         reverse: bool,
     ) {
-        for t in 0..count {
+        assert!(count <= len && x.len() >= len && hbeta.len() >= count);
+        assert!(count == 0 || (count - 1) * stride + len <= hv.len());
+        let mut t = 0;
+        while t < count {
             let j = if reverse { count - 1 - t } else { t };
+            // Two consecutive reflectors j0 < j1 = j0 + 1 at once (see `reflect_pair`).
+            let pair = if reverse { j >= 1 } else { j + 1 < count };
+            let j0 = if reverse && pair { j - 1 } else { j };
+            if pair && hbeta[j0] != 0.0 && hbeta[j0 + 1] != 0.0 {
+                // SAFETY: v_{j0} = hv[j0·stride + j0 ..][.. len − j0] and v_{j0+1} likewise
+                // lie within hv, x[j0..len] within x (asserts; stride ≥ len as the layout of
+                // reflectors requires, j0 + 1 < count ≤ len).
+                unsafe {
+                    reflect_pair(
+                        hv.as_ptr().add(j0 * stride + j0),
+                        hv.as_ptr().add((j0 + 1) * stride + j0 + 1),
+                        hbeta[j0],
+                        hbeta[j0 + 1],
+                        x.as_mut_ptr().add(j0),
+                        len - j0,
+                        reverse,
+                    );
+                }
+                t += 2;
+                continue;
+            }
             let beta = hbeta[j];
             if beta != 0.0 {
                 let v = &hv[j * stride + j..j * stride + len];
                 let r = &mut x[j..len];
                 let s = beta * dot(r, v);
                 axpy(-s, v, r);
+            }
+            t += 1;
+        }
+    }
+
+    /// Two consecutive reflectors on one row `x` (`l` entries): `H₀` (`v0`) on all of them,
+    /// `H₁` (`v1`) on entries `1..l`, `H₀` first (or `H₁` first with `reverse`, the orders of
+    /// [`super::apply_reflectors`]). One pass forms `x·v₀`, `x·v₁` and `v₀·v₁` (the second
+    /// reflector's dot follows from them: `(x − s₀ v₀)·v₁ = x·v₁ − s₀ v₀·v₁`), a second pass
+    /// applies both: half the passes and half the dependent reductions of one at a time.
+    ///
+    /// # Safety
+    /// `v0` and `x` valid for `l` entries (`x` writable), `v1` for `l − 1`, `l ≥ 2`.
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn reflect_pair(
+        v0: *const f64,
+        v1: *const f64,
+        b0: f64,
+        b1: f64,
+        x: *mut f64,
+        l: usize,
+        reverse: bool,
+    ) {
+        use std::arch::x86_64::*;
+        // SAFETY: every access is below l for x and v0 and below l − 1 for v1 (offset 1).
+        unsafe {
+            let (x1, v01) = (x.add(1), v0.add(1));
+            let m = l - 1;
+            let z = _mm256_setzero_pd();
+            let (mut a0, mut a1, mut a2) = (z, z, z);
+            let (mut c0, mut c1, mut c2) = (z, z, z);
+            let mut i = 0;
+            while i + 8 <= m {
+                let (xa, xb) = (_mm256_loadu_pd(x1.add(i)), _mm256_loadu_pd(x1.add(i + 4)));
+                let (pa, pb) = (_mm256_loadu_pd(v01.add(i)), _mm256_loadu_pd(v01.add(i + 4)));
+                let (qa, qb) = (_mm256_loadu_pd(v1.add(i)), _mm256_loadu_pd(v1.add(i + 4)));
+                a0 = _mm256_fmadd_pd(xa, pa, a0);
+                a1 = _mm256_fmadd_pd(xa, qa, a1);
+                a2 = _mm256_fmadd_pd(pa, qa, a2);
+                c0 = _mm256_fmadd_pd(xb, pb, c0);
+                c1 = _mm256_fmadd_pd(xb, qb, c1);
+                c2 = _mm256_fmadd_pd(pb, qb, c2);
+                i += 8;
+            }
+            if i + 4 <= m {
+                let (xa, pa, qa) = (
+                    _mm256_loadu_pd(x1.add(i)),
+                    _mm256_loadu_pd(v01.add(i)),
+                    _mm256_loadu_pd(v1.add(i)),
+                );
+                a0 = _mm256_fmadd_pd(xa, pa, a0);
+                a1 = _mm256_fmadd_pd(xa, qa, a1);
+                a2 = _mm256_fmadd_pd(pa, qa, a2);
+                i += 4;
+            }
+            let hsum = |t: __m256d| {
+                let h = _mm_add_pd(_mm256_castpd256_pd128(t), _mm256_extractf128_pd(t, 1));
+                _mm_cvtsd_f64(_mm_add_sd(h, _mm_unpackhi_pd(h, h)))
+            };
+            let (mut d0, mut d1, mut g) = (
+                hsum(_mm256_add_pd(a0, c0)),
+                hsum(_mm256_add_pd(a1, c1)),
+                hsum(_mm256_add_pd(a2, c2)),
+            );
+            for k in i..m {
+                let (xk, pk, qk) = (*x1.add(k), *v01.add(k), *v1.add(k));
+                d0 = xk.mul_add(pk, d0);
+                d1 = xk.mul_add(qk, d1);
+                g = pk.mul_add(qk, g);
+            }
+            d0 = (*x).mul_add(*v0, d0);
+            let (s0, s1) = if reverse {
+                let s1 = b1 * d1;
+                (b0 * (d0 - s1 * g), s1)
+            } else {
+                let s0 = b0 * d0;
+                (s0, b1 * (d1 - s0 * g))
+            };
+            *x = (-s0).mul_add(*v0, *x);
+            let (n0, n1) = (_mm256_set1_pd(-s0), _mm256_set1_pd(-s1));
+            let mut i = 0;
+            while i + 4 <= m {
+                let r = _mm256_loadu_pd(x1.add(i));
+                let r = _mm256_fmadd_pd(n0, _mm256_loadu_pd(v01.add(i)), r);
+                let r = _mm256_fmadd_pd(n1, _mm256_loadu_pd(v1.add(i)), r);
+                _mm256_storeu_pd(x1.add(i), r);
+                i += 4;
+            }
+            for k in i..m {
+                let r = (-s0).mul_add(*v01.add(k), *x1.add(k));
+                *x1.add(k) = (-s1).mul_add(*v1.add(k), r);
             }
         }
     }
@@ -309,6 +488,70 @@ mod avx2_fma {
         }
     }
 
+    /// See [`super::shift_left`]: ascending 4-wide copies (each load precedes the store that
+    /// overlaps it), no library call.
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    pub fn shift_left(x: &mut [f64]) {
+        use std::arch::x86_64::*;
+        let l = x.len();
+        let p = x.as_mut_ptr();
+        let mut i = 1;
+        // SAFETY: loads at i..i+4 ≤ l and stores at i−1..i+3 < l, within x.
+        unsafe {
+            while i + 4 <= l {
+                let t = _mm256_loadu_pd(p.add(i));
+                _mm256_storeu_pd(p.add(i - 1), t);
+                i += 4;
+            }
+            while i < l {
+                *p.add(i - 1) = *p.add(i);
+                i += 1;
+            }
+        }
+    }
+
+    /// See [`super::dot4`]: four rows against one vector, sharing its loads, eight chains.
+    #[target_feature(enable = "avx2,fma")]
+    pub fn dot4(rows: [&[f64]; 4], x: &[f64]) -> [f64; 4] {
+        use std::arch::x86_64::*;
+        let l = rows.iter().map(|r| r.len()).fold(x.len(), usize::min);
+        let (xp, p) = (x.as_ptr(), rows.map(|r| r.as_ptr()));
+        // SAFETY: every access is below l, within x and every row.
+        unsafe {
+            let mut a = [_mm256_setzero_pd(); 4];
+            let mut b = [_mm256_setzero_pd(); 4];
+            let mut i = 0;
+            while i + 8 <= l {
+                let x0 = _mm256_loadu_pd(xp.add(i));
+                let x1 = _mm256_loadu_pd(xp.add(i + 4));
+                for k in 0..4 {
+                    a[k] = _mm256_fmadd_pd(_mm256_loadu_pd(p[k].add(i)), x0, a[k]);
+                    b[k] = _mm256_fmadd_pd(_mm256_loadu_pd(p[k].add(i + 4)), x1, b[k]);
+                }
+                i += 8;
+            }
+            if i + 4 <= l {
+                let x0 = _mm256_loadu_pd(xp.add(i));
+                for k in 0..4 {
+                    a[k] = _mm256_fmadd_pd(_mm256_loadu_pd(p[k].add(i)), x0, a[k]);
+                }
+                i += 4;
+            }
+            let mut s = [0.0f64; 4];
+            for k in 0..4 {
+                let t = _mm256_add_pd(a[k], b[k]);
+                let h = _mm_add_pd(_mm256_castpd256_pd128(t), _mm256_extractf128_pd(t, 1));
+                let mut acc = _mm_cvtsd_f64(_mm_add_sd(h, _mm_unpackhi_pd(h, h)));
+                for j in i..l {
+                    acc = (*p[k].add(j)).mul_add(*xp.add(j), acc);
+                }
+                s[k] = acc;
+            }
+            s
+        }
+    }
+
     #[inline]
     #[target_feature(enable = "avx2,fma")]
     pub fn dot(a: &[f64], b: &[f64]) -> f64 {
@@ -349,6 +592,56 @@ mod avx2_fma {
         for (yi, xi) in y.iter_mut().zip(x) {
             *yi = alpha.mul_add(*xi, *yi);
         }
+    }
+}
+
+/// `x[i − 1] ← x[i]` for `i ∈ 1..len` (drops the first entry; the last one keeps its value).
+#[inline]
+pub fn shift_left(x: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU supports the features `avx2_fma::shift_left` is compiled for.
+        return unsafe { avx2_fma::shift_left(x) };
+    }
+    if !x.is_empty() {
+        x.copy_within(1.., 0);
+    }
+}
+
+/// `[r_0·x, r_1·x, r_2·x, r_3·x]` over the common length (four rows sharing the loads of `x`).
+#[inline]
+pub fn dot4(rows: [&[f64]; 4], x: &[f64]) -> [f64; 4] {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU supports the features `avx2_fma::dot4` is compiled for.
+        return unsafe { avx2_fma::dot4(rows, x) };
+    }
+    rows.map(|r| dot_portable(r, x))
+}
+
+/// `out[q] += z[q*stride ..][..len] · x` for `q < rows` (a row-major matrix times a vector, four
+/// rows at a time).
+#[inline]
+pub fn add_rows_times(
+    z: &[f64],
+    stride: usize,
+    rows: usize,
+    len: usize,
+    x: &[f64],
+    out: &mut [f64],
+) {
+    let x = &x[..len];
+    let row = |q: usize| &z[q * stride..q * stride + len];
+    let mut q = 0;
+    while q + 4 <= rows {
+        let s = dot4([row(q), row(q + 1), row(q + 2), row(q + 3)], x);
+        for (o, sk) in out[q..q + 4].iter_mut().zip(s) {
+            *o += sk;
+        }
+        q += 4;
+    }
+    for (q, o) in out[..rows].iter_mut().enumerate().skip(q) {
+        *o += dot(row(q), x);
     }
 }
 
@@ -574,6 +867,103 @@ mod tests {
                 apply_householder(&hv[..len], hbeta[0], &mut y);
                 assert!((z[q * xs] - y[0]).abs() < 1e-13 && first[q] == z[q * xs]);
                 assert!((z[q * xs + len - 1] - y[len - 1]).abs() < 1e-13);
+            }
+        }
+    }
+
+    #[test]
+    fn combination_blocks_match_the_sum_for_every_width() {
+        // Every width 1..=70 (full and masked blocks of 1..8 vectors, two of 32), odd and even
+        // numbers of rows (the two chains of narrow blocks), more than one batch of 64.
+        let val = |i: usize| ((i * 61 % 103) as f64 - 51.0) / 11.0;
+        for rows in [1, 2, 5, 48, 67, 130] {
+            for f in 1..=70 {
+                let stride = f + 3;
+                let z: Vec<f64> = (0..(rows - 1) * stride + f).map(val).collect();
+                let c: Vec<f64> = (0..rows)
+                    .map(|q| if q % 5 == 2 { 0.0 } else { val(q + 11) })
+                    .collect();
+                let mut out: Vec<f64> = (0..f + 1).map(|i| val(i + 2)).collect();
+                let mut expect = out.clone();
+                for (q, &cq) in c.iter().enumerate() {
+                    for j in 0..f {
+                        expect[j] += cq * z[q * stride + j];
+                    }
+                }
+                add_combination(&c, &z, stride, f, &mut out);
+                for (j, (a, b)) in out.iter().zip(&expect).enumerate() {
+                    assert!((a - b).abs() < 1e-11, "{rows}x{f} entry {j}: {a} vs {b}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn paired_reflectors_match_one_at_a_time() {
+        // Sequences of 0..8 reflectors (pairs, an odd one out, zero factors breaking pairs)
+        // on one row, both orders, against `apply_householder` one reflector at a time.
+        let val = |i: usize| ((i * 43 % 89) as f64 - 44.0) / 9.0;
+        for len in [2, 3, 9, 13, 24, 61] {
+            for count in 0..=len.min(8) {
+                let stride = len + 2;
+                let mut hv = vec![0.0; count.max(1) * stride];
+                let mut hbeta = vec![0.0; count];
+                for j in 0..count {
+                    let v = &mut hv[j * stride + j..j * stride + len];
+                    for (i, vi) in v.iter_mut().enumerate() {
+                        *vi = val(j * 17 + i + len);
+                    }
+                    // Every fourth reflector is the identity (β = 0).
+                    hbeta[j] = if j % 4 == 3 {
+                        0.0
+                    } else {
+                        make_householder(v).0
+                    };
+                }
+                let x0: Vec<f64> = (0..len + 1).map(|i| val(i + 3 * len)).collect();
+                for reverse in [false, true] {
+                    let mut x = x0.clone();
+                    apply_reflectors(&hv, stride, &hbeta, count, len, &mut x, reverse);
+                    let mut y = x0.clone();
+                    for t in 0..count {
+                        let j = if reverse { count - 1 - t } else { t };
+                        let v = &hv[j * stride + j..j * stride + len];
+                        apply_householder(v, hbeta[j], &mut y[j..len]);
+                    }
+                    for (i, (a, b)) in x.iter().zip(&y).enumerate() {
+                        assert!(
+                            (a - b).abs() < 1e-12,
+                            "len {len} count {count} reverse {reverse} entry {i}: {a} vs {b}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn four_row_products_and_shift_match_the_definitions() {
+        let val = |i: usize| ((i * 29 % 71) as f64 - 35.0) / 7.0;
+        for len in [0, 1, 3, 4, 7, 8, 9, 24, 61] {
+            let stride = len + 1;
+            for rows in [0, 1, 3, 4, 5, 9] {
+                let z: Vec<f64> = (0..rows * stride).map(val).collect();
+                let x: Vec<f64> = (0..len).map(|i| val(i + 5)).collect();
+                let mut out: Vec<f64> = (0..rows).map(|q| val(q + 1)).collect();
+                let expect: Vec<f64> = (0..rows)
+                    .map(|q| out[q] + (0..len).map(|i| z[q * stride + i] * x[i]).sum::<f64>())
+                    .collect();
+                add_rows_times(&z, stride, rows, len, &x, &mut out);
+                for (a, b) in out.iter().zip(&expect) {
+                    assert!((a - b).abs() < 1e-12, "{rows}x{len}: {a} vs {b}");
+                }
+            }
+            let x0: Vec<f64> = (0..len).map(val).collect();
+            let mut x = x0.clone();
+            shift_left(&mut x);
+            if len > 0 {
+                assert_eq!(x[..len - 1], x0[1..]);
+                assert_eq!(x[len - 1], x0[len - 1]);
             }
         }
     }

@@ -207,6 +207,59 @@ impl Level {
         }
     }
 
+    /// `out[i] = a_i·x` for every row `i` with `select(i)` (four general rows at a time).
+    pub(crate) fn dot_rows(&self, x: &[f64], out: &mut [f64], select: impl Fn(usize) -> bool) {
+        let mut batch = [0usize; 4];
+        let mut nb = 0;
+        for i in 0..self.rows {
+            if !select(i) {
+                continue;
+            }
+            match self.kind[i] {
+                RowKind::Bound(var) => out[i] = x[var],
+                _ => {
+                    batch[nb] = i;
+                    nb += 1;
+                    if nb == 4 {
+                        let s = super::kernels::dot4(batch.map(|b| self.row(b)), x);
+                        for (b, sb) in batch.into_iter().zip(s) {
+                            out[b] = sb;
+                        }
+                        nb = 0;
+                    }
+                }
+            }
+        }
+        for &b in &batch[..nb] {
+            out[b] = super::kernels::dot(self.row(b), x);
+        }
+    }
+
+    /// `out[s] = a_{rows[s]}·x` (four general rows at a time).
+    pub(crate) fn dot_list(&self, rows: &[usize], x: &[f64], out: &mut [f64]) {
+        let (quads, rest) = rows.split_at(rows.len() / 4 * 4);
+        for (q, o) in quads.chunks_exact(4).zip(out.chunks_exact_mut(4)) {
+            if q.iter().any(|&i| matches!(self.kind[i], RowKind::Bound(_))) {
+                for (&i, oi) in q.iter().zip(o) {
+                    *oi = self.dot(i, x);
+                }
+            } else {
+                o.copy_from_slice(&super::kernels::dot4(
+                    [
+                        self.row(q[0]),
+                        self.row(q[1]),
+                        self.row(q[2]),
+                        self.row(q[3]),
+                    ],
+                    x,
+                ));
+            }
+        }
+        for (&i, oi) in rest.iter().zip(&mut out[quads.len()..]) {
+            *oi = self.dot(i, x);
+        }
+    }
+
     /// `v += alpha a_i` (a single update for a bound row).
     #[inline]
     pub(crate) fn add_row_to(&self, i: usize, alpha: f64, v: &mut [f64]) {
@@ -249,5 +302,53 @@ impl Level {
                 v * v
             })
             .sum()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn batched_row_products_match_one_row_at_a_time() {
+        let n = 11;
+        let val = |i: usize| ((i * 37 % 53) as f64 - 26.0) / 5.0;
+        let mut level = Level::with_capacity(n, 12);
+        for r in 0..12 {
+            let a: Vec<f64> = (0..n).map(|j| val(r * n + j)).collect();
+            match r % 5 {
+                1 => level.push_bound(r % n, -1.0, 1.0).unwrap(),
+                3 => level.push_ineq(&a, -1.0, 2.0).unwrap(),
+                _ => level.push_eq(&a, 0.5).unwrap(),
+            }
+        }
+        let x: Vec<f64> = (0..n).map(|j| val(j + 100)).collect();
+        let expect: Vec<f64> = (0..12)
+            .map(|i| level.row(i).iter().zip(&x).map(|(a, b)| a * b).sum())
+            .collect();
+        // Rows in factor order, with bounds inside and outside the groups of four.
+        let list = [4, 1, 7, 0, 2, 3, 5, 6, 11, 9, 10];
+        let mut out = vec![f64::NAN; list.len()];
+        level.dot_list(&list, &x, &mut out);
+        for (&i, o) in list.iter().zip(&out) {
+            assert!(
+                (o - expect[i]).abs() < 1e-12,
+                "row {i}: {o} vs {}",
+                expect[i]
+            );
+        }
+        let mut out = vec![f64::NAN; 12];
+        level.dot_rows(&x, &mut out, |i| i != 8);
+        for (i, o) in out.iter().enumerate() {
+            if i == 8 {
+                assert!(o.is_nan());
+            } else {
+                assert!(
+                    (o - expect[i]).abs() < 1e-12,
+                    "row {i}: {o} vs {}",
+                    expect[i]
+                );
+            }
+        }
     }
 }

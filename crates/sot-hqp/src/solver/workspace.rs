@@ -23,8 +23,8 @@
 //! by the one new column of `Y_j`: O(n f) per added row instead of refactorising the levels below.
 
 use super::kernels::{
-    add_combination, apply_householder, apply_reflectors, apply_reflectors_rows, axpy, dot,
-    make_householder, reflect_rows,
+    add_combination, add_rows_times, apply_householder, apply_reflectors, apply_reflectors_rows,
+    axpy, dot, make_householder, reflect_rows, shift_left,
 };
 use super::{HqpError, Level, RowKind, Settings};
 
@@ -568,6 +568,14 @@ impl Workspace {
             let mut tau = 1.0;
             let mut block = None;
             for (k, level) in levels.iter().enumerate() {
+                let b = self.base[k];
+                let state = &self.state[b..b + level.rows()];
+                level.dot_rows(&self.xs, &mut self.ax_star[b..], |i| {
+                    state[i] == RowState::Inactive
+                        && (level.lower(i).is_finite() || level.upper(i).is_finite())
+                });
+            }
+            for (k, level) in levels.iter().enumerate() {
                 for i in 0..level.rows() {
                     let g = self.base[k] + i;
                     if self.state[g] != RowState::Inactive {
@@ -578,8 +586,7 @@ impl Workspace {
                         continue;
                     }
                     let s = self.ax[g];
-                    let s1 = level.dot(i, &self.xs);
-                    self.ax_star[g] = s1;
+                    let s1 = self.ax_star[g];
                     if infeasible {
                         // Phase 1 (cold start): full steps while rows are violated.
                         continue;
@@ -966,9 +973,7 @@ impl Workspace {
             } else if f.z_identity {
                 axpy(1.0, du, x_out);
             } else {
-                for (q, xq) in x_out.iter_mut().enumerate() {
-                    *xq += dot(&f.z[q * n..q * n + nf], du);
-                }
+                add_rows_times(&f.z, n, n, nf, du, x_out);
             }
             if last {
                 break;
@@ -1008,7 +1013,7 @@ impl Workspace {
                         axpy(d, &u[..n], &mut next.x_in);
                     }
                     for q in 0..n {
-                        next.z.copy_within(q * n + 1..q * n + old_free, q * n);
+                        shift_left(&mut next.z[q * n..q * n + old_free]);
                     }
                     if tall_next {
                         tall_update(next, v, beta, old_free, n, dx);
@@ -1021,7 +1026,7 @@ impl Workspace {
                             if state[base[k + 1] + i] != RowState::Inactive {
                                 let row = &mut next.raw[i * n..i * n + old_free];
                                 apply_householder(v, beta, row);
-                                row.copy_within(1.., 0);
+                                shift_left(row);
                             }
                         }
                         next.use_raw = true;
@@ -1101,12 +1106,29 @@ impl Workspace {
         for k in 0..=p {
             let mut cand: Option<(f64, usize, usize)> = None;
             if k < p {
-                let f = &mut self.factors[k];
+                let (cur, rest) = self.factors.split_at_mut(k + 1);
+                let f = &mut cur[k];
                 let m = f.m;
-                let mut mult = std::mem::take(&mut f.mult);
-                mult[..m].copy_from_slice(&f.res[..m]);
-                f.apply_w(&mut mult);
-                f.mult = mult;
+                if f.gn > 0 {
+                    // `W_k res = A_k x_k − b_k` (active rows, factor order): formed directly
+                    // rather than through the long chain of plane rotations of tall updates.
+                    let xk = if k + 1 < p { &rest[0].x_in } else { &self.x };
+                    levels[k].dot_list(&f.act[..m], xk, &mut f.mult);
+                    for s in 0..m {
+                        let i = f.act[s];
+                        let g = self.base[k] + i;
+                        f.mult[s] -= if self.state[g] == RowState::Upper {
+                            levels[k].upper(i)
+                        } else {
+                            levels[k].lower(i)
+                        };
+                    }
+                } else {
+                    let mut mult = std::mem::take(&mut f.mult);
+                    mult[..m].copy_from_slice(&f.res[..m]);
+                    f.apply_w(&mut mult);
+                    f.mult = mult;
+                }
                 judge(
                     f,
                     k,
@@ -1436,7 +1458,7 @@ fn tall_update(f: &mut Factor, v: &[f64], beta: f64, nf: usize, n: usize, dx: Op
     // Natural column 0 of the old Z_{k−1} joined the level above: remove it.
     for s in 0..nf {
         let row = &mut f.t[s * n..s * n + nf];
-        row.copy_within(c0 + 1..nf, c0);
+        shift_left(&mut row[c0..]);
         row[nf - 1] = 0.0;
     }
     f.perm.copy_within(c0 + 1..nf, c0);
