@@ -400,6 +400,93 @@ mod avx2_fma {
         }
     }
 
+    /// [`reflect_pair`] on four rows at once (pointers to their first entries, `l` entries
+    /// each): the loads of `v0` and `v1` are shared, `v0·v1` is formed once.
+    ///
+    /// # Safety
+    /// `v0` and every `p[k]` valid for `l` entries (the rows writable and disjoint), `v1` for
+    /// `l − 1`, `l ≥ 2`.
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn reflect4_pair(
+        v0: *const f64,
+        v1: *const f64,
+        b0: f64,
+        b1: f64,
+        p: [*mut f64; 4],
+        l: usize,
+        reverse: bool,
+    ) {
+        use std::arch::x86_64::*;
+        // SAFETY: every access is below l for the rows and v0, below l − 1 for v1 (offset 1).
+        unsafe {
+            let v01 = v0.add(1);
+            let p1 = p.map(|r| r.add(1));
+            let m = l - 1;
+            let mut d0 = [_mm256_setzero_pd(); 4];
+            let mut d1 = [_mm256_setzero_pd(); 4];
+            let mut gv = _mm256_setzero_pd();
+            let mut i = 0;
+            while i + 4 <= m {
+                let (a, b) = (_mm256_loadu_pd(v01.add(i)), _mm256_loadu_pd(v1.add(i)));
+                gv = _mm256_fmadd_pd(a, b, gv);
+                for k in 0..4 {
+                    let r = _mm256_loadu_pd(p1[k].add(i));
+                    d0[k] = _mm256_fmadd_pd(r, a, d0[k]);
+                    d1[k] = _mm256_fmadd_pd(r, b, d1[k]);
+                }
+                i += 4;
+            }
+            let hsum = |t: __m256d| {
+                let h = _mm_add_pd(_mm256_castpd256_pd128(t), _mm256_extractf128_pd(t, 1));
+                _mm_cvtsd_f64(_mm_add_sd(h, _mm_unpackhi_pd(h, h)))
+            };
+            let mut g = hsum(gv);
+            for t in i..m {
+                g = (*v01.add(t)).mul_add(*v1.add(t), g);
+            }
+            let mut s0 = [0.0f64; 4];
+            let mut s1 = [0.0f64; 4];
+            for k in 0..4 {
+                let (mut e0, mut e1) = (hsum(d0[k]), hsum(d1[k]));
+                for t in i..m {
+                    let r = *p1[k].add(t);
+                    e0 = r.mul_add(*v01.add(t), e0);
+                    e1 = r.mul_add(*v1.add(t), e1);
+                }
+                e0 = (*p[k]).mul_add(*v0, e0);
+                if reverse {
+                    s1[k] = b1 * e1;
+                    s0[k] = b0 * (e0 - s1[k] * g);
+                } else {
+                    s0[k] = b0 * e0;
+                    s1[k] = b1 * (e1 - s0[k] * g);
+                }
+                *p[k] = (-s0[k]).mul_add(*v0, *p[k]);
+            }
+            let n0 = s0.map(|s| _mm256_set1_pd(-s));
+            let n1 = s1.map(|s| _mm256_set1_pd(-s));
+            let mut i = 0;
+            while i + 4 <= m {
+                let (a, b) = (_mm256_loadu_pd(v01.add(i)), _mm256_loadu_pd(v1.add(i)));
+                for k in 0..4 {
+                    let r = _mm256_loadu_pd(p1[k].add(i));
+                    let r = _mm256_fmadd_pd(n0[k], a, r);
+                    _mm256_storeu_pd(p1[k].add(i), _mm256_fmadd_pd(n1[k], b, r));
+                }
+                i += 4;
+            }
+            for t in i..m {
+                let (a, b) = (*v01.add(t), *v1.add(t));
+                for k in 0..4 {
+                    let r = (-s0[k]).mul_add(a, *p1[k].add(t));
+                    *p1[k].add(t) = (-s1[k]).mul_add(b, r);
+                }
+            }
+        }
+    }
+
     /// See [`super::apply_reflectors_rows`].
     #[target_feature(enable = "avx2,fma")]
     #[allow(clippy::too_many_arguments)]
@@ -421,11 +508,33 @@ mod avx2_fma {
         assert!((count - 1) * stride + len <= hv.len() && count <= len && hbeta.len() >= count);
         let mut q = 0;
         while q + 4 <= rows {
-            for t in 0..count {
+            let mut t = 0;
+            while t < count {
                 let j = if reverse { count - 1 - t } else { t };
+                let pair = if reverse { j >= 1 } else { j + 1 < count };
+                let j0 = if reverse && pair { j - 1 } else { j };
+                let base = x.as_mut_ptr();
+                if pair && hbeta[j0] != 0.0 && hbeta[j0 + 1] != 0.0 {
+                    // SAFETY: rows q..q+4 at offset j0 hold len − j0 entries within `x`,
+                    // disjoint (xstride ≥ len); v_{j0}, v_{j0+1} hold len − j0, len − j0 − 1
+                    // entries within `hv` (asserts, j0 + 1 < count).
+                    unsafe {
+                        let p = [0, 1, 2, 3].map(|k| base.add((q + k) * xstride + j0));
+                        reflect4_pair(
+                            hv.as_ptr().add(j0 * stride + j0),
+                            hv.as_ptr().add((j0 + 1) * stride + j0 + 1),
+                            hbeta[j0],
+                            hbeta[j0 + 1],
+                            p,
+                            len - j0,
+                            reverse,
+                        );
+                    }
+                    t += 2;
+                    continue;
+                }
                 let beta = hbeta[j];
                 if beta != 0.0 {
-                    let base = x.as_mut_ptr();
                     // SAFETY: rows q..q+4 at offset j hold len − j entries within `x` and are
                     // disjoint (xstride ≥ len); `v` holds len − j entries within `hv` (asserts).
                     unsafe {
@@ -433,6 +542,7 @@ mod avx2_fma {
                         reflect4(hv.as_ptr().add(j * stride + j), len - j, beta, p);
                     }
                 }
+                t += 1;
             }
             q += 4;
         }
@@ -934,6 +1044,23 @@ mod tests {
                         assert!(
                             (a - b).abs() < 1e-12,
                             "len {len} count {count} reverse {reverse} entry {i}: {a} vs {b}"
+                        );
+                    }
+                    // Five rows (four at once, then one) scaled differently.
+                    let xs = len + 1;
+                    let rows0: Vec<f64> = (0..5 * xs)
+                        .map(|i| x0[i % xs] * (1.0 + (i / xs) as f64))
+                        .collect();
+                    let mut rows = rows0.clone();
+                    apply_reflectors_rows(
+                        &hv, stride, &hbeta, count, len, &mut rows, xs, 5, reverse,
+                    );
+                    for (i, (a, b)) in rows.iter().zip(&rows0).enumerate() {
+                        let scale = 1.0 + (i / xs) as f64;
+                        let expect = if i % xs < len { y[i % xs] * scale } else { *b };
+                        assert!(
+                            (a - expect).abs() < 1e-12 * scale,
+                            "rows: len {len} count {count} reverse {reverse} entry {i}: {a} vs {expect}"
                         );
                     }
                 }
