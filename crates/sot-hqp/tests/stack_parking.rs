@@ -2,40 +2,14 @@
 //! added, moved to another point in place, and switched on and off without allocating.
 #![cfg(feature = "stack")]
 
+mod counting;
 mod stack_common;
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-
+use counting::allocations;
 use nalgebra::Vector3;
 use sot_dynamics::RootJoint;
 use sot_hqp::stack::{Formulation, PointContact, StackOfTasks, StackSettings};
 use stack_common::*;
-
-struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-static ARMED: AtomicBool = AtomicBool::new(false);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if ARMED.load(Ordering::Relaxed) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if ARMED.load(Ordering::Relaxed) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
 
 fn tau(sot: &mut StackOfTasks, q: &[f64], v: &[f64]) -> Vec<f64> {
     sot.compute(0.0, q, v).unwrap().tau.clone()
@@ -131,24 +105,22 @@ fn parking_is_removing_without_allocating() {
         );
 
         // Switching them on and off, once every size exists, allocates nothing.
-        ALLOCS.store(0, Ordering::Relaxed);
-        ARMED.store(true, Ordering::Relaxed);
-        for round in 0..10 {
-            sot.park_contacts_with_prefix("r_sole_");
-            sot.park_task("waist").unwrap();
-            sot.compute(1e-3 * round as f64, &q, &v).unwrap();
-            for k in 1..=4 {
-                let name = ["r_sole_c1", "r_sole_c2", "r_sole_c3", "r_sole_c4"][k - 1];
-                let c = sot.contact_mut(name).unwrap();
-                c.set_point(Vector3::zeros()).unwrap();
-                c.set_max_normal_force(500.0).unwrap();
-                sot.unpark_contact(name).unwrap();
+        let ((), n) = allocations(|| {
+            for round in 0..10 {
+                sot.park_contacts_with_prefix("r_sole_");
+                sot.park_task("waist").unwrap();
+                sot.compute(1e-3 * round as f64, &q, &v).unwrap();
+                for k in 1..=4 {
+                    let name = ["r_sole_c1", "r_sole_c2", "r_sole_c3", "r_sole_c4"][k - 1];
+                    let c = sot.contact_mut(name).unwrap();
+                    c.set_point(Vector3::zeros()).unwrap();
+                    c.set_max_normal_force(500.0).unwrap();
+                    sot.unpark_contact(name).unwrap();
+                }
+                sot.unpark_task("waist").unwrap();
+                sot.compute(1e-3 * round as f64 + 5e-4, &q, &v).unwrap();
             }
-            sot.unpark_task("waist").unwrap();
-            sot.compute(1e-3 * round as f64 + 5e-4, &q, &v).unwrap();
-        }
-        ARMED.store(false, Ordering::Relaxed);
-        let n = ALLOCS.load(Ordering::Relaxed);
+        });
         assert_eq!(n, 0, "{f:?}: {n} allocations switching contacts and tasks");
         // Unknown names are errors.
         assert!(sot.park_contact("nope").is_err() && sot.unpark_task("nope").is_err());

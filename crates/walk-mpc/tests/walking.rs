@@ -363,6 +363,28 @@ fn phase_durations(log: &Log) -> (Vec<f64>, Vec<f64>) {
     (single, double)
 }
 
+/// Counts the double supports a walk enters.
+#[derive(Default)]
+struct DoubleSupports {
+    count: usize,
+    inside: bool,
+}
+
+impl DoubleSupports {
+    /// The number of the double support `pg` has just entered (1 for the first), if it has.
+    fn entered(&mut self, pg: &Mpc) -> Option<usize> {
+        let double = matches!(pg.reference().support.kind, SupportKind::Double { .. });
+        let entered = double && !self.inside;
+        self.inside = double;
+        if entered {
+            self.count += 1;
+            Some(self.count)
+        } else {
+            None
+        }
+    }
+}
+
 #[test]
 fn the_next_single_support_can_be_shortened() {
     // External touchdowns at the planned times; the single support after the 3rd double
@@ -371,19 +393,13 @@ fn the_next_single_support_can_be_shortened() {
     let mut pg = mpc(cfg.clone());
     pg.set_command(VelocityCommand::new(0.2, 0.0, 0.0)).unwrap();
     let mut driver = external_touchdowns(|_| 0.0, |_, p| p);
-    let mut doubles = 0;
-    let mut in_double = false;
+    let mut doubles = DoubleSupports::default();
     let log = run(&mut pg, 6.0, |t, pg| {
         driver(t, pg);
-        let double = matches!(pg.reference().support.kind, SupportKind::Double { .. });
-        if double && !in_double {
-            doubles += 1;
-            if doubles == 3 {
-                pg.set_next_single_support(Some(0.4)).unwrap();
-                assert!((pg.next_single_support() - 0.4).abs() < 1e-12);
-            }
+        if doubles.entered(pg) == Some(3) {
+            pg.set_next_single_support(Some(0.4)).unwrap();
+            assert!((pg.next_single_support() - 0.4).abs() < 1e-12);
         }
-        in_double = double;
     });
     assert!(all_solved(&log));
     assert!(log.max_violation <= ZMP_TOL, "{}", log.max_violation);
@@ -412,19 +428,13 @@ fn a_held_double_support_lasts_until_released() {
     let mut driver = external_touchdowns(|_| 0.0, |_, p| p);
     // Hold the 2nd double support after a touchdown for 0.5 s (0.1 s nominal).
     let mut entered: Option<f64> = None;
-    let mut doubles = 0;
-    let mut in_double = false;
+    let mut doubles = DoubleSupports::default();
     let log = run(&mut pg, 6.0, |t, pg| {
         driver(t, pg);
-        let double = matches!(pg.reference().support.kind, SupportKind::Double { .. });
-        if double && !in_double {
-            doubles += 1;
-            if doubles == 3 {
-                pg.hold_double_support(true);
-                entered = Some(t);
-            }
+        if doubles.entered(pg) == Some(3) {
+            pg.hold_double_support(true);
+            entered = Some(t);
         }
-        in_double = double;
         if let Some(t0) = entered
             && t - t0 >= 0.5 - 1e-9
             && pg.double_support_held()
