@@ -299,9 +299,7 @@ pub struct Elas {
     left: ViewState,
     right: ViewState,
     prior: Vec<i32>,
-    seg_label: Vec<u32>,
-    seg_stack: Vec<(u32, u32)>,
-    seg_members: Vec<u32>,
+    segments: SegmentScratch,
     col_count: Vec<u32>,
     scratch: Vec<f32>,
     output: DisparityMap,
@@ -328,9 +326,7 @@ impl Elas {
             left: ViewState::default(),
             right: ViewState::default(),
             prior,
-            seg_label: Vec::new(),
-            seg_stack: Vec::new(),
-            seg_members: Vec::new(),
+            segments: SegmentScratch::default(),
             col_count: Vec::new(),
             scratch: Vec::new(),
             output: Image::filled(0, 0, INVALID_DISPARITY),
@@ -461,15 +457,13 @@ impl Elas {
         lap(3, &mut self.report);
         // 6. post-processing
         left_right_check(&mut self.left.disp, &self.right.disp, w, s.lr_threshold);
-        remove_small_segments(
+        remove_small_segments_banded(
             &mut self.left.disp,
             w,
             h,
             s.speckle_sim_threshold,
             s.speckle_size,
-            &mut self.seg_label,
-            &mut self.seg_stack,
-            &mut self.seg_members,
+            &mut self.segments,
         );
         interpolate_gaps(
             &mut self.left.disp,
@@ -1667,6 +1661,151 @@ fn left_right_check(dl: &mut [f32], dr: &[f32], w: usize, threshold: f32) {
         });
 }
 
+/// Row bands of [`remove_small_segments_banded`].
+const SEGMENT_BANDS: usize = 4;
+const NO_SEGMENT: u32 = u32::MAX;
+
+/// Buffers of [`remove_small_segments_banded`].
+#[derive(Default)]
+struct SegmentScratch {
+    /// Segment id (its first pixel in the band, raster order) per pixel.
+    label: Vec<u32>,
+    /// Pixels of the segment, per id (then the merged size at the root).
+    size: Vec<u32>,
+    /// Union-find parent per id.
+    parent: Vec<u32>,
+    stacks: Vec<Vec<(u32, u32)>>,
+    /// Ids of the segments that touch a band border.
+    border: Vec<u32>,
+}
+
+/// Removes 4-connected segments (neighbours within `sim`) smaller than `min_size` pixels,
+/// as [`remove_small_segments`] does, in [`SEGMENT_BANDS`] row bands in parallel: each band
+/// labels its own pieces by flood fill, the pieces that meet across a band border (the same
+/// relation) are merged with a union-find, and a segment is removed when its merged size is
+/// below `min_size`. The segments are the connected components of a symmetric relation on
+/// the input, so they and the result do not depend on the order of the search.
+fn remove_small_segments_banded(
+    d: &mut [f32],
+    w: usize,
+    h: usize,
+    sim: f32,
+    min_size: usize,
+    ws: &mut SegmentScratch,
+) {
+    if min_size <= 1 {
+        return;
+    }
+    let n = w * h;
+    ws.label.clear();
+    ws.label.resize(n, NO_SEGMENT);
+    ws.size.resize(n, 0);
+    ws.parent.resize(n, 0);
+    ws.stacks.resize_with(SEGMENT_BANDS, Vec::new);
+    let band_rows = h.div_ceil(SEGMENT_BANDS).max(1);
+    let linked = |a: f32, b: f32| a >= 0.0 && b >= 0.0 && (a - b).abs() <= sim;
+    // 1. pieces per band
+    {
+        let dd = &*d;
+        ws.label
+            .par_chunks_mut(band_rows * w)
+            .zip(ws.size.par_chunks_mut(band_rows * w))
+            .zip(ws.parent.par_chunks_mut(band_rows * w))
+            .zip(ws.stacks.par_iter_mut())
+            .enumerate()
+            .for_each(|(b, (((label, size), parent), stack))| {
+                let off = b * band_rows * w;
+                let rows = label.len() / w;
+                for start in 0..label.len() {
+                    if label[start] != NO_SEGMENT || dd[off + start] < 0.0 {
+                        continue;
+                    }
+                    let id = (off + start) as u32;
+                    let mut count = 0u32;
+                    stack.clear();
+                    stack.push(((start % w) as u32, (start / w) as u32));
+                    label[start] = id;
+                    while let Some((u, v)) = stack.pop() {
+                        let (u, v) = (u as usize, v as usize);
+                        let i = v * w + u;
+                        count += 1;
+                        let di = dd[off + i];
+                        let mut visit = |j: usize, uj: usize, vj: usize| {
+                            if label[j] == NO_SEGMENT && linked(dd[off + j], di) {
+                                label[j] = id;
+                                stack.push((uj as u32, vj as u32));
+                            }
+                        };
+                        if u > 0 {
+                            visit(i - 1, u - 1, v);
+                        }
+                        if u + 1 < w {
+                            visit(i + 1, u + 1, v);
+                        }
+                        if v > 0 {
+                            visit(i - w, u, v - 1);
+                        }
+                        if v + 1 < rows {
+                            visit(i + w, u, v + 1);
+                        }
+                    }
+                    size[start] = count;
+                    parent[start] = id;
+                }
+            });
+    }
+    // 2. merge the pieces across the band borders (union by the smaller id)
+    fn find(parent: &mut [u32], mut x: u32) -> u32 {
+        while parent[x as usize] != x {
+            let p = parent[x as usize];
+            parent[x as usize] = parent[p as usize];
+            x = p;
+        }
+        x
+    }
+    ws.border.clear();
+    for b in 1..SEGMENT_BANDS {
+        let v = b * band_rows;
+        if v >= h {
+            break;
+        }
+        for u in 0..w {
+            let (i, j) = ((v - 1) * w + u, v * w + u);
+            if linked(d[i], d[j]) {
+                let (a, c) = (ws.label[i], ws.label[j]);
+                ws.border.push(a);
+                ws.border.push(c);
+                let (ra, rc) = (find(&mut ws.parent, a), find(&mut ws.parent, c));
+                if ra != rc {
+                    let (lo, hi) = (ra.min(rc), ra.max(rc));
+                    ws.parent[hi as usize] = lo;
+                }
+            }
+        }
+    }
+    ws.border.sort_unstable();
+    ws.border.dedup();
+    for k in 0..ws.border.len() {
+        let id = ws.border[k];
+        let root = find(&mut ws.parent, id);
+        ws.parent[id as usize] = root;
+        if root != id {
+            ws.size[root as usize] += ws.size[id as usize];
+        }
+    }
+    // 3. remove the small segments
+    let (label, size, parent) = (&ws.label, &ws.size, &ws.parent);
+    d.par_chunks_mut(w).enumerate().for_each(|(v, row)| {
+        for (u, x) in row.iter_mut().enumerate() {
+            let id = label[v * w + u];
+            if id != NO_SEGMENT && (size[parent[id as usize] as usize] as usize) < min_size {
+                *x = INVALID_DISPARITY;
+            }
+        }
+    });
+}
+
+#[cfg(test)]
 /// Removes 4-connected segments (neighbours within `sim`) smaller than `min_size` pixels.
 #[allow(clippy::too_many_arguments)]
 fn remove_small_segments(
@@ -1916,6 +2055,44 @@ mod tests {
         remove_small_segments(&mut d, w, h, 1.0, 3, &mut a, &mut b, &mut c);
         assert!(d[55] < 0.0);
         assert_eq!(d.iter().filter(|&&x| x == 5.0).count(), 99);
+    }
+
+    #[test]
+    fn banded_segment_removal_matches_the_serial_flood_fill() {
+        // blobs of every size, many crossing the band borders (U shapes included), plateaus
+        // with small steps (chains within `sim`), invalid pixels
+        for (w, h, seed) in [(37, 29, 1u32), (64, 9, 2), (5, 41, 3), (120, 80, 4)] {
+            let mut x = seed;
+            let mut next = || {
+                x = x.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                x >> 8
+            };
+            let mut d = vec![0f32; w * h];
+            for v in 0..h {
+                for u in 0..w {
+                    let r = next();
+                    d[v * w + u] = match r % 7 {
+                        0 => INVALID_DISPARITY,
+                        1 | 2 => ((u / 3 + v / 4) % 5) as f32 * 2.0 + (r % 3) as f32 * 0.4,
+                        _ => ((u / 6 + v / 5) % 3) as f32 * 3.0,
+                    };
+                }
+            }
+            for min_size in [2, 5, 20, 100] {
+                let mut serial = d.clone();
+                let (mut a, mut b, mut c) = (Vec::new(), Vec::new(), Vec::new());
+                remove_small_segments(&mut serial, w, h, 1.0, min_size, &mut a, &mut b, &mut c);
+                let mut banded = d.clone();
+                let mut ws = SegmentScratch::default();
+                remove_small_segments_banded(&mut banded, w, h, 1.0, min_size, &mut ws);
+                assert_eq!(serial, banded, "{w}x{h} min {min_size}");
+                // and again with the scratch of the first call (stale sizes, labels)
+                let mut again = d.clone();
+                remove_small_segments_banded(&mut again, w, h, 1.0, min_size, &mut ws);
+                assert_eq!(serial, again);
+                assert!(serial != d || min_size == 2);
+            }
+        }
     }
 
     #[test]
