@@ -107,3 +107,60 @@ fn unchanged_upper_levels_give_the_cold_start_solution() {
     }
     assert!(compared >= 200);
 }
+
+#[test]
+fn levels_changed_in_place_are_refactorised() {
+    // The same `Level` objects refilled with other data (same row counts) between solves, left
+    // untouched, or replaced by clones: the workspace recognises unmodified levels by their
+    // revision, so a level refilled in place must not keep its old factorisation.
+    let mut rng = ChaCha8Rng::seed_from_u64(23);
+    let mut compared = 0;
+    for _ in 0..30 {
+        let mut levels = common::random_hierarchy(&mut rng, 40, 20);
+        let n = levels[0].n_vars();
+        let caps: Vec<usize> = levels.iter().map(|l| l.capacity()).collect();
+        let mut warm = Workspace::new(n, &caps);
+        let mut cold = Workspace::new(n, &caps);
+        let cold_settings = Settings::default().warm_start(false);
+        for step in 0..6 {
+            let w = warm.solve(&levels, &Settings::default()).unwrap();
+            let c = cold.solve(&levels, &cold_settings).unwrap();
+            assert_eq!(w.status, c.status);
+            for (k, (a, b)) in w.violations().zip(c.violations()).enumerate() {
+                assert!(
+                    (a - b).abs() <= 1e-8 * (1.0 + b),
+                    "step {step} level {k}: warm {a:e} cold {b:e}"
+                );
+            }
+            for (a, b) in w.x.iter().zip(&c.x) {
+                assert!(
+                    (a - b).abs() <= 1e-6 * (1.0 + b.abs()),
+                    "warm x {a} cold x {b}"
+                );
+            }
+            compared += 1;
+            match step % 3 {
+                // Refill one level in place with moved data.
+                0 | 1 => {
+                    let k = rng.random_range(0..levels.len());
+                    let moved = perturbed(&levels[k..k + 1], &mut rng, 0.3);
+                    let level = &mut levels[k];
+                    level.clear();
+                    for i in 0..moved[0].rows() {
+                        let (lo, up) = (moved[0].lower(i), moved[0].upper(i));
+                        match moved[0].kind(i) {
+                            RowKind::Equality => level.push_eq(moved[0].row(i), lo).unwrap(),
+                            RowKind::Inequality => {
+                                level.push_ineq(moved[0].row(i), lo, up).unwrap()
+                            }
+                            RowKind::Bound(var) => level.push_bound(var, lo, up).unwrap(),
+                        }
+                    }
+                }
+                // Clones: the same data under the same revision.
+                _ => levels = levels.clone(),
+            }
+        }
+    }
+    assert!(compared >= 180);
+}

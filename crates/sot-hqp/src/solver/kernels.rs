@@ -621,6 +621,32 @@ mod avx2_fma {
         }
     }
 
+    /// See [`super::rotate`].
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    pub fn rotate(x: &mut [f64], y: &mut [f64], c: f64, s: f64) {
+        use std::arch::x86_64::*;
+        let l = x.len().min(y.len());
+        let (xp, yp) = (x.as_mut_ptr(), y.as_mut_ptr());
+        let (cv, sv) = (_mm256_set1_pd(c), _mm256_set1_pd(s));
+        let mut i = 0;
+        // SAFETY: every access is below l, within x and y (distinct slices).
+        unsafe {
+            while i + 4 <= l {
+                let (a, b) = (_mm256_loadu_pd(xp.add(i)), _mm256_loadu_pd(yp.add(i)));
+                _mm256_storeu_pd(xp.add(i), _mm256_fmadd_pd(cv, a, _mm256_mul_pd(sv, b)));
+                _mm256_storeu_pd(yp.add(i), _mm256_fmsub_pd(cv, b, _mm256_mul_pd(sv, a)));
+                i += 4;
+            }
+            while i < l {
+                let (a, b) = (*xp.add(i), *yp.add(i));
+                *xp.add(i) = c.mul_add(a, s * b);
+                *yp.add(i) = c.mul_add(b, -(s * a));
+                i += 1;
+            }
+        }
+    }
+
     /// See [`super::dot4`]: four rows against one vector, sharing its loads, eight chains.
     #[target_feature(enable = "avx2,fma")]
     pub fn dot4(rows: [&[f64]; 4], x: &[f64]) -> [f64; 4] {
@@ -702,6 +728,21 @@ mod avx2_fma {
         for (yi, xi) in y.iter_mut().zip(x) {
             *yi = alpha.mul_add(*xi, *yi);
         }
+    }
+}
+
+/// The plane rotation `[x; y] ← [c s; −s c] [x; y]` over the common length.
+#[inline]
+pub fn rotate(x: &mut [f64], y: &mut [f64], c: f64, s: f64) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU supports the features `avx2_fma::rotate` is compiled for.
+        return unsafe { avx2_fma::rotate(x, y, c, s) };
+    }
+    for (a, b) in x.iter_mut().zip(y.iter_mut()) {
+        let (p, q) = (*a, *b);
+        *a = c * p + s * q;
+        *b = c * q - s * p;
     }
 }
 
@@ -1086,6 +1127,14 @@ mod tests {
                 }
             }
             let x0: Vec<f64> = (0..len).map(val).collect();
+            let y0: Vec<f64> = (0..len).map(|i| val(i + 40)).collect();
+            let (c, s) = (0.6, -0.8);
+            let (mut x, mut y) = (x0.clone(), y0.clone());
+            rotate(&mut x, &mut y, c, s);
+            for i in 0..len {
+                assert!((x[i] - (c * x0[i] + s * y0[i])).abs() < 1e-13);
+                assert!((y[i] - (c * y0[i] - s * x0[i])).abs() < 1e-13);
+            }
             let mut x = x0.clone();
             shift_left(&mut x);
             if len > 0 {

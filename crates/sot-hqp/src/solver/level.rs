@@ -25,6 +25,16 @@ pub struct Level {
     upper: Vec<f64>,
     norm: Vec<f64>,
     kind: Vec<RowKind>,
+    /// Taken from [`NEXT_REVISION`] at creation and at every change: two levels with the same
+    /// revision hold the same rows (one is a clone of the other, or it is the same level).
+    revision: u64,
+}
+
+/// Source of [`Level`] revisions, unique within the process.
+static NEXT_REVISION: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
+
+fn next_revision() -> u64 {
+    NEXT_REVISION.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
 }
 
 impl Level {
@@ -39,12 +49,14 @@ impl Level {
             upper: vec![0.0; max_rows],
             norm: vec![0.0; max_rows],
             kind: vec![RowKind::Equality; max_rows],
+            revision: next_revision(),
         }
     }
 
     /// Removes every row, keeping the capacity.
     pub fn clear(&mut self) {
         self.rows = 0;
+        self.revision = next_revision();
     }
 
     fn check_push(&self, a: &[f64]) -> Result<(), HqpError> {
@@ -102,6 +114,7 @@ impl Level {
         self.upper[i] = upper;
         self.kind[i] = kind;
         self.rows += 1;
+        self.revision = next_revision();
     }
 
     /// Pushes the equality `a·x = b`.
@@ -191,6 +204,11 @@ impl Level {
     /// What row `i` constrains.
     pub fn kind(&self, i: usize) -> RowKind {
         self.kind[i]
+    }
+
+    /// The level's revision: equal revisions mean equal rows (see the field).
+    pub(crate) fn revision(&self) -> u64 {
+        self.revision
     }
 
     /// Euclidean norm of row `i`'s coefficients.

@@ -24,7 +24,7 @@
 
 use super::kernels::{
     add_combination, add_rows_times, apply_householder, apply_reflectors, apply_reflectors_rows,
-    axpy, dot, make_householder, reflect_rows, shift_left,
+    axpy, dot, make_householder, reflect_rows, rotate, shift_left,
 };
 use super::{HqpError, Level, RowKind, Settings};
 
@@ -312,6 +312,9 @@ pub struct Workspace {
     prev_lower: Vec<f64>,
     prev_upper: Vec<f64>,
     prev_kind: Vec<RowKind>,
+    /// The revision of each level whose data `prev_*` hold (0: none), so a level passed again
+    /// unmodified is neither compared nor copied.
+    prev_revision: Vec<u64>,
     prev_settings: (f64, f64),
     factors_current: bool,
     /// Whether factorisations are updated (tall levels, targets) when one row enters a level;
@@ -374,6 +377,7 @@ impl Workspace {
             prev_lower: vec![0.0; total],
             prev_upper: vec![0.0; total],
             prev_kind: vec![RowKind::Equality; total],
+            prev_revision: vec![0; max_rows_per_level.len()],
             prev_settings: (0.0, 0.0),
             factors_current: false,
             updates: true,
@@ -674,7 +678,8 @@ impl Workspace {
     /// Number of leading levels whose factorisation from the previous solve is still exact: same
     /// rows, bounds and kinds, same factorisation settings, warm start from a solve that ended
     /// with its factors matching its active set (so the warm active set of those levels is the
-    /// one they were factorised with). Stores the new data for the next call.
+    /// one they were factorised with). Stores the new data for the next call; a level passed
+    /// again unmodified (same [`Level`] revision) is neither compared nor copied.
     fn unchanged_levels(&mut self, levels: &[Level], settings: &Settings, warm: bool) -> usize {
         let n = self.n;
         let key = (settings.damping, settings.rank_tolerance);
@@ -682,6 +687,13 @@ impl Workspace {
         self.prev_settings = key;
         let mut unchanged = 0;
         for (k, level) in levels.iter().enumerate() {
+            let revision = level.revision();
+            if self.prev_revision[k] == revision {
+                // The stored copy is of this very data.
+                unchanged += same as usize;
+                continue;
+            }
+            self.prev_revision[k] = revision;
             let (b, m) = (self.base[k], level.rows());
             let a = &level.a_rows()[..m * n];
             let (pa, plo, pup, pkind) = (
@@ -1388,19 +1400,15 @@ fn givens(a: f64, b: f64) -> (f64, f64, f64) {
         // Overflow or underflow of the squares.
         rho = a.hypot(b);
     }
-    (a / rho, b / rho, rho)
+    let inv = 1.0 / rho;
+    (a * inv, b * inv, rho)
 }
 
 /// Rows `i` and `i + 1` of the row-major `t` (stride `n`), columns `c0..c1`, rotated by `(c, s)`,
 /// and the rotation recorded as the next one of `W_kᵀ`.
 fn rotate_rows(f: &mut Factor, n: usize, i: usize, c0: usize, c1: usize, c: f64, s: f64) {
     let (top, bottom) = f.t.split_at_mut((i + 1) * n);
-    let (a, b) = (&mut top[i * n + c0..i * n + c1], &mut bottom[c0..c1]);
-    for (x, y) in a.iter_mut().zip(b.iter_mut()) {
-        let (p, q) = (*x, *y);
-        *x = c * p + s * q;
-        *y = c * q - s * p;
-    }
+    rotate(&mut top[i * n + c0..i * n + c1], &mut bottom[c0..c1], c, s);
     let g = f.gn;
     f.gi[g] = i;
     f.gc[g] = c;
