@@ -1723,7 +1723,13 @@ fn gather_row(
     } else {
         level.lower(i)
     };
-    f.tgt[m] = target - level.dot(i, &f.x_in);
+    // With `Z_{k−1} = I` no level above has rank, so `x_{k−1} = 0`.
+    debug_assert!(!f.z_identity || f.x_in.iter().all(|&v| v == 0.0));
+    f.tgt[m] = if f.z_identity {
+        target
+    } else {
+        target - level.dot(i, &f.x_in)
+    };
     let s = level.norm(i).max(1.0);
     f.thr[m] = rtol2 * s * s;
     let row = &f.t[m * n..m * n + nf];
