@@ -485,8 +485,11 @@ impl Workspace {
             rep.active_rows.clear();
             let mut v2 = 0.0;
             let mut worst = 0.0f64;
+            // `ax_star` as scratch (the next primal step recomputes it before reading it).
+            let ax = &mut self.ax_star[self.base[k]..];
+            level.dot_rows(&self.x, ax, |_| true);
             for i in 0..level.rows() {
-                let v = level.violation(i, level.dot(i, &self.x));
+                let v = level.violation(i, ax[i]);
                 v2 += v * v;
                 worst = worst.max(v / level.norm(i).max(1.0));
                 if self.state[self.base[k] + i] != RowState::Inactive {
@@ -579,7 +582,8 @@ impl Workspace {
                         && (level.lower(i).is_finite() || level.upper(i).is_finite())
                 });
             }
-            for (k, level) in levels.iter().enumerate() {
+            // Phase 1 (cold start): full steps while rows are violated.
+            for (k, level) in levels.iter().enumerate().filter(|_| !infeasible) {
                 for i in 0..level.rows() {
                     let g = self.base[k] + i;
                     if self.state[g] != RowState::Inactive {
@@ -591,10 +595,6 @@ impl Workspace {
                     }
                     let s = self.ax[g];
                     let s1 = self.ax_star[g];
-                    if infeasible {
-                        // Phase 1 (cold start): full steps while rows are violated.
-                        continue;
-                    }
                     let tol = ptol * level.norm(i).max(1.0);
                     let (t, st) = if s > up + tol {
                         // Already violated above: only crossing the whole interval blocks.
