@@ -488,8 +488,8 @@ impl Workspace {
             // `ax_star` as scratch (the next primal step recomputes it before reading it).
             let ax = &mut self.ax_star[self.base[k]..];
             level.dot_rows(&self.x, ax, |_| true);
-            for i in 0..level.rows() {
-                let v = level.violation(i, ax[i]);
+            for (i, &ai) in ax[..level.rows()].iter().enumerate() {
+                let v = level.violation(i, ai);
                 v2 += v * v;
                 worst = worst.max(v / level.norm(i).max(1.0));
                 if self.state[self.base[k] + i] != RowState::Inactive {
