@@ -402,7 +402,9 @@ impl Workspace {
     }
     /// Solves the lexicographic hierarchy `levels[0] ≺ levels[1] ≺ …` (level 0 has the highest
     /// priority). Warm-starts from the previous call's active set when the number of levels and
-    /// of rows per level match and [`Settings::warm_start`] is on.
+    /// of rows per level match and [`Settings::warm_start`] is on; then the leading levels whose
+    /// rows did not change keep their factorisation (a level passed again unmodified, or a
+    /// clone of it, is recognised without comparing its data).
     pub fn solve(&mut self, levels: &[Level], settings: &Settings) -> Result<&Solution, HqpError> {
         settings.validate()?;
         let p = levels.len();
