@@ -67,6 +67,17 @@ fn per_call_report(a: &[Level], b: &[Level], seq: &[Vec<Level>]) {
         k += 1;
     });
     eprintln!("c_sequence_100: per-call median warm {warm:.1} µs per solve (3 passes)");
+    // The same with the data comparison off (every level is refilled with new data).
+    let fresh = settings.clone().compare_level_data(false);
+    let mut ws = Workspace::new(problems::NVAR, &problems::capacities(&seq[0]));
+    let mut k = 0;
+    let warm = per_call_median(300, || {
+        black_box(ws.solve(&seq[k % seq.len()], &fresh).unwrap().iterations);
+        k += 1;
+    });
+    eprintln!(
+        "c_sequence_100: per-call median warm {warm:.1} µs per solve (3 passes), compare_level_data(false)"
+    );
 }
 
 fn benches(c: &mut Criterion) {

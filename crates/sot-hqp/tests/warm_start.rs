@@ -164,3 +164,86 @@ fn levels_changed_in_place_are_refactorised() {
     }
     assert!(compared >= 180);
 }
+
+/// Refills `level` in place with the rows of `from` (same count).
+fn refill(level: &mut Level, from: &Level) {
+    level.clear();
+    for i in 0..from.rows() {
+        let (lo, up) = (from.lower(i), from.upper(i));
+        match from.kind(i) {
+            RowKind::Equality => level.push_eq(from.row(i), lo).unwrap(),
+            RowKind::Inequality => level.push_ineq(from.row(i), lo, up).unwrap(),
+            RowKind::Bound(var) => level.push_bound(var, lo, up).unwrap(),
+        }
+    }
+}
+
+#[test]
+fn skipping_the_data_comparison_keeps_warm_equal_to_cold() {
+    // Levels refilled in place with moved rows, with their own rows again, or left alone,
+    // solved with `compare_level_data` on or off at random. In particular a level refilled with
+    // the rows of two solves ago after a solve that skipped the copy must not match the stale
+    // copy (the copy's own revision says what it holds).
+    let mut rng = ChaCha8Rng::seed_from_u64(31);
+    let (mut compared, mut stale_cases) = (0, 0);
+    for case in 0..30 {
+        let mut levels = common::random_hierarchy(&mut rng, 40, 20);
+        let n = levels[0].n_vars();
+        let caps: Vec<usize> = levels.iter().map(|l| l.capacity()).collect();
+        let mut warm = Workspace::new(n, &caps);
+        let mut cold = Workspace::new(n, &caps);
+        let cold_settings = Settings::default().warm_start(false);
+        let original = levels.clone();
+        for step in 0..8 {
+            // Steps 0..3: the stale-copy sequence on level `case % len` (compare on, moved rows
+            // with compare off, the original rows again with compare on); then at random.
+            let k = case % levels.len();
+            let compare = match step {
+                0 | 2 => true,
+                1 => false,
+                _ => rng.random_bool(0.5),
+            };
+            let settings = Settings::default().compare_level_data(compare);
+            let w = warm.solve(&levels, &settings).unwrap();
+            let c = cold.solve(&levels, &cold_settings).unwrap();
+            assert_eq!(w.status, c.status, "case {case} step {step}");
+            for (j, (a, b)) in w.violations().zip(c.violations()).enumerate() {
+                assert!(
+                    (a - b).abs() <= 1e-8 * (1.0 + b),
+                    "case {case} step {step} level {j}: warm {a:e} cold {b:e}"
+                );
+            }
+            for (a, b) in w.x.iter().zip(&c.x) {
+                assert!(
+                    (a - b).abs() <= 1e-6 * (1.0 + b.abs()),
+                    "case {case} step {step}: warm x {a} cold x {b}"
+                );
+            }
+            compared += 1;
+            match step {
+                0 => {
+                    let moved = perturbed(&levels[k..k + 1], &mut rng, 0.3);
+                    refill(&mut levels[k], &moved[0]);
+                }
+                1 => {
+                    refill(&mut levels[k], &original[k]);
+                    stale_cases += 1;
+                }
+                _ => match rng.random_range(0..3) {
+                    0 => {
+                        let j = rng.random_range(0..levels.len());
+                        let moved = perturbed(&levels[j..j + 1], &mut rng, 0.3);
+                        refill(&mut levels[j], &moved[0]);
+                    }
+                    1 => {
+                        let j = rng.random_range(0..levels.len());
+                        let same = levels[j].clone();
+                        refill(&mut levels[j], &same);
+                    }
+                    _ => {}
+                },
+            }
+        }
+    }
+    assert!(compared >= 240 && stale_cases == 30);
+}

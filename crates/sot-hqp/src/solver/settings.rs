@@ -17,6 +17,7 @@ pub struct Settings {
     pub(crate) primal_tolerance: f64,
     pub(crate) dual_tolerance: f64,
     pub(crate) warm_start: bool,
+    pub(crate) compare_level_data: bool,
 }
 
 impl Default for Settings {
@@ -28,6 +29,7 @@ impl Default for Settings {
             primal_tolerance: 1e-9,
             dual_tolerance: 1e-10,
             warm_start: true,
+            compare_level_data: true,
         }
     }
 }
@@ -62,6 +64,15 @@ impl Settings {
     /// Start from the previous call's active set when the shape matches (default `true`).
     pub fn warm_start(mut self, on: bool) -> Self {
         self.warm_start = on;
+        self
+    }
+    /// Whether a level refilled between solves (`clear` and `push_*`) is compared with the rows of
+    /// the previous solve, so that identical rows keep their factorisation (default `true`).
+    /// With `false` only a level passed again unmodified (or a clone of it) keeps it, and the
+    /// comparison and the copy of every refilled level's rows kept for it are skipped: for
+    /// callers that refill their levels with new data at every call (a control loop).
+    pub fn compare_level_data(mut self, on: bool) -> Self {
+        self.compare_level_data = on;
         self
     }
     /// The iteration limit.

@@ -312,9 +312,11 @@ pub struct Workspace {
     prev_lower: Vec<f64>,
     prev_upper: Vec<f64>,
     prev_kind: Vec<RowKind>,
-    /// The revision of each level whose data `prev_*` hold (0: none), so a level passed again
-    /// unmodified is neither compared nor copied.
+    /// The revision of each level at the previous solve, so a level passed again unmodified is
+    /// neither compared nor copied, and the revision whose rows `prev_*` hold (0: none; the copy
+    /// is skipped with [`Settings::compare_level_data`] off).
     prev_revision: Vec<u64>,
+    copy_revision: Vec<u64>,
     prev_settings: (f64, f64),
     factors_current: bool,
     /// Whether factorisations are updated (tall levels, targets) when one row enters a level;
@@ -378,6 +380,7 @@ impl Workspace {
             prev_upper: vec![0.0; total],
             prev_kind: vec![RowKind::Equality; total],
             prev_revision: vec![0; max_rows_per_level.len()],
+            copy_revision: vec![0; max_rows_per_level.len()],
             prev_settings: (0.0, 0.0),
             factors_current: false,
             updates: true,
@@ -688,14 +691,10 @@ impl Workspace {
         let mut same = warm && self.factors_current && self.prev_settings == key;
         self.prev_settings = key;
         let mut unchanged = 0;
+        let compare = settings.compare_level_data;
         for (k, level) in levels.iter().enumerate() {
             let revision = level.revision();
-            if self.prev_revision[k] == revision {
-                // The stored copy is of this very data.
-                unchanged += same as usize;
-                continue;
-            }
-            self.prev_revision[k] = revision;
+            let last = std::mem::replace(&mut self.prev_revision[k], revision);
             let (b, m) = (self.base[k], level.rows());
             let a = &level.a_rows()[..m * n];
             let (pa, plo, pup, pkind) = (
@@ -704,16 +703,30 @@ impl Workspace {
                 &mut self.prev_upper[b..b + m],
                 &mut self.prev_kind[b..b + m],
             );
-            if same {
-                same = (0..m).all(|i| {
-                    level.lower(i) == plo[i]
-                        && level.upper(i) == pup[i]
-                        && level.kind(i) == pkind[i]
-                }) && a == &pa[..];
-            }
-            if same {
-                unchanged += 1;
-                continue;
+            if last == revision {
+                // The rows of the previous solve.
+                unchanged += same as usize;
+                if !compare || self.copy_revision[k] == revision {
+                    continue;
+                }
+            } else {
+                // Compared only with a copy of the previous solve's rows.
+                same = same && compare && self.copy_revision[k] == last && {
+                    (0..m).all(|i| {
+                        level.lower(i) == plo[i]
+                            && level.upper(i) == pup[i]
+                            && level.kind(i) == pkind[i]
+                    }) && a == &pa[..]
+                };
+                if same {
+                    unchanged += 1;
+                    self.copy_revision[k] = revision;
+                    continue;
+                }
+                if !compare {
+                    self.copy_revision[k] = 0;
+                    continue;
+                }
             }
             pa.copy_from_slice(a);
             for i in 0..m {
@@ -721,6 +734,7 @@ impl Workspace {
                 pup[i] = level.upper(i);
                 pkind[i] = level.kind(i);
             }
+            self.copy_revision[k] = revision;
         }
         unchanged
     }
