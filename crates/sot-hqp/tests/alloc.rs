@@ -119,10 +119,13 @@ fn benchmark_solves_with_updates_allocate_nothing() {
     COUNTING.with(|c| c.set(true));
     let before = ALLOCATIONS.load(Ordering::SeqCst);
     let mut iterations = 0;
-    for levels in &seq {
+    let fresh = settings.clone().compare_level_data(false);
+    for (s, levels) in seq.iter().enumerate() {
         wa.reset_warm_start();
         iterations += wa.solve(&a, &settings).unwrap().iterations;
-        iterations += wc.solve(levels, &settings).unwrap().iterations;
+        // Half of the sequence without the data comparison.
+        let cs = if s % 2 == 0 { &settings } else { &fresh };
+        iterations += wc.solve(levels, cs).unwrap().iterations;
     }
     let after = ALLOCATIONS.load(Ordering::SeqCst);
     COUNTING.with(|c| c.set(false));
