@@ -134,7 +134,7 @@ struct Factor {
     /// With `reuse`: whether the targets were updated with the factorisation.
     tgt_current: bool,
     /// Whether `raw` holds `a_i Z_{k−1}` of every active row (false after a tall-level update,
-    /// which does not form them).
+    /// which does not form them, and for `Z_{k−1} = I`, whose rows are not kept).
     raw_current: bool,
     /// Scratch of the permutation's swap sequence.
     swap_cur: Vec<usize>,
@@ -948,7 +948,7 @@ impl Workspace {
                 }
                 f.gn = 0;
                 f.tall_qr = tall;
-                f.raw_current = true;
+                f.raw_current = !f.z_identity;
                 if !f.left_qr {
                     f.wn = 0;
                 }
@@ -1728,11 +1728,12 @@ fn gather_row(
         row[..nf].copy_from_slice(&f.raw[i * n..i * n + nf]);
     } else {
         if f.z_identity {
+            // `raw` serves updates of `Z_{k−1}`, which is then formed afresh: not kept.
             row.copy_from_slice(level.row(i));
         } else {
             level.times(i, &f.z, n, nf, row);
+            f.raw[i * n..i * n + nf].copy_from_slice(&row[..nf]);
         }
-        f.raw[i * n..i * n + nf].copy_from_slice(&row[..nf]);
     }
     let target = if st == RowState::Upper {
         level.upper(i)
