@@ -692,11 +692,14 @@ impl Controller {
             if compliance {
                 foot.landing.update(t, &sole, &self.observations, ground)?;
                 // A landing announced to walk-mpc at its first contact that is still
-                // complying when the held double support runs out ends on what it has.
+                // complying when the held double support runs out ends on what it has (its
+                // touchdown releases the hold); with nothing to settle on, the hold ends.
                 if let (Some(t0), Some(max)) = (foot.announced, self.settings.early_touchdown)
                     && t - t0 > max
+                    && !foot.landing.settle(t, &sole)?
                 {
-                    foot.landing.settle(t, &sole)?;
+                    foot.announced = None;
+                    self.pg.hold_double_support(false);
                 }
             } else {
                 // Open loop: no contact is looked at; the foot lands at its planned time.
@@ -715,7 +718,7 @@ impl Controller {
             let now = self.feet[i].landing.phase();
             if prev == LandingPhase::Stance && now == LandingPhase::SwingToMidpoint {
                 // Stance contacts beyond the landing's own slots (seeded from the sensors).
-                self.remove_foot_contacts(i);
+                self.park_foot_contacts(i);
                 let f = &mut self.feet[i];
                 f.memory.clear();
                 f.slots = [None; STANCE_SLOTS];
@@ -800,7 +803,7 @@ impl Controller {
             return Ok(());
         }
         self.seeded[i] = true;
-        self.remove_foot_contacts(i);
+        self.park_foot_contacts(i);
         let foot = &self.feet[i];
         let normal = sole.rotation * Vector3::z();
         for (k, v) in self.reduced.vertices.iter().enumerate() {
@@ -924,7 +927,7 @@ impl Controller {
         Ok(())
     }
 
-    fn remove_foot_contacts(&mut self, i: usize) {
+    fn park_foot_contacts(&mut self, i: usize) {
         self.sot
             .park_contacts_with_prefix(&self.feet[i].contact_prefix);
     }
@@ -976,7 +979,7 @@ impl Controller {
                 foot.extremes_on[e] = false;
             }
         }
-        self.remove_foot_contacts(i);
+        self.park_foot_contacts(i);
         Ok(())
     }
 
@@ -1118,11 +1121,6 @@ impl Controller {
                 foot.announced = Some(t);
             }
         }
-        if let (Some(t0), Some(max)) = (foot.announced, self.settings.early_touchdown)
-            && t - t0 > max
-        {
-            self.pg.hold_double_support(false);
-        }
         if let Some(f) = plan.fallback
             && plan.reason != foot_compliance::PlanReason::Standing
             && t > 0.0
@@ -1162,6 +1160,9 @@ impl Controller {
                 self.events.push(ControlEvent::Touchdown(record));
             }
             Some(LandingEvent::Aborted { time, reason, .. }) => {
+                if foot.announced.take().is_some() {
+                    self.pg.hold_double_support(false);
+                }
                 self.events
                     .push(ControlEvent::LandingAborted { side, time, reason });
             }

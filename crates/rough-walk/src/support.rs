@@ -146,19 +146,14 @@ impl ContactMemory {
         self.xy.clear();
         self.xy.extend(self.points.iter().map(|m| m.xy));
         convex_hull(&self.xy, &mut self.hull);
-        let dt = if self.last_update.is_finite() {
-            (t - self.last_update).max(0.0)
-        } else {
-            0.0
-        };
-        self.last_update = t;
         // The filter starts at its first sample (a fresh stance is not rocking because of
         // the filter's own rise time).
-        let a = if s.steadiness_time > 0.0 && dt > 0.0 {
-            (dt / s.steadiness_time).min(1.0)
-        } else {
+        let a = if !self.last_update.is_finite() || s.steadiness_time <= 0.0 {
             1.0
+        } else {
+            ((t - self.last_update).max(0.0) / s.steadiness_time).min(1.0)
         };
+        self.last_update = t;
         let steady = if self.accepted >= 3 { 1.0 } else { 0.0 };
         self.accepted = 0;
         self.steadiness += a * (steady - self.steadiness);
