@@ -279,6 +279,10 @@ struct CandidateGrid {
 #[derive(Default)]
 struct ViewState {
     planes: Vec<[f32; 3]>,
+    /// The triangles that meet the image and their plane index, scan-conversion order.
+    rasters: Vec<(TriangleRaster, u32)>,
+    /// `rasters` sorted by their first row (first row << 32 | index).
+    order: Vec<u64>,
     tri_of_pixel: Vec<u32>,
     grid: CandidateGrid,
     disp: Vec<f32>,
@@ -988,7 +992,265 @@ fn remove_redundant(
 
 /// Delaunay triangulation of `pts`, one disparity plane per triangle, and the triangle index
 /// of every pixel (scan conversion with edge functions).
+///
+/// A pixel belongs to a triangle when its three edge functions are `>= -1e-9` there; later
+/// triangles overwrite earlier ones where they share pixels (on shared edges). On each row
+/// the edge functions are linear in `x` and the span they leave is solved for. When the
+/// vertices have integer coordinates (the support points always do) the edge functions are
+/// integers at the pixels, computed exactly, and the span `ceil(-a/b)..=floor(-a/b)` of
+/// `a + b x >= 0` is exact too: `-a/b` is correctly rounded and, when not an integer, at
+/// least `1/|b|` away from one. Otherwise the span is widened by a pixel each side, its
+/// two end pixels each side are tested one by one and the interior is filled.
 fn rasterize_planes(pts: &[Vertex], w: usize, h: usize, view: &mut ViewState) {
+    view.planes.clear();
+    view.rasters.clear();
+    view.tri_of_pixel.resize(w * h, NO_TRIANGLE);
+    let Ok(tri) = DelaunayTriangulation::<Vertex>::bulk_load(pts.to_vec()) else {
+        view.tri_of_pixel.fill(NO_TRIANGLE);
+        return;
+    };
+    for face in tri.inner_faces() {
+        let [a, b, c] = face.vertices().map(|v| *v.data());
+        let Some((plane, raster)) = TriangleRaster::new(&a, &b, &c, w, h) else {
+            continue;
+        };
+        let id = view.planes.len() as u32;
+        view.planes.push(plane);
+        if raster.rows().is_some() {
+            view.rasters.push((raster, id));
+        }
+    }
+    // top to bottom (the rows written stay in cache; in face order every triangle's rows
+    // were a fresh miss): where triangles share pixels the larger id, the later face, wins
+    // as before
+    view.order.clear();
+    view.order.extend(
+        view.rasters
+            .iter()
+            .enumerate()
+            .map(|(k, (r, _))| ((r.vmin as u64) << 32) | k as u64),
+    );
+    view.order.sort_unstable();
+    let claim = |px: &mut u32, id: u32| {
+        // NO_TRIANGLE + 1 wraps to 0, below every id + 1
+        *px = px.wrapping_add(1).max(id + 1) - 1;
+    };
+    let mut cleared = 0;
+    for &key in &view.order {
+        let (ref raster, id) = view.rasters[key as u32 as usize];
+        let Some((vmin, vmax)) = raster.rows() else {
+            continue;
+        };
+        // rows are cleared just before their first triangle (they are then still in cache)
+        if vmax >= cleared {
+            view.tri_of_pixel[cleared * w..(vmax + 1) * w].fill(NO_TRIANGLE);
+            cleared = vmax + 1;
+        }
+        if raster.integral {
+            let (mut lo, mut hi) = ([0.0; SPAN_ROWS], [0.0; SPAN_ROWS]);
+            for v0 in (vmin..=vmax).step_by(SPAN_ROWS) {
+                raster.exact_spans(v0, &mut lo, &mut hi);
+                for (k, (&l, &r)) in lo.iter().zip(&hi).take(vmax + 1 - v0).enumerate() {
+                    if l <= r {
+                        let row = &mut view.tri_of_pixel[(v0 + k) * w..(v0 + k + 1) * w];
+                        row[l as usize..=r as usize]
+                            .iter_mut()
+                            .for_each(|px| claim(px, id));
+                    }
+                }
+            }
+            continue;
+        }
+        for v in vmin..=vmax {
+            let row = &mut view.tri_of_pixel[v * w..(v + 1) * w];
+            let Some((u0, u1)) = raster.span(v) else {
+                continue;
+            };
+            let y = v as f64;
+            // the two pixels at each end tested, the interior filled without a test
+            let ends = [
+                (u0, (u0 + 1).min(u1)),
+                ((u0 + 2).max(u1.saturating_sub(1)), u1),
+            ];
+            for (first, last) in ends {
+                for (u, px) in row[..=last].iter_mut().enumerate().skip(first) {
+                    if raster.inside(u as f64, y) {
+                        claim(px, id);
+                    }
+                }
+            }
+            if u1 >= u0 + 4 {
+                row[u0 + 2..=u1 - 2].iter_mut().for_each(|px| claim(px, id));
+            }
+        }
+    }
+    view.tri_of_pixel[cleared * w..].fill(NO_TRIANGLE);
+}
+
+/// Rows of one [`TriangleRaster::exact_spans`] call.
+const SPAN_ROWS: usize = 8;
+
+/// `x.ceil()` for the finite coordinates of the scan conversion, as inline code (the x86-64
+/// baseline has no `roundsd`: `f64::ceil` is a library call there). Equal to `ceil` up to
+/// the sign of a zero result.
+#[inline(always)]
+fn ceil_f64(x: f64) -> f64 {
+    if x.abs() < 4.0e15 {
+        let t = x as i64 as f64;
+        if t < x { t + 1.0 } else { t }
+    } else {
+        x.ceil()
+    }
+}
+
+/// `x.floor()` as [`ceil_f64`] is `ceil`.
+#[inline(always)]
+fn floor_f64(x: f64) -> f64 {
+    -ceil_f64(-x)
+}
+
+/// One triangle of [`rasterize_planes`]: its bounding box in the image and its edge
+/// functions, oriented so that the inside is non-negative.
+#[derive(Clone, Copy)]
+struct TriangleRaster {
+    umin: usize,
+    umax: f64,
+    vmin: usize,
+    vmax: f64,
+    sgn: f64,
+    edges: [(f64, f64, f64, f64); 3],
+    /// All vertex coordinates are integers below 2^20 in magnitude: [`Self::exact_span`]
+    /// applies.
+    integral: bool,
+}
+
+impl TriangleRaster {
+    /// The disparity plane `d = pa u + pb v + pc` through the vertices (Cramer's rule) and the
+    /// raster of the triangle; `None` for a degenerate triangle.
+    fn new(a: &Vertex, b: &Vertex, c: &Vertex, w: usize, h: usize) -> Option<([f32; 3], Self)> {
+        let (ax, ay, bx, by, cx, cy) = (a.pos.x, a.pos.y, b.pos.x, b.pos.y, c.pos.x, c.pos.y);
+        let det = (bx - ax) * (cy - ay) - (cx - ax) * (by - ay);
+        if det.abs() < 1e-9 {
+            return None;
+        }
+        let (db, dc) = (b.d - a.d, c.d - a.d);
+        let pa = (db * (cy - ay) - dc * (by - ay)) / det;
+        let pb = ((bx - ax) * dc - (cx - ax) * db) / det;
+        let pc = a.d - pa * ax - pb * ay;
+        let raster = Self {
+            umin: ceil_f64(ax.min(bx).min(cx)).max(0.0) as usize,
+            umax: floor_f64(ax.max(bx).max(cx)).min((w - 1) as f64),
+            vmin: ceil_f64(ay.min(by).min(cy)).max(0.0) as usize,
+            vmax: floor_f64(ay.max(by).max(cy)).min((h - 1) as f64),
+            sgn: det.signum(),
+            edges: [(ax, ay, bx, by), (bx, by, cx, cy), (cx, cy, ax, ay)],
+            integral: [ax, ay, bx, by, cx, cy]
+                .iter()
+                .all(|&x| x.fract() == 0.0 && x.abs() < (1u32 << 20) as f64),
+        };
+        Some(([pa as f32, pb as f32, pc as f32], raster))
+    }
+
+    /// The rows the bounding box covers, `None` when it lies outside the image.
+    fn rows(&self) -> Option<(usize, usize)> {
+        (self.umax >= 0.0 && self.vmax >= 0.0).then_some((self.vmin, self.vmax as usize))
+    }
+
+    /// Whether pixel `(x, y)` passes all three edge tests (all three evaluated: no branch
+    /// per edge).
+    #[inline(always)]
+    fn inside(&self, x: f64, y: f64) -> bool {
+        let e = |&(px, py, qx, qy): &(f64, f64, f64, f64)| {
+            ((qx - px) * (y - py) - (qy - py) * (x - px)) * self.sgn >= -1e-9
+        };
+        e(&self.edges[0]) & e(&self.edges[1]) & e(&self.edges[2])
+    }
+
+    /// The pixels `lo[k]..=hi[k]` inside the triangle on the rows `v0 + k`, for integer
+    /// vertices (`integral`; empty where `lo[k] > hi[k]`): on each edge `a + b x >= 0` with
+    /// integers `a`, `b` computed exactly, so `x >= ceil(-a/b)` for `b > 0`,
+    /// `x <= floor(-a/b)` for `b < 0`. `-a/b` is clamped to `[-1, umax + 1]` first (ceil and
+    /// floor commute with clamping to integers) so that it converts to `i32`. Straight-line
+    /// code per edge over the rows, which the compiler vectorises.
+    #[inline]
+    fn exact_spans(&self, v0: usize, lo: &mut [f64; SPAN_ROWS], hi: &mut [f64; SPAN_ROWS]) {
+        let top = self.umax + 1.0;
+        let clamp = |q: f64| {
+            let q = if q > -1.0 { q } else { -1.0 };
+            if q < top { q } else { top }
+        };
+        // `ceil` / `floor` of a value in [-1, 2^20]
+        let ceil = |q: f64| {
+            let t = q as i32 as f64;
+            if t < q { t + 1.0 } else { t }
+        };
+        let floor = |q: f64| {
+            let t = q as i32 as f64;
+            if t > q { t - 1.0 } else { t }
+        };
+        lo.fill(self.umin as f64);
+        hi.fill(self.umax);
+        let row = |k: usize| (v0 + k) as f64;
+        for &(px, py, qx, qy) in &self.edges {
+            let b = -(qy - py) * self.sgn;
+            let a = |y: f64| ((qx - px) * (y - py) + (qy - py) * px) * self.sgn;
+            if b > 0.0 {
+                for (k, l) in lo.iter_mut().enumerate() {
+                    let x = ceil(clamp(-a(row(k)) / b));
+                    *l = if x > *l { x } else { *l };
+                }
+            } else if b < 0.0 {
+                for (k, r) in hi.iter_mut().enumerate() {
+                    let x = floor(clamp(-a(row(k)) / b));
+                    *r = if x < *r { x } else { *r };
+                }
+            } else {
+                for (k, r) in hi.iter_mut().enumerate() {
+                    if a(row(k)) < 0.0 {
+                        *r = -1.0;
+                    }
+                }
+            }
+        }
+    }
+
+    /// The candidate span `u0..=u1` of row `v`: the edge functions' solution widened by one
+    /// pixel each side (its end pixels are tested), clipped to the bounding box.
+    #[inline]
+    fn span(&self, v: usize) -> Option<(usize, usize)> {
+        let y = v as f64;
+        let (mut xl, mut xr) = (self.umin as f64, self.umax);
+        for &(px, py, qx, qy) in &self.edges {
+            // e(x) = a + b x
+            let b = -(qy - py) * self.sgn;
+            let a = ((qx - px) * (y - py) + (qy - py) * px) * self.sgn;
+            if b > 0.0 {
+                xl = xl.max((-1e-9 - a) / b);
+            } else if b < 0.0 {
+                xr = xr.min((-1e-9 - a) / b);
+            } else if a < -1e-9 {
+                xr = -1.0;
+            }
+        }
+        if !(xr >= xl - 2.0) {
+            return None;
+        }
+        let u0 = (ceil_f64(xl) - 1.0).max(self.umin as f64) as usize;
+        let u1 = (floor_f64(xr) + 1.0).min(self.umax);
+        if u1 < u0 as f64 {
+            return None;
+        }
+        Some((u0, u1 as usize))
+    }
+}
+
+#[cfg(test)]
+/// The scan conversion [`rasterize_planes`] replaced (one test per span pixel), kept as
+/// the reference of the test that compares them.
+///
+/// Delaunay triangulation of `pts`, one disparity plane per triangle, and the triangle index
+/// of every pixel (scan conversion with edge functions).
+fn rasterize_planes_reference(pts: &[Vertex], w: usize, h: usize, view: &mut ViewState) {
     view.planes.clear();
     view.tri_of_pixel.clear();
     view.tri_of_pixel.resize(w * h, NO_TRIANGLE);
@@ -2192,6 +2454,62 @@ mod tests {
             let bits = |d: &DisparityMap| d.data().iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             assert_eq!(bits(&a), bits(b));
             assert!(simd.report().density > 0.5);
+        }
+    }
+
+    #[test]
+    fn scan_conversion_matches_the_per_pixel_reference() {
+        // LCG point sets: integer support-point-like grids (the exact spans, sorted order,
+        // lazy clearing), the same jittered by fractions (the tested-ends path), and points
+        // on a few lines (long thin triangles, horizontal edges, shared-edge pixels)
+        let (w, h) = (173, 91);
+        let mut x = 2024u64;
+        let mut next = |m: u64| {
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (x >> 33) % m
+        };
+        let corner = |u: f64, v: f64| Vertex {
+            pos: Point2::new(u, v),
+            d: 3.0,
+        };
+        for case in 0..6 {
+            let mut pts = vec![
+                corner(0.0, 0.0),
+                corner((w - 1) as f64, 0.0),
+                corner(0.0, (h - 1) as f64),
+                corner((w - 1) as f64, (h - 1) as f64),
+            ];
+            for _ in 0..40 + 60 * case {
+                let (mut u, mut v) = if case % 3 == 2 {
+                    let v = [10.0, 11.0, 45.0, 80.0][next(4) as usize];
+                    (next(w as u64) as f64, v)
+                } else {
+                    (next(w as u64) as f64, next(h as u64) as f64)
+                };
+                if case % 3 == 1 {
+                    u += next(1000) as f64 / 1000.0 - 0.5;
+                    v += next(1000) as f64 / 1000.0 - 0.5;
+                }
+                pts.push(Vertex {
+                    pos: Point2::new(u, v),
+                    d: next(64) as f64 + 0.5 * next(2) as f64,
+                });
+            }
+            let (mut fast, mut reference) = (ViewState::default(), ViewState::default());
+            // run twice: the second call starts from the first call's buffer
+            rasterize_planes(&pts, w, h, &mut fast);
+            rasterize_planes(&pts, w, h, &mut fast);
+            rasterize_planes_reference(&pts, w, h, &mut reference);
+            assert_eq!(fast.planes, reference.planes, "case {case}");
+            assert_eq!(fast.tri_of_pixel, reference.tri_of_pixel, "case {case}");
+            let covered = fast
+                .tri_of_pixel
+                .iter()
+                .filter(|&&t| t != NO_TRIANGLE)
+                .count();
+            assert!(covered > w * h * 9 / 10, "case {case}: {covered}");
         }
     }
 
