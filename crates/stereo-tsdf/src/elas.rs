@@ -1925,28 +1925,87 @@ fn left_right_check(dl: &mut [f32], dr: &[f32], w: usize, threshold: f32) {
 
 /// Row bands of [`remove_small_segments_banded`].
 const SEGMENT_BANDS: usize = 4;
-const NO_SEGMENT: u32 = u32::MAX;
+
+/// A horizontal run of linked pixels: the part of a segment on one row.
+#[derive(Clone, Copy)]
+struct Run {
+    /// Pixel index of its first pixel.
+    start: u32,
+    len: u32,
+}
+
+impl Run {
+    fn end(&self) -> u32 {
+        self.start + self.len
+    }
+}
 
 /// Buffers of [`remove_small_segments_banded`].
 #[derive(Default)]
 struct SegmentScratch {
-    /// Segment id (its first pixel in the band, raster order) per pixel.
-    label: Vec<u32>,
-    /// Pixels of the segment, per id (then the merged size at the root).
-    size: Vec<u32>,
-    /// Union-find parent per id.
+    /// The runs of each band, raster order.
+    runs: Vec<Vec<Run>>,
+    /// Per band, the index of the first run of each row (and the run count).
+    row_runs: Vec<Vec<u32>>,
+    /// Union-find parent per run id (band `b`'s run `k` is id `b * band_pixels + k`).
     parent: Vec<u32>,
-    stacks: Vec<Vec<(u32, u32)>>,
-    /// Ids of the segments that touch a band border.
+    /// Pixels per set at its root id.
+    size: Vec<u32>,
+    /// Band-level roots of the sets that meet across a band border.
     border: Vec<u32>,
 }
 
+/// The root of `x` with path halving (`parent` indexed by `id - off`).
+fn find_root(parent: &mut [u32], off: u32, mut x: u32) -> u32 {
+    while parent[(x - off) as usize] != x {
+        let p = parent[(x - off) as usize];
+        parent[(x - off) as usize] = parent[(p - off) as usize];
+        x = p;
+    }
+    x
+}
+
+/// Merges the sets of `a` and `c` (the smaller root id stays the root).
+fn union_runs(parent: &mut [u32], off: u32, a: u32, c: u32) {
+    let (ra, rc) = (find_root(parent, off, a), find_root(parent, off, c));
+    if ra != rc {
+        parent[(ra.max(rc) - off) as usize] = ra.min(rc);
+    }
+}
+
+/// Calls `link(p, c)` for each pair of a run `p` of `above` and a run `c` of `below` (the
+/// next row; both in order) that overlap in a column where the two pixels are linked.
+fn linked_run_pairs(
+    above: &[Run],
+    below: &[Run],
+    w: u32,
+    linked_at: impl Fn(u32) -> bool,
+    mut link: impl FnMut(usize, usize),
+) {
+    let mut p = 0;
+    for (c, cr) in below.iter().enumerate() {
+        let (c0, c1) = (cr.start - w, cr.end() - w);
+        while p < above.len() && above[p].end() <= c0 {
+            p += 1;
+        }
+        let mut q = p;
+        while q < above.len() && above[q].start < c1 {
+            if (above[q].start.max(c0)..above[q].end().min(c1)).any(&linked_at) {
+                link(q, c);
+            }
+            q += 1;
+        }
+    }
+}
+
 /// Removes 4-connected segments (neighbours within `sim`) smaller than `min_size` pixels,
-/// as [`remove_small_segments`] does, in [`SEGMENT_BANDS`] row bands in parallel: each band
-/// labels its own pieces by flood fill, the pieces that meet across a band border (the same
-/// relation) are merged with a union-find, and a segment is removed when its merged size is
-/// below `min_size`. The segments are the connected components of a symmetric relation on
-/// the input, so they and the result do not depend on the order of the search.
+/// as [`remove_small_segments`] does, by run-length labelling in [`SEGMENT_BANDS`] row bands
+/// in parallel: each band splits its rows into runs of horizontally linked pixels and
+/// merges the runs of consecutive rows that are linked in some column (union-find over
+/// runs, not pixels); the sets that meet across a band border are merged the same way,
+/// and a segment is removed when its merged size is below `min_size`. The segments are the
+/// connected components of a symmetric relation on the input, so they and the result do
+/// not depend on the order of the search.
 fn remove_small_segments_banded(
     d: &mut [f32],
     w: usize,
@@ -1959,112 +2018,131 @@ fn remove_small_segments_banded(
         return;
     }
     let n = w * h;
-    ws.label.clear();
-    ws.label.resize(n, NO_SEGMENT);
-    ws.size.resize(n, 0);
     ws.parent.resize(n, 0);
-    ws.stacks.resize_with(SEGMENT_BANDS, Vec::new);
+    ws.size.resize(n, 0);
+    ws.runs.resize_with(SEGMENT_BANDS, Vec::new);
+    ws.row_runs.resize_with(SEGMENT_BANDS, Vec::new);
     let band_rows = h.div_ceil(SEGMENT_BANDS).max(1);
+    let band_pixels = band_rows * w;
     let linked = |a: f32, b: f32| a >= 0.0 && b >= 0.0 && (a - b).abs() <= sim;
-    // 1. pieces per band
+    // 1. runs and their sets per band
     {
         let dd = &*d;
-        ws.label
-            .par_chunks_mut(band_rows * w)
-            .zip(ws.size.par_chunks_mut(band_rows * w))
-            .zip(ws.parent.par_chunks_mut(band_rows * w))
-            .zip(ws.stacks.par_iter_mut())
+        let w32 = w as u32;
+        ws.parent
+            .par_chunks_mut(band_pixels)
+            .zip(ws.size.par_chunks_mut(band_pixels))
+            .zip(ws.runs.par_iter_mut().zip(ws.row_runs.par_iter_mut()))
             .enumerate()
-            .for_each(|(b, (((label, size), parent), stack))| {
-                let off = b * band_rows * w;
-                let rows = label.len() / w;
-                for start in 0..label.len() {
-                    if label[start] != NO_SEGMENT || dd[off + start] < 0.0 {
-                        continue;
+            .for_each(|(b, ((parent, size), (runs, row_runs)))| {
+                let off = b * band_pixels;
+                let rows = parent.len() / w;
+                runs.clear();
+                row_runs.clear();
+                for r in 0..rows {
+                    row_runs.push(runs.len() as u32);
+                    let base = off + r * w;
+                    let row = &dd[base..base + w];
+                    let mut u = 0;
+                    while u < w {
+                        if row[u] < 0.0 {
+                            u += 1;
+                            continue;
+                        }
+                        let start = u;
+                        u += 1;
+                        while u < w && linked(row[u - 1], row[u]) {
+                            u += 1;
+                        }
+                        runs.push(Run {
+                            start: (base + start) as u32,
+                            len: (u - start) as u32,
+                        });
                     }
-                    let id = (off + start) as u32;
-                    let mut count = 0u32;
-                    stack.clear();
-                    stack.push(((start % w) as u32, (start / w) as u32));
-                    label[start] = id;
-                    while let Some((u, v)) = stack.pop() {
-                        let (u, v) = (u as usize, v as usize);
-                        let i = v * w + u;
-                        count += 1;
-                        let di = dd[off + i];
-                        let mut visit = |j: usize, uj: usize, vj: usize| {
-                            if label[j] == NO_SEGMENT && linked(dd[off + j], di) {
-                                label[j] = id;
-                                stack.push((uj as u32, vj as u32));
-                            }
-                        };
-                        if u > 0 {
-                            visit(i - 1, u - 1, v);
-                        }
-                        if u + 1 < w {
-                            visit(i + 1, u + 1, v);
-                        }
-                        if v > 0 {
-                            visit(i - w, u, v - 1);
-                        }
-                        if v + 1 < rows {
-                            visit(i + w, u, v + 1);
-                        }
-                    }
-                    size[start] = count;
-                    parent[start] = id;
+                }
+                row_runs.push(runs.len() as u32);
+                let off32 = off as u32;
+                for (k, p) in parent[..runs.len()].iter_mut().enumerate() {
+                    *p = off32 + k as u32;
+                }
+                size[..runs.len()].fill(0);
+                let linked_at = |i: u32| linked(dd[i as usize], dd[(i + w32) as usize]);
+                for r in 1..rows {
+                    let (a0, a1, b1) = (
+                        row_runs[r - 1] as usize,
+                        row_runs[r] as usize,
+                        row_runs[r + 1] as usize,
+                    );
+                    linked_run_pairs(&runs[a0..a1], &runs[a1..b1], w32, linked_at, |p, c| {
+                        union_runs(
+                            parent,
+                            off32,
+                            off32 + (a0 + p) as u32,
+                            off32 + (a1 + c) as u32,
+                        )
+                    });
+                }
+                // every run points at its root, which holds the set's size
+                for (k, run) in runs.iter().enumerate() {
+                    let root = find_root(parent, off32, off32 + k as u32);
+                    parent[k] = root;
+                    size[(root - off32) as usize] += run.len;
                 }
             });
     }
-    // 2. merge the pieces across the band borders (union by the smaller id)
-    fn find(parent: &mut [u32], mut x: u32) -> u32 {
-        while parent[x as usize] != x {
-            let p = parent[x as usize];
-            parent[x as usize] = parent[p as usize];
-            x = p;
-        }
-        x
-    }
+    // 2. merge the sets across the band borders (on the band-level roots)
     ws.border.clear();
     for b in 1..SEGMENT_BANDS {
-        let v = b * band_rows;
-        if v >= h {
+        if b * band_rows >= h {
             break;
         }
-        for u in 0..w {
-            let (i, j) = ((v - 1) * w + u, v * w + u);
-            if linked(d[i], d[j]) {
-                let (a, c) = (ws.label[i], ws.label[j]);
-                ws.border.push(a);
-                ws.border.push(c);
-                let (ra, rc) = (find(&mut ws.parent, a), find(&mut ws.parent, c));
-                if ra != rc {
-                    let (lo, hi) = (ra.min(rc), ra.max(rc));
-                    ws.parent[hi as usize] = lo;
-                }
-            }
-        }
+        // the last row of band b - 1 against the first row of band b
+        let last_rows = &ws.row_runs[b - 1];
+        let first = last_rows[last_rows.len() - 2] as usize;
+        let above = &ws.runs[b - 1][first..];
+        let below = &ws.runs[b][..ws.row_runs[b][1] as usize];
+        let (off_a, off_b) = ((b - 1) * band_pixels + first, b * band_pixels);
+        let dd = &*d;
+        let w32 = w as u32;
+        let (parent, border) = (&mut ws.parent, &mut ws.border);
+        linked_run_pairs(
+            above,
+            below,
+            w32,
+            |i| linked(dd[i as usize], dd[(i + w32) as usize]),
+            |p, c| {
+                let (a, c) = (parent[off_a + p], parent[off_b + c]);
+                border.push(a);
+                border.push(c);
+                union_runs(parent, 0, a, c);
+            },
+        );
     }
     ws.border.sort_unstable();
     ws.border.dedup();
     for k in 0..ws.border.len() {
         let id = ws.border[k];
-        let root = find(&mut ws.parent, id);
+        let root = find_root(&mut ws.parent, 0, id);
         ws.parent[id as usize] = root;
         if root != id {
             ws.size[root as usize] += ws.size[id as usize];
         }
     }
-    // 3. remove the small segments
-    let (label, size, parent) = (&ws.label, &ws.size, &ws.parent);
-    d.par_chunks_mut(w).enumerate().for_each(|(v, row)| {
-        for (u, x) in row.iter_mut().enumerate() {
-            let id = label[v * w + u];
-            if id != NO_SEGMENT && (size[parent[id as usize] as usize] as usize) < min_size {
-                *x = INVALID_DISPARITY;
+    // 3. remove the small segments (run -> band root -> merged root)
+    let (parent, size) = (&ws.parent, &ws.size);
+    d.par_chunks_mut(band_pixels)
+        .zip(ws.runs.par_iter())
+        .enumerate()
+        .for_each(|(b, (band, runs))| {
+            let off = b * band_pixels;
+            for (k, run) in runs.iter().enumerate() {
+                let root = parent[parent[off + k] as usize] as usize;
+                if (size[root] as usize) < min_size {
+                    let s = run.start as usize - off;
+                    band[s..s + run.len as usize].fill(INVALID_DISPARITY);
+                }
             }
-        }
-    });
+        });
 }
 
 #[cfg(test)]
