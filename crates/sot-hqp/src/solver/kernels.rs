@@ -465,8 +465,12 @@ mod avx2_fma {
                 }
                 *p[k] = (-s0[k]).mul_add(*v0, *p[k]);
             }
-            let n0 = s0.map(|s| _mm256_set1_pd(-s));
-            let n1 = s1.map(|s| _mm256_set1_pd(-s));
+            let mut n0 = [_mm256_setzero_pd(); 4];
+            let mut n1 = [_mm256_setzero_pd(); 4];
+            for k in 0..4 {
+                n0[k] = _mm256_set1_pd(-s0[k]);
+                n1[k] = _mm256_set1_pd(-s1[k]);
+            }
             let mut i = 0;
             while i + 4 <= m {
                 let (a, b) = (_mm256_loadu_pd(v01.add(i)), _mm256_loadu_pd(v1.add(i)));
@@ -556,6 +560,174 @@ mod avx2_fma {
                 &mut x[q * xstride..q * xstride + len],
                 reverse,
             );
+        }
+    }
+
+    /// Four consecutive reflectors `j0..j0 + 4` on `R` rows at once (see
+    /// [`super::apply_reflector_block4`]): one pass forms the `4 R` dots `x·v_t` (independent
+    /// chains sharing the loads of the four vectors), the coefficients of the product follow from
+    /// the Gram entries `g = [v₀·v₁, v₀·v₂, v₀·v₃, v₁·v₂, v₁·v₃, v₂·v₃]` by a 4 × 4 triangular
+    /// recurrence, and a second pass applies all four (a quarter of the passes of one reflector
+    /// at a time). `v[t]` points to reflector `j0 + t` at its first column `j0 + t`, `p[r]` to
+    /// row r at column `j0`; the first three columns form the triangular head.
+    ///
+    /// # Safety
+    /// `p[r]` valid for `l` entries (writable, disjoint rows), `v[t]` for `l − t`, `l ≥ 4`.
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn reflect_quad<const R: usize>(
+        v: [*const f64; 4],
+        beta: [f64; 4],
+        g: [f64; 6],
+        p: [*mut f64; R],
+        l: usize,
+        reverse: bool,
+    ) {
+        use std::arch::x86_64::*;
+        // SAFETY: body accesses are at column 3 + i < l of the rows, i.e. entry 3 + i − t of
+        // v[t] (< l − t); head accesses at columns c < 3, entries c − t ≥ 0 of v[t], t ≤ c.
+        unsafe {
+            let body = l - 3;
+            let vb = [v[0].add(3), v[1].add(2), v[2].add(1), v[3]];
+            let pb = p.map(|x| x.add(3));
+            let mut acc = [[_mm256_setzero_pd(); 4]; R];
+            let mut i = 0;
+            while i + 4 <= body {
+                let vv = [
+                    _mm256_loadu_pd(vb[0].add(i)),
+                    _mm256_loadu_pd(vb[1].add(i)),
+                    _mm256_loadu_pd(vb[2].add(i)),
+                    _mm256_loadu_pd(vb[3].add(i)),
+                ];
+                for r in 0..R {
+                    let x = _mm256_loadu_pd(pb[r].add(i));
+                    for t in 0..4 {
+                        acc[r][t] = _mm256_fmadd_pd(x, vv[t], acc[r][t]);
+                    }
+                }
+                i += 4;
+            }
+            let hsum = |t: __m256d| {
+                let h = _mm_add_pd(_mm256_castpd256_pd128(t), _mm256_extractf128_pd(t, 1));
+                _mm_cvtsd_f64(_mm_add_sd(h, _mm_unpackhi_pd(h, h)))
+            };
+            let mut d = [[0.0f64; 4]; R];
+            for r in 0..R {
+                for t in 0..4 {
+                    let mut e = hsum(acc[r][t]);
+                    for k in i..body {
+                        e = (*pb[r].add(k)).mul_add(*vb[t].add(k), e);
+                    }
+                    for c in t..3 {
+                        e = (*p[r].add(c)).mul_add(*v[t].add(c - t), e);
+                    }
+                    d[r][t] = e;
+                }
+            }
+            let [g01, g02, g03, g12, g13, g23] = g;
+            let mut s = [[0.0f64; 4]; R];
+            for r in 0..R {
+                let d = d[r];
+                let sr = &mut s[r];
+                if reverse {
+                    sr[3] = beta[3] * d[3];
+                    sr[2] = beta[2] * (d[2] - sr[3] * g23);
+                    sr[1] = beta[1] * (d[1] - sr[2] * g12 - sr[3] * g13);
+                    sr[0] = beta[0] * (d[0] - sr[1] * g01 - sr[2] * g02 - sr[3] * g03);
+                } else {
+                    sr[0] = beta[0] * d[0];
+                    sr[1] = beta[1] * (d[1] - sr[0] * g01);
+                    sr[2] = beta[2] * (d[2] - sr[0] * g02 - sr[1] * g12);
+                    sr[3] = beta[3] * (d[3] - sr[0] * g03 - sr[1] * g13 - sr[2] * g23);
+                }
+                for c in 0..3 {
+                    let mut x = *p[r].add(c);
+                    for t in 0..=c {
+                        x = (-sr[t]).mul_add(*v[t].add(c - t), x);
+                    }
+                    *p[r].add(c) = x;
+                }
+            }
+            let mut ns = [[_mm256_setzero_pd(); 4]; R];
+            for r in 0..R {
+                for t in 0..4 {
+                    ns[r][t] = _mm256_set1_pd(-s[r][t]);
+                }
+            }
+            let mut i = 0;
+            while i + 4 <= body {
+                let vv = [
+                    _mm256_loadu_pd(vb[0].add(i)),
+                    _mm256_loadu_pd(vb[1].add(i)),
+                    _mm256_loadu_pd(vb[2].add(i)),
+                    _mm256_loadu_pd(vb[3].add(i)),
+                ];
+                for r in 0..R {
+                    let mut x = _mm256_loadu_pd(pb[r].add(i));
+                    for t in 0..4 {
+                        x = _mm256_fmadd_pd(ns[r][t], vv[t], x);
+                    }
+                    _mm256_storeu_pd(pb[r].add(i), x);
+                }
+                i += 4;
+            }
+            for k in i..body {
+                for r in 0..R {
+                    let mut x = *pb[r].add(k);
+                    for t in 0..4 {
+                        x = (-s[r][t]).mul_add(*vb[t].add(k), x);
+                    }
+                    *pb[r].add(k) = x;
+                }
+            }
+        }
+    }
+
+    /// See [`super::apply_reflector_block4`], two rows at a time.
+    #[target_feature(enable = "avx2,fma")]
+    #[allow(clippy::too_many_arguments)]
+    pub fn reflector_block4(
+        hv: &[f64],
+        stride: usize,
+        hbeta: &[f64],
+        j0: usize,
+        len: usize,
+        x: &mut [f64],
+        xstride: usize,
+        rows: usize,
+        reverse: bool,
+    ) {
+        if rows == 0 {
+            return;
+        }
+        assert!(j0 + 4 <= len && hbeta.len() >= j0 + 4 && (j0 + 3) * stride + len <= hv.len());
+        assert!((rows - 1) * xstride + len <= x.len() && (rows == 1 || xstride >= len));
+        let vs: [&[f64]; 4] =
+            std::array::from_fn(|t| &hv[(j0 + t) * stride + j0 + t..(j0 + t) * stride + len]);
+        let g = [
+            dot(&vs[0][1..], vs[1]),
+            dot(&vs[0][2..], vs[2]),
+            dot(&vs[0][3..], vs[3]),
+            dot(&vs[1][1..], vs[2]),
+            dot(&vs[1][2..], vs[3]),
+            dot(&vs[2][1..], vs[3]),
+        ];
+        let v = vs.map(|q| q.as_ptr());
+        let beta = [hbeta[j0], hbeta[j0 + 1], hbeta[j0 + 2], hbeta[j0 + 3]];
+        let l = len - j0;
+        let base = x.as_mut_ptr();
+        let mut q = 0;
+        // SAFETY: rows q.. at column j0 hold l entries within x and are disjoint (asserts);
+        // v[t] holds l − t entries (slices above), l ≥ 4.
+        unsafe {
+            while q + 2 <= rows {
+                let p = [0, 1].map(|k| base.add((q + k) * xstride + j0));
+                reflect_quad::<2>(v, beta, g, p, l, reverse);
+                q += 2;
+            }
+            if q < rows {
+                reflect_quad::<1>(v, beta, g, [base.add(q * xstride + j0)], l, reverse);
+            }
         }
     }
 
@@ -913,6 +1085,46 @@ pub fn apply_reflectors(
     }
 }
 
+/// The four reflectors `j0..j0 + 4` stored as for [`apply_reflectors`] (reflector j at
+/// `hv[j*stride + j ..]`, acting on entries `j..len`) applied to each of the rows
+/// `x[q*xstride ..][..len]`, `q < rows`: in increasing order (the row times
+/// `H_{j0}…H_{j0+3}`) or, with `reverse`, in decreasing order. Needs `j0 + 4 ≤ len`. With
+/// AVX2 + FMA the four are applied together (a blocked Householder update: the dots of all four
+/// in one pass, the coupling through their Gram matrix, one update pass).
+#[inline]
+#[allow(clippy::too_many_arguments)]
+pub fn apply_reflector_block4(
+    hv: &[f64],
+    stride: usize,
+    hbeta: &[f64],
+    j0: usize,
+    len: usize,
+    x: &mut [f64],
+    xstride: usize,
+    rows: usize,
+    reverse: bool,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU supports the features `avx2_fma::reflector_block4` is compiled for.
+        return unsafe {
+            avx2_fma::reflector_block4(hv, stride, hbeta, j0, len, x, xstride, rows, reverse)
+        };
+    }
+    let off = j0 * stride + j0;
+    for q in 0..rows {
+        apply_reflectors(
+            &hv[off..],
+            stride,
+            &hbeta[j0..],
+            4,
+            len - j0,
+            &mut x[q * xstride + j0..q * xstride + len],
+            reverse,
+        );
+    }
+}
+
 /// [`apply_reflectors`] on each of the rows `x[q*xstride ..][..len]`, `q < rows` (four rows at
 /// a time where AVX2 + FMA is available).
 #[inline]
@@ -930,6 +1142,63 @@ pub fn apply_reflectors_rows(
 ) {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        if count >= 4 && rows >= 2 {
+            // Blocks of four reflectors, the remainder (fewer than four) in pairs.
+            let rest = count % 4;
+            let tail = |x: &mut [f64], j0: usize, c: usize| {
+                let off = j0 * stride + j0;
+                // SAFETY: as below.
+                unsafe {
+                    avx2_fma::reflectors_rows(
+                        &hv[off..],
+                        stride,
+                        &hbeta[j0..],
+                        c,
+                        len - j0,
+                        &mut x[j0..],
+                        xstride,
+                        rows,
+                        reverse,
+                    )
+                };
+            };
+            if reverse {
+                for b in (0..count / 4).rev() {
+                    apply_reflector_block4(
+                        hv,
+                        stride,
+                        hbeta,
+                        rest + 4 * b,
+                        len,
+                        x,
+                        xstride,
+                        rows,
+                        true,
+                    );
+                }
+                if rest > 0 {
+                    tail(x, 0, rest);
+                }
+            } else {
+                if rest > 0 {
+                    tail(x, 0, rest);
+                }
+                for b in 0..count / 4 {
+                    apply_reflector_block4(
+                        hv,
+                        stride,
+                        hbeta,
+                        rest + 4 * b,
+                        len,
+                        x,
+                        xstride,
+                        rows,
+                        false,
+                    );
+                }
+            }
+            return;
+        }
         // SAFETY: the CPU supports the features `avx2_fma::reflectors_rows` is compiled for.
         return unsafe {
             avx2_fma::reflectors_rows(hv, stride, hbeta, count, len, x, xstride, rows, reverse)
@@ -976,6 +1245,63 @@ mod tests {
             add_combination(&c, &z, stride, f, &mut out);
             for (a, b) in out.iter().zip(&expect) {
                 assert!((a - b).abs() < 1e-12, "{rows}x{f}: {a} vs {b}");
+            }
+        }
+    }
+
+    #[test]
+    fn four_reflector_blocks_match_one_at_a_time() {
+        // Blocks at offsets 0..3 of rows of 4..=23 entries (head only, short and long bodies,
+        // every tail length), 1..=5 rows (pairs and a single row), both orders, a zero factor
+        // inside the block; against `apply_householder` one reflector at a time.
+        let val = |i: usize| ((i * 43 % 97) as f64 - 48.0) / 11.0;
+        for len in 4..=23 {
+            for j0 in 0..=(len - 4).min(3) {
+                let stride = len + 1;
+                let mut hv = vec![0.0; (j0 + 4) * stride];
+                let mut hbeta = vec![0.0; j0 + 4];
+                for j in 0..j0 + 4 {
+                    let v = &mut hv[j * stride + j..j * stride + len];
+                    for (i, vi) in v.iter_mut().enumerate() {
+                        *vi = val(j * 29 + i + len);
+                    }
+                    hbeta[j] = make_householder(v).0;
+                }
+                if len % 3 == 0 {
+                    hbeta[j0 + 2] = 0.0;
+                }
+                for rows in 1..=5 {
+                    let xs = len + 2;
+                    let x0: Vec<f64> = (0..rows * xs).map(|i| val(i + 3 * len)).collect();
+                    for reverse in [false, true] {
+                        let mut x = x0.clone();
+                        apply_reflector_block4(
+                            &hv, stride, &hbeta, j0, len, &mut x, xs, rows, reverse,
+                        );
+                        for q in 0..rows {
+                            let mut y = x0[q * xs..q * xs + len].to_vec();
+                            let order: Vec<usize> = if reverse {
+                                (j0..j0 + 4).rev().collect()
+                            } else {
+                                (j0..j0 + 4).collect()
+                            };
+                            for j in order {
+                                let v = &hv[j * stride + j..j * stride + len];
+                                apply_householder(v, hbeta[j], &mut y[j..]);
+                            }
+                            for (c, (a, b)) in x[q * xs..q * xs + len].iter().zip(&y).enumerate() {
+                                assert!(
+                                    (a - b).abs() < 1e-12,
+                                    "len {len} j0 {j0} rows {rows} row {q} col {c}: {a} vs {b}"
+                                );
+                            }
+                            assert_eq!(
+                                x[q * xs + len..(q + 1) * xs],
+                                x0[q * xs + len..(q + 1) * xs]
+                            );
+                        }
+                    }
+                }
             }
         }
     }

@@ -23,8 +23,8 @@
 //! by the one new column of `Y_j`: O(n f) per added row instead of refactorising the levels below.
 
 use super::kernels::{
-    add_combination, add_rows_times, apply_householder, apply_reflectors, apply_reflectors_rows,
-    axpy, dot, make_householder, reflect_rows, rotate, shift_left,
+    add_combination, add_rows_times, apply_householder, apply_reflector_block4, apply_reflectors,
+    apply_reflectors_rows, axpy, dot, make_householder, reflect_rows, rotate, shift_left,
 };
 use super::{HqpError, Level, RowKind, Settings};
 
@@ -884,7 +884,7 @@ impl Workspace {
                                     }
                                 }
                             }
-                            r = pivoted_lq(f, n, 0, m);
+                            r = lq(f, n, 0, m);
                             // The cache only serves later changes of this level's inequality rows.
                             if (0..level.rows()).any(|i| level.kind(i) != RowKind::Equality) {
                                 f.eq_m = m;
@@ -928,7 +928,7 @@ impl Workspace {
                             }
                         }
                         f.m = m;
-                        r = pivoted_lq(f, n, r, m);
+                        r = lq(f, n, r, m);
                         f.tall_deficient = (m >= nf && r < nf).then_some((m, nf));
                     }
                 }
@@ -1754,6 +1754,107 @@ fn gather_row(
     f.remref[m] = f.rem[m];
 }
 
+/// The LQ of rows `r0..m` (columns `r0..f`, the first `r0` reflectors already applied), as
+/// [`pivoted_lq`] but in blocks of four reflectors while the rows come clearly independent in
+/// their given order: a level that is not taller than its free dimensions (`m ≤ f`) is first
+/// factorised without pivoting, [`blocked_lq`], which stops at the first row whose remaining
+/// norm is not clearly above its rank threshold (`|α| ≤ 10³ · tol · max(‖a‖, 1)`, the
+/// acceptance test of [`tall_level`]); the pivoted LQ takes over from there. Returns the rank.
+fn lq(f: &mut Factor, n: usize, r0: usize, m: usize) -> usize {
+    let r = if m <= f.free && m >= r0 + 8 {
+        blocked_lq(f, n, r0, m)
+    } else {
+        r0
+    };
+    if r == m {
+        return r;
+    }
+    pivoted_lq(f, n, r, m)
+}
+
+/// Unpivoted LQ of rows `r0..m` (`m ≤ f`) in panels of four: each panel's reflectors are formed
+/// one row at a time (applied to the panel's later rows), then applied together to the rows
+/// below it ([`apply_reflector_block4`]). Stops at the first row `r` that is not clearly
+/// independent of the rows before it, with rows `r..m` carrying reflectors `0..r` and their
+/// exact remaining norms, as [`pivoted_lq`] expects to continue from `r`; returns `r`.
+fn blocked_lq(f: &mut Factor, n: usize, r0: usize, m: usize) -> usize {
+    let nf = f.free;
+    debug_assert!(m <= nf);
+    let mut p0 = r0;
+    while p0 < m {
+        let pe = (p0 + 4).min(m);
+        for j in p0..pe {
+            let v = &mut f.hv[j * n + j..j * n + nf];
+            v.copy_from_slice(&f.t[j * n + j..j * n + nf]);
+            let (beta, alpha) = make_householder(v);
+            // NaN-safe: a row that is not clearly independent goes to the pivoted LQ.
+            let clear = alpha * alpha > 1e6 * f.thr[j];
+            if !clear {
+                // Rows below the panel still lack the panel's reflectors p0..j.
+                if j > p0 && pe < m {
+                    let off = p0 * n + p0;
+                    let rows = m - pe;
+                    apply_reflectors_rows(
+                        &f.hv[off..],
+                        n,
+                        &f.hbeta[p0..],
+                        j - p0,
+                        nf - p0,
+                        &mut f.t[pe * n + p0..],
+                        n,
+                        rows,
+                        false,
+                    );
+                }
+                for s in j..m {
+                    let tail = &f.t[s * n + j..s * n + nf];
+                    f.rem[s] = dot(tail, tail);
+                    f.remref[s] = f.rem[s];
+                }
+                return j;
+            }
+            f.hbeta[j] = beta;
+            f.t[j * n + j] = alpha;
+            f.t[j * n + j + 1..j * n + nf].fill(0.0);
+            let v = &f.hv[j * n + j..j * n + nf];
+            for s in j + 1..pe {
+                apply_householder(v, beta, &mut f.t[s * n + j..s * n + nf]);
+            }
+        }
+        if pe < m {
+            let rows = m - pe;
+            if pe == p0 + 4 {
+                apply_reflector_block4(
+                    &f.hv,
+                    n,
+                    &f.hbeta,
+                    p0,
+                    nf,
+                    &mut f.t[pe * n..],
+                    n,
+                    rows,
+                    false,
+                );
+            } else {
+                let off = p0 * n + p0;
+                apply_reflectors_rows(
+                    &f.hv[off..],
+                    n,
+                    &f.hbeta[p0..],
+                    pe - p0,
+                    nf - p0,
+                    &mut f.t[pe * n + p0..],
+                    n,
+                    rows,
+                    false,
+                );
+            }
+        }
+        p0 = pe;
+    }
+    m
+}
+
 /// Row-pivoted LQ of rows `r0..m` (columns `r0..f`, the first `r0` reflectors already applied):
 /// the row of largest remaining norm above its rank threshold becomes the next pivot, its
 /// Householder reflector (from the right) is applied to the rows below. Returns the rank.
@@ -1923,6 +2024,100 @@ mod tests {
             err = err.max((a - b).abs() / (1.0 + b.abs()));
         }
         err
+    }
+
+    /// The LQ in blocks of four ([`lq`]: unpivoted while rows are clearly independent, pivoted
+    /// from the first that is not) against the row-pivoted LQ alone: same rank, and both
+    /// factorisations reproduce the rows (`a_s = t_s H_{r−1}…H_0`), with `t_s` lower triangular
+    /// for pivots and a negligible remainder for dependent rows. Dependent rows (combinations of
+    /// earlier ones, exact repeats, zero rows) sit inside and at the edges of the panels of four,
+    /// and the factorisation continues from `r0 > 0` as when inequality rows follow a level's
+    /// equality rows.
+    #[test]
+    fn blocked_lq_matches_the_pivoted_lq() {
+        let mut rng = ChaCha8Rng::seed_from_u64(17);
+        let rtol2 = 1e-18;
+        let mut blocked_rows = 0;
+        for case in 0..120 {
+            let n = 12 + case % 37;
+            let m = 8 + (case * 7) % (n - 7);
+            let split = if case % 3 == 0 { m / 3 } else { 0 };
+            let mut level = Level::with_capacity(n, m);
+            let mut rows: Vec<Vec<f64>> = Vec::new();
+            for i in 0..m {
+                let kind = (case + i * 5) % 11;
+                let row: Vec<f64> = if i > 1 && kind == 3 {
+                    // A combination of two earlier rows.
+                    let (a, b) = (uniform(&mut rng), uniform(&mut rng));
+                    (0..n)
+                        .map(|c| a * rows[i - 1][c] + b * rows[i / 2][c])
+                        .collect()
+                } else if i > 0 && kind == 7 {
+                    rows[i - 1].clone()
+                } else if case % 10 == 9 && i == m / 2 {
+                    vec![0.0; n]
+                } else {
+                    (0..n).map(|_| uniform(&mut rng)).collect()
+                };
+                level.push_eq(&row, uniform(&mut rng)).unwrap();
+                rows.push(row);
+            }
+            let mut fresh = Factor::new(n, m);
+            fresh.free = n;
+            for i in 0..m {
+                gather_row(&mut fresh, &level, i, RowState::Equal, i, n, rtol2);
+            }
+            let run = |f: &mut Factor, blocked: bool| {
+                let first = if blocked {
+                    lq(f, n, 0, split)
+                } else {
+                    pivoted_lq(f, n, 0, split)
+                };
+                if split > 0 && m > split {
+                    let block = &mut f.t[split * n..];
+                    apply_reflectors_rows(&f.hv, n, &f.hbeta, first, n, block, n, m - split, false);
+                    for s in split..m {
+                        let tail = &f.t[s * n + first..s * n + n];
+                        f.rem[s] = dot(tail, tail);
+                        f.remref[s] = f.rem[s];
+                    }
+                }
+                if blocked {
+                    lq(f, n, first, m)
+                } else {
+                    pivoted_lq(f, n, first, m)
+                }
+            };
+            let (mut a, mut b) = (fresh.clone(), fresh);
+            let ra = run(&mut a, true);
+            let rb = run(&mut b, false);
+            assert_eq!(ra, rb, "case {case}: rank {ra} vs {rb} ({m} x {n})");
+            for f in [&a, &b] {
+                for s in 0..m {
+                    let mut y = f.t[s * n..(s + 1) * n].to_vec();
+                    if s < ra {
+                        assert!(y[s + 1..].iter().all(|&v| v == 0.0), "case {case}: row {s}");
+                    } else {
+                        let tail = dot(&y[ra..], &y[ra..]).sqrt();
+                        assert!(tail < 1e-9, "case {case}: dependent row {s} keeps {tail}");
+                    }
+                    apply_reflectors(&f.hv, n, &f.hbeta, ra, n, &mut y, true);
+                    let orig = &rows[f.act[s]];
+                    for (c, (u, w)) in y.iter().zip(orig).enumerate() {
+                        assert!(
+                            (u - w).abs() < 1e-12,
+                            "case {case}: row {s} col {c}: {u} vs {w}"
+                        );
+                    }
+                }
+            }
+            // Cases where the blocked path factorised rows beyond the pivoted one's order.
+            blocked_rows += (0..ra).filter(|&s| a.act[s] != b.act[s]).count();
+        }
+        assert!(
+            blocked_rows > 100,
+            "the blocked path ran on {blocked_rows} rows only"
+        );
     }
 
     /// A tall level updated by rotations, one column of `Z_{k−1}` leaving at a time (random
