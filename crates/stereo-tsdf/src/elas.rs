@@ -583,12 +583,12 @@ impl Elas {
     }
 }
 
-/// Saturated 3x3 Sobel responses (`128 + g / 4`) and the 16-byte ELAS descriptor per pixel.
+/// Saturated 3x3 Sobel responses (`128 + g / 4`) and the 16-byte ELAS descriptor per pixel
+/// (128 where the taps leave the image). Every byte is written once (no clearing pass over
+/// the buffers first).
 fn compute_descriptors(img: &GrayImage, du: &mut Vec<u8>, dv: &mut Vec<u8>, desc: &mut [u8]) {
     let (w, h) = img.size();
-    du.clear();
     du.resize(w * h, 128);
-    dv.clear();
     dv.resize(w * h, 128);
     let src = img.data();
     du.par_chunks_mut(w)
@@ -596,8 +596,11 @@ fn compute_descriptors(img: &GrayImage, du: &mut Vec<u8>, dv: &mut Vec<u8>, desc
         .enumerate()
         .for_each(|(v, (du_row, dv_row))| {
             if v == 0 || v + 1 >= h {
+                du_row.fill(128);
+                dv_row.fill(128);
                 return;
             }
+            (du_row[0], du_row[w - 1], dv_row[0], dv_row[w - 1]) = (128, 128, 128, 128);
             let (a, b, c) = (
                 &src[(v - 1) * w..v * w],
                 &src[v * w..(v + 1) * w],
@@ -619,10 +622,12 @@ fn compute_descriptors(img: &GrayImage, du: &mut Vec<u8>, dv: &mut Vec<u8>, desc
     desc.par_chunks_mut(w * DESC)
         .enumerate()
         .for_each(|(v, row)| {
-            row.fill(128);
             if v < 2 || v + 2 >= h {
+                row.fill(128);
                 return;
             }
+            row[..2 * DESC].fill(128);
+            row[(w - 2) * DESC..].fill(128);
             let at = |img: &[u8], u: usize, vv: usize| img[vv * w + u];
             // 16 pixels at a time: the 16 source rows, transposed (SSE2 is x86-64 baseline)
             #[cfg(target_arch = "x86_64")]
@@ -686,13 +691,16 @@ const DESC_TAPS: [(bool, isize, isize); DESC] = [
 fn descriptors16(du: &[u8], dv: &[u8], w: usize, u: usize, v: usize, out: &mut [u8]) {
     use std::arch::x86_64::*;
     assert!(out.len() == 16 * DESC && u >= 2 && u + 18 <= w && v >= 2);
-    let mut x = DESC_TAPS.map(|(vertical, ou, ov)| {
+    // (a plain loop: `DESC_TAPS.map` stayed an out-of-line call)
+    // SAFETY: SSE2 is baseline
+    let mut x = [unsafe { _mm_setzero_si128() }; DESC];
+    for (xk, &(vertical, ou, ov)) in x.iter_mut().zip(&DESC_TAPS) {
         let img = if vertical { dv } else { du };
         let i = v.wrapping_add_signed(ov) * w + u.wrapping_add_signed(ou);
         let src = &img[i..i + 16];
         // SAFETY: SSE2 is baseline; a 16-byte unaligned load of `src`
-        unsafe { _mm_loadu_si128(src.as_ptr() as *const __m128i) }
-    });
+        *xk = unsafe { _mm_loadu_si128(src.as_ptr() as *const __m128i) };
+    }
     for _ in 0..4 {
         // SAFETY: SSE2 is baseline
         x = std::array::from_fn(|k| unsafe {
