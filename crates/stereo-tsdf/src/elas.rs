@@ -1429,12 +1429,8 @@ fn dense_match(
                     &grid.disps[grid.offsets[cell] as usize..grid.offsets[cell + 1] as usize];
                 #[cfg(target_arch = "x86_64")]
                 if simd && m.group_fits(u, cands) {
-                    let mut g = DenseGroup::default();
-                    for k in 0..n {
-                        if let Some(p) = m.pixel(u + k) {
-                            g.set(k, &p);
-                        }
-                    }
+                    // SAFETY: AVX2 is available; `group_fits` checked u + 8 <= w
+                    let g = unsafe { m.pixels_avx2(u, n) };
                     if g.any() {
                         // SAFETY: AVX2 is available; `group_fits` checked the loads' range
                         let (best_e, best_d) = unsafe { m.candidates_avx2(u, &g, cands) };
@@ -1447,6 +1443,16 @@ fn dense_match(
                                 let (best_sad, best_d) = unsafe {
                                     m.window_avx2(u, &g, span, best_e, best_d, &mut sads)
                                 };
+                                // SAFETY: AVX2 is available
+                                let out =
+                                    unsafe { m.subpixel_avx2(&g, span, &best_sad, &best_d, &sads) };
+                                if let Some(out) = out {
+                                    // (lanes without a pixel are INVALID_DISPARITY, as the
+                                    // row already is there)
+                                    row[u..u + n].copy_from_slice(&out[..n]);
+                                    u += n;
+                                    continue;
+                                }
                                 for k in 0..n {
                                     if g.valid[k] {
                                         let p = g.get(k);
@@ -1530,16 +1536,6 @@ impl Default for DenseGroup {
 
 impl DenseGroup {
     #[inline(always)]
-    fn set(&mut self, k: usize, p: &DensePixel) {
-        self.valid[k] = true;
-        self.d_plane[k] = p.d_plane;
-        self.lo[k] = p.lo;
-        self.hi[k] = p.hi;
-        self.d_ok_lo[k] = p.d_ok_lo;
-        self.d_ok_hi[k] = p.d_ok_hi;
-    }
-
-    #[inline(always)]
     fn get(&self, k: usize) -> DensePixel {
         DensePixel {
             d_plane: self.d_plane[k],
@@ -1619,6 +1615,199 @@ impl DenseRow<'_> {
             d_ok_lo,
             d_ok_hi,
         })
+    }
+
+    /// [`DenseRow::pixel`] of the pixels `u..u + n` (`n <= 8`) at once, as a group (lanes
+    /// from `n` on and pixels without a triangle or texture invalid): the texture as
+    /// `vpsadbw` against 128, the plane gathered per lane and evaluated with the same f32
+    /// operations (two products, two sums, no fused multiply-add), rounded as
+    /// [`round_i32`] does (`|x| + ½` in f64, truncated; planes are finite).
+    ///
+    /// # Safety
+    /// AVX2 must be available and `u + 8 <= w`.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn pixels_avx2(&self, u: usize, n: usize) -> DenseGroup {
+        use std::arch::x86_64::*;
+        let (w, v, s) = (self.w, self.v, self.s);
+        let lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+        let i = v * w + u;
+        // SAFETY: u + 8 <= w: 8 entries of row v
+        let t = unsafe { _mm256_loadu_si256(self.tri[i..i + 8].as_ptr() as *const __m256i) };
+        let in_group = _mm256_cmpgt_epi32(_mm256_set1_epi32(n as i32), lanes);
+        let no_tri = _mm256_cmpeq_epi32(t, _mm256_set1_epi32(NO_TRIANGLE as i32));
+        let mut valid = _mm256_andnot_si256(no_tri, in_group);
+        if s.match_texture > 0 {
+            let a = &self.d1[i * DESC..(i + 8) * DESC];
+            let flat = _mm256_set1_epi8(128u8 as i8);
+            // SAFETY: 4 x 32 bytes of `a`
+            let s4 = unsafe {
+                [0, 1, 2, 3].map(|j| {
+                    _mm256_sad_epu8(
+                        _mm256_loadu_si256(a.as_ptr().add(32 * j) as *const __m256i),
+                        flat,
+                    )
+                })
+            };
+            let tex = sums_in_pixel_order(s4);
+            let threshold = _mm256_set1_epi32(s.match_texture.min(i32::MAX as u32) as i32);
+            valid = _mm256_andnot_si256(_mm256_cmpgt_epi32(threshold, tex), valid);
+        }
+        let mut g = DenseGroup::default();
+        let mask = _mm256_movemask_ps(_mm256_castsi256_ps(valid));
+        if mask == 0 {
+            return g;
+        }
+        for (k, ok) in g.valid.iter_mut().enumerate() {
+            *ok = mask & (1 << k) != 0;
+        }
+        // the plane of each valid lane (masked gathers: the others load nothing)
+        let base = self.planes.as_ptr() as *const f32;
+        let idx = _mm256_mullo_epi32(t, _mm256_set1_epi32(3));
+        let m = _mm256_castsi256_ps(valid);
+        let zero = _mm256_setzero_ps();
+        // SAFETY: valid lanes index planes[t] (t < planes.len())
+        let (pa, pb, pc) = unsafe {
+            (
+                _mm256_mask_i32gather_ps::<4>(zero, base, idx, m),
+                _mm256_mask_i32gather_ps::<4>(zero, base.add(1), idx, m),
+                _mm256_mask_i32gather_ps::<4>(zero, base.add(2), idx, m),
+            )
+        };
+        let uu = _mm256_add_epi32(_mm256_set1_epi32(u as i32), lanes);
+        let x = _mm256_add_ps(
+            _mm256_add_ps(
+                _mm256_mul_ps(pa, _mm256_cvtepi32_ps(uu)),
+                _mm256_mul_ps(pb, _mm256_set1_ps(v as f32)),
+            ),
+            pc,
+        );
+        let ax = _mm256_andnot_ps(_mm256_set1_ps(-0.0), x);
+        let (half, cap) = (_mm256_set1_pd(0.5), _mm256_set1_pd(i32::MAX as f64));
+        let trunc = |h: __m256d| _mm256_cvttpd_epi32(_mm256_min_pd(_mm256_add_pd(h, half), cap));
+        let r = _mm256_set_m128i(
+            trunc(_mm256_cvtps_pd(_mm256_extractf128_ps::<1>(ax))),
+            trunc(_mm256_cvtps_pd(_mm256_castps256_ps128(ax))),
+        );
+        let negative = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LT_OQ>(x, zero));
+        let d_plane = _mm256_blendv_epi8(r, _mm256_sub_epi32(_mm256_setzero_si256(), r), negative);
+        let lo = _mm256_max_epi32(
+            _mm256_sub_epi32(d_plane, _mm256_set1_epi32(s.sradius)),
+            _mm256_set1_epi32(s.disp_min),
+        );
+        let hi = _mm256_min_epi32(
+            _mm256_add_epi32(d_plane, _mm256_set1_epi32(s.sradius)),
+            _mm256_set1_epi32(s.disp_max),
+        );
+        let win = DENSE_WIN as i32;
+        let (ok_lo, ok_hi) = if self.right_image {
+            (
+                _mm256_sub_epi32(_mm256_set1_epi32(win), uu),
+                _mm256_sub_epi32(_mm256_set1_epi32(w as i32 - win - 1), uu),
+            )
+        } else {
+            (
+                _mm256_add_epi32(uu, _mm256_set1_epi32(win + 1 - w as i32)),
+                _mm256_sub_epi32(uu, _mm256_set1_epi32(win)),
+            )
+        };
+        // the invalid lanes keep the defaults (empty warp range)
+        let keep = |x: __m256i, dflt: &[i32; 8], out: &mut [i32; 8]| {
+            // SAFETY: unaligned loads and stores of 8 i32
+            unsafe {
+                let d = _mm256_loadu_si256(dflt.as_ptr() as *const __m256i);
+                _mm256_storeu_si256(
+                    out.as_mut_ptr() as *mut __m256i,
+                    _mm256_blendv_epi8(d, x, valid),
+                );
+            }
+        };
+        let dflt = DenseGroup::default();
+        keep(d_plane, &dflt.d_plane, &mut g.d_plane);
+        keep(lo, &dflt.lo, &mut g.lo);
+        keep(hi, &dflt.hi, &mut g.hi);
+        keep(ok_lo, &dflt.d_ok_lo, &mut g.d_ok_lo);
+        keep(ok_hi, &dflt.d_ok_hi, &mut g.d_ok_hi);
+        g
+    }
+
+    /// [`DenseRow::subpixel`] of the 8 lanes after [`DenseRow::window_avx2`] (`best_sad`,
+    /// `best_d`), the energies at `best_d ± 1` gathered from its `sads`: the disparities
+    /// (invalid lanes and `best_d < 0`: [`INVALID_DISPARITY`]), the same f32 operations in
+    /// the same order. `None` when a lane to refine has a neighbour outside `span` (then the
+    /// scalar fit computes that energy).
+    ///
+    /// # Safety
+    /// AVX2 must be available.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn subpixel_avx2(
+        &self,
+        g: &DenseGroup,
+        span: (i32, i32),
+        best_sad: &[i32; 8],
+        best_d: &[i32; 8],
+        sads: &[[i32; 8]; WINDOW_SPAN],
+    ) -> Option<[f32; 8]> {
+        use std::arch::x86_64::*;
+        // SAFETY: unaligned loads of 8 i32
+        let lane = |a: &[i32; 8]| unsafe { _mm256_loadu_si256(a.as_ptr() as *const __m256i) };
+        let valid = _mm256_cmpgt_epi32(lane(&g.valid.map(|b| b as i32)), _mm256_setzero_si256());
+        let (ok_lo, ok_hi) = (lane(&g.d_ok_lo), lane(&g.d_ok_hi));
+        let bd = lane(best_d);
+        let found = _mm256_and_si256(valid, _mm256_cmpgt_epi32(bd, _mm256_set1_epi32(-1)));
+        let refine = if self.s.subpixel {
+            _mm256_and_si256(
+                found,
+                _mm256_and_si256(_mm256_cmpgt_epi32(bd, ok_lo), _mm256_cmpgt_epi32(ok_hi, bd)),
+            )
+        } else {
+            _mm256_setzero_si256()
+        };
+        let lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+        let im = _mm256_sub_epi32(bd, _mm256_set1_epi32(span.0 + 1));
+        let ip = _mm256_sub_epi32(bd, _mm256_set1_epi32(span.0 - 1));
+        let inside = _mm256_andnot_si256(
+            _mm256_cmpgt_epi32(ip, _mm256_set1_epi32(span.1 - span.0)),
+            _mm256_cmpgt_epi32(im, _mm256_set1_epi32(-1)),
+        );
+        if _mm256_movemask_ps(_mm256_castsi256_ps(_mm256_andnot_si256(inside, refine))) != 0 {
+            return None;
+        }
+        let base = sads.as_ptr() as *const i32;
+        let at = |i: __m256i| _mm256_add_epi32(_mm256_slli_epi32::<3>(i), lanes);
+        // SAFETY: the lanes to refine index rows `0..=span.1 - span.0` of `sads` (checked
+        // above); the others load nothing
+        let (em, ep) = unsafe {
+            (
+                _mm256_mask_i32gather_epi32::<4>(_mm256_setzero_si256(), base, at(im), refine),
+                _mm256_mask_i32gather_epi32::<4>(_mm256_setzero_si256(), base, at(ip), refine),
+            )
+        };
+        let (em, ep) = (_mm256_cvtepi32_ps(em), _mm256_cvtepi32_ps(ep));
+        let e0 = _mm256_cvtepi32_ps(lane(best_sad));
+        let curv = _mm256_add_ps(
+            _mm256_sub_ps(em, _mm256_mul_ps(_mm256_set1_ps(2.0), e0)),
+            ep,
+        );
+        let q = _mm256_div_ps(
+            _mm256_mul_ps(_mm256_set1_ps(0.5), _mm256_sub_ps(em, ep)),
+            curv,
+        );
+        let q = _mm256_max_ps(_mm256_min_ps(q, _mm256_set1_ps(0.5)), _mm256_set1_ps(-0.5));
+        let d = _mm256_cvtepi32_ps(bd);
+        let convex = _mm256_cmp_ps::<_CMP_GT_OQ>(curv, _mm256_setzero_ps());
+        let step = _mm256_and_ps(_mm256_castsi256_ps(refine), convex);
+        let d = _mm256_blendv_ps(d, _mm256_add_ps(d, q), step);
+        let d = _mm256_blendv_ps(
+            _mm256_set1_ps(INVALID_DISPARITY),
+            d,
+            _mm256_castsi256_ps(found),
+        );
+        let mut out = [0f32; 8];
+        // SAFETY: an unaligned store of 8 f32
+        unsafe { _mm256_storeu_ps(out.as_mut_ptr(), d) };
+        Some(out)
     }
 
     /// Data energy of pixel `u` at disparity `d` (inside its warp range).
@@ -1891,6 +2080,20 @@ impl DenseRow<'_> {
         }
         (s_out, d_out)
     }
+}
+
+/// The 8 sums of four `vpsadbw` results over 8 consecutive descriptors (two per 32-byte
+/// load) in pixel order (as in `sad_span_avx2`).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn sums_in_pixel_order(s4: [std::arch::x86_64::__m256i; 4]) -> std::arch::x86_64::__m256i {
+    use std::arch::x86_64::*;
+    let order = _mm256_setr_epi32(0, 4, 1, 5, 2, 6, 3, 7);
+    let x = _mm256_or_si256(s4[0], _mm256_slli_epi64::<32>(s4[1]));
+    let y = _mm256_or_si256(s4[2], _mm256_slli_epi64::<32>(s4[3]));
+    let x = _mm256_add_epi32(x, _mm256_shuffle_epi32::<0b01_00_11_10>(x));
+    let y = _mm256_add_epi32(y, _mm256_shuffle_epi32::<0b01_00_11_10>(y));
+    _mm256_permutevar8x32_epi32(_mm256_unpacklo_epi64(x, y), order)
 }
 
 /// Largest prior radius `sradius` the vector window of dense matching handles (the presets
@@ -2530,7 +2733,16 @@ mod tests {
             &head_pose(0.0, 0.0),
             &Appearance::default(),
         );
-        for settings in [ElasSettings::robotics(), ElasSettings::middlebury()] {
+        // (a high texture threshold too: the vector texture test decides many pixels)
+        let textured = ElasSettings {
+            match_texture: 60,
+            ..ElasSettings::robotics()
+        };
+        for settings in [
+            ElasSettings::robotics(),
+            ElasSettings::middlebury(),
+            textured,
+        ] {
             let settings = settings.with_disparity_range(0, 40);
             let mut simd = Elas::new(settings.clone());
             let mut scalar = Elas::new(settings);
