@@ -568,11 +568,12 @@ mod avx2_fma {
     /// chains sharing the loads of the four vectors), the coefficients of the product follow from
     /// the Gram entries `g = [v₀·v₁, v₀·v₂, v₀·v₃, v₁·v₂, v₁·v₃, v₂·v₃]` by a 4 × 4 triangular
     /// recurrence, and a second pass applies all four (a quarter of the passes of one reflector
-    /// at a time). `v[t]` points to reflector `j0 + t` at its first column `j0 + t`, `p[r]` to
-    /// row r at column `j0`; the first three columns form the triangular head.
+    /// at a time). Every pointer is at column `j0`: `v[t]` at the zero entries of reflector
+    /// `j0 + t` before its first column (the unused triangle of the layout), so all runs are
+    /// rectangular; the last partial group of four columns is masked.
     ///
     /// # Safety
-    /// `p[r]` valid for `l` entries (writable, disjoint rows), `v[t]` for `l − t`, `l ≥ 4`.
+    /// `p[r]` and `v[t]` valid for `l` entries (`p[r]` writable, disjoint rows), `l ≥ 4`.
     #[inline]
     #[target_feature(enable = "avx2,fma")]
     unsafe fn reflect_quad<const R: usize>(
@@ -584,51 +585,62 @@ mod avx2_fma {
         reverse: bool,
     ) {
         use std::arch::x86_64::*;
-        // SAFETY: body accesses are at column 3 + i < l of the rows, i.e. entry 3 + i − t of
-        // v[t] (< l − t); head accesses at columns c < 3, entries c − t ≥ 0 of v[t], t ≤ c.
+        // SAFETY: full groups of four at i + 4 ≤ l, the last group masked to the entries
+        // below l (masked-off lanes are neither read nor written).
         unsafe {
-            let body = l - 3;
-            let vb = [v[0].add(3), v[1].add(2), v[2].add(1), v[3]];
-            let pb = p.map(|x| x.add(3));
+            let full = l & !3;
+            let left = (l - full) as i64;
+            let mask = _mm256_setr_epi64x(
+                if left > 0 { -1 } else { 0 },
+                if left > 1 { -1 } else { 0 },
+                if left > 2 { -1 } else { 0 },
+                0,
+            );
             let mut acc = [[_mm256_setzero_pd(); 4]; R];
             let mut i = 0;
-            while i + 4 <= body {
+            while i < full {
                 let vv = [
-                    _mm256_loadu_pd(vb[0].add(i)),
-                    _mm256_loadu_pd(vb[1].add(i)),
-                    _mm256_loadu_pd(vb[2].add(i)),
-                    _mm256_loadu_pd(vb[3].add(i)),
+                    _mm256_loadu_pd(v[0].add(i)),
+                    _mm256_loadu_pd(v[1].add(i)),
+                    _mm256_loadu_pd(v[2].add(i)),
+                    _mm256_loadu_pd(v[3].add(i)),
                 ];
                 for r in 0..R {
-                    let x = _mm256_loadu_pd(pb[r].add(i));
+                    let x = _mm256_loadu_pd(p[r].add(i));
                     for t in 0..4 {
                         acc[r][t] = _mm256_fmadd_pd(x, vv[t], acc[r][t]);
                     }
                 }
                 i += 4;
             }
-            let hsum = |t: __m256d| {
-                let h = _mm_add_pd(_mm256_castpd256_pd128(t), _mm256_extractf128_pd(t, 1));
-                _mm_cvtsd_f64(_mm_add_sd(h, _mm_unpackhi_pd(h, h)))
-            };
-            let mut d = [[0.0f64; 4]; R];
-            for r in 0..R {
-                for t in 0..4 {
-                    let mut e = hsum(acc[r][t]);
-                    for k in i..body {
-                        e = (*pb[r].add(k)).mul_add(*vb[t].add(k), e);
+            if left > 0 {
+                let vv = [
+                    _mm256_maskload_pd(v[0].add(i), mask),
+                    _mm256_maskload_pd(v[1].add(i), mask),
+                    _mm256_maskload_pd(v[2].add(i), mask),
+                    _mm256_maskload_pd(v[3].add(i), mask),
+                ];
+                for r in 0..R {
+                    let x = _mm256_maskload_pd(p[r].add(i), mask);
+                    for t in 0..4 {
+                        acc[r][t] = _mm256_fmadd_pd(x, vv[t], acc[r][t]);
                     }
-                    for c in t..3 {
-                        e = (*p[r].add(c)).mul_add(*v[t].add(c - t), e);
-                    }
-                    d[r][t] = e;
                 }
             }
             let [g01, g02, g03, g12, g13, g23] = g;
-            let mut s = [[0.0f64; 4]; R];
+            let mut ns = [[_mm256_setzero_pd(); 4]; R];
             for r in 0..R {
-                let d = d[r];
-                let sr = &mut s[r];
+                // The four sums at once: [Σ acc₀, Σ acc₁, Σ acc₂, Σ acc₃].
+                let a = &acc[r];
+                let h01 = _mm256_hadd_pd(a[0], a[1]);
+                let h23 = _mm256_hadd_pd(a[2], a[3]);
+                let sum = _mm256_add_pd(
+                    _mm256_permute2f128_pd(h01, h23, 0x20),
+                    _mm256_permute2f128_pd(h01, h23, 0x31),
+                );
+                let mut d = [0.0f64; 4];
+                _mm256_storeu_pd(d.as_mut_ptr(), sum);
+                let mut sr = [0.0f64; 4];
                 if reverse {
                     sr[3] = beta[3] * d[3];
                     sr[2] = beta[2] * (d[2] - sr[3] * g23);
@@ -640,50 +652,45 @@ mod avx2_fma {
                     sr[2] = beta[2] * (d[2] - sr[0] * g02 - sr[1] * g12);
                     sr[3] = beta[3] * (d[3] - sr[0] * g03 - sr[1] * g13 - sr[2] * g23);
                 }
-                for c in 0..3 {
-                    let mut x = *p[r].add(c);
-                    for t in 0..=c {
-                        x = (-sr[t]).mul_add(*v[t].add(c - t), x);
-                    }
-                    *p[r].add(c) = x;
-                }
-            }
-            let mut ns = [[_mm256_setzero_pd(); 4]; R];
-            for r in 0..R {
                 for t in 0..4 {
-                    ns[r][t] = _mm256_set1_pd(-s[r][t]);
+                    ns[r][t] = _mm256_set1_pd(-sr[t]);
                 }
             }
             let mut i = 0;
-            while i + 4 <= body {
+            while i < full {
                 let vv = [
-                    _mm256_loadu_pd(vb[0].add(i)),
-                    _mm256_loadu_pd(vb[1].add(i)),
-                    _mm256_loadu_pd(vb[2].add(i)),
-                    _mm256_loadu_pd(vb[3].add(i)),
+                    _mm256_loadu_pd(v[0].add(i)),
+                    _mm256_loadu_pd(v[1].add(i)),
+                    _mm256_loadu_pd(v[2].add(i)),
+                    _mm256_loadu_pd(v[3].add(i)),
                 ];
                 for r in 0..R {
-                    let mut x = _mm256_loadu_pd(pb[r].add(i));
-                    for t in 0..4 {
-                        x = _mm256_fmadd_pd(ns[r][t], vv[t], x);
-                    }
-                    _mm256_storeu_pd(pb[r].add(i), x);
+                    let x = _mm256_loadu_pd(p[r].add(i));
+                    let a = _mm256_fmadd_pd(ns[r][1], vv[1], _mm256_fmadd_pd(ns[r][0], vv[0], x));
+                    let b = _mm256_fmadd_pd(ns[r][3], vv[3], _mm256_mul_pd(ns[r][2], vv[2]));
+                    _mm256_storeu_pd(p[r].add(i), _mm256_add_pd(a, b));
                 }
                 i += 4;
             }
-            for k in i..body {
+            if left > 0 {
+                let vv = [
+                    _mm256_maskload_pd(v[0].add(i), mask),
+                    _mm256_maskload_pd(v[1].add(i), mask),
+                    _mm256_maskload_pd(v[2].add(i), mask),
+                    _mm256_maskload_pd(v[3].add(i), mask),
+                ];
                 for r in 0..R {
-                    let mut x = *pb[r].add(k);
-                    for t in 0..4 {
-                        x = (-s[r][t]).mul_add(*vb[t].add(k), x);
-                    }
-                    *pb[r].add(k) = x;
+                    let x = _mm256_maskload_pd(p[r].add(i), mask);
+                    let a = _mm256_fmadd_pd(ns[r][1], vv[1], _mm256_fmadd_pd(ns[r][0], vv[0], x));
+                    let b = _mm256_fmadd_pd(ns[r][3], vv[3], _mm256_mul_pd(ns[r][2], vv[2]));
+                    _mm256_maskstore_pd(p[r].add(i), mask, _mm256_add_pd(a, b));
                 }
             }
         }
     }
 
-    /// See [`super::apply_reflector_block4`], two rows at a time.
+    /// See [`super::apply_reflector_block4`], two rows at a time, or with `wide` (the CPU has
+    /// AVX-512F) through [`super::avx512::quad_rows`].
     #[target_feature(enable = "avx2,fma")]
     #[allow(clippy::too_many_arguments)]
     pub fn reflector_block4(
@@ -696,6 +703,7 @@ mod avx2_fma {
         xstride: usize,
         rows: usize,
         reverse: bool,
+        wide: bool,
     ) {
         if rows == 0 {
             return;
@@ -704,6 +712,12 @@ mod avx2_fma {
         assert!((rows - 1) * xstride + len <= x.len() && (rows == 1 || xstride >= len));
         let vs: [&[f64]; 4] =
             std::array::from_fn(|t| &hv[(j0 + t) * stride + j0 + t..(j0 + t) * stride + len]);
+        // The kernel reads the reflectors from column j0: the layout's unused triangle.
+        assert!((1..4).all(|t| {
+            hv[(j0 + t) * stride + j0..(j0 + t) * stride + j0 + t]
+                .iter()
+                .all(|&e| e == 0.0)
+        }));
         let g = [
             dot(&vs[0][1..], vs[1]),
             dot(&vs[0][2..], vs[2]),
@@ -712,13 +726,20 @@ mod avx2_fma {
             dot(&vs[1][2..], vs[3]),
             dot(&vs[2][1..], vs[3]),
         ];
-        let v = vs.map(|q| q.as_ptr());
+        // SAFETY: (j0 + t)·stride + j0 + l ≤ hv.len() (assert above).
+        let v: [*const f64; 4] =
+            std::array::from_fn(|t| unsafe { hv.as_ptr().add((j0 + t) * stride + j0) });
         let beta = [hbeta[j0], hbeta[j0 + 1], hbeta[j0 + 2], hbeta[j0 + 3]];
         let l = len - j0;
         let base = x.as_mut_ptr();
+        if wide {
+            // SAFETY: the CPU supports AVX-512F (caller); rows and reflectors as below.
+            unsafe { super::avx512::quad_rows(v, beta, g, base, xstride, j0, rows, l, reverse) };
+            return;
+        }
         let mut q = 0;
         // SAFETY: rows q.. at column j0 hold l entries within x and are disjoint (asserts);
-        // v[t] holds l − t entries (slices above), l ≥ 4.
+        // v[t] holds l entries from column j0 (asserts), l ≥ 4.
         unsafe {
             while q + 2 <= rows {
                 let p = [0, 1].map(|k| base.add((q + k) * xstride + j0));
@@ -899,6 +920,163 @@ mod avx2_fma {
         let (x, y) = (&x[..n], &mut y[..n]);
         for (yi, xi) in y.iter_mut().zip(x) {
             *yi = alpha.mul_add(*xi, *yi);
+        }
+    }
+}
+
+/// The four-reflector block of [`apply_reflector_block4`] in AVX-512 (eight lanes, 32
+/// registers: four rows at once), chosen at run time where the CPU has it.
+#[cfg(target_arch = "x86_64")]
+mod avx512 {
+    /// [`super::avx2_fma`]'s `reflect_quad` on eight lanes: `R` rows, reflectors `v[t]` read
+    /// from column `j0` (zero triangle included), the last partial group of eight masked.
+    ///
+    /// # Safety
+    /// `p[r]` and `v[t]` valid for `l` entries (`p[r]` writable, disjoint rows).
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn reflect_quad<const R: usize>(
+        v: [*const f64; 4],
+        beta: [f64; 4],
+        g: [f64; 6],
+        p: [*mut f64; R],
+        l: usize,
+        reverse: bool,
+    ) {
+        use std::arch::x86_64::*;
+        // SAFETY: full groups of eight below l, the last group masked to the entries below l.
+        unsafe {
+            let full = l & !7;
+            let mask: __mmask8 = ((1u32 << (l - full)) - 1) as u8;
+            let mut acc = [[_mm512_setzero_pd(); 4]; R];
+            let mut i = 0;
+            while i < full {
+                let vv = [
+                    _mm512_loadu_pd(v[0].add(i)),
+                    _mm512_loadu_pd(v[1].add(i)),
+                    _mm512_loadu_pd(v[2].add(i)),
+                    _mm512_loadu_pd(v[3].add(i)),
+                ];
+                for r in 0..R {
+                    let x = _mm512_loadu_pd(p[r].add(i));
+                    for t in 0..4 {
+                        acc[r][t] = _mm512_fmadd_pd(x, vv[t], acc[r][t]);
+                    }
+                }
+                i += 8;
+            }
+            if mask != 0 {
+                let vv = [
+                    _mm512_maskz_loadu_pd(mask, v[0].add(i)),
+                    _mm512_maskz_loadu_pd(mask, v[1].add(i)),
+                    _mm512_maskz_loadu_pd(mask, v[2].add(i)),
+                    _mm512_maskz_loadu_pd(mask, v[3].add(i)),
+                ];
+                for r in 0..R {
+                    let x = _mm512_maskz_loadu_pd(mask, p[r].add(i));
+                    for t in 0..4 {
+                        acc[r][t] = _mm512_fmadd_pd(x, vv[t], acc[r][t]);
+                    }
+                }
+            }
+            let [g01, g02, g03, g12, g13, g23] = g;
+            let mut ns = [[_mm512_setzero_pd(); 4]; R];
+            for r in 0..R {
+                let d = [
+                    _mm512_reduce_add_pd(acc[r][0]),
+                    _mm512_reduce_add_pd(acc[r][1]),
+                    _mm512_reduce_add_pd(acc[r][2]),
+                    _mm512_reduce_add_pd(acc[r][3]),
+                ];
+                let mut sr = [0.0f64; 4];
+                if reverse {
+                    sr[3] = beta[3] * d[3];
+                    sr[2] = beta[2] * (d[2] - sr[3] * g23);
+                    sr[1] = beta[1] * (d[1] - sr[2] * g12 - sr[3] * g13);
+                    sr[0] = beta[0] * (d[0] - sr[1] * g01 - sr[2] * g02 - sr[3] * g03);
+                } else {
+                    sr[0] = beta[0] * d[0];
+                    sr[1] = beta[1] * (d[1] - sr[0] * g01);
+                    sr[2] = beta[2] * (d[2] - sr[0] * g02 - sr[1] * g12);
+                    sr[3] = beta[3] * (d[3] - sr[0] * g03 - sr[1] * g13 - sr[2] * g23);
+                }
+                for t in 0..4 {
+                    ns[r][t] = _mm512_set1_pd(-sr[t]);
+                }
+            }
+            let mut i = 0;
+            while i < full {
+                let vv = [
+                    _mm512_loadu_pd(v[0].add(i)),
+                    _mm512_loadu_pd(v[1].add(i)),
+                    _mm512_loadu_pd(v[2].add(i)),
+                    _mm512_loadu_pd(v[3].add(i)),
+                ];
+                for r in 0..R {
+                    let x = _mm512_loadu_pd(p[r].add(i));
+                    let a = _mm512_fmadd_pd(ns[r][1], vv[1], _mm512_fmadd_pd(ns[r][0], vv[0], x));
+                    let b = _mm512_fmadd_pd(ns[r][3], vv[3], _mm512_mul_pd(ns[r][2], vv[2]));
+                    _mm512_storeu_pd(p[r].add(i), _mm512_add_pd(a, b));
+                }
+                i += 8;
+            }
+            if mask != 0 {
+                let vv = [
+                    _mm512_maskz_loadu_pd(mask, v[0].add(i)),
+                    _mm512_maskz_loadu_pd(mask, v[1].add(i)),
+                    _mm512_maskz_loadu_pd(mask, v[2].add(i)),
+                    _mm512_maskz_loadu_pd(mask, v[3].add(i)),
+                ];
+                for r in 0..R {
+                    let x = _mm512_maskz_loadu_pd(mask, p[r].add(i));
+                    let a = _mm512_fmadd_pd(ns[r][1], vv[1], _mm512_fmadd_pd(ns[r][0], vv[0], x));
+                    let b = _mm512_fmadd_pd(ns[r][3], vv[3], _mm512_mul_pd(ns[r][2], vv[2]));
+                    _mm512_mask_storeu_pd(p[r].add(i), mask, _mm512_add_pd(a, b));
+                }
+            }
+        }
+    }
+
+    /// Rows `0..rows` of the block at `base` (row stride `xstride`, from column `j0`, `l`
+    /// entries each) through the four reflectors: four rows at a time, then two, then one.
+    ///
+    /// # Safety
+    /// As [`reflect_quad`] for every row `base + q·xstride + j0`, `q < rows` (disjoint).
+    #[target_feature(enable = "avx512f")]
+    #[allow(clippy::too_many_arguments)]
+    pub unsafe fn quad_rows(
+        v: [*const f64; 4],
+        beta: [f64; 4],
+        g: [f64; 6],
+        base: *mut f64,
+        xstride: usize,
+        j0: usize,
+        rows: usize,
+        l: usize,
+        reverse: bool,
+    ) {
+        let mut q = 0;
+        // SAFETY: the caller's rows.
+        unsafe {
+            let row = |q: usize| base.add(q * xstride + j0);
+            while q + 4 <= rows {
+                reflect_quad::<4>(
+                    v,
+                    beta,
+                    g,
+                    [row(q), row(q + 1), row(q + 2), row(q + 3)],
+                    l,
+                    reverse,
+                );
+                q += 4;
+            }
+            if q + 2 <= rows {
+                reflect_quad::<2>(v, beta, g, [row(q), row(q + 1)], l, reverse);
+                q += 2;
+            }
+            if q < rows {
+                reflect_quad::<1>(v, beta, g, [row(q)], l, reverse);
+            }
         }
     }
 }
@@ -1088,9 +1266,10 @@ pub fn apply_reflectors(
 /// The four reflectors `j0..j0 + 4` stored as for [`apply_reflectors`] (reflector j at
 /// `hv[j*stride + j ..]`, acting on entries `j..len`) applied to each of the rows
 /// `x[q*xstride ..][..len]`, `q < rows`: in increasing order (the row times
-/// `H_{j0}…H_{j0+3}`) or, with `reverse`, in decreasing order. Needs `j0 + 4 ≤ len`. With
-/// AVX2 + FMA the four are applied together (a blocked Householder update: the dots of all four
-/// in one pass, the coupling through their Gram matrix, one update pass).
+/// `H_{j0}…H_{j0+3}`) or, with `reverse`, in decreasing order. Needs `j0 + 4 ≤ len` and the
+/// layout's unused triangle zero (entries `j0..j` of reflector `j`'s row, as every factorisation
+/// leaves them). With AVX2 + FMA the four are applied together (a blocked Householder update:
+/// the dots of all four in one pass, the coupling through their Gram matrix, one update pass).
 #[inline]
 #[allow(clippy::too_many_arguments)]
 pub fn apply_reflector_block4(
@@ -1106,9 +1285,11 @@ pub fn apply_reflector_block4(
 ) {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
-        // SAFETY: the CPU supports the features `avx2_fma::reflector_block4` is compiled for.
+        let wide = std::arch::is_x86_feature_detected!("avx512f");
+        // SAFETY: the CPU supports the features `avx2_fma::reflector_block4` is compiled for
+        // (and AVX-512F where `wide`).
         return unsafe {
-            avx2_fma::reflector_block4(hv, stride, hbeta, j0, len, x, xstride, rows, reverse)
+            avx2_fma::reflector_block4(hv, stride, hbeta, j0, len, x, xstride, rows, reverse, wide)
         };
     }
     let off = j0 * stride + j0;
@@ -1249,11 +1430,55 @@ mod tests {
         }
     }
 
+    /// [`apply_reflector_block4`] through a given path: 0 the dispatch, 1 the AVX2 kernel,
+    /// 2 the AVX-512 kernel (each where the CPU has it; else the dispatch again).
+    #[allow(clippy::too_many_arguments)]
+    fn block4_path(
+        path: usize,
+        hv: &[f64],
+        stride: usize,
+        hbeta: &[f64],
+        j0: usize,
+        len: usize,
+        x: &mut [f64],
+        xs: usize,
+        rows: usize,
+        reverse: bool,
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            let avx2 = std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma");
+            let wide = std::arch::is_x86_feature_detected!("avx512f");
+            if avx2 && (path == 1 || (path == 2 && wide)) {
+                // SAFETY: the CPU has AVX2 + FMA, and AVX-512F for path 2.
+                unsafe {
+                    avx2_fma::reflector_block4(
+                        hv,
+                        stride,
+                        hbeta,
+                        j0,
+                        len,
+                        x,
+                        xs,
+                        rows,
+                        reverse,
+                        path == 2,
+                    )
+                };
+                return;
+            }
+        }
+        let _ = path;
+        apply_reflector_block4(hv, stride, hbeta, j0, len, x, xs, rows, reverse);
+    }
+
     #[test]
     fn four_reflector_blocks_match_one_at_a_time() {
-        // Blocks at offsets 0..3 of rows of 4..=23 entries (head only, short and long bodies,
-        // every tail length), 1..=5 rows (pairs and a single row), both orders, a zero factor
-        // inside the block; against `apply_householder` one reflector at a time.
+        // Blocks at offsets 0..3 of rows of 4..=23 entries (every tail length of four and of
+        // eight lanes), 1..=5 rows (groups of four, pairs, a single row), both orders, a zero
+        // factor inside the block, the AVX2 and AVX-512 kernels; against `apply_householder`
+        // one reflector at a time.
         let val = |i: usize| ((i * 43 % 97) as f64 - 48.0) / 11.0;
         for len in 4..=23 {
             for j0 in 0..=(len - 4).min(3) {
@@ -1273,10 +1498,13 @@ mod tests {
                 for rows in 1..=5 {
                     let xs = len + 2;
                     let x0: Vec<f64> = (0..rows * xs).map(|i| val(i + 3 * len)).collect();
-                    for reverse in [false, true] {
+                    for (reverse, path) in [false, true]
+                        .into_iter()
+                        .flat_map(|r| (0..3).map(move |p| (r, p)))
+                    {
                         let mut x = x0.clone();
-                        apply_reflector_block4(
-                            &hv, stride, &hbeta, j0, len, &mut x, xs, rows, reverse,
+                        block4_path(
+                            path, &hv, stride, &hbeta, j0, len, &mut x, xs, rows, reverse,
                         );
                         for q in 0..rows {
                             let mut y = x0[q * xs..q * xs + len].to_vec();
