@@ -933,13 +933,17 @@ fn remove_inconsistent(c: &mut [i32], tmp: &mut Vec<i32>, cw: usize, ch: usize, 
             if d < 0 {
                 continue;
             }
+            // counted a window row at a time (branch-free), stopping once there is enough
+            let (u0, u1) = ((u - r).max(0) as usize, (u + r).min(cw as i64 - 1) as usize);
             let mut support = 0;
             for v2 in (v - r).max(0)..=(v + r).min(ch as i64 - 1) {
-                for u2 in (u - r).max(0)..=(u + r).min(cw as i64 - 1) {
-                    let d2 = tmp[(v2 as usize) * cw + u2 as usize];
-                    if d2 >= 0 && (d - d2).abs() <= s.incon_threshold {
-                        support += 1;
-                    }
+                let row2 = &tmp[v2 as usize * cw..][u0..=u1];
+                support += row2
+                    .iter()
+                    .map(|&d2| (d2 >= 0 && (d - d2).abs() <= s.incon_threshold) as usize)
+                    .sum::<usize>();
+                if support >= s.incon_min_support {
+                    break;
                 }
             }
             if support < s.incon_min_support {
@@ -2753,6 +2757,55 @@ mod tests {
             assert_eq!(bits(&a), bits(b));
             assert!(simd.report().density > 0.5);
         }
+    }
+
+    #[test]
+    fn consistency_filter_matches_the_full_window_count() {
+        // candidates in a few disparity layers with holes; the filter stops counting early,
+        // the reference counts every neighbour of the window
+        let (cw, ch) = (37, 23);
+        let mut x = 77u64;
+        let mut next = |m: u64| {
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (x >> 33) % m
+        };
+        let c: Vec<i32> = (0..cw * ch)
+            .map(|_| match next(5) {
+                0 | 1 => -1,
+                2 => next(60) as i32,
+                _ => 20 + next(8) as i32,
+            })
+            .collect();
+        let s = ElasSettings::robotics();
+        let r = s.incon_window_size as i64;
+        let mut want = c.clone();
+        for v in 0..ch as i64 {
+            for u in 0..cw as i64 {
+                let d = c[(v * cw as i64 + u) as usize];
+                if d < 0 {
+                    continue;
+                }
+                let mut support = 0;
+                for v2 in (v - r).max(0)..=(v + r).min(ch as i64 - 1) {
+                    for u2 in (u - r).max(0)..=(u + r).min(cw as i64 - 1) {
+                        let d2 = c[(v2 * cw as i64 + u2) as usize];
+                        if d2 >= 0 && (d - d2).abs() <= s.incon_threshold {
+                            support += 1;
+                        }
+                    }
+                }
+                if support < s.incon_min_support {
+                    want[(v * cw as i64 + u) as usize] = -1;
+                }
+            }
+        }
+        let mut got = c.clone();
+        remove_inconsistent(&mut got, &mut Vec::new(), cw, ch, &s);
+        assert_eq!(got, want);
+        let removed = c.iter().zip(&want).filter(|(a, b)| a != b).count();
+        assert!(removed > 20 && removed < cw * ch / 2, "{removed}");
     }
 
     #[test]
