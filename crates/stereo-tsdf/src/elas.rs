@@ -1043,19 +1043,53 @@ fn rasterize_planes(pts: &[Vertex], w: usize, h: usize, view: &mut ViewState) {
             .map(|(k, (r, _))| ((r.vmin as u64) << 32) | k as u64),
     );
     view.order.sort_unstable();
+    #[cfg(target_arch = "x86_64")]
+    if avx2_available() {
+        // SAFETY: AVX2 is available
+        unsafe { scan_triangles_avx2(&view.rasters, &view.order, w, &mut view.tri_of_pixel) };
+    } else {
+        scan_triangles(&view.rasters, &view.order, w, &mut view.tri_of_pixel);
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    scan_triangles(&view.rasters, &view.order, w, &mut view.tri_of_pixel);
+}
+
+/// [`scan_triangles`] compiled for AVX2 (the same operations, wider registers).
+///
+/// # Safety
+/// AVX2 must be available.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn scan_triangles_avx2(
+    rasters: &[(TriangleRaster, u32)],
+    order: &[u64],
+    w: usize,
+    tri_of_pixel: &mut [u32],
+) {
+    scan_triangles(rasters, order, w, tri_of_pixel);
+}
+
+/// The scan conversion of [`rasterize_planes`]: `rasters` in `order` into `tri_of_pixel`.
+#[inline(always)]
+fn scan_triangles(
+    rasters: &[(TriangleRaster, u32)],
+    order: &[u64],
+    w: usize,
+    tri_of_pixel: &mut [u32],
+) {
     let claim = |px: &mut u32, id: u32| {
         // NO_TRIANGLE + 1 wraps to 0, below every id + 1
         *px = px.wrapping_add(1).max(id + 1) - 1;
     };
     let mut cleared = 0;
-    for &key in &view.order {
-        let (ref raster, id) = view.rasters[key as u32 as usize];
+    for &key in order {
+        let (ref raster, id) = rasters[key as u32 as usize];
         let Some((vmin, vmax)) = raster.rows() else {
             continue;
         };
         // rows are cleared just before their first triangle (they are then still in cache)
         if vmax >= cleared {
-            view.tri_of_pixel[cleared * w..(vmax + 1) * w].fill(NO_TRIANGLE);
+            tri_of_pixel[cleared * w..(vmax + 1) * w].fill(NO_TRIANGLE);
             cleared = vmax + 1;
         }
         if raster.integral {
@@ -1064,7 +1098,7 @@ fn rasterize_planes(pts: &[Vertex], w: usize, h: usize, view: &mut ViewState) {
                 raster.exact_spans(v0, &mut lo, &mut hi);
                 for (k, (&l, &r)) in lo.iter().zip(&hi).take(vmax + 1 - v0).enumerate() {
                     if l <= r {
-                        let row = &mut view.tri_of_pixel[(v0 + k) * w..(v0 + k + 1) * w];
+                        let row = &mut tri_of_pixel[(v0 + k) * w..(v0 + k + 1) * w];
                         row[l as usize..=r as usize]
                             .iter_mut()
                             .for_each(|px| claim(px, id));
@@ -1074,7 +1108,7 @@ fn rasterize_planes(pts: &[Vertex], w: usize, h: usize, view: &mut ViewState) {
             continue;
         }
         for v in vmin..=vmax {
-            let row = &mut view.tri_of_pixel[v * w..(v + 1) * w];
+            let row = &mut tri_of_pixel[v * w..(v + 1) * w];
             let Some((u0, u1)) = raster.span(v) else {
                 continue;
             };
@@ -1096,7 +1130,7 @@ fn rasterize_planes(pts: &[Vertex], w: usize, h: usize, view: &mut ViewState) {
             }
         }
     }
-    view.tri_of_pixel[cleared * w..].fill(NO_TRIANGLE);
+    tri_of_pixel[cleared * w..].fill(NO_TRIANGLE);
 }
 
 /// Rows of one [`TriangleRaster::exact_spans`] call.
@@ -1184,7 +1218,7 @@ impl TriangleRaster {
     /// `x <= floor(-a/b)` for `b < 0`. `-a/b` is clamped to `[-1, umax + 1]` first (ceil and
     /// floor commute with clamping to integers) so that it converts to `i32`. Straight-line
     /// code per edge over the rows, which the compiler vectorises.
-    #[inline]
+    #[inline(always)]
     fn exact_spans(&self, v0: usize, lo: &mut [f64; SPAN_ROWS], hi: &mut [f64; SPAN_ROWS]) {
         let top = self.umax + 1.0;
         let clamp = |q: f64| {
