@@ -1435,7 +1435,6 @@ fn dense_match(
     view.disp.clear();
     view.disp.resize(w * h, INVALID_DISPARITY);
     let (planes, tri, grid) = (&view.planes, &view.tri_of_pixel, &view.grid);
-    let gs = s.grid_size;
     view.disp
         .par_chunks_mut(w)
         .enumerate()
@@ -1454,80 +1453,14 @@ fn dense_match(
                 planes,
                 tri,
             };
-            let cell_row = (v / gs) * grid.width;
-            // the vector window's data energies (written before they are read)
-            let mut sads = [[0i32; 8]; WINDOW_SPAN];
-            let mut u = DENSE_WIN;
-            while u < w - DENSE_WIN {
-                // a run of pixels of one grid cell, at most 8
-                let cell = cell_row + u / gs;
-                let cell_end = ((u / gs + 1) * gs).min(w - DENSE_WIN);
-                let n = (cell_end - u).min(8);
-                let cands =
-                    &grid.disps[grid.offsets[cell] as usize..grid.offsets[cell + 1] as usize];
-                #[cfg(target_arch = "x86_64")]
-                if simd && m.group_fits(u, cands) {
-                    // SAFETY: AVX2 is available; `group_fits` checked u + 8 <= w
-                    let g = unsafe { m.pixels_avx2(u, n) };
-                    if g.any() {
-                        // SAFETY: AVX2 is available; `group_fits` checked the loads' range
-                        let (best_e, best_d) = unsafe { m.candidates_avx2(u, &g, cands) };
-                        match g
-                            .window_span(m.s.sradius)
-                            .filter(|&sp| m.window_fits(u, sp))
-                        {
-                            Some(span) => {
-                                // SAFETY: AVX2; `window_fits` checked the loads' range
-                                let (best_sad, best_d) = unsafe {
-                                    m.window_avx2(u, &g, span, best_e, best_d, &mut sads)
-                                };
-                                // SAFETY: AVX2 is available
-                                let out =
-                                    unsafe { m.subpixel_avx2(&g, span, &best_sad, &best_d, &sads) };
-                                if let Some(out) = out {
-                                    // (lanes without a pixel are INVALID_DISPARITY, as the
-                                    // row already is there)
-                                    row[u..u + n].copy_from_slice(&out[..n]);
-                                    u += n;
-                                    continue;
-                                }
-                                for k in 0..n {
-                                    if g.valid[k] {
-                                        let p = g.get(k);
-                                        let energy = |d: i32| {
-                                            if d >= span.0 && d <= span.1 {
-                                                sads[(d - span.0) as usize][k]
-                                            } else {
-                                                m.energy(u + k, d)
-                                            }
-                                        };
-                                        row[u + k] = m.subpixel(&p, best_sad[k], best_d[k], energy);
-                                    }
-                                }
-                            }
-                            None => {
-                                for k in 0..n {
-                                    if g.valid[k] {
-                                        let p = g.get(k);
-                                        row[u + k] =
-                                            m.finish(u + k, &p, best_e[k], best_e[k], best_d[k]);
-                                    }
-                                }
-                            }
-                        }
-                    }
-                    u += n;
-                    continue;
-                }
-                let _ = simd;
-                for (uu, out) in row.iter_mut().enumerate().skip(u).take(n) {
-                    if let Some(p) = m.pixel(uu) {
-                        let (best_e, best_d) = m.candidates(uu, &p, cands);
-                        *out = m.finish(uu, &p, best_e, best_e, best_d);
-                    }
-                }
-                u += n;
+            #[cfg(target_arch = "x86_64")]
+            if simd {
+                // SAFETY: AVX2 is available
+                unsafe { m.match_row_avx2(row, grid) };
+                return;
             }
+            let _ = simd;
+            m.match_row::<false>(row, grid);
         });
 }
 
@@ -1621,6 +1554,96 @@ struct DensePixel {
 }
 
 impl DenseRow<'_> {
+    /// [`DenseRow::match_row`] compiled for AVX2, its vector groups inlined.
+    ///
+    /// # Safety
+    /// AVX2 must be available.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn match_row_avx2(&self, row: &mut [f32], grid: &CandidateGrid) {
+        self.match_row::<true>(row, grid);
+    }
+
+    /// The disparities of one row into `row` (only where a pixel is matched): grid cell by
+    /// grid cell, 8 pixels at a time with AVX2 (`SIMD`: AVX2 is available and the caller
+    /// is compiled for it) where their loads stay inside the row, one at a time otherwise.
+    #[inline(always)]
+    fn match_row<const SIMD: bool>(&self, row: &mut [f32], grid: &CandidateGrid) {
+        let (w, gs) = (self.w, self.s.grid_size);
+        let m = self;
+        let cell_row = (self.v / gs) * grid.width;
+        // the vector window's data energies (written before they are read)
+        let mut sads = [[0i32; 8]; WINDOW_SPAN];
+        let mut u = DENSE_WIN;
+        while u < w - DENSE_WIN {
+            // a run of pixels of one grid cell, at most 8
+            let cell = cell_row + u / gs;
+            let cell_end = ((u / gs + 1) * gs).min(w - DENSE_WIN);
+            let n = (cell_end - u).min(8);
+            let cands = &grid.disps[grid.offsets[cell] as usize..grid.offsets[cell + 1] as usize];
+            #[cfg(target_arch = "x86_64")]
+            if SIMD && m.group_fits(u, cands) {
+                // SAFETY: AVX2 is available; `group_fits` checked u + 8 <= w
+                let g = unsafe { m.pixels_avx2(u, n) };
+                if g.any() {
+                    // SAFETY: AVX2 is available; `group_fits` checked the loads' range
+                    let (best_e, best_d) = unsafe { m.candidates_avx2(u, &g, cands) };
+                    match g
+                        .window_span(m.s.sradius)
+                        .filter(|&sp| m.window_fits(u, sp))
+                    {
+                        Some(span) => {
+                            // SAFETY: AVX2; `window_fits` checked the loads' range
+                            let (best_sad, best_d) =
+                                unsafe { m.window_avx2(u, &g, span, best_e, best_d, &mut sads) };
+                            // SAFETY: AVX2 is available
+                            let out =
+                                unsafe { m.subpixel_avx2(&g, span, &best_sad, &best_d, &sads) };
+                            if let Some(out) = out {
+                                // (lanes without a pixel are INVALID_DISPARITY, as the
+                                // row already is there)
+                                row[u..u + n].copy_from_slice(&out[..n]);
+                                u += n;
+                                continue;
+                            }
+                            for k in 0..n {
+                                if g.valid[k] {
+                                    let p = g.get(k);
+                                    let energy = |d: i32| {
+                                        if d >= span.0 && d <= span.1 {
+                                            sads[(d - span.0) as usize][k]
+                                        } else {
+                                            m.energy(u + k, d)
+                                        }
+                                    };
+                                    row[u + k] = m.subpixel(&p, best_sad[k], best_d[k], energy);
+                                }
+                            }
+                        }
+                        None => {
+                            for k in 0..n {
+                                if g.valid[k] {
+                                    let p = g.get(k);
+                                    row[u + k] =
+                                        m.finish(u + k, &p, best_e[k], best_e[k], best_d[k]);
+                                }
+                            }
+                        }
+                    }
+                }
+                u += n;
+                continue;
+            }
+            for (uu, out) in row.iter_mut().enumerate().skip(u).take(n) {
+                if let Some(p) = m.pixel(uu) {
+                    let (best_e, best_d) = m.candidates(uu, &p, cands);
+                    *out = m.finish(uu, &p, best_e, best_e, best_d);
+                }
+            }
+            u += n;
+        }
+    }
+
     /// The set-up of pixel `u`, `None` where it has no triangle or too little texture.
     #[inline]
     fn pixel(&self, u: usize) -> Option<DensePixel> {
@@ -1665,6 +1688,7 @@ impl DenseRow<'_> {
     /// AVX2 must be available and `u + 8 <= w`.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
+    #[inline]
     unsafe fn pixels_avx2(&self, u: usize, n: usize) -> DenseGroup {
         use std::arch::x86_64::*;
         let (w, v, s) = (self.w, self.v, self.s);
@@ -1699,17 +1723,21 @@ impl DenseRow<'_> {
         for (k, ok) in g.valid.iter_mut().enumerate() {
             *ok = mask & (1 << k) != 0;
         }
-        // the plane of each valid lane (masked gathers: the others load nothing)
-        let base = self.planes.as_ptr() as *const f32;
-        let idx = _mm256_mullo_epi32(t, _mm256_set1_epi32(3));
-        let m = _mm256_castsi256_ps(valid);
+        // the plane of each valid lane (scalar loads: a gather is slower here)
+        let (mut pa, mut pb, mut pc) = ([0f32; 8], [0f32; 8], [0f32; 8]);
+        for k in 0..8 {
+            if g.valid[k] {
+                let [a, b, c] = self.planes[self.tri[i + k] as usize];
+                (pa[k], pb[k], pc[k]) = (a, b, c);
+            }
+        }
         let zero = _mm256_setzero_ps();
-        // SAFETY: valid lanes index planes[t] (t < planes.len())
+        // SAFETY: unaligned loads of 8 f32
         let (pa, pb, pc) = unsafe {
             (
-                _mm256_mask_i32gather_ps::<4>(zero, base, idx, m),
-                _mm256_mask_i32gather_ps::<4>(zero, base.add(1), idx, m),
-                _mm256_mask_i32gather_ps::<4>(zero, base.add(2), idx, m),
+                _mm256_loadu_ps(pa.as_ptr()),
+                _mm256_loadu_ps(pb.as_ptr()),
+                _mm256_loadu_ps(pc.as_ptr()),
             )
         };
         let uu = _mm256_add_epi32(_mm256_set1_epi32(u as i32), lanes);
@@ -1770,7 +1798,7 @@ impl DenseRow<'_> {
     }
 
     /// [`DenseRow::subpixel`] of the 8 lanes after [`DenseRow::window_avx2`] (`best_sad`,
-    /// `best_d`), the energies at `best_d ± 1` gathered from its `sads`: the disparities
+    /// `best_d`), the energies at `best_d ± 1` taken from its `sads`: the disparities
     /// (invalid lanes and `best_d < 0`: [`INVALID_DISPARITY`]), the same f32 operations in
     /// the same order. `None` when a lane to refine has a neighbour outside `span` (then the
     /// scalar fit computes that energy).
@@ -1779,6 +1807,7 @@ impl DenseRow<'_> {
     /// AVX2 must be available.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
+    #[inline]
     unsafe fn subpixel_avx2(
         &self,
         g: &DenseGroup,
@@ -1802,7 +1831,6 @@ impl DenseRow<'_> {
         } else {
             _mm256_setzero_si256()
         };
-        let lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
         let im = _mm256_sub_epi32(bd, _mm256_set1_epi32(span.0 + 1));
         let ip = _mm256_sub_epi32(bd, _mm256_set1_epi32(span.0 - 1));
         let inside = _mm256_andnot_si256(
@@ -1812,16 +1840,17 @@ impl DenseRow<'_> {
         if _mm256_movemask_ps(_mm256_castsi256_ps(_mm256_andnot_si256(inside, refine))) != 0 {
             return None;
         }
-        let base = sads.as_ptr() as *const i32;
-        let at = |i: __m256i| _mm256_add_epi32(_mm256_slli_epi32::<3>(i), lanes);
-        // SAFETY: the lanes to refine index rows `0..=span.1 - span.0` of `sads` (checked
-        // above); the others load nothing
-        let (em, ep) = unsafe {
-            (
-                _mm256_mask_i32gather_epi32::<4>(_mm256_setzero_si256(), base, at(im), refine),
-                _mm256_mask_i32gather_epi32::<4>(_mm256_setzero_si256(), base, at(ip), refine),
-            )
-        };
+        // the two neighbours' energies of the lanes to refine (scalar loads: a gather is
+        // slower here; the indices are inside `sads`, checked above)
+        let (mut em, mut ep) = ([0i32; 8], [0i32; 8]);
+        let refine_lanes = _mm256_movemask_ps(_mm256_castsi256_ps(refine));
+        for k in 0..8 {
+            if refine_lanes & (1 << k) != 0 {
+                let row = (best_d[k] - span.0) as usize;
+                (em[k], ep[k]) = (sads[row - 1][k], sads[row + 1][k]);
+            }
+        }
+        let (em, ep) = (lane(&em), lane(&ep));
         let (em, ep) = (_mm256_cvtepi32_ps(em), _mm256_cvtepi32_ps(ep));
         let e0 = _mm256_cvtepi32_ps(lane(best_sad));
         let curv = _mm256_add_ps(
@@ -1906,6 +1935,7 @@ impl DenseRow<'_> {
     /// AVX2 must be available and [`DenseRow::group_fits`] true for `u` and `cands`.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
+    #[inline]
     unsafe fn candidates_avx2(
         &self,
         u: usize,
@@ -2038,6 +2068,7 @@ impl DenseRow<'_> {
     /// AVX2 must be available and [`DenseRow::window_fits`] true for `u` and `dp`.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
+    #[inline]
     #[allow(clippy::type_complexity)]
     unsafe fn window_avx2(
         &self,
