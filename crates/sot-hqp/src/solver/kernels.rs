@@ -928,6 +928,8 @@ mod avx2_fma {
 /// registers: four rows at once), chosen at run time where the CPU has it.
 #[cfg(target_arch = "x86_64")]
 mod avx512 {
+    use std::arch::x86_64::*;
+
     /// [`super::avx2_fma`]'s `reflect_quad` on eight lanes: `R` rows, reflectors `v[t]` read
     /// from column `j0` (zero triangle included), the last partial group of eight masked.
     ///
@@ -982,12 +984,20 @@ mod avx512 {
             let [g01, g02, g03, g12, g13, g23] = g;
             let mut ns = [[_mm512_setzero_pd(); 4]; R];
             for r in 0..R {
-                let d = [
-                    _mm512_reduce_add_pd(acc[r][0]),
-                    _mm512_reduce_add_pd(acc[r][1]),
-                    _mm512_reduce_add_pd(acc[r][2]),
-                    _mm512_reduce_add_pd(acc[r][3]),
-                ];
+                // The four sums at once: halves added, then pairwise (as in the AVX2 kernel).
+                let a = &acc[r];
+                let half = |x: __m512d| {
+                    _mm256_add_pd(_mm512_castpd512_pd256(x), _mm512_extractf64x4_pd(x, 1))
+                };
+                let (y0, y1, y2, y3) = (half(a[0]), half(a[1]), half(a[2]), half(a[3]));
+                let h01 = _mm256_hadd_pd(y0, y1);
+                let h23 = _mm256_hadd_pd(y2, y3);
+                let sum = _mm256_add_pd(
+                    _mm256_permute2f128_pd(h01, h23, 0x20),
+                    _mm256_permute2f128_pd(h01, h23, 0x31),
+                );
+                let mut d = [0.0f64; 4];
+                _mm256_storeu_pd(d.as_mut_ptr(), sum);
                 let mut sr = [0.0f64; 4];
                 if reverse {
                     sr[3] = beta[3] * d[3];
@@ -1033,6 +1043,144 @@ mod avx512 {
                     let b = _mm512_fmadd_pd(ns[r][3], vv[3], _mm512_mul_pd(ns[r][2], vv[2]));
                     _mm512_mask_storeu_pd(p[r].add(i), mask, _mm512_add_pd(a, b));
                 }
+            }
+        }
+    }
+
+    /// `Z ← H₀H₁H₂H₃ Z` on columns `c0..c0 + 8K` (the last vector masked by `last`) of the
+    /// `l` rows of a row-major block `z` (row stride `zstride`, pointer at column `c0`), for
+    /// four reflectors `v[t]` over the same `l` rows (zero triangle included): one pass forms
+    /// `W = Vᵀ Z` in `4K` register accumulators (no horizontal sums: the reflectors' entries
+    /// are broadcast), the coefficients `S` follow column-wise from the Gram entries `g`
+    /// (`H₃` first), a second pass forms `Z − V S`.
+    ///
+    /// # Safety
+    /// `v[t]` valid for `l` entries, `z` for `l` rows of the chunk's columns (writable).
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn left_chunk<const K: usize>(
+        v: [*const f64; 4],
+        beta: [f64; 4],
+        g: [f64; 6],
+        z: *mut f64,
+        zstride: usize,
+        l: usize,
+        last: __mmask8,
+    ) {
+        // SAFETY: rows q < l of the chunk, the last vector masked (caller).
+        unsafe {
+            let mut w = [[_mm512_setzero_pd(); K]; 4];
+            for q in 0..l {
+                let row = z.add(q * zstride);
+                let mut zr = [_mm512_setzero_pd(); K];
+                for (k, zk) in zr.iter_mut().enumerate() {
+                    *zk = if k + 1 == K {
+                        _mm512_maskz_loadu_pd(last, row.add(8 * k))
+                    } else {
+                        _mm512_loadu_pd(row.add(8 * k))
+                    };
+                }
+                for t in 0..4 {
+                    let b = _mm512_set1_pd(*v[t].add(q));
+                    for k in 0..K {
+                        w[t][k] = _mm512_fmadd_pd(b, zr[k], w[t][k]);
+                    }
+                }
+            }
+            let (g01, g02, g03) = (
+                _mm512_set1_pd(g[0]),
+                _mm512_set1_pd(g[1]),
+                _mm512_set1_pd(g[2]),
+            );
+            let (g12, g13, g23) = (
+                _mm512_set1_pd(g[3]),
+                _mm512_set1_pd(g[4]),
+                _mm512_set1_pd(g[5]),
+            );
+            let bt = [
+                _mm512_set1_pd(beta[0]),
+                _mm512_set1_pd(beta[1]),
+                _mm512_set1_pd(beta[2]),
+                _mm512_set1_pd(beta[3]),
+            ];
+            let mut sc = [[_mm512_setzero_pd(); K]; 4];
+            for k in 0..K {
+                let s3 = _mm512_mul_pd(bt[3], w[3][k]);
+                let s2 = _mm512_mul_pd(bt[2], _mm512_fnmadd_pd(s3, g23, w[2][k]));
+                let s1 = _mm512_mul_pd(
+                    bt[1],
+                    _mm512_fnmadd_pd(s3, g13, _mm512_fnmadd_pd(s2, g12, w[1][k])),
+                );
+                let s0 = _mm512_mul_pd(
+                    bt[0],
+                    _mm512_fnmadd_pd(
+                        s3,
+                        g03,
+                        _mm512_fnmadd_pd(s2, g02, _mm512_fnmadd_pd(s1, g01, w[0][k])),
+                    ),
+                );
+                sc[0][k] = s0;
+                sc[1][k] = s1;
+                sc[2][k] = s2;
+                sc[3][k] = s3;
+            }
+            for q in 0..l {
+                let row = z.add(q * zstride);
+                let mut zr = [_mm512_setzero_pd(); K];
+                for (k, zk) in zr.iter_mut().enumerate() {
+                    *zk = if k + 1 == K {
+                        _mm512_maskz_loadu_pd(last, row.add(8 * k))
+                    } else {
+                        _mm512_loadu_pd(row.add(8 * k))
+                    };
+                }
+                for t in 0..4 {
+                    let b = _mm512_set1_pd(*v[t].add(q));
+                    for k in 0..K {
+                        zr[k] = _mm512_fnmadd_pd(b, sc[t][k], zr[k]);
+                    }
+                }
+                for (k, zk) in zr.iter().enumerate() {
+                    if k + 1 == K {
+                        _mm512_mask_storeu_pd(row.add(8 * k), last, *zk);
+                    } else {
+                        _mm512_storeu_pd(row.add(8 * k), *zk);
+                    }
+                }
+            }
+        }
+    }
+
+    /// [`left_chunk`] over columns `0..cols` in chunks of up to 32.
+    ///
+    /// # Safety
+    /// As [`left_chunk`] for columns `0..cols`.
+    #[target_feature(enable = "avx512f")]
+    #[allow(clippy::too_many_arguments)]
+    pub unsafe fn left_quad(
+        v: [*const f64; 4],
+        beta: [f64; 4],
+        g: [f64; 6],
+        z: *mut f64,
+        zstride: usize,
+        l: usize,
+        cols: usize,
+    ) {
+        let mut c0 = 0;
+        // SAFETY: the caller's block, chunk by chunk.
+        unsafe {
+            while c0 < cols {
+                let w = (cols - c0).min(32);
+                let k = w.div_ceil(8);
+                let last = ((1u32 << (w - 8 * (k - 1))) - 1) as __mmask8;
+                let p = z.add(c0);
+                match k {
+                    1 => left_chunk::<1>(v, beta, g, p, zstride, l, last),
+                    2 => left_chunk::<2>(v, beta, g, p, zstride, l, last),
+                    3 => left_chunk::<3>(v, beta, g, p, zstride, l, last),
+                    _ => left_chunk::<4>(v, beta, g, p, zstride, l, last),
+                }
+                c0 += w;
             }
         }
     }
@@ -1306,6 +1454,77 @@ pub fn apply_reflector_block4(
     }
 }
 
+/// Forms `Z = H₀…H_{r−1}[:, r..len]` (the null-space basis of an LQ with reflectors stored as
+/// for [`apply_reflectors`], zero triangle included) into rows `0..len`, columns
+/// `0..len − r` of the row-major `z` (row stride `zstride`), by blocks of four reflectors
+/// applied from the left ([`avx512`]'s `left_quad`). Returns `false`, leaving `z` untouched,
+/// where the CPU lacks AVX-512F (the caller forms `Z` otherwise).
+#[inline]
+pub fn form_null_basis(
+    hv: &[f64],
+    stride: usize,
+    hbeta: &[f64],
+    r: usize,
+    len: usize,
+    z: &mut [f64],
+    zstride: usize,
+) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f") && std::arch::is_x86_feature_detected!("fma")
+    {
+        let cols = len - r;
+        assert!(r <= len && hbeta.len() >= r && (r == 0 || (r - 1) * stride + len <= hv.len()));
+        assert!(cols == 0 || ((len - 1) * zstride + cols <= z.len() && zstride >= cols));
+        for q in 0..len {
+            z[q * zstride..q * zstride + cols].fill(0.0);
+        }
+        for i in 0..cols {
+            z[(r + i) * zstride + i] = 1.0;
+        }
+        if cols == 0 {
+            return true;
+        }
+        // Blocks [4b, 4b + 4) from the top one down (the highest reflector acts first); the
+        // top block may hold fewer than four (the others padded with β = 0).
+        for b in (0..r.div_ceil(4)).rev() {
+            let j0 = 4 * b;
+            let k = (r - j0).min(4);
+            for t in 1..k {
+                let tri = &hv[(j0 + t) * stride + j0..(j0 + t) * stride + j0 + t];
+                assert!(
+                    tri.iter().all(|&e| e == 0.0),
+                    "reflector {} triangle",
+                    j0 + t
+                );
+            }
+            let vs: [&[f64]; 4] = std::array::from_fn(|t| {
+                let j = if t < k { j0 + t } else { j0 };
+                &hv[j * stride + j0..j * stride + len]
+            });
+            let beta: [f64; 4] = std::array::from_fn(|t| if t < k { hbeta[j0 + t] } else { 0.0 });
+            let gd = |a: usize, c: usize| if c < k { dot(vs[a], vs[c]) } else { 0.0 };
+            let g = [gd(0, 1), gd(0, 2), gd(0, 3), gd(1, 2), gd(1, 3), gd(2, 3)];
+            let v = vs.map(|q| q.as_ptr());
+            // SAFETY: the CPU has AVX-512F; v[t] holds len − j0 entries, z rows j0..len hold
+            // `cols` entries (asserts).
+            unsafe {
+                avx512::left_quad(
+                    v,
+                    beta,
+                    g,
+                    z.as_mut_ptr().add(j0 * zstride),
+                    zstride,
+                    len - j0,
+                    cols,
+                )
+            };
+        }
+        return true;
+    }
+    let _ = (hv, stride, hbeta, r, len, z, zstride);
+    false
+}
+
 /// [`apply_reflectors`] on each of the rows `x[q*xstride ..][..len]`, `q < rows` (four rows at
 /// a time where AVX2 + FMA is available).
 #[inline]
@@ -1471,6 +1690,64 @@ mod tests {
         }
         let _ = path;
         apply_reflector_block4(hv, stride, hbeta, j0, len, x, xs, rows, reverse);
+    }
+
+    #[test]
+    fn null_basis_matches_reflectors_on_unit_vectors() {
+        // r = 0..=13 reflectors (full blocks and a top block of one to three) on 1..=40
+        // entries, columns r.. of H₀…H_{r−1} against the reflectors applied to unit vectors
+        // one at a time; zero factors inside.
+        let val = |i: usize| ((i * 41 % 103) as f64 - 51.0) / 13.0;
+        let mut ran = false;
+        for len in 1..=40 {
+            for r in 0..=len.min(13) {
+                let stride = len + 3;
+                let mut hv = vec![0.0; r.max(1) * stride];
+                let mut hbeta = vec![0.0; r];
+                for j in 0..r {
+                    let v = &mut hv[j * stride + j..j * stride + len];
+                    for (i, vi) in v.iter_mut().enumerate() {
+                        *vi = val(j * 17 + i + len);
+                    }
+                    hbeta[j] = if (j + len) % 7 == 3 {
+                        0.0
+                    } else {
+                        make_householder(v).0
+                    };
+                }
+                let cols = len - r;
+                let zs = cols + 2;
+                let mut z = vec![7.0; len * zs];
+                if !form_null_basis(&hv, stride, &hbeta, r, len, &mut z, zs) {
+                    continue;
+                }
+                ran = true;
+                for i in 0..cols {
+                    let mut e = vec![0.0; len];
+                    e[r + i] = 1.0;
+                    for j in (0..r).rev() {
+                        apply_householder(
+                            &hv[j * stride + j..j * stride + len],
+                            hbeta[j],
+                            &mut e[j..],
+                        );
+                    }
+                    for q in 0..len {
+                        let got = z[q * zs + i];
+                        assert!(
+                            (got - e[q]).abs() < 1e-12,
+                            "len {len} r {r} col {i} row {q}: {got} vs {}",
+                            e[q]
+                        );
+                    }
+                }
+                for q in 0..len {
+                    assert!(z[q * zs + cols..(q + 1) * zs].iter().all(|&x| x == 7.0));
+                }
+            }
+        }
+        #[cfg(target_arch = "x86_64")]
+        assert_eq!(ran, std::arch::is_x86_feature_detected!("avx512f"));
     }
 
     #[test]

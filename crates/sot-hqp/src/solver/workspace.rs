@@ -24,7 +24,8 @@
 
 use super::kernels::{
     add_combination, add_rows_times, apply_householder, apply_reflector_block4, apply_reflectors,
-    apply_reflectors_rows, axpy, dot, make_householder, reflect_rows, rotate, shift_left,
+    apply_reflectors_rows, axpy, dot, form_null_basis, make_householder, reflect_rows, rotate,
+    shift_left,
 };
 use super::{HqpError, Level, RowKind, Settings};
 
@@ -1069,7 +1070,9 @@ impl Workspace {
                 }
                 continue;
             }
-            if f.z_identity {
+            if f.z_identity && form_null_basis(&f.hv, n, &f.hbeta, r, nf, &mut next.z, n) {
+                // Columns r.. of H_k, formed in place by blocks of reflectors from the left.
+            } else if f.z_identity {
                 // Columns r.. of H_k: reflectors applied to unit vectors, in reverse order (rows
                 // of the scratch `gram`), then transposed into Z_k.
                 let cols = nf - r;
