@@ -2182,10 +2182,18 @@ fn round_i32(x: f32) -> i32 {
 
 /// Invalidates left disparities whose right counterpart differs by more than `threshold`.
 fn left_right_check(dl: &mut [f32], dr: &[f32], w: usize, threshold: f32) {
+    #[cfg(target_arch = "x86_64")]
+    let simd = avx2_available();
     dl.par_chunks_mut(w)
         .zip(dr.par_chunks(w))
         .for_each(|(l, r)| {
-            for (u, lu) in l.iter_mut().enumerate() {
+            let mut start = 0;
+            #[cfg(target_arch = "x86_64")]
+            if simd {
+                // SAFETY: AVX2 is available
+                start = unsafe { left_right_check_avx2(l, r, threshold) };
+            }
+            for (u, lu) in l.iter_mut().enumerate().skip(start) {
                 let d1 = *lu;
                 if d1 < 0.0 {
                     continue;
@@ -2201,6 +2209,64 @@ fn left_right_check(dl: &mut [f32], dr: &[f32], w: usize, threshold: f32) {
                 }
             }
         });
+}
+
+/// [`left_right_check`] of one row, 8 pixels at a time, without branches (every lane reads
+/// some right pixel; an invalid left pixel stays invalid whatever it reads): the same f32
+/// subtraction and [`round_i32`] rounding. Returns the first pixel it left to the scalar loop.
+///
+/// # Safety
+/// AVX2 must be available.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn left_right_check_avx2(l: &mut [f32], r: &[f32], threshold: f32) -> usize {
+    use std::arch::x86_64::*;
+    let w = l.len().min(r.len());
+    let lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+    let (half, cap) = (_mm256_set1_pd(0.5), _mm256_set1_pd(i32::MAX as f64));
+    let trunc = |h: __m256d| _mm256_cvttpd_epi32(_mm256_min_pd(_mm256_add_pd(h, half), cap));
+    let (zero, last) = (_mm256_setzero_ps(), _mm256_set1_epi32(w as i32 - 1));
+    let sign = _mm256_set1_ps(-0.0);
+    let mut u = 0;
+    while u + 8 <= w {
+        // SAFETY: u + 8 <= w: 8 f32 of the row
+        let d1 = unsafe { _mm256_loadu_ps(l.as_ptr().add(u)) };
+        let x = _mm256_sub_ps(
+            _mm256_cvtepi32_ps(_mm256_add_epi32(_mm256_set1_epi32(u as i32), lanes)),
+            d1,
+        );
+        let ax = _mm256_andnot_ps(sign, x);
+        let mag = _mm256_set_m128i(
+            trunc(_mm256_cvtps_pd(_mm256_extractf128_ps::<1>(ax))),
+            trunc(_mm256_cvtps_pd(_mm256_castps256_ps128(ax))),
+        );
+        let negative = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LT_OQ>(x, zero));
+        let u2 = _mm256_blendv_epi8(mag, _mm256_sub_epi32(_mm256_setzero_si256(), mag), negative);
+        let idx = _mm256_min_epi32(_mm256_max_epi32(u2, _mm256_setzero_si256()), last);
+        let mut at = [0i32; 8];
+        // SAFETY: an unaligned store of 8 i32
+        unsafe { _mm256_storeu_si256(at.as_mut_ptr() as *mut __m256i, idx) };
+        // (scalar loads: a gather is slower here; 0 <= at[k] < w)
+        let d2 = at.map(|i| r[i as usize]);
+        // SAFETY: an unaligned load of 8 f32
+        let d2 = unsafe { _mm256_loadu_ps(d2.as_ptr()) };
+        let ok = _mm256_and_ps(
+            _mm256_and_ps(
+                _mm256_castsi256_ps(_mm256_cmpgt_epi32(u2, _mm256_set1_epi32(-1))),
+                _mm256_cmp_ps::<_CMP_GE_OQ>(d2, zero),
+            ),
+            _mm256_cmp_ps::<_CMP_LE_OQ>(
+                _mm256_andnot_ps(sign, _mm256_sub_ps(d1, d2)),
+                _mm256_set1_ps(threshold),
+            ),
+        );
+        let keep = _mm256_or_ps(_mm256_cmp_ps::<_CMP_LT_OQ>(d1, zero), ok);
+        let out = _mm256_blendv_ps(_mm256_set1_ps(INVALID_DISPARITY), d1, keep);
+        // SAFETY: u + 8 <= w: 8 f32 of the row
+        unsafe { _mm256_storeu_ps(l.as_mut_ptr().add(u), out) };
+        u += 8;
+    }
+    u
 }
 
 /// Row bands of [`remove_small_segments_banded`].
@@ -2511,26 +2577,53 @@ fn interpolate_gaps(d: &mut [f32], w: usize, h: usize, max_gap: usize, col_count
             }
         }
     });
+    // the column pass: each column on its own, so strips of columns in parallel
     col_count.clear();
     col_count.resize(w, 0);
-    for v in 0..h {
-        for u in 0..w {
-            if d[v * w + u] >= 0.0 {
-                let count = col_count[u] as usize;
-                if count >= 1 && count <= max_gap && v > count {
-                    let v1 = v - count;
-                    let val = fill(d[(v1 - 1) * w + u], d[v * w + u]);
-                    for vv in v1..v {
-                        d[vv * w + u] = val;
+    let strip = w.div_ceil(GAP_STRIPS).max(1);
+    let image = SharedRows(d.as_mut_ptr());
+    col_count
+        .par_chunks_mut(strip)
+        .enumerate()
+        .for_each(|(k, counts)| {
+            let u0 = k * strip;
+            let image = &image;
+            // SAFETY (of each access below): pixel (u0 + j, vv) with j < counts.len() and
+            // vv < h lies in this strip's columns, which no other strip touches
+            let px = |vv: usize, j: usize| unsafe { image.0.add(vv * w + u0 + j) };
+            for v in 0..h {
+                for (j, count) in counts.iter_mut().enumerate() {
+                    // SAFETY: see above
+                    let x = unsafe { *px(v, j) };
+                    if x >= 0.0 {
+                        let c = *count as usize;
+                        if c >= 1 && c <= max_gap && v > c {
+                            let v1 = v - c;
+                            // SAFETY: see above
+                            let val = fill(unsafe { *px(v1 - 1, j) }, x);
+                            for vv in v1..v {
+                                // SAFETY: see above
+                                unsafe { *px(vv, j) = val };
+                            }
+                        }
+                        *count = 0;
+                    } else {
+                        *count += 1;
                     }
                 }
-                col_count[u] = 0;
-            } else {
-                col_count[u] += 1;
             }
-        }
-    }
+        });
 }
+
+/// Column strips of the column pass of [`interpolate_gaps`].
+const GAP_STRIPS: usize = 4;
+
+/// The disparity image shared by the column strips of [`interpolate_gaps`], each of which
+/// touches only its own columns.
+struct SharedRows(*mut f32);
+
+// SAFETY: the strips access disjoint columns (see `interpolate_gaps`)
+unsafe impl Sync for SharedRows {}
 
 /// Fills invalid pixels at the ends of each row with the nearest valid value on the row.
 fn extrapolate_rows(d: &mut [f32], w: usize) {
@@ -2664,6 +2757,76 @@ mod tests {
         assert_eq!(d[1], 10.5);
         assert_eq!(d[2], 10.5);
         assert_eq!(d[5], 5.0);
+    }
+
+    #[test]
+    fn gap_interpolation_matches_rows_then_columns_one_at_a_time() {
+        // random holes (some at the borders), three disparity levels (means and background fills); the reference runs
+        // the row pass, then each column on its own, as libelas does
+        let (w, h) = (23, 40);
+        let mut x = 9u64;
+        let mut next = |m: u64| {
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (x >> 33) % m
+        };
+        let mut d: Vec<f32> = (0..w * h)
+            .map(|_| [3.0, 3.5, 9.0][next(3) as usize])
+            .collect();
+        for _ in 0..40 {
+            // holes 4..7 wide (beyond the row pass) and 1..5 high, and single pixels
+            let (u, v) = (next(w as u64) as usize, next(h as u64) as usize);
+            let (wide, high) = (next(4) as usize + 4, next(5) as usize + 1);
+            for vv in v..(v + high).min(h) {
+                for uu in u..(u + wide).min(w) {
+                    d[vv * w + uu] = INVALID_DISPARITY;
+                }
+            }
+            d[next((w * h) as u64) as usize] = INVALID_DISPARITY;
+        }
+        let fill = |a: f32, b: f32| {
+            if (a - b).abs() < 3.0 {
+                0.5 * (a + b)
+            } else {
+                a.min(b)
+            }
+        };
+        let mut want = d.clone();
+        for v in 0..h {
+            let row = &mut want[v * w..(v + 1) * w];
+            let mut count = 0;
+            for u in 0..w {
+                if row[u] >= 0.0 {
+                    if (1..=3).contains(&count) && u > count {
+                        let val = fill(row[u - count - 1], row[u]);
+                        row[u - count..u].fill(val);
+                    }
+                    count = 0;
+                } else {
+                    count += 1;
+                }
+            }
+        }
+        for u in 0..w {
+            let mut count = 0;
+            for v in 0..h {
+                if want[v * w + u] >= 0.0 {
+                    if (1..=3).contains(&count) && v > count {
+                        let val = fill(want[(v - count - 1) * w + u], want[v * w + u]);
+                        (v - count..v).for_each(|vv| want[vv * w + u] = val);
+                    }
+                    count = 0;
+                } else {
+                    count += 1;
+                }
+            }
+        }
+        let mut got = d.clone();
+        interpolate_gaps(&mut got, w, h, 3, &mut Vec::new());
+        assert_eq!(got, want);
+        let holes = |x: &[f32]| x.iter().filter(|&&x| x < 0.0).count();
+        assert!(holes(&got) > 0 && holes(&got) < holes(&d));
     }
 
     #[test]
@@ -2871,6 +3034,47 @@ mod tests {
         assert_eq!(got, want);
         let removed = c.iter().zip(&want).filter(|(a, b)| a != b).count();
         assert!(removed > 20 && removed < cw * ch / 2, "{removed}");
+    }
+
+    #[test]
+    fn left_right_check_matches_the_per_pixel_rule() {
+        // disparities on quarter pixels (u - d ties at .5 round away from zero), invalid
+        // pixels on both sides, rows whose width is not a multiple of 8
+        let mut x = 5u64;
+        let mut next = |m: u64| {
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (x >> 33) % m
+        };
+        for (w, h) in [(37, 5), (64, 3), (13, 4)] {
+            let mut sample = |_| {
+                if next(6) == 0 {
+                    INVALID_DISPARITY
+                } else {
+                    (next(80) as f32) * 0.25
+                }
+            };
+            let dl: Vec<f32> = (0..w * h).map(&mut sample).collect();
+            let dr: Vec<f32> = (0..w * h).map(&mut sample).collect();
+            let mut got = dl.clone();
+            left_right_check(&mut got, &dr, w, 1.0);
+            for v in 0..h {
+                for u in 0..w {
+                    let d1 = dl[v * w + u];
+                    let u2 = (u as f32 - d1).round();
+                    let keep = d1 < 0.0
+                        || (u2 >= 0.0 && {
+                            let d2 = dr[v * w + u2 as usize];
+                            d2 >= 0.0 && (d1 - d2).abs() <= 1.0
+                        });
+                    let want = if keep { d1 } else { INVALID_DISPARITY };
+                    assert_eq!(got[v * w + u], want, "{w}x{h} ({u}, {v})");
+                }
+            }
+            let kept = got.iter().filter(|&&d| d >= 0.0).count();
+            assert!(kept > 0 && kept < dl.iter().filter(|&&d| d >= 0.0).count());
+        }
     }
 
     #[test]
