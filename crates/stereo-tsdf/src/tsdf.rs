@@ -460,9 +460,34 @@ impl<'a> Reader<'a> {
                 return Some((fs, ws));
             }
         }
+        // the cell crosses a block face: look up each of its (2, 4 or 8) blocks once,
+        // not once per corner (the one-block cache alternated between them)
+        const SHIFT: u32 = BLOCK_SIDE.trailing_zeros();
+        let key = [g[0] >> SHIFT, g[1] >> SHIFT, g[2] >> SHIFT];
+        let cross = [
+            ((g[0] & MASK) == MASK) as i32,
+            ((g[1] & MASK) == MASK) as i32,
+            ((g[2] & MASK) == MASK) as i32,
+        ];
+        let mut blocks: [Option<&'a Block>; 8] = [None; 8];
+        for (j, slot) in blocks.iter_mut().enumerate() {
+            let j = j as i32;
+            let (dx, dy, dz) = (j & 1, (j >> 1) & 1, (j >> 2) & 1);
+            if dx <= cross[0] && dy <= cross[1] && dz <= cross[2] {
+                // an unallocated block: its corners are unobserved
+                *slot = Some(self.vol.lookup([key[0] + dx, key[1] + dy, key[2] + dz])?);
+            }
+        }
         for c in 0..8 {
-            let (tsdf, w) =
-                self.voxel([g[0] + (c & 1), g[1] + ((c >> 1) & 1), g[2] + ((c >> 2) & 1)]);
+            let corner = [g[0] + (c & 1), g[1] + ((c >> 1) & 1), g[2] + ((c >> 2) & 1)];
+            let j = ((corner[2] >> SHIFT) - key[2]) * 4
+                + ((corner[1] >> SHIFT) - key[1]) * 2
+                + ((corner[0] >> SHIFT) - key[0]);
+            let b = blocks[j as usize].expect("looked up above");
+            let i = (((corner[2] & MASK) as usize * BLOCK_SIDE + (corner[1] & MASK) as usize)
+                * BLOCK_SIDE)
+                + (corner[0] & MASK) as usize;
+            let [tsdf, w] = b.voxels[i];
             if w <= 0.0 {
                 return None;
             }
@@ -1837,6 +1862,53 @@ mod tests {
         for (p, q) in a.vertices.iter().zip(&b.vertices) {
             assert!(p == q || (p[0].is_nan() && q[0].is_nan()));
         }
+    }
+
+    #[test]
+    fn cell_fetch_matches_the_corner_voxels() {
+        // every base voxel of the blocks' neighbourhood, so cells inside one block and cells
+        // crossing one, two or three block faces (and into unallocated blocks)
+        let (vol, _, _) = rough_volume();
+        let mut rd = Reader::new(&vol);
+        let mut reference = Reader::new(&vol);
+        let (mut crossing, mut observed) = (0, 0);
+        for b in vol.blocks.iter().step_by(7) {
+            for z in -1..BLOCK_SIDE as i32 {
+                for y in -1..BLOCK_SIDE as i32 {
+                    for x in -1..BLOCK_SIDE as i32 {
+                        let s = BLOCK_SIDE as i32;
+                        let g = [b.key[0] * s + x, b.key[1] * s + y, b.key[2] * s + z];
+                        let want = (0..8)
+                            .map(|c| {
+                                reference.voxel([
+                                    g[0] + (c & 1),
+                                    g[1] + ((c >> 1) & 1),
+                                    g[2] + ((c >> 2) & 1),
+                                ])
+                            })
+                            .collect::<Vec<_>>();
+                        let want = want.iter().all(|&(_, w)| w > 0.0).then(|| {
+                            (
+                                std::array::from_fn::<f32, 8, _>(|c| want[c].0),
+                                std::array::from_fn::<f32, 8, _>(|c| want[c].1),
+                            )
+                        });
+                        let got = rd.fetch_cell(g);
+                        assert_eq!(got, want, "cell {g:?}");
+                        if got.is_some() {
+                            observed += 1;
+                            if [x, y, z].iter().any(|&c| c == -1 || c == s - 1) {
+                                crossing += 1;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        assert!(
+            crossing > 1000 && observed > 10 * crossing / 9,
+            "{crossing} {observed}"
+        );
     }
 
     #[test]
