@@ -814,6 +814,75 @@ mod avx2_fma {
         }
     }
 
+    /// See [`super::shift_rows`]: 4-wide moves, ascending within each row (every load precedes
+    /// the store that overlaps it), the last group masked, no library call.
+    #[target_feature(enable = "avx2,fma")]
+    pub fn shift_rows(z: &mut [f64], stride: usize, rows: usize, from: usize, len: usize) {
+        use std::arch::x86_64::*;
+        if rows == 0 || from >= len {
+            return;
+        }
+        assert!((rows - 1) * stride + len <= z.len());
+        let w = len - from;
+        let full = w & !3;
+        let left = (w - full) as i64;
+        let mask = _mm256_setr_epi64x(
+            if left > 0 { -1 } else { 0 },
+            if left > 1 { -1 } else { 0 },
+            if left > 2 { -1 } else { 0 },
+            0,
+        );
+        let p = z.as_mut_ptr();
+        // SAFETY: row q's loads at q·stride + from + i < q·stride + len and stores at
+        // q·stride + i < q·stride + w, within z (assert); masked lanes are not accessed.
+        unsafe {
+            for q in 0..rows {
+                let (src, dst) = (p.add(q * stride + from), p.add(q * stride));
+                let mut i = 0;
+                while i < full {
+                    _mm256_storeu_pd(dst.add(i), _mm256_loadu_pd(src.add(i)));
+                    i += 4;
+                }
+                if left > 0 {
+                    _mm256_maskstore_pd(dst.add(i), mask, _mm256_maskload_pd(src.add(i), mask));
+                }
+            }
+        }
+    }
+
+    /// See [`super::copy_rows`].
+    #[target_feature(enable = "avx2,fma")]
+    pub fn copy_rows(src: &[f64], dst: &mut [f64], stride: usize, rows: usize, len: usize) {
+        use std::arch::x86_64::*;
+        if rows == 0 || len == 0 {
+            return;
+        }
+        assert!((rows - 1) * stride + len <= src.len().min(dst.len()));
+        let full = len & !3;
+        let left = (len - full) as i64;
+        let mask = _mm256_setr_epi64x(
+            if left > 0 { -1 } else { 0 },
+            if left > 1 { -1 } else { 0 },
+            if left > 2 { -1 } else { 0 },
+            0,
+        );
+        let (s, d) = (src.as_ptr(), dst.as_mut_ptr());
+        // SAFETY: row q's entries q·stride + i < q·stride + len of both slices (assert).
+        unsafe {
+            for q in 0..rows {
+                let (a, b) = (s.add(q * stride), d.add(q * stride));
+                let mut i = 0;
+                while i < full {
+                    _mm256_storeu_pd(b.add(i), _mm256_loadu_pd(a.add(i)));
+                    i += 4;
+                }
+                if left > 0 {
+                    _mm256_maskstore_pd(b.add(i), mask, _mm256_maskload_pd(a.add(i), mask));
+                }
+            }
+        }
+    }
+
     /// See [`super::rotate`].
     #[inline]
     #[target_feature(enable = "avx2,fma")]
@@ -1047,17 +1116,18 @@ mod avx512 {
         }
     }
 
-    /// `Z ← H₀H₁H₂H₃ Z` on columns `c0..c0 + 8K` (the last vector masked by `last`) of the
+    /// `Z ← H₀H₁H₂H₃ Z` (`H₃H₂H₁H₀ Z` with `forward`) on columns `c0..c0 + 8K` (the last vector masked by `last`) of the
     /// `l` rows of a row-major block `z` (row stride `zstride`, pointer at column `c0`), for
     /// four reflectors `v[t]` over the same `l` rows (zero triangle included): one pass forms
     /// `W = Vᵀ Z` in `4K` register accumulators (no horizontal sums: the reflectors' entries
     /// are broadcast), the coefficients `S` follow column-wise from the Gram entries `g`
-    /// (`H₃` first), a second pass forms `Z − V S`.
+    /// (`H₃` first, or `H₀` with `forward`), a second pass forms `Z − V S`.
     ///
     /// # Safety
     /// `v[t]` valid for `l` entries, `z` for `l` rows of the chunk's columns (writable).
     #[inline]
     #[target_feature(enable = "avx512f")]
+    #[allow(clippy::too_many_arguments)]
     unsafe fn left_chunk<const K: usize>(
         v: [*const f64; 4],
         beta: [f64; 4],
@@ -1066,6 +1136,7 @@ mod avx512 {
         zstride: usize,
         l: usize,
         last: __mmask8,
+        forward: bool,
     ) {
         // SAFETY: rows q < l of the chunk, the last vector masked (caller).
         unsafe {
@@ -1105,20 +1176,38 @@ mod avx512 {
             ];
             let mut sc = [[_mm512_setzero_pd(); K]; 4];
             for k in 0..K {
-                let s3 = _mm512_mul_pd(bt[3], w[3][k]);
-                let s2 = _mm512_mul_pd(bt[2], _mm512_fnmadd_pd(s3, g23, w[2][k]));
-                let s1 = _mm512_mul_pd(
-                    bt[1],
-                    _mm512_fnmadd_pd(s3, g13, _mm512_fnmadd_pd(s2, g12, w[1][k])),
-                );
-                let s0 = _mm512_mul_pd(
-                    bt[0],
-                    _mm512_fnmadd_pd(
-                        s3,
-                        g03,
-                        _mm512_fnmadd_pd(s2, g02, _mm512_fnmadd_pd(s1, g01, w[0][k])),
-                    ),
-                );
+                let (s0, s1, s2, s3);
+                if forward {
+                    s0 = _mm512_mul_pd(bt[0], w[0][k]);
+                    s1 = _mm512_mul_pd(bt[1], _mm512_fnmadd_pd(s0, g01, w[1][k]));
+                    s2 = _mm512_mul_pd(
+                        bt[2],
+                        _mm512_fnmadd_pd(s1, g12, _mm512_fnmadd_pd(s0, g02, w[2][k])),
+                    );
+                    s3 = _mm512_mul_pd(
+                        bt[3],
+                        _mm512_fnmadd_pd(
+                            s2,
+                            g23,
+                            _mm512_fnmadd_pd(s1, g13, _mm512_fnmadd_pd(s0, g03, w[3][k])),
+                        ),
+                    );
+                } else {
+                    s3 = _mm512_mul_pd(bt[3], w[3][k]);
+                    s2 = _mm512_mul_pd(bt[2], _mm512_fnmadd_pd(s3, g23, w[2][k]));
+                    s1 = _mm512_mul_pd(
+                        bt[1],
+                        _mm512_fnmadd_pd(s3, g13, _mm512_fnmadd_pd(s2, g12, w[1][k])),
+                    );
+                    s0 = _mm512_mul_pd(
+                        bt[0],
+                        _mm512_fnmadd_pd(
+                            s3,
+                            g03,
+                            _mm512_fnmadd_pd(s2, g02, _mm512_fnmadd_pd(s1, g01, w[0][k])),
+                        ),
+                    );
+                }
                 sc[0][k] = s0;
                 sc[1][k] = s1;
                 sc[2][k] = s2;
@@ -1165,6 +1254,7 @@ mod avx512 {
         zstride: usize,
         l: usize,
         cols: usize,
+        forward: bool,
     ) {
         let mut c0 = 0;
         // SAFETY: the caller's block, chunk by chunk.
@@ -1175,10 +1265,10 @@ mod avx512 {
                 let last = ((1u32 << (w - 8 * (k - 1))) - 1) as __mmask8;
                 let p = z.add(c0);
                 match k {
-                    1 => left_chunk::<1>(v, beta, g, p, zstride, l, last),
-                    2 => left_chunk::<2>(v, beta, g, p, zstride, l, last),
-                    3 => left_chunk::<3>(v, beta, g, p, zstride, l, last),
-                    _ => left_chunk::<4>(v, beta, g, p, zstride, l, last),
+                    1 => left_chunk::<1>(v, beta, g, p, zstride, l, last, forward),
+                    2 => left_chunk::<2>(v, beta, g, p, zstride, l, last, forward),
+                    3 => left_chunk::<3>(v, beta, g, p, zstride, l, last, forward),
+                    _ => left_chunk::<4>(v, beta, g, p, zstride, l, last, forward),
                 }
                 c0 += w;
             }
@@ -1241,6 +1331,33 @@ pub fn rotate(x: &mut [f64], y: &mut [f64], c: f64, s: f64) {
         let (p, q) = (*a, *b);
         *a = c * p + s * q;
         *b = c * q - s * p;
+    }
+}
+
+/// Entries `from..len` of each row `z[q*stride ..]`, `q < rows`, moved to `0..len − from`
+/// (drops the first `from` columns of a row-major block; the rest of each row keeps its values).
+#[inline]
+pub fn shift_rows(z: &mut [f64], stride: usize, rows: usize, from: usize, len: usize) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU supports the features `avx2_fma::shift_rows` is compiled for.
+        return unsafe { avx2_fma::shift_rows(z, stride, rows, from, len) };
+    }
+    for q in 0..rows {
+        z.copy_within(q * stride + from..q * stride + len, q * stride);
+    }
+}
+
+/// Entries `0..len` of each row `q < rows` (row stride `stride`) copied from `src` to `dst`.
+#[inline]
+pub fn copy_rows(src: &[f64], dst: &mut [f64], stride: usize, rows: usize, len: usize) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU supports the features `avx2_fma::copy_rows` is compiled for.
+        return unsafe { avx2_fma::copy_rows(src, dst, stride, rows, len) };
+    }
+    for q in 0..rows {
+        dst[q * stride..q * stride + len].copy_from_slice(&src[q * stride..q * stride + len]);
     }
 }
 
@@ -1454,11 +1571,77 @@ pub fn apply_reflector_block4(
     }
 }
 
+/// The reflectors `j0..j0 + k` (`k ≤ 4`, stored as for [`apply_reflectors`] with the zero
+/// triangle) applied from the left to rows `j0..len` of the row-major block `z` (row stride
+/// `zstride`, columns `0..cols`): `Z ← H_{j0}…H_{j0+k−1} Z` (the highest acting first), or with
+/// `forward` `Z ← H_{j0+k−1}…H_{j0} Z` (the transposed rows times `H_{j0}…`). One pass forms
+/// `Vᵀ Z` in register accumulators over up to 32 columns, a second one `Z − V S` ([`avx512`]'s
+/// `left_quad`). Returns `false`, leaving `z` untouched, where the CPU lacks AVX-512F.
+#[inline]
+#[allow(clippy::too_many_arguments)]
+pub fn apply_reflector_block4_left(
+    hv: &[f64],
+    stride: usize,
+    hbeta: &[f64],
+    j0: usize,
+    k: usize,
+    len: usize,
+    z: &mut [f64],
+    zstride: usize,
+    cols: usize,
+    forward: bool,
+) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f") && std::arch::is_x86_feature_detected!("fma")
+    {
+        if k == 0 || cols == 0 {
+            return true;
+        }
+        assert!(k <= 4 && j0 + k <= len && hbeta.len() >= j0 + k);
+        assert!((j0 + k - 1) * stride + len <= hv.len());
+        assert!((len - 1) * zstride + cols <= z.len() && zstride >= cols);
+        for t in 1..k {
+            let tri = &hv[(j0 + t) * stride + j0..(j0 + t) * stride + j0 + t];
+            assert!(
+                tri.iter().all(|&e| e == 0.0),
+                "reflector {} triangle",
+                j0 + t
+            );
+        }
+        // The padding repeats reflector j0 with β = 0.
+        let vs: [&[f64]; 4] = std::array::from_fn(|t| {
+            let j = if t < k { j0 + t } else { j0 };
+            &hv[j * stride + j0..j * stride + len]
+        });
+        let beta: [f64; 4] = std::array::from_fn(|t| if t < k { hbeta[j0 + t] } else { 0.0 });
+        let gd = |a: usize, c: usize| if c < k { dot(vs[a], vs[c]) } else { 0.0 };
+        let g = [gd(0, 1), gd(0, 2), gd(0, 3), gd(1, 2), gd(1, 3), gd(2, 3)];
+        let v = vs.map(|q| q.as_ptr());
+        // SAFETY: the CPU has AVX-512F; v[t] holds len − j0 entries, z rows j0..len hold
+        // `cols` entries (asserts).
+        unsafe {
+            avx512::left_quad(
+                v,
+                beta,
+                g,
+                z.as_mut_ptr().add(j0 * zstride),
+                zstride,
+                len - j0,
+                cols,
+                forward,
+            )
+        };
+        return true;
+    }
+    let _ = (hv, stride, hbeta, j0, k, len, z, zstride, cols, forward);
+    false
+}
+
 /// Forms `Z = H₀…H_{r−1}[:, r..len]` (the null-space basis of an LQ with reflectors stored as
 /// for [`apply_reflectors`], zero triangle included) into rows `0..len`, columns
 /// `0..len − r` of the row-major `z` (row stride `zstride`), by blocks of four reflectors
-/// applied from the left ([`avx512`]'s `left_quad`). Returns `false`, leaving `z` untouched,
-/// where the CPU lacks AVX-512F (the caller forms `Z` otherwise).
+/// applied from the left ([`apply_reflector_block4_left`]). Returns `false`, leaving `z`
+/// untouched, where the CPU lacks AVX-512F (the caller forms `Z` otherwise).
 #[inline]
 pub fn form_null_basis(
     hv: &[f64],
@@ -1473,7 +1656,6 @@ pub fn form_null_basis(
     if std::arch::is_x86_feature_detected!("avx512f") && std::arch::is_x86_feature_detected!("fma")
     {
         let cols = len - r;
-        assert!(r <= len && hbeta.len() >= r && (r == 0 || (r - 1) * stride + len <= hv.len()));
         assert!(cols == 0 || ((len - 1) * zstride + cols <= z.len() && zstride >= cols));
         for q in 0..len {
             z[q * zstride..q * zstride + cols].fill(0.0);
@@ -1481,43 +1663,12 @@ pub fn form_null_basis(
         for i in 0..cols {
             z[(r + i) * zstride + i] = 1.0;
         }
-        if cols == 0 {
-            return true;
-        }
         // Blocks [4b, 4b + 4) from the top one down (the highest reflector acts first); the
-        // top block may hold fewer than four (the others padded with β = 0).
+        // top block may hold fewer than four.
         for b in (0..r.div_ceil(4)).rev() {
             let j0 = 4 * b;
             let k = (r - j0).min(4);
-            for t in 1..k {
-                let tri = &hv[(j0 + t) * stride + j0..(j0 + t) * stride + j0 + t];
-                assert!(
-                    tri.iter().all(|&e| e == 0.0),
-                    "reflector {} triangle",
-                    j0 + t
-                );
-            }
-            let vs: [&[f64]; 4] = std::array::from_fn(|t| {
-                let j = if t < k { j0 + t } else { j0 };
-                &hv[j * stride + j0..j * stride + len]
-            });
-            let beta: [f64; 4] = std::array::from_fn(|t| if t < k { hbeta[j0 + t] } else { 0.0 });
-            let gd = |a: usize, c: usize| if c < k { dot(vs[a], vs[c]) } else { 0.0 };
-            let g = [gd(0, 1), gd(0, 2), gd(0, 3), gd(1, 2), gd(1, 3), gd(2, 3)];
-            let v = vs.map(|q| q.as_ptr());
-            // SAFETY: the CPU has AVX-512F; v[t] holds len − j0 entries, z rows j0..len hold
-            // `cols` entries (asserts).
-            unsafe {
-                avx512::left_quad(
-                    v,
-                    beta,
-                    g,
-                    z.as_mut_ptr().add(j0 * zstride),
-                    zstride,
-                    len - j0,
-                    cols,
-                )
-            };
+            apply_reflector_block4_left(hv, stride, hbeta, j0, k, len, z, zstride, cols, false);
         }
         return true;
     }
@@ -1934,6 +2085,99 @@ mod tests {
                             (a - expect).abs() < 1e-12 * scale,
                             "rows: len {len} count {count} reverse {reverse} entry {i}: {a} vs {expect}"
                         );
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn left_blocks_match_one_reflector_at_a_time() {
+        let val = |i: usize| ((i * 37 % 83) as f64 - 41.0) / 9.0;
+        // Blocks of one to four reflectors from the left, both orders, on 1..=40 columns
+        // (one and two chunks of 32, every masked tail), against one reflector at a time.
+        let mut z = vec![0.0; 4];
+        if !apply_reflector_block4_left(&[1.0], 1, &[0.0], 0, 1, 1, &mut z, 1, 1, false) {
+            return;
+        }
+        for len in [4, 7, 12, 29] {
+            for j0 in [0, 2] {
+                for k in 1..=4 {
+                    if j0 + k > len {
+                        continue;
+                    }
+                    let stride = len + 2;
+                    let mut hv = vec![0.0; (j0 + k) * stride];
+                    let mut hbeta = vec![0.0; j0 + k];
+                    for j in 0..j0 + k {
+                        let v = &mut hv[j * stride + j..j * stride + len];
+                        for (i, vi) in v.iter_mut().enumerate() {
+                            *vi = val(j * 19 + i + 3 * len);
+                        }
+                        hbeta[j] = make_householder(v).0;
+                    }
+                    for cols in [1, 5, 8, 17, 32, 40] {
+                        let zs = cols + 1;
+                        let z0: Vec<f64> = (0..len * zs).map(|i| val(i + 7)).collect();
+                        for forward in [false, true] {
+                            let mut z = z0.clone();
+                            assert!(apply_reflector_block4_left(
+                                &hv, stride, &hbeta, j0, k, len, &mut z, zs, cols, forward,
+                            ));
+                            for c in 0..zs {
+                                let mut col: Vec<f64> = (0..len).map(|q| z0[q * zs + c]).collect();
+                                if c < cols {
+                                    let order: Vec<usize> = if forward {
+                                        (j0..j0 + k).collect()
+                                    } else {
+                                        (j0..j0 + k).rev().collect()
+                                    };
+                                    for j in order {
+                                        let v = &hv[j * stride + j..j * stride + len];
+                                        apply_householder(v, hbeta[j], &mut col[j..]);
+                                    }
+                                }
+                                for q in 0..len {
+                                    let got = z[q * zs + c];
+                                    assert!(
+                                        (got - col[q]).abs() < 1e-12,
+                                        "len {len} j0 {j0} k {k} cols {cols} fwd {forward}: ({q}, {c}) {got} vs {}",
+                                        col[q]
+                                    );
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn row_copies_and_shifts_match_the_definitions() {
+        let val = |i: usize| ((i * 31 % 89) as f64 - 44.0) / 7.0;
+        for len in 0..=13 {
+            for from in 0..=len {
+                let (stride, rows) = (len + 2, 5);
+                let z0: Vec<f64> = (0..rows * stride).map(val).collect();
+                let mut z = z0.clone();
+                shift_rows(&mut z, stride, rows, from, len);
+                let mut c = vec![0.5; rows * stride];
+                copy_rows(&z0, &mut c, stride, rows, len);
+                for q in 0..rows {
+                    for i in 0..stride {
+                        let want = if i < len - from {
+                            z0[q * stride + from + i]
+                        } else {
+                            z0[q * stride + i]
+                        };
+                        assert_eq!(
+                            z[q * stride + i],
+                            want,
+                            "shift {len} {from} row {q} entry {i}"
+                        );
+                        let want = if i < len { z0[q * stride + i] } else { 0.5 };
+                        assert_eq!(c[q * stride + i], want, "copy {len} row {q} entry {i}");
                     }
                 }
             }

@@ -24,8 +24,8 @@
 
 use super::kernels::{
     add_combination, add_rows_times, apply_householder, apply_reflector_block4, apply_reflectors,
-    apply_reflectors_rows, axpy, dot, form_null_basis, make_householder, reflect_rows, rotate,
-    shift_left,
+    apply_reflectors_rows, axpy, copy_rows, dot, form_null_basis, make_householder, reflect_rows,
+    rotate, shift_left, shift_rows,
 };
 use super::{HqpError, Level, RowKind, Settings};
 
@@ -1105,13 +1105,9 @@ impl Workspace {
                 }
             } else {
                 // Rows of Z_{k−1} H_k, then drop the first r columns.
-                for q in 0..n {
-                    next.z[q * n..q * n + nf].copy_from_slice(&f.z[q * n..q * n + nf]);
-                }
+                copy_rows(&f.z, &mut next.z, n, n, nf);
                 apply_reflectors_rows(&f.hv, n, &f.hbeta, r, nf, &mut next.z, n, n, false);
-                for q in 0..n {
-                    next.z.copy_within(q * n + r..q * n + nf, q * n);
-                }
+                shift_rows(&mut next.z, n, n, r, nf);
             }
         }
     }
