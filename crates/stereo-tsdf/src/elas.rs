@@ -1445,6 +1445,7 @@ fn dense_match(
             let m = DenseRow {
                 d1,
                 row2: &d2[v * w * DESC..(v + 1) * w * DESC],
+                d2,
                 w,
                 v,
                 s,
@@ -1472,6 +1473,8 @@ const DENSE_WIN: usize = 2;
 struct DenseRow<'a> {
     d1: &'a [u8],
     row2: &'a [u8],
+    /// All of view 2's descriptors (the vector loads).
+    d2: &'a [u8],
     w: usize,
     v: usize,
     s: &'a ElasSettings,
@@ -1583,7 +1586,7 @@ impl DenseRow<'_> {
             let cands = &grid.disps[grid.offsets[cell] as usize..grid.offsets[cell + 1] as usize];
             #[cfg(target_arch = "x86_64")]
             if SIMD && m.group_fits(u, cands) {
-                // SAFETY: AVX2 is available; `group_fits` checked u + 8 <= w
+                // SAFETY: AVX2 is available; `group_fits` checked that pixels u..u + 8 lie in the image
                 let g = unsafe { m.pixels_avx2(u, n) };
                 if g.any() {
                     // SAFETY: AVX2 is available; `group_fits` checked the loads' range
@@ -1598,27 +1601,10 @@ impl DenseRow<'_> {
                                 unsafe { m.window_avx2(u, &g, span, best_e, best_d, &mut sads) };
                             // SAFETY: AVX2 is available
                             let out =
-                                unsafe { m.subpixel_avx2(&g, span, &best_sad, &best_d, &sads) };
-                            if let Some(out) = out {
-                                // (lanes without a pixel are INVALID_DISPARITY, as the
-                                // row already is there)
-                                row[u..u + n].copy_from_slice(&out[..n]);
-                                u += n;
-                                continue;
-                            }
-                            for k in 0..n {
-                                if g.valid[k] {
-                                    let p = g.get(k);
-                                    let energy = |d: i32| {
-                                        if d >= span.0 && d <= span.1 {
-                                            sads[(d - span.0) as usize][k]
-                                        } else {
-                                            m.energy(u + k, d)
-                                        }
-                                    };
-                                    row[u + k] = m.subpixel(&p, best_sad[k], best_d[k], energy);
-                                }
-                            }
+                                unsafe { m.subpixel_avx2(u, &g, span, &best_sad, &best_d, &sads) };
+                            // (lanes without a pixel are INVALID_DISPARITY, as the row
+                            // already is there)
+                            row[u..u + n].copy_from_slice(&out[..n]);
                         }
                         None => {
                             for k in 0..n {
@@ -1685,7 +1671,7 @@ impl DenseRow<'_> {
     /// [`round_i32`] does (`|x| + ½` in f64, truncated; planes are finite).
     ///
     /// # Safety
-    /// AVX2 must be available and `u + 8 <= w`.
+    /// AVX2 must be available (the 8 pixels from `u` are indexed with bounds checks).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     #[inline]
@@ -1694,7 +1680,7 @@ impl DenseRow<'_> {
         let (w, v, s) = (self.w, self.v, self.s);
         let lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
         let i = v * w + u;
-        // SAFETY: u + 8 <= w: 8 entries of row v
+        // SAFETY: an unaligned load of the 8 entries of the slice
         let t = unsafe { _mm256_loadu_si256(self.tri[i..i + 8].as_ptr() as *const __m256i) };
         let in_group = _mm256_cmpgt_epi32(_mm256_set1_epi32(n as i32), lanes);
         let no_tri = _mm256_cmpeq_epi32(t, _mm256_set1_epi32(NO_TRIANGLE as i32));
@@ -1800,8 +1786,8 @@ impl DenseRow<'_> {
     /// [`DenseRow::subpixel`] of the 8 lanes after [`DenseRow::window_avx2`] (`best_sad`,
     /// `best_d`), the energies at `best_d ± 1` taken from its `sads`: the disparities
     /// (invalid lanes and `best_d < 0`: [`INVALID_DISPARITY`]), the same f32 operations in
-    /// the same order. `None` when a lane to refine has a neighbour outside `span` (then the
-    /// scalar fit computes that energy).
+    /// the same order; a neighbour outside `span` gets its scalar SAD, as in
+    /// [`DenseRow::subpixel`]. Lane `k` is pixel `u + k`.
     ///
     /// # Safety
     /// AVX2 must be available.
@@ -1810,12 +1796,13 @@ impl DenseRow<'_> {
     #[inline]
     unsafe fn subpixel_avx2(
         &self,
+        u: usize,
         g: &DenseGroup,
         span: (i32, i32),
         best_sad: &[i32; 8],
         best_d: &[i32; 8],
         sads: &[[i32; 8]; WINDOW_SPAN],
-    ) -> Option<[f32; 8]> {
+    ) -> [f32; 8] {
         use std::arch::x86_64::*;
         // SAFETY: unaligned loads of 8 i32
         let lane = |a: &[i32; 8]| unsafe { _mm256_loadu_si256(a.as_ptr() as *const __m256i) };
@@ -1831,23 +1818,20 @@ impl DenseRow<'_> {
         } else {
             _mm256_setzero_si256()
         };
-        let im = _mm256_sub_epi32(bd, _mm256_set1_epi32(span.0 + 1));
-        let ip = _mm256_sub_epi32(bd, _mm256_set1_epi32(span.0 - 1));
-        let inside = _mm256_andnot_si256(
-            _mm256_cmpgt_epi32(ip, _mm256_set1_epi32(span.1 - span.0)),
-            _mm256_cmpgt_epi32(im, _mm256_set1_epi32(-1)),
-        );
-        if _mm256_movemask_ps(_mm256_castsi256_ps(_mm256_andnot_si256(inside, refine))) != 0 {
-            return None;
-        }
-        // the two neighbours' energies of the lanes to refine (scalar loads: a gather is
-        // slower here; the indices are inside `sads`, checked above)
+        // the two neighbours' energies of the lanes to refine: from `sads` inside `span`,
+        // a scalar SAD outside it (scalar loads: a gather is slower here)
         let (mut em, mut ep) = ([0i32; 8], [0i32; 8]);
         let refine_lanes = _mm256_movemask_ps(_mm256_castsi256_ps(refine));
         for k in 0..8 {
             if refine_lanes & (1 << k) != 0 {
-                let row = (best_d[k] - span.0) as usize;
-                (em[k], ep[k]) = (sads[row - 1][k], sads[row + 1][k]);
+                let energy = |d: i32| {
+                    if d >= span.0 && d <= span.1 {
+                        sads[(d - span.0) as usize][k]
+                    } else {
+                        self.energy(u + k, d)
+                    }
+                };
+                (em[k], ep[k]) = (energy(best_d[k] - 1), energy(best_d[k] + 1));
             }
         }
         let (em, ep) = (lane(&em), lane(&ep));
@@ -1874,7 +1858,7 @@ impl DenseRow<'_> {
         let mut out = [0f32; 8];
         // SAFETY: an unaligned store of 8 f32
         unsafe { _mm256_storeu_ps(out.as_mut_ptr(), d) };
-        Some(out)
+        out
     }
 
     /// Data energy of pixel `u` at disparity `d` (inside its warp range).
@@ -1917,14 +1901,7 @@ impl DenseRow<'_> {
         let (Some(&first), Some(&last)) = (cands.first(), cands.last()) else {
             return false;
         };
-        let (first, last) = (first as i64, last as i64);
-        let (u, w) = (u as i64, self.w as i64);
-        let (lo, hi) = if self.right_image {
-            (u + first, u + last)
-        } else {
-            (u - last, u - first)
-        };
-        u + 8 <= w && lo >= 0 && hi + 8 <= w
+        self.columns_fit(u, first as i64, last as i64)
     }
 
     /// [`DenseRow::candidates`] for the pixels `u..u + 8` (`None`: not matched) at once:
@@ -1947,7 +1924,7 @@ impl DenseRow<'_> {
         let lane = |a: &[i32; 8]| unsafe { _mm256_loadu_si256(a.as_ptr() as *const __m256i) };
         let (lo, hi, ok_lo, ok_hi) = (lane(&g.lo), lane(&g.hi), lane(&g.d_ok_lo), lane(&g.d_ok_hi));
         let a = self.d1.as_ptr().wrapping_add((self.v * self.w + u) * DESC);
-        // SAFETY: u + 8 <= w (group_fits): 128 bytes of row v of view 1
+        // SAFETY: the 8 descriptors from u lie in view 1's image (group_fits): 128 bytes
         let c =
             unsafe { [0, 1, 2, 3].map(|j| _mm256_loadu_si256(a.add(32 * j) as *const __m256i)) };
         let order = _mm256_setr_epi32(0, 4, 1, 5, 2, 6, 3, 7);
@@ -1955,13 +1932,8 @@ impl DenseRow<'_> {
         let mut best_d = _mm256_set1_epi32(-1);
         for &dc in cands {
             let dc = dc as i32;
-            let uw = if self.right_image {
-                u as i32 + dc
-            } else {
-                u as i32 - dc
-            } as usize;
-            let b = self.row2.as_ptr().wrapping_add(uw * DESC);
-            // SAFETY: uw .. uw + 8 inside the row (group_fits)
+            let b = self.match_ptr(u, dc);
+            // SAFETY: the 8 descriptors from `b` lie inside view 2's image (group_fits)
             let sads = unsafe {
                 [0, 1, 2, 3].map(|j| {
                     _mm256_sad_epu8(c[j], _mm256_loadu_si256(b.add(32 * j) as *const __m256i))
@@ -2048,14 +2020,39 @@ impl DenseRow<'_> {
     /// all match columns inside the row.
     #[inline]
     fn window_fits(&self, u: usize, span: (i32, i32)) -> bool {
-        let (u, w) = (u as i64, self.w as i64);
-        let (d0, d1) = (span.0 as i64, span.1 as i64);
+        self.columns_fit(u, span.0 as i64, span.1 as i64)
+    }
+
+    /// Whether the 8 descriptors from pixel `u` of this row and, for every disparity of
+    /// `d0..=d1`, the 8 match descriptors lie inside the images (the vector loads may run
+    /// past the row's ends into its neighbours; the lanes whose match leaves the row are
+    /// outside their warp range and masked).
+    #[inline]
+    fn columns_fit(&self, u: usize, d0: i64, d1: i64) -> bool {
+        let (u, row, pixels) = (
+            u as i64,
+            (self.v * self.w) as i64,
+            (self.d2.len().min(self.d1.len()) / DESC) as i64,
+        );
         let (lo, hi) = if self.right_image {
             (u + d0, u + d1)
         } else {
             (u - d1, u - d0)
         };
-        u + 8 <= w && lo >= 0 && hi + 8 <= w
+        row + u + 8 <= pixels && row + lo >= 0 && row + hi + 8 <= pixels
+    }
+
+    /// The first of the 8 match descriptors of pixel `u` at disparity `d` (in the image of
+    /// view 2; inside it where [`DenseRow::columns_fit`] holds).
+    #[inline(always)]
+    fn match_ptr(&self, u: usize, d: i32) -> *const u8 {
+        let uw = if self.right_image {
+            u as isize + d as isize
+        } else {
+            u as isize - d as isize
+        };
+        let i = (self.v * self.w) as isize + uw;
+        self.d2.as_ptr().wrapping_offset(i * DESC as isize)
     }
 
     /// The prior windows of 8 pixels (inside the disparities `span`), after the candidate
@@ -2088,7 +2085,7 @@ impl DenseRow<'_> {
         let mut best_sad = best_e;
         let mut best_d = lane(&best_d);
         let a = self.d1.as_ptr().wrapping_add((self.v * self.w + u) * DESC);
-        // SAFETY: u + 8 <= w (window_fits): 128 bytes of row v of view 1
+        // SAFETY: the 8 descriptors from u lie in view 1's image (window_fits): 128 bytes
         let c =
             unsafe { [0, 1, 2, 3].map(|j| _mm256_loadu_si256(a.add(32 * j) as *const __m256i)) };
         let order = _mm256_setr_epi32(0, 4, 1, 5, 2, 6, 3, 7);
@@ -2101,13 +2098,8 @@ impl DenseRow<'_> {
         }
         let table = lane(&table);
         for dc in span.0..=span.1 {
-            let uw = if self.right_image {
-                u as i32 + dc
-            } else {
-                u as i32 - dc
-            } as usize;
-            let b = self.row2.as_ptr().wrapping_add(uw * DESC);
-            // SAFETY: uw .. uw + 8 inside the row (window_fits)
+            let b = self.match_ptr(u, dc);
+            // SAFETY: the 8 descriptors from `b` lie inside view 2's image (window_fits)
             let s4 = unsafe {
                 [0, 1, 2, 3].map(|k| {
                     _mm256_sad_epu8(c[k], _mm256_loadu_si256(b.add(32 * k) as *const __m256i))
