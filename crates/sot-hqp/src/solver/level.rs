@@ -24,6 +24,8 @@ pub struct Level {
     lower: Vec<f64>,
     upper: Vec<f64>,
     norm: Vec<f64>,
+    /// `[first, end)` of each row's non-zero coefficients (products skip the zeros outside).
+    span: Vec<(usize, usize)>,
     kind: Vec<RowKind>,
     /// Taken from [`NEXT_REVISION`] at creation and at every change: two levels with the same
     /// revision hold the same rows (one is a clone of the other, or it is the same level).
@@ -48,6 +50,7 @@ impl Level {
             lower: vec![0.0; max_rows],
             upper: vec![0.0; max_rows],
             norm: vec![0.0; max_rows],
+            span: vec![(0, 0); max_rows],
             kind: vec![RowKind::Equality; max_rows],
             revision: next_revision(),
         }
@@ -110,6 +113,9 @@ impl Level {
             }
         }
         self.norm[i] = super::kernels::dot(row, row).sqrt();
+        let first = row.iter().position(|&v| v != 0.0).unwrap_or(0);
+        let end = row.iter().rposition(|&v| v != 0.0).map_or(first, |e| e + 1);
+        self.span[i] = (first, end);
         self.lower[i] = lower;
         self.upper[i] = upper;
         self.kind[i] = kind;
@@ -216,13 +222,42 @@ impl Level {
         self.norm[i]
     }
 
-    /// `a_i·x` (a single load for a bound row).
+    /// Coefficients `lo..hi` of row `i`, the span of its non-zeros.
+    #[inline]
+    fn nonzero(&self, i: usize) -> (usize, usize, &[f64]) {
+        let (lo, hi) = self.span[i];
+        (lo, hi, &self.a[i * self.n_vars + lo..i * self.n_vars + hi])
+    }
+
+    /// Coefficients `lo..hi` of row `i` for the union `lo..hi` of the spans of some rows.
+    #[inline]
+    fn within(&self, i: usize, lo: usize, hi: usize) -> &[f64] {
+        &self.a[i * self.n_vars + lo..i * self.n_vars + hi]
+    }
+
+    /// `a_i·x` over the row's non-zero span (a single load for a bound row).
     #[inline]
     pub(crate) fn dot(&self, i: usize, x: &[f64]) -> f64 {
         match self.kind[i] {
             RowKind::Bound(var) => x[var],
-            _ => super::kernels::dot(self.row(i), x),
+            _ => {
+                let (lo, hi, a) = self.nonzero(i);
+                super::kernels::dot(a, &x[lo..hi])
+            }
         }
+    }
+
+    /// `[a_b·x for b in batch]` over the union of the four rows' spans.
+    #[inline]
+    fn dot4(&self, batch: [usize; 4], x: &[f64]) -> [f64; 4] {
+        let lo = batch.iter().map(|&b| self.span[b].0).min().unwrap_or(0);
+        let hi = batch
+            .iter()
+            .map(|&b| self.span[b].1)
+            .max()
+            .unwrap_or(0)
+            .max(lo);
+        super::kernels::dot4(batch.map(|b| self.within(b, lo, hi)), &x[lo..hi])
     }
 
     /// `out[i] = a_i·x` for every row `i` with `select(i)` (four general rows at a time).
@@ -239,7 +274,7 @@ impl Level {
                     batch[nb] = i;
                     nb += 1;
                     if nb == 4 {
-                        let s = super::kernels::dot4(batch.map(|b| self.row(b)), x);
+                        let s = self.dot4(batch, x);
                         for (b, sb) in batch.into_iter().zip(s) {
                             out[b] = sb;
                         }
@@ -249,7 +284,7 @@ impl Level {
             }
         }
         for &b in &batch[..nb] {
-            out[b] = super::kernels::dot(self.row(b), x);
+            out[b] = self.dot(b, x);
         }
     }
 
@@ -262,15 +297,7 @@ impl Level {
                     *oi = self.dot(i, x);
                 }
             } else {
-                o.copy_from_slice(&super::kernels::dot4(
-                    [
-                        self.row(q[0]),
-                        self.row(q[1]),
-                        self.row(q[2]),
-                        self.row(q[3]),
-                    ],
-                    x,
-                ));
+                o.copy_from_slice(&self.dot4([q[0], q[1], q[2], q[3]], x));
             }
         }
         for (&i, oi) in rest.iter().zip(&mut out[quads.len()..]) {
@@ -283,7 +310,10 @@ impl Level {
     pub(crate) fn add_row_to(&self, i: usize, alpha: f64, v: &mut [f64]) {
         match self.kind[i] {
             RowKind::Bound(var) => v[var] += alpha,
-            _ => super::kernels::axpy(alpha, self.row(i), v),
+            _ => {
+                let (lo, hi, a) = self.nonzero(i);
+                super::kernels::axpy(alpha, a, &mut v[lo..hi])
+            }
         }
     }
 
@@ -295,7 +325,8 @@ impl Level {
             RowKind::Bound(var) => out.copy_from_slice(&z[var * stride..var * stride + f]),
             _ => {
                 out.fill(0.0);
-                super::kernels::add_combination(self.row(i), z, stride, f, out);
+                let (lo, _, a) = self.nonzero(i);
+                super::kernels::add_combination(a, &z[lo * stride..], stride, f, out);
             }
         }
     }
@@ -333,7 +364,17 @@ mod tests {
         let val = |i: usize| ((i * 37 % 53) as f64 - 26.0) / 5.0;
         let mut level = Level::with_capacity(n, 12);
         for r in 0..12 {
-            let a: Vec<f64> = (0..n).map(|j| val(r * n + j)).collect();
+            // Rows with leading and trailing zeros (spans of every width, one all zero).
+            let (lo, hi) = ((r * 3) % 5, n - (r * 7) % 4);
+            let a: Vec<f64> = (0..n)
+                .map(|j| {
+                    if (lo..hi).contains(&j) && r != 6 {
+                        val(r * n + j)
+                    } else {
+                        0.0
+                    }
+                })
+                .collect();
             match r % 5 {
                 1 => level.push_bound(r % n, -1.0, 1.0).unwrap(),
                 3 => level.push_ineq(&a, -1.0, 2.0).unwrap(),
@@ -354,6 +395,28 @@ mod tests {
                 "row {i}: {o} vs {}",
                 expect[i]
             );
+        }
+        // Products with a row-major Z and row updates over the spans.
+        let f = 5;
+        let z: Vec<f64> = (0..n * f).map(|i| val(i + 7)).collect();
+        for i in 0..12 {
+            let mut out = vec![f64::NAN; f];
+            level.times(i, &z, f, f, &mut out);
+            let mut v: Vec<f64> = (0..n).map(|j| val(j + 40)).collect();
+            let v0 = v.clone();
+            level.add_row_to(i, 0.75, &mut v);
+            for c in 0..f {
+                let e: f64 = (0..n).map(|q| level.row(i)[q] * z[q * f + c]).sum();
+                assert!(
+                    (out[c] - e).abs() < 1e-12,
+                    "row {i} column {c}: {} vs {e}",
+                    out[c]
+                );
+            }
+            for q in 0..n {
+                assert!((v[q] - v0[q] - 0.75 * level.row(i)[q]).abs() < 1e-12);
+            }
+            assert!((level.dot(i, &x) - expect[i]).abs() < 1e-12);
         }
         let mut out = vec![f64::NAN; 12];
         level.dot_rows(&x, &mut out, |i| i != 8);
