@@ -399,7 +399,7 @@ mod tests {
         // Products with a row-major Z and row updates over the spans.
         let f = 5;
         let z: Vec<f64> = (0..n * f).map(|i| val(i + 7)).collect();
-        for i in 0..12 {
+        for (i, &ei) in expect.iter().enumerate() {
             let mut out = vec![f64::NAN; f];
             level.times(i, &z, f, f, &mut out);
             let mut v: Vec<f64> = (0..n).map(|j| val(j + 40)).collect();
@@ -416,7 +416,7 @@ mod tests {
             for q in 0..n {
                 assert!((v[q] - v0[q] - 0.75 * level.row(i)[q]).abs() < 1e-12);
             }
-            assert!((level.dot(i, &x) - expect[i]).abs() < 1e-12);
+            assert!((level.dot(i, &x) - ei).abs() < 1e-12);
         }
         let mut out = vec![f64::NAN; 12];
         level.dot_rows(&x, &mut out, |i| i != 8);
