@@ -901,6 +901,16 @@ fn support_match(
                 sad_span::<true>(c, span, &mut energy[..n], n);
             }
         }
+        if d0 == d_lo && n as i32 == d_hi - d_lo + 1 {
+            // the whole range in one span (always, for ranges up to SPAN): the same values
+            // as the running comparison below, by whole-span passes
+            let (m, k, second) = smallest_two(&energy[..n], right_image);
+            (e1, b1) = (m as u32, d0 + k as i32);
+            if let Some(second) = second {
+                (e2, b2) = (second as u32, 0);
+            }
+            break;
+        }
         for k in 0..n {
             let d = d0 + k as i32;
             let e = energy[if right_image { k } else { n - 1 - k }] as u32;
@@ -917,6 +927,32 @@ fn support_match(
         d0 += n as i32;
     }
     (b1 >= 0 && b2 >= 0 && (e1 as f32) < s.support_threshold * e2 as f32).then_some(b1)
+}
+
+/// The smallest energy of `es` (`n >= 1` values, disparity order reversed unless
+/// `ascending`), the disparity offset of its first occurrence in ascending disparity and the
+/// second smallest value (the smallest again where it occurs twice; `None` for one value):
+/// what a running top-two comparison in ascending disparity gives, by passes over the whole
+/// span that the compiler vectorises.
+fn smallest_two(es: &[i32], ascending: bool) -> (i32, usize, Option<i32>) {
+    let n = es.len();
+    let m = *es.iter().min().expect("n >= 1");
+    let ties = es.iter().map(|&e| (e == m) as usize).sum::<usize>();
+    let second = if ties >= 2 {
+        m
+    } else {
+        es.iter()
+            .map(|&e| if e == m { i32::MAX } else { e })
+            .min()
+            .expect("n >= 1")
+    };
+    let k = if ascending {
+        es.iter().position(|&e| e == m)
+    } else {
+        es.iter().rposition(|&e| e == m).map(|j| n - 1 - j)
+    }
+    .expect("the minimum is in the span");
+    (m, k, (n >= 2).then_some(second))
 }
 
 /// Drops support candidates with fewer than `incon_min_support` similar neighbours (rows in
@@ -3066,6 +3102,36 @@ mod tests {
             }
             let kept = got.iter().filter(|&&d| d >= 0.0).count();
             assert!(kept > 0 && kept < dl.iter().filter(|&&d| d >= 0.0).count());
+        }
+    }
+
+    #[test]
+    fn smallest_two_matches_the_running_comparison() {
+        // short spans of few distinct values (many ties), both orders
+        let mut x = 3u64;
+        let mut next = |m: u64| {
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (x >> 33) % m
+        };
+        for case in 0..400 {
+            let n = 1 + case % 9;
+            let es: Vec<i32> = (0..n).map(|_| next(4) as i32 * 10).collect();
+            for ascending in [true, false] {
+                let (mut e1, mut b1, mut e2, mut b2) = (i32::MAX, -1i32, i32::MAX, -1i32);
+                for k in 0..n {
+                    let e = es[if ascending { k } else { n - 1 - k }];
+                    if e < e1 {
+                        (e2, b2, e1, b1) = (e1, b1, e, k as i32);
+                    } else if e < e2 {
+                        (e2, b2) = (e, k as i32);
+                    }
+                }
+                let (m, k, second) = smallest_two(&es, ascending);
+                assert_eq!((m, k as i32), (e1, b1), "{es:?} {ascending}");
+                assert_eq!(second, (b2 >= 0).then_some(e2), "{es:?} {ascending}");
+            }
         }
     }
 
