@@ -922,11 +922,6 @@ impl Workspace {
                                 m - m_eq,
                                 false,
                             );
-                            for s in m_eq..m {
-                                let tail = &f.t[s * n + r..s * n + nf];
-                                f.rem[s] = dot(tail, tail);
-                                f.remref[s] = f.rem[s];
-                            }
                         }
                         f.m = m;
                         r = lq(f, n, r, m);
@@ -1709,7 +1704,8 @@ fn judge(
 }
 
 /// Appends active row `i` of `level` as row `m` of the factor: `F = a Z_{k−1}`, target
-/// `b − a·x_{k−1}`, rank threshold, remaining norm.
+/// `b − a·x_{k−1}`, rank threshold (the remaining norm is formed by [`lq`] where the pivoted LQ
+/// needs it).
 #[allow(clippy::too_many_arguments)]
 fn gather_row(
     f: &mut Factor,
@@ -1748,9 +1744,6 @@ fn gather_row(
     };
     let s = level.norm(i).max(1.0);
     f.thr[m] = rtol2 * s * s;
-    let row = &f.t[m * n..m * n + nf];
-    f.rem[m] = dot(row, row);
-    f.remref[m] = f.rem[m];
 }
 
 /// The LQ of rows `r0..m` (columns `r0..f`, the first `r0` reflectors already applied), as
@@ -1763,6 +1756,12 @@ fn lq(f: &mut Factor, n: usize, r0: usize, m: usize) -> usize {
     let r = if m <= f.free && m >= r0 + 8 {
         blocked_lq(f, n, r0, m)
     } else {
+        // The remaining norms of rows r0..m (after reflectors 0..r0) for the pivoted LQ.
+        for s in r0..m {
+            let tail = &f.t[s * n + r0..s * n + f.free];
+            f.rem[s] = dot(tail, tail);
+            f.remref[s] = f.rem[s];
+        }
         r0
     };
     if r == m {
@@ -2065,6 +2064,9 @@ mod tests {
             fresh.free = n;
             for i in 0..m {
                 gather_row(&mut fresh, &level, i, RowState::Equal, i, n, rtol2);
+                let row = &fresh.t[i * n..(i + 1) * n];
+                fresh.rem[i] = dot(row, row);
+                fresh.remref[i] = fresh.rem[i];
             }
             let run = |f: &mut Factor, blocked: bool| {
                 let first = if blocked {
