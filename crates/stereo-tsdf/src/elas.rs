@@ -904,6 +904,14 @@ fn support_match(
         if d0 == d_lo && n as i32 == d_hi - d_lo + 1 {
             // the whole range in one span (always, for ranges up to SPAN): the same values
             // as the running comparison below, by whole-span passes
+            #[cfg(target_arch = "x86_64")]
+            let (m, k, second) = if avx2_available() {
+                // SAFETY: AVX2 is available
+                unsafe { smallest_two_avx2(&energy[..n], right_image) }
+            } else {
+                smallest_two(&energy[..n], right_image)
+            };
+            #[cfg(not(target_arch = "x86_64"))]
             let (m, k, second) = smallest_two(&energy[..n], right_image);
             (e1, b1) = (m as u32, d0 + k as i32);
             if let Some(second) = second {
@@ -932,27 +940,74 @@ fn support_match(
 /// The smallest energy of `es` (`n >= 1` values, disparity order reversed unless
 /// `ascending`), the disparity offset of its first occurrence in ascending disparity and the
 /// second smallest value (the smallest again where it occurs twice; `None` for one value):
-/// what a running top-two comparison in ascending disparity gives, by passes over the whole
-/// span that the compiler vectorises.
+/// what a running top-two comparison in ascending disparity gives, without its
+/// unpredictable branches (`e2 = min(e2, max(e1, e))`, `e1 = min(e1, e)` keeps the two
+/// smallest of the multiset).
+#[inline(always)]
 fn smallest_two(es: &[i32], ascending: bool) -> (i32, usize, Option<i32>) {
-    let n = es.len();
-    let m = *es.iter().min().expect("n >= 1");
-    let ties = es.iter().map(|&e| (e == m) as usize).sum::<usize>();
-    let second = if ties >= 2 {
-        m
-    } else {
-        es.iter()
-            .map(|&e| if e == m { i32::MAX } else { e })
-            .min()
-            .expect("n >= 1")
-    };
-    let k = if ascending {
+    let (mut m, mut second) = (i32::MAX, i32::MAX);
+    for &e in es {
+        second = second.min(m.max(e));
+        m = m.min(e);
+    }
+    (
+        m,
+        first_smallest(es, m, ascending),
+        (es.len() >= 2).then_some(second),
+    )
+}
+
+/// The disparity offset of the first `m` in `es` in ascending disparity (see
+/// [`smallest_two`]).
+#[inline(always)]
+fn first_smallest(es: &[i32], m: i32, ascending: bool) -> usize {
+    if ascending {
         es.iter().position(|&e| e == m)
     } else {
-        es.iter().rposition(|&e| e == m).map(|j| n - 1 - j)
+        es.iter().rposition(|&e| e == m).map(|j| es.len() - 1 - j)
     }
-    .expect("the minimum is in the span");
-    (m, k, (n >= 2).then_some(second))
+    .expect("the minimum is in the span")
+}
+
+/// [`smallest_two`] 8 energies at a time with AVX2 (the same recurrence per lane, the lanes
+/// merged by it too: the two smallest of a union are the smaller minimum and the smallest of
+/// the larger minimum and both seconds).
+///
+/// # Safety
+/// AVX2 must be available.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn smallest_two_avx2(es: &[i32], ascending: bool) -> (i32, usize, Option<i32>) {
+    use std::arch::x86_64::*;
+    let (mut e1, mut e2) = (_mm256_set1_epi32(i32::MAX), _mm256_set1_epi32(i32::MAX));
+    let chunks = es.chunks_exact(8);
+    let tail = chunks.remainder();
+    for c in chunks {
+        // SAFETY: an unaligned load of the 8 i32 of `c`
+        let x = unsafe { _mm256_loadu_si256(c.as_ptr() as *const __m256i) };
+        e2 = _mm256_min_epi32(e2, _mm256_max_epi32(e1, x));
+        e1 = _mm256_min_epi32(e1, x);
+    }
+    let (mut lane1, mut lane2) = ([0i32; 8], [0i32; 8]);
+    // SAFETY: unaligned stores of 8 i32
+    unsafe {
+        _mm256_storeu_si256(lane1.as_mut_ptr() as *mut __m256i, e1);
+        _mm256_storeu_si256(lane2.as_mut_ptr() as *mut __m256i, e2);
+    }
+    let (mut m, mut second) = (i32::MAX, i32::MAX);
+    for (&a1, &a2) in lane1.iter().zip(&lane2) {
+        second = second.min(m.max(a1)).min(a2);
+        m = m.min(a1);
+    }
+    for &e in tail {
+        second = second.min(m.max(e));
+        m = m.min(e);
+    }
+    (
+        m,
+        first_smallest(es, m, ascending),
+        (es.len() >= 2).then_some(second),
+    )
 }
 
 /// Drops support candidates with fewer than `incon_min_support` similar neighbours (rows in
@@ -1860,14 +1915,18 @@ impl DenseRow<'_> {
         let refine_lanes = _mm256_movemask_ps(_mm256_castsi256_ps(refine));
         for k in 0..8 {
             if refine_lanes & (1 << k) != 0 {
-                let energy = |d: i32| {
-                    if d >= span.0 && d <= span.1 {
-                        sads[(d - span.0) as usize][k]
-                    } else {
-                        self.energy(u + k, d)
-                    }
+                // (no closure: it would not inline into this AVX2 function)
+                let (dm, dp) = (best_d[k] - 1, best_d[k] + 1);
+                em[k] = if dm >= span.0 && dm <= span.1 {
+                    sads[(dm - span.0) as usize][k]
+                } else {
+                    self.energy(u + k, dm)
                 };
-                (em[k], ep[k]) = (energy(best_d[k] - 1), energy(best_d[k] + 1));
+                ep[k] = if dp >= span.0 && dp <= span.1 {
+                    sads[(dp - span.0) as usize][k]
+                } else {
+                    self.energy(u + k, dp)
+                };
             }
         }
         let (em, ep) = (lane(&em), lane(&ep));
@@ -3107,7 +3166,7 @@ mod tests {
 
     #[test]
     fn smallest_two_matches_the_running_comparison() {
-        // short spans of few distinct values (many ties), both orders
+        // spans of 1..37 energies (tails of the 8-lane chunks), both orders
         let mut x = 3u64;
         let mut next = |m: u64| {
             x = x
@@ -3115,9 +3174,11 @@ mod tests {
                 .wrapping_add(1442695040888963407);
             (x >> 33) % m
         };
-        for case in 0..400 {
-            let n = 1 + case % 9;
-            let es: Vec<i32> = (0..n).map(|_| next(4) as i32 * 10).collect();
+        for case in 0..800 {
+            let n = 1 + case % 37;
+            // (few distinct values: ties; many: the second smallest in any lane)
+            let spread = if case % 2 == 0 { 4 } else { 1000 };
+            let es: Vec<i32> = (0..n).map(|_| next(spread) as i32 * 10).collect();
             for ascending in [true, false] {
                 let (mut e1, mut b1, mut e2, mut b2) = (i32::MAX, -1i32, i32::MAX, -1i32);
                 for k in 0..n {
@@ -3128,9 +3189,14 @@ mod tests {
                         (e2, b2) = (e, k as i32);
                     }
                 }
-                let (m, k, second) = smallest_two(&es, ascending);
-                assert_eq!((m, k as i32), (e1, b1), "{es:?} {ascending}");
-                assert_eq!(second, (b2 >= 0).then_some(e2), "{es:?} {ascending}");
+                let want = (e1, b1 as usize, (b2 >= 0).then_some(e2));
+                assert_eq!(smallest_two(&es, ascending), want, "{es:?} {ascending}");
+                #[cfg(target_arch = "x86_64")]
+                if avx2_available() {
+                    // SAFETY: AVX2 is available
+                    let got = unsafe { smallest_two_avx2(&es, ascending) };
+                    assert_eq!(got, want, "{es:?} {ascending}");
+                }
             }
         }
     }
