@@ -1275,6 +1275,144 @@ mod avx512 {
         }
     }
 
+    /// `Σ x_i y_i` over `l` entries (eight lanes, two chains, masked tail).
+    ///
+    /// # Safety
+    /// `x` and `y` valid for `l` entries.
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn dot8(x: *const f64, y: *const f64, l: usize) -> f64 {
+        // SAFETY: accesses below l (caller), the tail masked.
+        unsafe {
+            let (mut a, mut b) = (_mm512_setzero_pd(), _mm512_setzero_pd());
+            let mut i = 0;
+            while i + 16 <= l {
+                a = _mm512_fmadd_pd(_mm512_loadu_pd(x.add(i)), _mm512_loadu_pd(y.add(i)), a);
+                b = _mm512_fmadd_pd(
+                    _mm512_loadu_pd(x.add(i + 8)),
+                    _mm512_loadu_pd(y.add(i + 8)),
+                    b,
+                );
+                i += 16;
+            }
+            while i < l {
+                let m: __mmask8 = if l - i >= 8 {
+                    0xff
+                } else {
+                    ((1u32 << (l - i)) - 1) as u8
+                };
+                a = _mm512_fmadd_pd(
+                    _mm512_maskz_loadu_pd(m, x.add(i)),
+                    _mm512_maskz_loadu_pd(m, y.add(i)),
+                    a,
+                );
+                i += 8;
+            }
+            _mm512_reduce_add_pd(_mm512_add_pd(a, b))
+        }
+    }
+
+    /// `y ← y + c x` over `l` entries (masked tail).
+    ///
+    /// # Safety
+    /// `x` valid for `l` entries, `y` writable for `l`.
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn axpy8(c: f64, x: *const f64, y: *mut f64, l: usize) {
+        // SAFETY: accesses below l (caller), the tail masked.
+        unsafe {
+            let cv = _mm512_set1_pd(c);
+            let mut i = 0;
+            while i < l {
+                let m: __mmask8 = if l - i >= 8 {
+                    0xff
+                } else {
+                    ((1u32 << (l - i)) - 1) as u8
+                };
+                let r = _mm512_fmadd_pd(
+                    cv,
+                    _mm512_maskz_loadu_pd(m, x.add(i)),
+                    _mm512_maskz_loadu_pd(m, y.add(i)),
+                );
+                _mm512_mask_storeu_pd(y.add(i), m, r);
+                i += 8;
+            }
+        }
+    }
+
+    /// See [`super::householder_panel`].
+    ///
+    /// # Safety
+    /// As the checks of [`super::householder_panel`] (done there).
+    #[target_feature(enable = "avx512f")]
+    #[allow(clippy::too_many_arguments)]
+    pub unsafe fn householder_panel(
+        t: *mut f64,
+        hv: *mut f64,
+        stride: usize,
+        hbeta: &mut [f64],
+        j0: usize,
+        k: usize,
+        len: usize,
+        thr: &[f64],
+        factor: f64,
+    ) -> Option<usize> {
+        // SAFETY: row j of t and hv at j·stride + j hold len − j entries (caller).
+        unsafe {
+            for j in j0..j0 + k {
+                let l = len - j;
+                let x = t.add(j * stride + j);
+                let v = hv.add(j * stride + j);
+                let x0 = *x;
+                let sigma = if l > 1 {
+                    dot8(x.add(1), x.add(1), l - 1)
+                } else {
+                    0.0
+                };
+                let (beta, alpha, inv) = if sigma == 0.0 {
+                    (0.0, x0, 1.0)
+                } else {
+                    let mu = (x0 * x0 + sigma).sqrt();
+                    let v0 = if x0 <= 0.0 {
+                        x0 - mu
+                    } else {
+                        -sigma / (x0 + mu)
+                    };
+                    (2.0 * v0 * v0 / (sigma + v0 * v0), mu, 1.0 / v0)
+                };
+                // NaN-safe: a row that is not clearly independent stops the panel.
+                let clear = alpha * alpha > factor * thr[j];
+                if !clear {
+                    return Some(j);
+                }
+                *v = 1.0;
+                let (cv, z) = (_mm512_set1_pd(inv), _mm512_setzero_pd());
+                let mut i = 1;
+                while i < l {
+                    let m: __mmask8 = if l - i >= 8 {
+                        0xff
+                    } else {
+                        ((1u32 << (l - i)) - 1) as u8
+                    };
+                    let xi = _mm512_maskz_loadu_pd(m, x.add(i));
+                    _mm512_mask_storeu_pd(v.add(i), m, _mm512_mul_pd(xi, cv));
+                    _mm512_mask_storeu_pd(x.add(i), m, z);
+                    i += 8;
+                }
+                *x = alpha;
+                hbeta[j] = beta;
+                if beta != 0.0 {
+                    for s in j + 1..j0 + k {
+                        let y = t.add(s * stride + j);
+                        let d = dot8(y, v, l);
+                        axpy8(-beta * d, v, y, l);
+                    }
+                }
+            }
+            None
+        }
+    }
+
     /// Rows `0..rows` of the block at `base` (row stride `xstride`, from column `j0`, `l`
     /// entries each) through the four reflectors: four rows at a time, then two, then one.
     ///
@@ -1569,6 +1707,67 @@ pub fn apply_reflector_block4(
             reverse,
         );
     }
+}
+
+/// Forms the reflectors of rows `j0..j0 + k` of the row-major `t` (row stride `stride`, row j
+/// from column j to `len`), each applied to the panel's later rows (an unpivoted LQ panel):
+/// reflector j into `hv[j*stride + j ..]` and `hbeta[j]` (as [`make_householder`]), row j of
+/// `t` becoming `[α, 0, …]`. Stops at the first row whose `α² ≤ factor · thr[j]` (NaN
+/// included), leaving that row and `hbeta[j]` untouched, and returns it.
+#[allow(clippy::too_many_arguments)]
+pub fn householder_panel(
+    t: &mut [f64],
+    hv: &mut [f64],
+    stride: usize,
+    hbeta: &mut [f64],
+    j0: usize,
+    k: usize,
+    len: usize,
+    thr: &[f64],
+    factor: f64,
+) -> Option<usize> {
+    if k == 0 {
+        return None;
+    }
+    let last = j0 + k - 1;
+    assert!(last < len && last * stride + len <= t.len().min(hv.len()));
+    assert!(hbeta.len() > last && thr.len() > last);
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f") && std::arch::is_x86_feature_detected!("fma")
+    {
+        // SAFETY: the CPU has AVX-512F; rows j0..=last of t and hv hold their entries up to
+        // `len` (asserts).
+        return unsafe {
+            avx512::householder_panel(
+                t.as_mut_ptr(),
+                hv.as_mut_ptr(),
+                stride,
+                hbeta,
+                j0,
+                k,
+                len,
+                thr,
+                factor,
+            )
+        };
+    }
+    for j in j0..j0 + k {
+        let v = &mut hv[j * stride + j..j * stride + len];
+        v.copy_from_slice(&t[j * stride + j..j * stride + len]);
+        let (beta, alpha) = make_householder(v);
+        let clear = alpha * alpha > factor * thr[j];
+        if !clear {
+            return Some(j);
+        }
+        hbeta[j] = beta;
+        t[j * stride + j] = alpha;
+        t[j * stride + j + 1..j * stride + len].fill(0.0);
+        let v = &hv[j * stride + j..j * stride + len];
+        for s in j + 1..j0 + k {
+            apply_householder(v, beta, &mut t[s * stride + j..s * stride + len]);
+        }
+    }
+    None
 }
 
 /// The reflectors `j0..j0 + k` (`k ≤ 4`, stored as for [`apply_reflectors`] with the zero
@@ -2148,6 +2347,77 @@ mod tests {
                             }
                         }
                     }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn householder_panels_match_one_reflector_at_a_time() {
+        // Panels of one to four rows on 1..=30 entries (every tail of eight lanes), a zero
+        // remainder (β = 0) and a row stopping the panel; against `make_householder` and
+        // `apply_householder` one row at a time.
+        let val = |i: usize| ((i * 29 % 71) as f64 - 35.0) / 6.0;
+        for len in 1..=30usize {
+            for j0 in [0usize, 1] {
+                for k in 1..=4usize.min(len.saturating_sub(j0)) {
+                    let stride = len + 1;
+                    let rows = j0 + k;
+                    let mut t: Vec<f64> = (0..rows * stride).map(|i| val(i + len)).collect();
+                    if len % 5 == 0 {
+                        // Row j0 with nothing beyond its first entry.
+                        t[j0 * stride + j0 + 1..j0 * stride + len].fill(0.0);
+                    }
+                    let stop_at = (len % 7 == 3 && k > 1).then_some(j0 + 1);
+                    let thr: Vec<f64> = (0..rows)
+                        .map(|j| {
+                            if Some(j) == stop_at {
+                                f64::INFINITY
+                            } else {
+                                1e-30
+                            }
+                        })
+                        .collect();
+                    let (mut ta, mut ha, mut ba) =
+                        (t.clone(), vec![0.0; rows * stride], vec![9.0; rows]);
+                    let got =
+                        householder_panel(&mut ta, &mut ha, stride, &mut ba, j0, k, len, &thr, 1e6);
+                    let (mut tb, mut hb, mut bb) =
+                        (t.clone(), vec![0.0; rows * stride], vec![9.0; rows]);
+                    let mut want = None;
+                    for j in j0..j0 + k {
+                        let v = &mut hb[j * stride + j..j * stride + len];
+                        v.copy_from_slice(&tb[j * stride + j..j * stride + len]);
+                        let (beta, alpha) = make_householder(v);
+                        let clear = alpha * alpha > 1e6 * thr[j];
+                        if !clear {
+                            want = Some(j);
+                            break;
+                        }
+                        bb[j] = beta;
+                        tb[j * stride + j] = alpha;
+                        tb[j * stride + j + 1..j * stride + len].fill(0.0);
+                        let v = hb[j * stride + j..j * stride + len].to_vec();
+                        for s in j + 1..j0 + k {
+                            apply_householder(&v, beta, &mut tb[s * stride + j..s * stride + len]);
+                        }
+                    }
+                    assert_eq!(got, want, "len {len} j0 {j0} k {k}");
+                    let done = want.unwrap_or(j0 + k);
+                    for (a, b) in ta.iter().zip(&tb) {
+                        assert!(
+                            (a - b).abs() < 1e-12,
+                            "len {len} j0 {j0} k {k}: t {a} vs {b}"
+                        );
+                    }
+                    for j in j0..done {
+                        assert!((ba[j] - bb[j]).abs() < 1e-12);
+                        for c in j..len {
+                            let (a, b) = (ha[j * stride + c], hb[j * stride + c]);
+                            assert!((a - b).abs() < 1e-12, "len {len} k {k}: v {a} vs {b}");
+                        }
+                    }
+                    assert!(ba[done..].iter().all(|&b| b == 9.0));
                 }
             }
         }

@@ -24,8 +24,8 @@
 
 use super::kernels::{
     add_combination, add_rows_times, apply_householder, apply_reflector_block4, apply_reflectors,
-    apply_reflectors_rows, axpy, copy_rows, dot, form_null_basis, make_householder, reflect_rows,
-    rotate, shift_left, shift_rows,
+    apply_reflectors_rows, axpy, copy_rows, dot, form_null_basis, householder_panel,
+    make_householder, reflect_rows, rotate, shift_left, shift_rows,
 };
 use super::{HqpError, Level, RowKind, Settings};
 
@@ -1781,43 +1781,41 @@ fn blocked_lq(f: &mut Factor, n: usize, r0: usize, m: usize) -> usize {
     let mut p0 = r0;
     while p0 < m {
         let pe = (p0 + 4).min(m);
-        for j in p0..pe {
-            let v = &mut f.hv[j * n + j..j * n + nf];
-            v.copy_from_slice(&f.t[j * n + j..j * n + nf]);
-            let (beta, alpha) = make_householder(v);
-            // NaN-safe: a row that is not clearly independent goes to the pivoted LQ.
-            let clear = alpha * alpha > 1e6 * f.thr[j];
-            if !clear {
-                // Rows below the panel still lack the panel's reflectors p0..j.
-                if j > p0 && pe < m {
-                    let off = p0 * n + p0;
-                    let rows = m - pe;
-                    apply_reflectors_rows(
-                        &f.hv[off..],
-                        n,
-                        &f.hbeta[p0..],
-                        j - p0,
-                        nf - p0,
-                        &mut f.t[pe * n + p0..],
-                        n,
-                        rows,
-                        false,
-                    );
-                }
-                for s in j..m {
-                    let tail = &f.t[s * n + j..s * n + nf];
-                    f.rem[s] = dot(tail, tail);
-                    f.remref[s] = f.rem[s];
-                }
-                return j;
+        // NaN-safe: a row that is not clearly independent goes to the pivoted LQ.
+        let stop = householder_panel(
+            &mut f.t,
+            &mut f.hv,
+            n,
+            &mut f.hbeta,
+            p0,
+            pe - p0,
+            nf,
+            &f.thr,
+            1e6,
+        );
+        if let Some(j) = stop {
+            // Rows below the panel still lack the panel's reflectors p0..j.
+            if j > p0 && pe < m {
+                let off = p0 * n + p0;
+                let rows = m - pe;
+                apply_reflectors_rows(
+                    &f.hv[off..],
+                    n,
+                    &f.hbeta[p0..],
+                    j - p0,
+                    nf - p0,
+                    &mut f.t[pe * n + p0..],
+                    n,
+                    rows,
+                    false,
+                );
             }
-            f.hbeta[j] = beta;
-            f.t[j * n + j] = alpha;
-            f.t[j * n + j + 1..j * n + nf].fill(0.0);
-            let v = &f.hv[j * n + j..j * n + nf];
-            for s in j + 1..pe {
-                apply_householder(v, beta, &mut f.t[s * n + j..s * n + nf]);
+            for s in j..m {
+                let tail = &f.t[s * n + j..s * n + nf];
+                f.rem[s] = dot(tail, tail);
+                f.remref[s] = f.rem[s];
             }
+            return j;
         }
         if pe < m {
             let rows = m - pe;
