@@ -221,9 +221,9 @@ impl Terrain {
         albedo(self.spec.seed(), p, 0.0)
     }
 
-    /// The albedo averaged over a pixel footprint of `footprint` metres: octaves whose
-    /// wavelength is below four footprints fade out (a mip-map in closed form), so rendered
-    /// images do not alias.
+    /// The albedo averaged over a pixel footprint of `footprint` metres: octaves fade out
+    /// between three footprints and two (the Nyquist limit), a mip-map in closed form, so
+    /// rendered images do not alias and keep the texture a camera pixel resolves.
     pub fn albedo_filtered(&self, p: Vector3<f64>, footprint: f64) -> f64 {
         albedo(self.spec.seed(), p, footprint)
     }
@@ -316,9 +316,10 @@ pub(crate) fn albedo(seed: u64, p: Vector3<f64>, footprint: f64) -> f64 {
     const WEIGHTS: [f64; 5] = [0.30, 0.25, 0.20, 0.15, 0.10];
     let mut v = 0.0;
     for (k, (l, w)) in WAVELENGTHS.iter().zip(WEIGHTS).enumerate() {
-        // Fade from full weight at λ = 8 footprints to the octave's mean (0.5) at λ = 4.
+        // Fade from full weight at λ = 3 footprints to the octave's mean (0.5) at λ = 2, the
+        // sampling limit: what a pixel integrating over its footprint still resolves.
         let keep = if footprint > 0.0 {
-            ((l / footprint - 4.0) / 4.0).clamp(0.0, 1.0)
+            ((l / footprint - 2.0) / 1.0).clamp(0.0, 1.0)
         } else {
             1.0
         };
