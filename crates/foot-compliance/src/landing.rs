@@ -19,6 +19,8 @@ use crate::ground::GroundModel;
 use crate::heuristics::{ContactCase, ExtremeSet, decide};
 use crate::swing::{Footprint, HeightSource, SwingPlan, SwingSettings, SwingTarget, plan_swing};
 
+/// How close to its touchdown time (s) a swing's time no longer moves with its footprint.
+const DUE_TOLERANCE: f64 = 0.01;
 /// Identifier of one of a foot's support-contact slots; its stack name is
 /// [`CompliancePlan::contact_name`] (e.g. `"left_sole/c0"`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, PartialOrd, Ord)]
@@ -538,7 +540,8 @@ impl FootLanding {
 
     /// Schedules (or updates, while swinging) the next step of this foot from the pattern
     /// generator. During the swing the phase targets are re-planned at the next update from
-    /// the same lift-off pose; after the first contact the footprint no longer moves the foot.
+    /// the same lift-off pose (a foot at its touchdown time keeps that time); after the first
+    /// contact the footprint no longer moves the foot.
     /// A footprint whose lift-off time is at or after the current step's planned touchdown
     /// is the step after: it is queued and scheduled once this step ends.
     pub fn schedule_step(&mut self, footprint: Footprint) -> Result<(), ComplianceError> {
@@ -682,7 +685,17 @@ impl FootLanding {
             return Ok(());
         };
         if self.replan {
-            if let Some(fp) = self.footprint {
+            if let Some(mut fp) = self.footprint {
+                // A foot at (or within a few ticks of) its touchdown time keeps that time: a
+                // pattern generator that waits for the touchdown moves a late step's time on
+                // by its sampling period at every iteration, and re-planning phase 2 to each
+                // new time would hold the foot at its target height above a lower ground,
+                // never descending.
+                let due = plan.footprint.touchdown_time;
+                if time >= due - DUE_TOLERANCE {
+                    fp.touchdown_time = due;
+                    fp.lift_off_time = plan.footprint.lift_off_time;
+                }
                 plan = plan_swing(
                     &plan.lift_off_pose,
                     &fp,

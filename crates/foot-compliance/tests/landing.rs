@@ -825,3 +825,40 @@ fn a_next_step_scheduled_before_touchdown_is_kept() {
     assert!((lift_offs[1] - 1.6).abs() < 1e-9);
     assert!((bench.pose.translation.vector.x - 0.5).abs() < 3e-3);
 }
+
+/// walk-mpc, waiting for an external touchdown, assumes a late foot lands one sampling period
+/// later and moves the footprint's time on at every iteration: the foot must still descend.
+#[test]
+fn a_late_foot_descends_while_its_footprint_time_moves_on() {
+    // The ground is 1 cm below the foot's lift-off height (the flat assumption).
+    let mut bench = Bench::new(Terrain::Flat(-0.01), flat_pose(0.0, 0.0, 0.0, 0.0));
+    let mut f = foot();
+    f.schedule_step(STEP).unwrap();
+    let mut touchdown = None;
+    let mut fp = STEP;
+    for k in 0..3000 {
+        let time = k as f64 * common::DT;
+        // The pattern generator's iteration: from the planned touchdown on, every 0.1 s.
+        if time >= fp.touchdown_time - 1e-3 - 1e-9 && touchdown.is_none() {
+            fp.touchdown_time += 0.1;
+            f.schedule_step(fp).unwrap();
+        }
+        let pose = bench.pose;
+        bench.sense();
+        let plan = f
+            .update(time, &pose, &bench.observed, &FlatGround::new(0.0))
+            .unwrap();
+        if let Some(LandingEvent::Touchdown(e)) = plan.event {
+            touchdown = Some(e);
+        }
+        bench.step(f.plan(), time);
+    }
+    let td = touchdown.expect("the late foot never landed");
+    // 1 cm below at the touchdown speed (2 cm/s), plus the contact's settling.
+    assert!(
+        td.time < STEP.touchdown_time + 0.01 / 0.02 + 0.2,
+        "landed at {:.3} s",
+        td.time
+    );
+    assert!((td.landed_pose.translation.vector.z + 0.01).abs() < 3e-4);
+}
