@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 
 use foot_compliance::{
     ContactCase, ContactObservation, FootLanding, Footprint, GroundModel, LandingEvent,
-    LandingPhase, LandingSettings, SoleGeometry, SwingCommand,
+    LandingPhase, LandingSettings, SoleGeometry, SwingCommand, SwingSettings,
 };
 use nalgebra::{Isometry3, Point3, Vector3};
 use sot_dynamics::spatial::{Motion, Se3};
@@ -147,6 +147,13 @@ impl Default for ControllerSettings {
             // stone for most of the next single support on gravel).
             landing: LandingSettings {
                 max_descent_speed: 0.1,
+                // walk-mpc cannot wait long for a late foot (its CoM falls towards the swing side
+                // meanwhile): arrive at 5 cm/s, and keep descending at that speed below a ground
+                // that is lower than planned (foot-compliance's 2 cm/s makes 1 cm half a second).
+                swing: SwingSettings {
+                    touchdown_speed: 0.05,
+                    ..SwingSettings::default()
+                },
                 ..LandingSettings::default()
             },
             estimator: EstimatorSettings::default(),

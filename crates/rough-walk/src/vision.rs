@@ -39,6 +39,12 @@ pub struct VisionSettings {
     pub half_confidence_weight: f64,
     /// Depths beyond this are not fused (m).
     pub max_depth: f64,
+    /// How far below the fused surface the ground model puts the ground for the landing (m).
+    /// The landing aims at the highest sample under the sole, and the highest of 25 noisy
+    /// samples overestimates the ground (by about 1 cm at 320×240 on flat ground); a foot
+    /// that reaches its target above the real ground lands late, and walk-mpc cannot wait
+    /// for it. Default 0.01.
+    pub landing_margin: f64,
 }
 
 impl Default for VisionSettings {
@@ -54,6 +60,7 @@ impl Default for VisionSettings {
             icp: true,
             half_confidence_weight: 0.5,
             max_depth: 2.5,
+            landing_margin: 0.01,
         }
     }
 }
@@ -62,13 +69,15 @@ impl Default for VisionSettings {
 pub struct TsdfGround {
     volume: TsdfVolume,
     half_weight: f64,
+    landing_margin: f64,
 }
 
 impl GroundModel for TsdfGround {
+    /// The fused surface lowered by [`VisionSettings::landing_margin`].
     fn sample(&self, x: f64, y: f64) -> Option<GroundSample> {
         let (h, n, w) = self.volume.height_at(x, y)?;
         Some(GroundSample {
-            height: h,
+            height: h - self.landing_margin,
             normal: n,
             confidence: w / (w + self.half_weight),
         })
@@ -140,6 +149,11 @@ impl Vision {
                 what: format!("vision rate {} Hz (need 0 < rate ≤ 100)", s.rate),
             });
         }
+        if !(s.landing_margin.is_finite() && s.landing_margin >= 0.0) {
+            return Err(RoughWalkError::InvalidSetting {
+                what: format!("vision landing margin {} m (need ≥ 0)", s.landing_margin),
+            });
+        }
         let intrinsics = Intrinsics::from_fov(s.width, s.height, s.hfov_deg);
         let head = StereoHead {
             intrinsics,
@@ -193,6 +207,7 @@ impl Vision {
             ground: TsdfGround {
                 volume: TsdfVolume::new(tsdf)?,
                 half_weight: s.half_confidence_weight,
+                landing_margin: s.landing_margin,
             },
             period: 1.0 / s.rate,
             next: 0.0,
