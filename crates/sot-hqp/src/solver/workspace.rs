@@ -693,6 +693,8 @@ impl Workspace {
         self.prev_settings = key;
         let mut unchanged = 0;
         let compare = settings.compare_level_data;
+        // Whether a level above was compared with its copy and found refilled with other rows.
+        let mut differed = false;
         for (k, level) in levels.iter().enumerate() {
             let revision = level.revision();
             let last = std::mem::replace(&mut self.prev_revision[k], revision);
@@ -712,7 +714,8 @@ impl Workspace {
                 }
             } else {
                 // Compared only with a copy of the previous solve's rows.
-                same = same && compare && self.copy_revision[k] == last && {
+                let compared = same && compare && self.copy_revision[k] == last;
+                same = compared && {
                     (0..m).all(|i| {
                         level.lower(i) == plo[i]
                             && level.upper(i) == pup[i]
@@ -724,10 +727,15 @@ impl Workspace {
                     self.copy_revision[k] = revision;
                     continue;
                 }
-                if !compare {
+                if !compare || (!compared && differed) {
+                    // Not copied: without the comparison, or below a level refilled with other
+                    // rows (that level likely changes again, and this one can only keep its
+                    // factorisation when every level above does; a solve in which the levels
+                    // above compare equal copies it again).
                     self.copy_revision[k] = 0;
                     continue;
                 }
+                differed |= compared;
             }
             pa.copy_from_slice(a);
             for i in 0..m {
@@ -2117,6 +2125,34 @@ mod tests {
             blocked_rows > 100,
             "the blocked path ran on {blocked_rows} rows only"
         );
+    }
+
+    /// Levels below a level refilled with other rows are not copied (their factorisation cannot
+    /// be kept while a level above changes); once the levels above repeat, the next solve copies
+    /// them and the one after keeps them. Fresh `Level` objects each call (no revision match).
+    #[test]
+    fn levels_below_a_refilled_level_are_copied_once_it_repeats() {
+        let build = |t: f64| {
+            let mut top = Level::with_capacity(4, 1);
+            top.push_eq(&[1.0, t, 0.0, 0.0], 1.0).unwrap();
+            let mut low = Level::with_capacity(4, 2);
+            low.push_eq(&[0.0, 0.0, 1.0, 1.0], 2.0).unwrap();
+            low.push_ineq(&[0.0, 1.0, 0.0, 1.0], -1.0, 1.0).unwrap();
+            vec![top, low]
+        };
+        let mut ws = Workspace::new(4, &[1, 2]);
+        ws.factors_current = true;
+        let s = Settings::default();
+        let mut kept = |t: f64, warm: bool| ws.unchanged_levels(&build(t), &s, warm);
+        assert_eq!(kept(0.0, false), 0);
+        assert_eq!(kept(0.0, true), 2);
+        assert_eq!(kept(1.0, true), 0);
+        assert_eq!(kept(1.0, true), 1);
+        assert_eq!(kept(1.0, true), 2);
+        assert_eq!(kept(2.0, true), 0);
+        assert_eq!(kept(3.0, true), 0);
+        assert_eq!(kept(3.0, true), 1);
+        assert_eq!(kept(3.0, true), 2);
     }
 
     /// A tall level updated by rotations, one column of `Z_{k−1}` leaving at a time (random
