@@ -1526,6 +1526,11 @@ fn dense_match(
     view.disp.clear();
     view.disp.resize(w * h, INVALID_DISPARITY);
     let (planes, tri, grid) = (&view.planes, &view.tri_of_pixel, &view.grid);
+    // the first 8 prior energies, for the vector window (copied once, not per group)
+    let mut prior_lanes = [0i32; 8];
+    for (t, p) in prior_lanes.iter_mut().zip(prior) {
+        *t = *p;
+    }
     view.disp
         .par_chunks_mut(w)
         .enumerate()
@@ -1541,6 +1546,7 @@ fn dense_match(
                 v,
                 s,
                 prior,
+                prior_lanes,
                 right_image,
                 planes,
                 tri,
@@ -1570,6 +1576,8 @@ struct DenseRow<'a> {
     v: usize,
     s: &'a ElasSettings,
     prior: &'a [i32],
+    /// `prior[0..8]` (zero-padded), the vector window's register table.
+    prior_lanes: [i32; 8],
     right_image: bool,
     planes: &'a [[f32; 3]],
     tri: &'a [u32],
@@ -2187,11 +2195,7 @@ impl DenseRow<'_> {
         let d_plane = lane(&g.d_plane);
         // prior[|dc - d_plane|] per lane from a register (indices clamped to 7: beyond the
         // radius the lane is outside its window and masked)
-        let mut table = [0i32; 8];
-        for (t, p) in table.iter_mut().zip(self.prior) {
-            *t = *p;
-        }
-        let table = lane(&table);
+        let table = lane(&self.prior_lanes);
         for dc in span.0..=span.1 {
             let b = self.match_ptr(u, dc);
             // SAFETY: the 8 descriptors from `b` lie inside view 2's image (window_fits)
