@@ -60,7 +60,12 @@ fn per_call_report(a: &[Level], b: &[Level], seq: &[Vec<Level>]) {
         });
         eprintln!("{name}: per-call median cold {cold:.1} µs, warm (same data) {warm:.1} µs");
     }
+    // One untimed pass first, for both settings alike (first touches of the workspace and of
+    // the problems' data would otherwise weigh on whichever is timed first).
     let mut ws = Workspace::new(problems::NVAR, &problems::capacities(&seq[0]));
+    for levels in seq {
+        black_box(ws.solve(levels, &settings).unwrap().iterations);
+    }
     let mut k = 0;
     let warm = per_call_median(300, || {
         black_box(ws.solve(&seq[k % seq.len()], &settings).unwrap().iterations);
@@ -70,6 +75,9 @@ fn per_call_report(a: &[Level], b: &[Level], seq: &[Vec<Level>]) {
     // The same with the data comparison off (every level is refilled with new data).
     let fresh = settings.clone().compare_level_data(false);
     let mut ws = Workspace::new(problems::NVAR, &problems::capacities(&seq[0]));
+    for levels in seq {
+        black_box(ws.solve(levels, &fresh).unwrap().iterations);
+    }
     let mut k = 0;
     let warm = per_call_median(300, || {
         black_box(ws.solve(&seq[k % seq.len()], &fresh).unwrap().iterations);

@@ -1,8 +1,9 @@
 //! Small dense kernels on contiguous slices (row-major buffers): dot, axpy, Householder reflectors.
 //!
-//! Hand-written because every operation of the HCOD is a level-2 update of one contiguous row
-//! segment; several accumulators let the compiler vectorise without `-ffast-math`, and an
-//! AVX2 + FMA build of `dot` and `axpy` is selected at run time where the CPU has it.
+//! Hand-written because every operation of the HCOD is an update of contiguous row segments;
+//! several accumulators let the compiler vectorise without `-ffast-math`, and AVX2 + FMA builds
+//! (AVX-512 for the blocked reflector kernels) are selected at run time where the CPU has them,
+//! the portable loops otherwise.
 
 /// `Σ a_i b_i` over the common length.
 #[inline]

@@ -12,6 +12,12 @@
 //! through the levels, `T_jᵀ λ̃_j = −Y_jᵀ(∇f_k + Σ_{i>j} A_iᵀ λ_i)` (Eq. 31–33). A virtual last
 //! level `x ≈ 0` makes the solution the least-norm one among the lexicographic optima.
 //!
+//! A level no taller than its free dimensions is first factorised without row pivoting, in
+//! panels of four reflectors applied together to the rows below (a blocked Householder LQ), as
+//! long as each row is clearly independent of the rows before it; the row-pivoted LQ takes over
+//! at the first one that is not, so the rank decisions stay those of the pivoted LQ for
+//! rank-deficient levels.
+//!
 //! A level with at least as many active rows as free dimensions and clearly full column rank is
 //! factorised by a column-pivoted QR, `W_kᵀ A_k Z_{k−1} Π = [R; 0]`, with the permutation stored as
 //! swap reflectors in `H_k` (so `T_k = R`, `Z_k` is empty and the rest is unchanged).
