@@ -60,10 +60,11 @@ fn per_call_report(a: &[Level], b: &[Level], seq: &[Vec<Level>]) {
         });
         eprintln!("{name}: per-call median cold {cold:.1} µs, warm (same data) {warm:.1} µs");
     }
-    // One untimed pass first, for both settings alike (first touches of the workspace and of
-    // the problems' data would otherwise weigh on whichever is timed first).
+    // Three untimed passes first, for both settings alike (first touches of the workspace and
+    // of the problems' data, and the machine's warm-up, would otherwise weigh on whichever is
+    // timed first).
     let mut ws = Workspace::new(problems::NVAR, &problems::capacities(&seq[0]));
-    for levels in seq {
+    for levels in seq.iter().cycle().take(3 * seq.len()) {
         black_box(ws.solve(levels, &settings).unwrap().iterations);
     }
     let mut k = 0;
@@ -75,7 +76,7 @@ fn per_call_report(a: &[Level], b: &[Level], seq: &[Vec<Level>]) {
     // The same with the data comparison off (every level is refilled with new data).
     let fresh = settings.clone().compare_level_data(false);
     let mut ws = Workspace::new(problems::NVAR, &problems::capacities(&seq[0]));
-    for levels in seq {
+    for levels in seq.iter().cycle().take(3 * seq.len()) {
         black_box(ws.solve(levels, &fresh).unwrap().iterations);
     }
     let mut k = 0;
