@@ -14,9 +14,9 @@
 //!
 //! A level no taller than its free dimensions is first factorised without row pivoting, in
 //! panels of four reflectors applied together to the rows below (a blocked Householder LQ), as
-//! long as each row is clearly independent of the rows before it; the row-pivoted LQ takes over
-//! at the first one that is not, so the rank decisions stay those of the pivoted LQ for
-//! rank-deficient levels.
+//! long as each row is clearly independent of the rows before it (`|α| > 10³ · tol · max(‖a‖,
+//! 1)`, a thousand times the rank threshold); the row-pivoted LQ takes over at the first one that
+//! is not and decides the rank from there.
 //!
 //! A level with at least as many active rows as free dimensions and clearly full column rank is
 //! factorised by a column-pivoted QR, `W_kᵀ A_k Z_{k−1} Π = [R; 0]`, with the permutation stored as
