@@ -1752,6 +1752,22 @@ pub fn householder_panel(
             )
         };
     }
+    householder_panel_portable(t, hv, stride, hbeta, j0, k, len, thr, factor)
+}
+
+/// [`householder_panel`] without SIMD kernels (one reflector at a time).
+#[allow(clippy::too_many_arguments)]
+fn householder_panel_portable(
+    t: &mut [f64],
+    hv: &mut [f64],
+    stride: usize,
+    hbeta: &mut [f64],
+    j0: usize,
+    k: usize,
+    len: usize,
+    thr: &[f64],
+    factor: f64,
+) -> Option<usize> {
     for j in j0..j0 + k {
         let v = &mut hv[j * stride + j..j * stride + len];
         v.copy_from_slice(&t[j * stride + j..j * stride + len]);
@@ -2356,8 +2372,8 @@ mod tests {
     #[test]
     fn householder_panels_match_one_reflector_at_a_time() {
         // Panels of one to four rows on 1..=30 entries (every tail of eight lanes), a zero
-        // remainder (β = 0) and a row stopping the panel; against `make_householder` and
-        // `apply_householder` one row at a time.
+        // remainder (β = 0) and a row stopping the panel, the dispatched and the portable
+        // kernel; against `make_householder` and `apply_householder` one row at a time.
         let val = |i: usize| ((i * 29 % 71) as f64 - 35.0) / 6.0;
         for len in 1..=30usize {
             for j0 in [0usize, 1] {
@@ -2379,46 +2395,56 @@ mod tests {
                             }
                         })
                         .collect();
-                    let (mut ta, mut ha, mut ba) =
-                        (t.clone(), vec![0.0; rows * stride], vec![9.0; rows]);
-                    let got =
-                        householder_panel(&mut ta, &mut ha, stride, &mut ba, j0, k, len, &thr, 1e6);
-                    let (mut tb, mut hb, mut bb) =
-                        (t.clone(), vec![0.0; rows * stride], vec![9.0; rows]);
-                    let mut want = None;
-                    for j in j0..j0 + k {
-                        let v = &mut hb[j * stride + j..j * stride + len];
-                        v.copy_from_slice(&tb[j * stride + j..j * stride + len]);
-                        let (beta, alpha) = make_householder(v);
-                        let clear = alpha * alpha > 1e6 * thr[j];
-                        if !clear {
-                            want = Some(j);
-                            break;
+                    for portable in [false, true] {
+                        let (mut ta, mut ha, mut ba) =
+                            (t.clone(), vec![0.0; rows * stride], vec![9.0; rows]);
+                        let panel = if portable {
+                            householder_panel_portable
+                        } else {
+                            householder_panel
+                        };
+                        let got = panel(&mut ta, &mut ha, stride, &mut ba, j0, k, len, &thr, 1e6);
+                        let (mut tb, mut hb, mut bb) =
+                            (t.clone(), vec![0.0; rows * stride], vec![9.0; rows]);
+                        let mut want = None;
+                        for j in j0..j0 + k {
+                            let v = &mut hb[j * stride + j..j * stride + len];
+                            v.copy_from_slice(&tb[j * stride + j..j * stride + len]);
+                            let (beta, alpha) = make_householder(v);
+                            let clear = alpha * alpha > 1e6 * thr[j];
+                            if !clear {
+                                want = Some(j);
+                                break;
+                            }
+                            bb[j] = beta;
+                            tb[j * stride + j] = alpha;
+                            tb[j * stride + j + 1..j * stride + len].fill(0.0);
+                            let v = hb[j * stride + j..j * stride + len].to_vec();
+                            for s in j + 1..j0 + k {
+                                apply_householder(
+                                    &v,
+                                    beta,
+                                    &mut tb[s * stride + j..s * stride + len],
+                                );
+                            }
                         }
-                        bb[j] = beta;
-                        tb[j * stride + j] = alpha;
-                        tb[j * stride + j + 1..j * stride + len].fill(0.0);
-                        let v = hb[j * stride + j..j * stride + len].to_vec();
-                        for s in j + 1..j0 + k {
-                            apply_householder(&v, beta, &mut tb[s * stride + j..s * stride + len]);
+                        assert_eq!(got, want, "len {len} j0 {j0} k {k}");
+                        let done = want.unwrap_or(j0 + k);
+                        for (a, b) in ta.iter().zip(&tb) {
+                            assert!(
+                                (a - b).abs() < 1e-12,
+                                "len {len} j0 {j0} k {k}: t {a} vs {b}"
+                            );
                         }
-                    }
-                    assert_eq!(got, want, "len {len} j0 {j0} k {k}");
-                    let done = want.unwrap_or(j0 + k);
-                    for (a, b) in ta.iter().zip(&tb) {
-                        assert!(
-                            (a - b).abs() < 1e-12,
-                            "len {len} j0 {j0} k {k}: t {a} vs {b}"
-                        );
-                    }
-                    for j in j0..done {
-                        assert!((ba[j] - bb[j]).abs() < 1e-12);
-                        for c in j..len {
-                            let (a, b) = (ha[j * stride + c], hb[j * stride + c]);
-                            assert!((a - b).abs() < 1e-12, "len {len} k {k}: v {a} vs {b}");
+                        for j in j0..done {
+                            assert!((ba[j] - bb[j]).abs() < 1e-12);
+                            for c in j..len {
+                                let (a, b) = (ha[j * stride + c], hb[j * stride + c]);
+                                assert!((a - b).abs() < 1e-12, "len {len} k {k}: v {a} vs {b}");
+                            }
                         }
+                        assert!(ba[done..].iter().all(|&b| b == 9.0));
                     }
-                    assert!(ba[done..].iter().all(|&b| b == 9.0));
                 }
             }
         }
