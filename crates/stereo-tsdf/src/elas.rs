@@ -482,10 +482,15 @@ impl Elas {
         if s.filter_median {
             median3x3(&mut self.left.disp, &mut self.scratch, w, h);
         }
-        self.output.resize(w, h, INVALID_DISPARITY);
-        self.output.data_mut().copy_from_slice(&self.left.disp);
-        let valid = self.left.disp.iter().filter(|&&d| d >= 0.0).count();
+        let valid = self
+            .left
+            .disp
+            .par_chunks(w)
+            .map(|row| row.iter().filter(|&&d| d >= 0.0).count())
+            .sum::<usize>();
         self.report.density = valid as f64 / (w * h) as f64;
+        // the left disparities become the output (the next call refills the buffer it gets)
+        self.output.swap_data(w, h, &mut self.left.disp);
         lap(4, &mut self.report);
         Ok(&self.output)
     }

@@ -90,6 +90,15 @@ impl<T: Copy> Image<T> {
         self.data.resize(width * height, value);
     }
 
+    /// Takes `data` (`width * height` samples, row-major) as the image's samples and leaves
+    /// the previous buffer in `data` (a swap, no copy).
+    pub(crate) fn swap_data(&mut self, width: usize, height: usize, data: &mut Vec<T>) {
+        debug_assert_eq!(data.len(), width * height);
+        self.width = width;
+        self.height = height;
+        std::mem::swap(&mut self.data, data);
+    }
+
     /// Consumes the image and returns its buffer.
     pub fn into_vec(self) -> Vec<T> {
         self.data
