@@ -4,7 +4,16 @@ mod common;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use sot_hqp::solver::{Level, RowKind, Settings, Workspace};
+use sot_hqp::solver::{Level, RowKind, Settings, Solution, Workspace};
+
+/// Appends row `i` of `from` to `to`, of the same kind, with the bounds `lo`, `up`.
+fn push_row_like(to: &mut Level, from: &Level, i: usize, lo: f64, up: f64) {
+    match from.kind(i) {
+        RowKind::Equality => to.push_eq(from.row(i), lo).unwrap(),
+        RowKind::Inequality => to.push_ineq(from.row(i), lo, up).unwrap(),
+        RowKind::Bound(var) => to.push_bound(var, lo, up).unwrap(),
+    }
+}
 
 /// The same rows with every right-hand side and bound moved by up to `eps`.
 fn perturbed(levels: &[Level], rng: &mut impl Rng, eps: f64) -> Vec<Level> {
@@ -14,16 +23,37 @@ fn perturbed(levels: &[Level], rng: &mut impl Rng, eps: f64) -> Vec<Level> {
             let mut out = Level::with_capacity(l.n_vars(), l.capacity());
             for i in 0..l.rows() {
                 let d = eps * (2.0 * rng.random::<f64>() - 1.0);
-                let (lo, up) = (l.lower(i) + d, l.upper(i) + d);
-                match l.kind(i) {
-                    RowKind::Equality => out.push_eq(l.row(i), lo).unwrap(),
-                    RowKind::Inequality => out.push_ineq(l.row(i), lo, up).unwrap(),
-                    RowKind::Bound(var) => out.push_bound(var, lo, up).unwrap(),
-                }
+                push_row_like(&mut out, l, i, l.lower(i) + d, l.upper(i) + d);
             }
             out
         })
         .collect()
+}
+
+/// Refills `level` in place with the rows of `from` (same count).
+fn refill(level: &mut Level, from: &Level) {
+    level.clear();
+    for i in 0..from.rows() {
+        push_row_like(level, from, i, from.lower(i), from.upper(i));
+    }
+}
+
+/// The warm-started solve `w` agrees with the cold one `c`: same status, each level's
+/// violation within 1e-8 (1 + w), x within 1e-6 (1 + |x|). `at` names the solve in messages.
+fn assert_warm_equals_cold(w: &Solution, c: &Solution, at: &str) {
+    assert_eq!(w.status, c.status, "{at}");
+    for (k, (a, b)) in w.violations().zip(c.violations()).enumerate() {
+        assert!(
+            (a - b).abs() <= 1e-8 * (1.0 + b),
+            "{at} level {k}: warm {a:e} cold {b:e}"
+        );
+    }
+    for (a, b) in w.x.iter().zip(&c.x) {
+        assert!(
+            (a - b).abs() <= 1e-6 * (1.0 + b.abs()),
+            "{at}: warm x {a} cold x {b}"
+        );
+    }
 }
 
 #[test]
@@ -40,19 +70,7 @@ fn warm_start_equals_cold_start() {
         for step in 0..10 {
             let w = warm.solve(&levels, &Settings::default()).unwrap();
             let c = cold.solve(&levels, &cold_settings).unwrap();
-            assert_eq!(w.status, c.status);
-            for (k, (a, b)) in w.violations().zip(c.violations()).enumerate() {
-                assert!(
-                    (a - b).abs() <= 1e-8 * (1.0 + b),
-                    "step {step} level {k}: warm {a:e} cold {b:e}"
-                );
-            }
-            for (a, b) in w.x.iter().zip(&c.x) {
-                assert!(
-                    (a - b).abs() <= 1e-6 * (1.0 + b.abs()),
-                    "warm x {a} cold x {b}"
-                );
-            }
+            assert_warm_equals_cold(w, c, &format!("step {step}"));
             if step > 0 {
                 warm_iters += w.iterations;
                 cold_iters += c.iterations;
@@ -84,19 +102,7 @@ fn unchanged_upper_levels_give_the_cold_start_solution() {
         for step in 0..6 {
             let w = warm.solve(&levels, &Settings::default()).unwrap();
             let c = cold.solve(&levels, &cold_settings).unwrap();
-            assert_eq!(w.status, c.status);
-            for (k, (a, b)) in w.violations().zip(c.violations()).enumerate() {
-                assert!(
-                    (a - b).abs() <= 1e-8 * (1.0 + b),
-                    "step {step} level {k}: warm {a:e} cold {b:e}"
-                );
-            }
-            for (a, b) in w.x.iter().zip(&c.x) {
-                assert!(
-                    (a - b).abs() <= 1e-6 * (1.0 + b.abs()),
-                    "warm x {a} cold x {b}"
-                );
-            }
+            assert_warm_equals_cold(w, c, &format!("step {step}"));
             compared += 1;
             // Change only the levels from `keep` down (`keep == len`: nothing changes).
             let keep = rng.random_range(0..=levels.len());
@@ -125,37 +131,14 @@ fn levels_changed_in_place_are_refactorised() {
         for step in 0..6 {
             let w = warm.solve(&levels, &Settings::default()).unwrap();
             let c = cold.solve(&levels, &cold_settings).unwrap();
-            assert_eq!(w.status, c.status);
-            for (k, (a, b)) in w.violations().zip(c.violations()).enumerate() {
-                assert!(
-                    (a - b).abs() <= 1e-8 * (1.0 + b),
-                    "step {step} level {k}: warm {a:e} cold {b:e}"
-                );
-            }
-            for (a, b) in w.x.iter().zip(&c.x) {
-                assert!(
-                    (a - b).abs() <= 1e-6 * (1.0 + b.abs()),
-                    "warm x {a} cold x {b}"
-                );
-            }
+            assert_warm_equals_cold(w, c, &format!("step {step}"));
             compared += 1;
             match step % 3 {
                 // Refill one level in place with moved data.
                 0 | 1 => {
                     let k = rng.random_range(0..levels.len());
                     let moved = perturbed(&levels[k..k + 1], &mut rng, 0.3);
-                    let level = &mut levels[k];
-                    level.clear();
-                    for i in 0..moved[0].rows() {
-                        let (lo, up) = (moved[0].lower(i), moved[0].upper(i));
-                        match moved[0].kind(i) {
-                            RowKind::Equality => level.push_eq(moved[0].row(i), lo).unwrap(),
-                            RowKind::Inequality => {
-                                level.push_ineq(moved[0].row(i), lo, up).unwrap()
-                            }
-                            RowKind::Bound(var) => level.push_bound(var, lo, up).unwrap(),
-                        }
-                    }
+                    refill(&mut levels[k], &moved[0]);
                 }
                 // Clones: the same data under the same revision.
                 _ => levels = levels.clone(),
@@ -163,19 +146,6 @@ fn levels_changed_in_place_are_refactorised() {
         }
     }
     assert!(compared >= 180);
-}
-
-/// Refills `level` in place with the rows of `from` (same count).
-fn refill(level: &mut Level, from: &Level) {
-    level.clear();
-    for i in 0..from.rows() {
-        let (lo, up) = (from.lower(i), from.upper(i));
-        match from.kind(i) {
-            RowKind::Equality => level.push_eq(from.row(i), lo).unwrap(),
-            RowKind::Inequality => level.push_ineq(from.row(i), lo, up).unwrap(),
-            RowKind::Bound(var) => level.push_bound(var, lo, up).unwrap(),
-        }
-    }
 }
 
 #[test]
@@ -206,19 +176,7 @@ fn skipping_the_data_comparison_keeps_warm_equal_to_cold() {
             let settings = Settings::default().compare_level_data(compare);
             let w = warm.solve(&levels, &settings).unwrap();
             let c = cold.solve(&levels, &cold_settings).unwrap();
-            assert_eq!(w.status, c.status, "case {case} step {step}");
-            for (j, (a, b)) in w.violations().zip(c.violations()).enumerate() {
-                assert!(
-                    (a - b).abs() <= 1e-8 * (1.0 + b),
-                    "case {case} step {step} level {j}: warm {a:e} cold {b:e}"
-                );
-            }
-            for (a, b) in w.x.iter().zip(&c.x) {
-                assert!(
-                    (a - b).abs() <= 1e-6 * (1.0 + b.abs()),
-                    "case {case} step {step}: warm x {a} cold x {b}"
-                );
-            }
+            assert_warm_equals_cold(w, c, &format!("case {case} step {step}"));
             compared += 1;
             match step {
                 0 => {
