@@ -21,6 +21,7 @@ use crate::swing::{Footprint, HeightSource, SwingPlan, SwingSettings, SwingTarge
 
 /// How close to its touchdown time (s) a swing's time no longer moves with its footprint.
 const DUE_TOLERANCE: f64 = 0.01;
+
 /// Identifier of one of a foot's support-contact slots; its stack name is
 /// [`CompliancePlan::contact_name`] (e.g. `"left_sole/c0"`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, PartialOrd, Ord)]

@@ -319,7 +319,7 @@ pub(crate) fn albedo(seed: u64, p: Vector3<f64>, footprint: f64) -> f64 {
         // Fade from full weight at λ = 3 footprints to the octave's mean (0.5) at λ = 2, the
         // sampling limit: what a pixel integrating over its footprint still resolves.
         let keep = if footprint > 0.0 {
-            ((l / footprint - 2.0) / 1.0).clamp(0.0, 1.0)
+            (l / footprint - 2.0).clamp(0.0, 1.0)
         } else {
             1.0
         };
