@@ -324,6 +324,8 @@ pub struct Controller {
     time: f64,
     waist_height: f64,
     com_height: f64,
+    /// Largest normal force of one ramped contact: four times the robot's weight (N).
+    contact_max_force: f64,
     reference: WalkReference,
     tau: Vec<f64>,
     events: Vec<ControlEvent>,
@@ -551,6 +553,7 @@ impl Controller {
             time: 0.0,
             waist_height,
             com_height,
+            contact_max_force: 4.0 * model.total_mass() * model.gravity.norm(),
             reference,
             events: Vec::with_capacity(16),
             observations: Vec::with_capacity(64),
@@ -850,7 +853,7 @@ impl Controller {
         let hold = foot.memory.settings().hold;
         let merge = 2.0 * foot.memory.settings().merge_radius;
         let ramp = self.settings.contact_ramp;
-        let f_max = 4.0 * self.sot.model().total_mass() * 9.81;
+        let f_max = self.contact_max_force;
         // Release the ramped-out contacts.
         for k in 0..STANCE_SLOTS {
             if let Some((_, Some(r))) = foot.slots[k]
@@ -1009,7 +1012,7 @@ impl Controller {
                 MaxForce::Ramp {
                     t0: t,
                     duration: self.settings.contact_ramp,
-                    to: 4.0 * self.sot.model().total_mass() * 9.81,
+                    to: self.contact_max_force,
                 }
             } else {
                 MaxForce::Constant(f64::INFINITY)
