@@ -64,6 +64,21 @@ pub struct Output {
     pub total_time: Duration,
 }
 
+/// Position of `name` among the slot `names`; `what` ("task", "contact") names the kind in
+/// the error.
+fn slot_index<'a>(
+    mut names: impl Iterator<Item = &'a str>,
+    name: &str,
+    what: &'static str,
+) -> Result<usize, StackError> {
+    names
+        .position(|n| n == name)
+        .ok_or_else(|| StackError::UnknownName {
+            what,
+            name: name.to_string(),
+        })
+}
+
 struct TaskSlot {
     name: String,
     priority: usize,
@@ -449,13 +464,7 @@ impl StackOfTasks {
     }
 
     fn task_index(&self, name: &str) -> Result<usize, StackError> {
-        self.tasks
-            .iter()
-            .position(|s| s.name == name)
-            .ok_or_else(|| StackError::UnknownName {
-                what: "task",
-                name: name.to_string(),
-            })
+        slot_index(self.tasks.iter().map(|s| s.name.as_str()), name, "task")
     }
 
     /// Removes the task `name` and returns it.
@@ -502,13 +511,11 @@ impl StackOfTasks {
     }
 
     fn parked_task_index(&self, name: &str) -> Result<usize, StackError> {
-        self.parked_tasks
-            .iter()
-            .position(|s| s.name == name)
-            .ok_or_else(|| StackError::UnknownName {
-                what: "task",
-                name: name.to_string(),
-            })
+        slot_index(
+            self.parked_tasks.iter().map(|s| s.name.as_str()),
+            name,
+            "task",
+        )
     }
 
     /// Takes the task `name` out of the problem but keeps it, with its storage, for
@@ -609,13 +616,11 @@ impl StackOfTasks {
     }
 
     fn contact_index(&self, name: &str) -> Result<usize, StackError> {
-        self.contacts
-            .iter()
-            .position(|s| s.name == name)
-            .ok_or_else(|| StackError::UnknownName {
-                what: "contact",
-                name: name.to_string(),
-            })
+        slot_index(
+            self.contacts.iter().map(|s| s.name.as_str()),
+            name,
+            "contact",
+        )
     }
 
     /// Removes the contact `name` and returns it.
@@ -655,13 +660,11 @@ impl StackOfTasks {
     }
 
     fn parked_contact_index(&self, name: &str) -> Result<usize, StackError> {
-        self.parked_contacts
-            .iter()
-            .position(|s| s.name == name)
-            .ok_or_else(|| StackError::UnknownName {
-                what: "contact",
-                name: name.to_string(),
-            })
+        slot_index(
+            self.parked_contacts.iter().map(|s| s.name.as_str()),
+            name,
+            "contact",
+        )
     }
 
     /// Takes the contact `name` out of the problem but keeps it, with its storage, for
