@@ -102,8 +102,9 @@ fn solve_and_push_allocate_nothing() {
 #[path = "../benches/shared/problems.rs"]
 mod problems;
 
-/// The benchmark shapes, cold (benchmark (a): 15 rows enter level 0 one at a time, each a
-/// tall-level update of level 1) and warm along the changing sequence (c), allocate nothing.
+/// The benchmark shapes, cold (benchmark (a) with the cold-start guess, and without it: 15
+/// rows enter level 0 one at a time, each a tall-level update of level 1) and warm along the
+/// changing sequence (c), allocate nothing.
 #[test]
 fn benchmark_solves_with_updates_allocate_nothing() {
     let a = problems::tsid_shape(1);
@@ -114,15 +115,21 @@ fn benchmark_solves_with_updates_allocate_nothing() {
     let mut wc = Workspace::new(problems::NVAR, &problems::capacities(&seq[0]));
     let settings = Settings::default();
     wa.solve(&a, &settings).unwrap();
+    wa.reset_warm_start();
+    wa.solve(&a, &settings.clone().cold_start_guess(false))
+        .unwrap();
     wc.solve(&seq[0], &settings).unwrap();
 
     COUNTING.with(|c| c.set(true));
     let before = ALLOCATIONS.load(Ordering::SeqCst);
     let mut iterations = 0;
     let fresh = settings.clone().compare_level_data(false);
+    let one_at_a_time = settings.clone().cold_start_guess(false);
     for (s, levels) in seq.iter().enumerate() {
         wa.reset_warm_start();
         iterations += wa.solve(&a, &settings).unwrap().iterations;
+        wa.reset_warm_start();
+        iterations += wa.solve(&a, &one_at_a_time).unwrap().iterations;
         // Half of the sequence without the data comparison.
         let cs = if s % 2 == 0 { &settings } else { &fresh };
         iterations += wc.solve(levels, cs).unwrap().iterations;
@@ -130,7 +137,7 @@ fn benchmark_solves_with_updates_allocate_nothing() {
     let after = ALLOCATIONS.load(Ordering::SeqCst);
     COUNTING.with(|c| c.set(false));
     assert!(
-        iterations >= 5 * 16,
+        iterations >= 5 * (2 + 16),
         "the solves did work: {iterations} iterations"
     );
     assert_eq!(after - before, 0, "allocations during the solves");

@@ -1456,6 +1456,87 @@ mod avx512 {
             }
         }
     }
+
+    /// See [`super::combination4`]: columns in blocks of up to 32 (four vectors, the last one
+    /// masked), `4 K` accumulators for the four rows; each row of `z` is loaded once per block
+    /// and serves the four rows (broadcast coefficients).
+    ///
+    /// # Safety
+    /// As [`super::combination4`] checks: rows `q < len` of `z` hold `f` columns, the four
+    /// output rows (stride `ostride`) hold `f` entries.
+    #[target_feature(enable = "avx512f")]
+    pub unsafe fn combination4(
+        c: [&[f64]; 4],
+        z: &[f64],
+        stride: usize,
+        f: usize,
+        out: &mut [f64],
+        ostride: usize,
+    ) {
+        let len = c[0].len();
+        let (zp, op) = (z.as_ptr(), out.as_mut_ptr());
+        let cp = c.map(|r| r.as_ptr());
+        let mut j = 0;
+        // SAFETY: reads rows q < len of z at columns j.. below f, writes the four output rows
+        // below f (caller), tails masked.
+        unsafe {
+            while j < f {
+                let w = (f - j).min(32);
+                match w.div_ceil(8) {
+                    1 => block4::<1>(cp, len, zp, stride, op, ostride, j, w),
+                    2 => block4::<2>(cp, len, zp, stride, op, ostride, j, w),
+                    3 => block4::<3>(cp, len, zp, stride, op, ostride, j, w),
+                    _ => block4::<4>(cp, len, zp, stride, op, ostride, j, w),
+                }
+                j += w;
+            }
+        }
+    }
+
+    /// One block of [`combination4`]: columns `j..j + w`, `K = ⌈w / 8⌉` vectors per row.
+    ///
+    /// # Safety
+    /// As [`combination4`].
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn block4<const K: usize>(
+        c: [*const f64; 4],
+        len: usize,
+        zp: *const f64,
+        stride: usize,
+        op: *mut f64,
+        ostride: usize,
+        j: usize,
+        w: usize,
+    ) {
+        // SAFETY: see the caller; lanes at or beyond w are masked.
+        unsafe {
+            let mask = |k: usize| -> __mmask8 {
+                let l = w.saturating_sub(8 * k).min(8);
+                ((1u32 << l) - 1) as u8
+            };
+            let mut acc = [[_mm512_setzero_pd(); K]; 4];
+            for q in 0..len {
+                let zr = zp.add(q * stride + j);
+                let mut zv = [_mm512_setzero_pd(); K];
+                for (k, zk) in zv.iter_mut().enumerate() {
+                    *zk = _mm512_maskz_loadu_pd(mask(k), zr.add(8 * k));
+                }
+                for (r, ar) in acc.iter_mut().enumerate() {
+                    let b = _mm512_set1_pd(*c[r].add(q));
+                    for (a, &zk) in ar.iter_mut().zip(&zv) {
+                        *a = _mm512_fmadd_pd(b, zk, *a);
+                    }
+                }
+            }
+            for (r, ar) in acc.iter().enumerate() {
+                for (k, &a) in ar.iter().enumerate() {
+                    _mm512_mask_storeu_pd(op.add(r * ostride + j + 8 * k), mask(k), a);
+                }
+            }
+        }
+    }
 }
 
 /// The plane rotation `[x; y] ← [c s; −s c] [x; y]` over the common length.
@@ -1603,6 +1684,36 @@ pub fn add_combination(c: &[f64], z: &[f64], stride: usize, f: usize, out: &mut 
         if cq != 0.0 {
             axpy_portable(cq, &z[q * stride..q * stride + f], &mut out[..f]);
         }
+    }
+}
+
+/// `out[r*ostride ..][..f] = Σ_q c[r][q] z[q*stride ..][..f]` for the four rows `r < 4` of
+/// coefficients (all of one length): four rows times a row-major matrix, each row of `z` read
+/// once for the four (AVX-512), or [`add_combination`] row by row.
+#[inline]
+pub fn combination4(
+    c: [&[f64]; 4],
+    z: &[f64],
+    stride: usize,
+    f: usize,
+    out: &mut [f64],
+    ostride: usize,
+) {
+    let len = c[0].len();
+    assert!(c.iter().all(|r| r.len() == len));
+    if f == 0 {
+        return;
+    }
+    assert!(out.len() >= 3 * ostride + f && (len == 0 || (len - 1) * stride + f <= z.len()));
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f") {
+        // SAFETY: the CPU supports AVX-512F; the sizes are checked above.
+        return unsafe { avx512::combination4(c, z, stride, f, out, ostride) };
+    }
+    for (r, cr) in c.iter().enumerate() {
+        let o = &mut out[r * ostride..r * ostride + f];
+        o.fill(0.0);
+        add_combination(cr, z, stride, f, o);
     }
 }
 
@@ -2216,6 +2327,46 @@ mod tests {
                 apply_householder(&hv[..len], hbeta[0], &mut y);
                 assert!((z[q * xs] - y[0]).abs() < 1e-13 && first[q] == z[q * xs]);
                 assert!((z[q * xs + len - 1] - y[len - 1]).abs() < 1e-13);
+            }
+        }
+    }
+
+    #[test]
+    fn four_row_combinations_match_the_sum_for_every_width() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(41);
+        for len in [0usize, 1, 5, 13, 60] {
+            for f in 1..=70 {
+                let stride = f + 3;
+                let z: Vec<f64> = (0..len.max(1) * stride)
+                    .map(|_| rng.random_range(-1.0..1.0))
+                    .collect();
+                let c: Vec<Vec<f64>> = (0..4)
+                    .map(|_| (0..len).map(|_| rng.random_range(-1.0..1.0)).collect())
+                    .collect();
+                let ostride = f + 2;
+                let mut out = vec![7.0; 4 * ostride];
+                combination4(
+                    [&c[0], &c[1], &c[2], &c[3]],
+                    &z,
+                    stride,
+                    f,
+                    &mut out,
+                    ostride,
+                );
+                for r in 0..4 {
+                    for j in 0..f {
+                        let want: f64 = (0..len).map(|q| c[r][q] * z[q * stride + j]).sum();
+                        assert!(
+                            (out[r * ostride + j] - want).abs() < 1e-12,
+                            "len {len} f {f}"
+                        );
+                    }
+                    // Entries between rows untouched.
+                    for j in f..ostride.min(out.len() - r * ostride) {
+                        assert_eq!(out[r * ostride + j], 7.0);
+                    }
+                }
             }
         }
     }

@@ -331,6 +331,40 @@ impl Level {
         }
     }
 
+    /// `out[r*ostride ..][..f] = a_{batch[r]} Z` for four rows that are not bounds, over the
+    /// union of their spans (row-major `Z`, `n × f`, row stride `stride`).
+    #[inline]
+    pub(crate) fn times4(
+        &self,
+        batch: [usize; 4],
+        z: &[f64],
+        stride: usize,
+        f: usize,
+        out: &mut [f64],
+        ostride: usize,
+    ) {
+        debug_assert!(
+            batch
+                .iter()
+                .all(|&b| !matches!(self.kind[b], RowKind::Bound(_)))
+        );
+        let lo = batch.iter().map(|&b| self.span[b].0).min().unwrap_or(0);
+        let hi = batch
+            .iter()
+            .map(|&b| self.span[b].1)
+            .max()
+            .unwrap_or(0)
+            .max(lo);
+        super::kernels::combination4(
+            batch.map(|b| self.within(b, lo, hi)),
+            &z[lo * stride..],
+            stride,
+            f,
+            out,
+            ostride,
+        );
+    }
+
     /// Squared distance of `a_i·x` to `[lower_i, upper_i]`.
     #[inline]
     pub(crate) fn violation(&self, i: usize, ax: f64) -> f64 {

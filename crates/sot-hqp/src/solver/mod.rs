@@ -6,6 +6,7 @@
 //! Solved by an active set over the whole hierarchy on a hierarchical complete orthogonal
 //! decomposition; see [`Workspace`].
 
+mod cold_start;
 mod error;
 pub(crate) mod kernels;
 mod level;

@@ -18,6 +18,7 @@ pub struct Settings {
     pub(crate) dual_tolerance: f64,
     pub(crate) warm_start: bool,
     pub(crate) compare_level_data: bool,
+    pub(crate) cold_start_guess: bool,
 }
 
 impl Default for Settings {
@@ -30,6 +31,7 @@ impl Default for Settings {
             dual_tolerance: 1e-10,
             warm_start: true,
             compare_level_data: true,
+            cold_start_guess: true,
         }
     }
 }
@@ -73,6 +75,15 @@ impl Settings {
     /// callers that refill their levels with new data at every call (a control loop).
     pub fn compare_level_data(mut self, on: bool) -> Self {
         self.compare_level_data = on;
+        self
+    }
+    /// Whether a cold start guesses level 0's active inequality rows by a dual active-set
+    /// method on the least-distance problem of level 1's objective, when level 1 is tall and of
+    /// full column rank (default `true`): the guessed rows enter in one factorisation instead
+    /// of one HCOD update each, and the active-set loop checks the guess like any other active
+    /// set (same solution). `false` keeps the one-row-at-a-time cold start.
+    pub fn cold_start_guess(mut self, on: bool) -> Self {
+        self.cold_start_guess = on;
         self
     }
     /// The iteration limit.

@@ -28,9 +28,10 @@
 //! rotations (the leaving column rotated out; the rotations join `W`), its targets and `x_j` moving
 //! by the one new column of `Y_j`: O(n f) per added row instead of refactorising the levels below.
 
+use super::cold_start::Ldp;
 use super::kernels::{
     add_combination, add_rows_times, apply_householder, apply_reflector_block4, apply_reflectors,
-    apply_reflectors_rows, axpy, copy_rows, dot, form_null_basis, householder_panel,
+    apply_reflectors_rows, axpy, combination4, copy_rows, dot, form_null_basis, householder_panel,
     make_householder, reflect_rows, rotate, shift_left, shift_rows,
 };
 use super::{HqpError, Level, RowKind, Settings};
@@ -333,6 +334,20 @@ pub struct Workspace {
     tall_updates: usize,
     solution: Solution,
     spare: Vec<LevelReport>,
+    /// The cold start's guess of level 0's active inequality rows ([`Ldp`]): its rows `g_i`,
+    /// bounds, tolerances and level-0 row of each.
+    ldp: Ldp,
+    /// `B = Π R⁻¹` and `Z_0 B` (`n × f`, stride `n`), the rows' transpose `Gᵀ` and Gram
+    /// matrix `G Gᵀ` (stride `caps[0]`).
+    ldp_b: Vec<f64>,
+    ldp_zb: Vec<f64>,
+    ldp_gt: Vec<f64>,
+    ldp_gram: Vec<f64>,
+    ldp_g: Vec<f64>,
+    ldp_lo: Vec<f64>,
+    ldp_up: Vec<f64>,
+    ldp_tol: Vec<f64>,
+    ldp_row: Vec<usize>,
 }
 
 impl Workspace {
@@ -348,6 +363,7 @@ impl Workspace {
             total += c;
         }
         let max_cap = caps.iter().copied().max().unwrap_or(0);
+        let cap0 = caps.first().copied().unwrap_or(0);
         let spare = (0..caps.len())
             .map(|_| LevelReport {
                 violation_sq: 0.0,
@@ -393,6 +409,16 @@ impl Workspace {
             updates: true,
             tall_updates: 0,
             spare,
+            ldp: Ldp::new(n, cap0),
+            ldp_b: vec![0.0; n * n],
+            ldp_zb: vec![0.0; n * n],
+            ldp_gt: vec![0.0; n * cap0],
+            ldp_gram: vec![0.0; cap0 * cap0],
+            ldp_g: vec![0.0; cap0 * n],
+            ldp_lo: vec![0.0; cap0],
+            ldp_up: vec![0.0; cap0],
+            ldp_tol: vec![0.0; cap0],
+            ldp_row: vec![0; cap0],
         }
     }
 
@@ -537,6 +563,13 @@ impl Workspace {
             f.eq_valid = false;
         }
         self.factorize(levels, from, None, settings);
+        if !warm && iterations < settings.max_iterations && self.guess_active_rows(levels, settings)
+        {
+            // Cold start: level 0's inequality rows that the guess makes active, in one
+            // factorisation instead of one update per row.
+            self.factorize(levels, 0, None, settings);
+            iterations += 1;
+        }
         self.x.copy_from_slice(&self.xs);
         // Warm start: every row violated at x joins the active set at its violated bound (the
         // previous active set is close). Cold start (phase 1): full steps to the eHQP solution;
@@ -754,6 +787,139 @@ impl Workspace {
         unchanged
     }
 
+    /// Cold start: when level 1 is tall and of full column rank over the null space `Z_0` of
+    /// level 0's equalities (its QR `Wᵀ A_1 Z_0 Π = [R; 0]`, fresh from the first
+    /// factorisation), the active set of level 0's inequality rows under level 1's objective is
+    /// the one of a least-distance problem in `w = R Πᵀ z − t` ([`Ldp`]); its rows
+    /// `g = R⁻ᵀ Πᵀ Z_0ᵀ c` and bounds `[l − c·x*, u − c·x*]` at the eHQP solution `x*`. Marks
+    /// the rows the guess makes active and returns whether it marked any (false when the shape
+    /// does not fit, no row is violated, or the method gave up). Only a guess: the active-set
+    /// loop goes on from it and checks it like any other active set.
+    fn guess_active_rows(&mut self, levels: &[Level], settings: &Settings) -> bool {
+        let n = self.n;
+        if levels.len() < 2 || settings.damping != 0.0 || !settings.cold_start_guess {
+            return false;
+        }
+        let f1 = &self.factors[1];
+        let nf = f1.free;
+        if !(f1.tall_qr && f1.left_qr && f1.gn == 0 && f1.rank == nf && nf > 0) {
+            return false;
+        }
+        let level = &levels[0];
+        let ptol = settings.primal_tolerance;
+        let mut m = 0;
+        for i in 0..level.rows() {
+            let (lo, up) = (level.lower(i), level.upper(i));
+            if self.state[i] != RowState::Inactive || !(lo.is_finite() || up.is_finite()) {
+                continue;
+            }
+            let sx = level.dot(i, &self.xs);
+            self.ldp_lo[m] = lo - sx;
+            self.ldp_up[m] = up - sx;
+            self.ldp_tol[m] = ptol * level.norm(i).max(1.0);
+            self.ldp_row[m] = i;
+            m += 1;
+        }
+        if m == 0 {
+            return false;
+        }
+        // X = R⁻¹ (upper triangular) by rows from the last, B = Π X (row perm[c] of B is row
+        // c of X), then Z_0 B.
+        let b = &mut self.ldp_b;
+        let x = &mut self.ldp_zb;
+        for s in (0..nf).rev() {
+            let (head, below) = x.split_at_mut((s + 1) * n);
+            let row = &mut head[s * n..s * n + nf];
+            row.fill(0.0);
+            add_combination(&f1.t[s * n + s + 1..s * n + nf], below, n, nf, row);
+            let d = f1.t[s * n + s];
+            for v in row.iter_mut() {
+                *v = -*v / d;
+            }
+            row[s] += 1.0 / d;
+        }
+        for (c, &pc) in f1.perm[..nf].iter().enumerate() {
+            b[pc * n..pc * n + nf].copy_from_slice(&x[c * n..c * n + nf]);
+        }
+        let zb: &[f64] = if f1.z_identity {
+            b
+        } else {
+            let mut q = 0;
+            while q + 4 <= n {
+                let z = |r: usize| &f1.z[(q + r) * n..(q + r) * n + nf];
+                combination4([z(0), z(1), z(2), z(3)], b, n, nf, &mut x[q * n..], n);
+                q += 4;
+            }
+            for q in q..n {
+                let out = &mut x[q * n..q * n + nf];
+                out.fill(0.0);
+                add_combination(&f1.z[q * n..q * n + nf], b, n, nf, out);
+            }
+            x
+        };
+        // G = C Z_0 B, four rows at a time where they are not bounds; Gᵀ.
+        let general = |j: usize| !matches!(level.kind(self.ldp_row[j]), RowKind::Bound(_));
+        let mut j = 0;
+        while j < m {
+            if j + 4 <= m && (j..j + 4).all(general) {
+                let batch = [0, 1, 2, 3].map(|r| self.ldp_row[j + r]);
+                level.times4(batch, zb, n, nf, &mut self.ldp_g[j * n..], n);
+                j += 4;
+            } else {
+                level.times(self.ldp_row[j], zb, n, nf, &mut self.ldp_g[j * n..]);
+                j += 1;
+            }
+        }
+        let cap0 = self.caps[0];
+        for j in 0..m {
+            for c in 0..nf {
+                self.ldp_gt[c * cap0 + j] = self.ldp_g[j * n + c];
+            }
+        }
+        // Gram matrix G Gᵀ.
+        let mut j = 0;
+        while j + 4 <= m {
+            let g = |r: usize| &self.ldp_g[(j + r) * n..(j + r) * n + nf];
+            combination4(
+                [g(0), g(1), g(2), g(3)],
+                &self.ldp_gt,
+                cap0,
+                m,
+                &mut self.ldp_gram[j * cap0..],
+                cap0,
+            );
+            j += 4;
+        }
+        for j in j..m {
+            let out = &mut self.ldp_gram[j * cap0..j * cap0 + m];
+            out.fill(0.0);
+            add_combination(&self.ldp_g[j * n..j * n + nf], &self.ldp_gt, cap0, m, out);
+        }
+        let steps = 3 * (m + nf) + 10;
+        let found = self.ldp.solve(
+            &self.ldp_gram,
+            cap0,
+            nf,
+            m,
+            &self.ldp_lo,
+            &self.ldp_up,
+            &self.ldp_tol,
+            steps,
+        );
+        let Some(k) = found.filter(|&k| k > 0) else {
+            return false;
+        };
+        for j in 0..k {
+            let i = self.ldp_row[self.ldp.act[j]];
+            self.state[i] = if self.ldp.side[j] > 0.0 {
+                RowState::Upper
+            } else {
+                RowState::Lower
+            };
+        }
+        true
+    }
+
     /// The inactive row most violated (scaled by its norm) at `x`, in the highest-priority level
     /// that has one: `(level, global row, bound it violates)`.
     fn most_violated(&self, levels: &[Level], ptol: f64) -> Option<(usize, usize, RowState)> {
@@ -894,10 +1060,11 @@ impl Workspace {
                             } else {
                                 for i in 0..level.rows() {
                                     if state[base[k] + i] == RowState::Equal {
-                                        gather_row(f, level, i, RowState::Equal, m, n, rtol2);
+                                        gather_target(f, level, i, RowState::Equal, m, rtol2);
                                         m += 1;
                                     }
                                 }
+                                gather_products(f, level, n, 0, m);
                             }
                             r = lq(f, n, 0, m);
                             // The cache only serves later changes of this level's inequality rows.
@@ -919,10 +1086,11 @@ impl Workspace {
                         for i in 0..level.rows() {
                             let st = state[base[k] + i];
                             if matches!(st, RowState::Upper | RowState::Lower) {
-                                gather_row(f, level, i, st, m, n, rtol2);
+                                gather_target(f, level, i, st, m, rtol2);
                                 m += 1;
                             }
                         }
+                        gather_products(f, level, n, m_eq, m);
                         if m > m_eq {
                             let block = &mut f.t[m_eq * n..];
                             apply_reflectors_rows(
@@ -1314,10 +1482,11 @@ fn tall_level(
     m = 0;
     for (i, &st) in state[..rows].iter().enumerate() {
         if st != RowState::Inactive {
-            gather_row(f, level, i, st, m, n, rtol2);
+            gather_target(f, level, i, st, m, rtol2);
             m += 1;
         }
     }
+    gather_products(f, level, n, 0, m);
     let accept = 1e3 * settings.rank_tolerance * scale;
     let cap = f.cap;
     let cm = &mut cm[..m * nf];
@@ -1730,20 +1899,46 @@ fn gather_row(
     n: usize,
     rtol2: f64,
 ) {
+    gather_target(f, level, i, st, m, rtol2);
+    gather_products(f, level, n, m, m + 1);
+}
+
+/// The rows `F = a Z_{k−1}` of the factor's slots `m0..m` (rows `act[m0..m]`), four rows at a
+/// time where four consecutive slots hold rows that are not bounds.
+fn gather_products(f: &mut Factor, level: &Level, n: usize, m0: usize, m: usize) {
     let nf = f.free;
-    f.act[m] = i;
-    let row = &mut f.t[m * n..(m + 1) * n];
-    if f.use_raw {
-        row[..nf].copy_from_slice(&f.raw[i * n..i * n + nf]);
-    } else {
-        if f.z_identity {
+    let mut s = m0;
+    while s < m {
+        let i = f.act[s];
+        if f.use_raw {
+            f.t[s * n..s * n + nf].copy_from_slice(&f.raw[i * n..i * n + nf]);
+        } else if f.z_identity {
             // `raw` serves updates of `Z_{k−1}`, which is then formed afresh: not kept.
-            row.copy_from_slice(level.row(i));
+            f.t[s * n..(s + 1) * n].copy_from_slice(level.row(i));
         } else {
+            let general = |q: usize| !matches!(level.kind(f.act[q]), RowKind::Bound(_));
+            if s + 4 <= m && (s..s + 4).all(general) {
+                let batch = [f.act[s], f.act[s + 1], f.act[s + 2], f.act[s + 3]];
+                level.times4(batch, &f.z, n, nf, &mut f.t[s * n..], n);
+                for q in s..s + 4 {
+                    let i = f.act[q];
+                    f.raw[i * n..i * n + nf].copy_from_slice(&f.t[q * n..q * n + nf]);
+                }
+                s += 4;
+                continue;
+            }
+            let row = &mut f.t[s * n..(s + 1) * n];
             level.times(i, &f.z, n, nf, row);
             f.raw[i * n..i * n + nf].copy_from_slice(&row[..nf]);
         }
+        s += 1;
     }
+}
+
+/// Slot `m` of the factor for active row `i`: its index, target `b − a·x_{k−1}` and rank
+/// threshold (its row `a Z_{k−1}` by [`gather_products`]).
+fn gather_target(f: &mut Factor, level: &Level, i: usize, st: RowState, m: usize, rtol2: f64) {
+    f.act[m] = i;
     let target = if st == RowState::Upper {
         level.upper(i)
     } else {
