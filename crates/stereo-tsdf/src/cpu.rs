@@ -13,3 +13,16 @@ pub(crate) fn avx2_available() -> bool {
         false
     }
 }
+
+/// Whether the CPU has AVX2 and FMA (the vector ray cast fuses its multiply-adds).
+#[inline]
+pub(crate) fn avx2_fma_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}

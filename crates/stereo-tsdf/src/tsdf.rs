@@ -18,6 +18,9 @@ use rayon::prelude::*;
 use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
 
+#[cfg(target_arch = "x86_64")]
+mod cast_avx2;
+
 /// Voxels per block side.
 pub const BLOCK_SIDE: usize = 8;
 const BLOCK_VOXELS: usize = BLOCK_SIDE * BLOCK_SIDE * BLOCK_SIDE;
@@ -208,6 +211,8 @@ pub struct SurfacePrediction {
     pub normals: Vec<[f32; 3]>,
     /// Scratch of the ray cast: the `[t_min, t_max]` of the surface blocks per pixel tile.
     range: Vec<[f32; 2]>,
+    /// Scratch of the vector ray cast: block entries over the allocated box.
+    table: Vec<i32>,
 }
 
 /// Rays the ray cast advances alternately per row.
@@ -228,6 +233,7 @@ impl SurfacePrediction {
             range: Vec::with_capacity(
                 camera.width.div_ceil(RANGE_TILE) * camera.height.div_ceil(RANGE_TILE),
             ),
+            table: Vec::new(),
         }
     }
 
@@ -973,6 +979,48 @@ impl TsdfVolume {
         pose: &Isometry3<f64>,
         out: &mut SurfacePrediction,
     ) {
+        self.raycast_with(camera, pose, out, true)
+    }
+
+    /// Fills `table` with the vector ray cast's block entries (see
+    /// [`cast_avx2::CastContext::table`]); `None` (scalar cast) without a dense index, when
+    /// the box needs more than [`DENSE_MAX_CELLS`] entries at power-of-two sides, or when the
+    /// block storage is too large for 32-bit gather offsets.
+    #[cfg(target_arch = "x86_64")]
+    fn cast_table(&self, table: &mut Vec<i32>) -> Option<([i32; 3], [u32; 3])> {
+        let (lo, hi) = self.bounds?;
+        let bits = [0, 1, 2].map(|k| {
+            ((hi[k] as i64 - lo[k] as i64 + 1) as u64)
+                .next_power_of_two()
+                .trailing_zeros()
+        });
+        if bits.iter().sum::<u32>() > DENSE_MAX_CELLS.trailing_zeros() {
+            return None;
+        }
+        let stride = std::mem::size_of::<Block>() / 4;
+        let first = std::mem::offset_of!(Block, voxels) / 4;
+        if (self.blocks.len() * stride + first + 2 * BLOCK_VOXELS) >= (1 << 30) {
+            return None;
+        }
+        table.clear();
+        table.resize(1 << bits.iter().sum::<u32>(), -1);
+        for (i, b) in self.blocks.iter().enumerate() {
+            let [x, y, z] = [0, 1, 2].map(|k| (b.key[k] - lo[k]) as usize);
+            let e = ((i * stride + first) as i32) << 1 | b.has_negative as i32;
+            table[(z << (bits[0] + bits[1])) | (y << bits[0]) | x] = e;
+        }
+        Some((lo, bits))
+    }
+
+    /// [`TsdfVolume::raycast`]; `simd`: eight rays at a time with AVX2 where the CPU has it
+    /// (`false` is for the test that compares both).
+    fn raycast_with(
+        &self,
+        camera: &PinholeCamera,
+        pose: &Isometry3<f64>,
+        out: &mut SurfacePrediction,
+        simd: bool,
+    ) {
         let (w, h) = (camera.width, camera.height);
         out.camera = *camera;
         out.pose = *pose;
@@ -1076,27 +1124,81 @@ impl TsdfVolume {
             }
         }
         let range = &out.range[..];
+        let lim = MarchLimits {
+            vs,
+            mu,
+            bs,
+            stop_at_back_face: true,
+        };
+        // the ray of pixel (u, v), if its tile holds a surface block in range
+        let ray_of = |u: usize, v: usize| {
+            let [r0, r1] = range[(v / RANGE_TILE) * tw + u / RANGE_TILE];
+            let (t0, t1) = ((r0 as f64).max(near), (r1 as f64).min(far));
+            if !(t0 < t1) {
+                return None;
+            }
+            let dir = (pose.rotation * camera.ray(u as f64, v as f64)).normalize();
+            Some(RayMarch::new(o, dir, t0, t1, near, vs))
+        };
+        #[cfg(target_arch = "x86_64")]
+        if simd
+            && crate::cpu::avx2_fma_available()
+            && let Some((lo, bits)) = self.cast_table(&mut out.table)
+        {
+            {
+                let rot = pose.rotation.to_rotation_matrix();
+                let m = rot.matrix();
+                let ctx = cast_avx2::CastContext {
+                    table: &out.table,
+                    lo,
+                    bits,
+                    base: self.blocks.as_ptr() as *const f32,
+                    range,
+                    tw,
+                    width: w,
+                    o: [o.x as f32, o.y as f32, o.z as f32],
+                    rot: [0, 1, 2].map(|c| [0, 1, 2].map(|r| m[(r, c)] as f32)),
+                    cx: camera.cx as f32,
+                    cy: camera.cy as f32,
+                    inv_fx: (1.0 / camera.fx) as f32,
+                    inv_fy: (1.0 / camera.fy) as f32,
+                    vs: vs as f32,
+                    mu: mu as f32,
+                    near: near as f32,
+                    far: far as f32,
+                };
+                out.vertices
+                    .par_chunks_mut(w)
+                    .zip(out.normals.par_chunks_mut(w))
+                    .enumerate()
+                    .for_each(|(v, (vrow, nrow))| {
+                        let mut rd = Reader::new(self);
+                        let mut scalar = |u: usize| {
+                            let mut ray = ray_of(u, v)?;
+                            loop {
+                                if let Some(hit) = ray.step(&mut rd, &lim) {
+                                    return hit.map(|(p, n)| {
+                                        (
+                                            [p.x as f32, p.y as f32, p.z as f32],
+                                            [n.x as f32, n.y as f32, n.z as f32],
+                                        )
+                                    });
+                                }
+                            }
+                        };
+                        // SAFETY: AVX2 and FMA detected; the context describes this volume
+                        unsafe { cast_avx2::cast_row(&ctx, v, vrow, nrow, &mut scalar) };
+                    });
+                return;
+            }
+        }
+        let _ = simd;
         out.vertices
             .par_chunks_mut(w)
             .zip(out.normals.par_chunks_mut(w))
             .enumerate()
             .for_each(|(v, (vrow, nrow))| {
-                let lim = MarchLimits {
-                    vs,
-                    mu,
-                    bs,
-                    stop_at_back_face: true,
-                };
-                // the ray of pixel u, if its tile holds a surface block in range
-                let ray_of = |u: usize| {
-                    let [r0, r1] = range[(v / RANGE_TILE) * tw + u / RANGE_TILE];
-                    let (t0, t1) = ((r0 as f64).max(near), (r1 as f64).min(far));
-                    if !(t0 < t1) {
-                        return None;
-                    }
-                    let dir = (pose.rotation * camera.ray(u as f64, v as f64)).normalize();
-                    Some(RayMarch::new(o, dir, t0, t1, near, vs))
-                };
+                let ray_of = |u: usize| ray_of(u, v);
                 // two rays in flight, stepped alternately (each with its own caches); a
                 // finished one is replaced by the next pixel's
                 let mut rd: [Reader<'_>; RAYS_IN_FLIGHT] =
@@ -1951,5 +2053,53 @@ mod tests {
         }
         assert!(both > cam.width * cam.height / 2);
         assert!(differ * 1000 <= both, "{differ} of {both} pixels differ");
+    }
+
+    #[test]
+    fn vector_and_scalar_ray_casts_agree() {
+        if !crate::cpu::avx2_fma_available() {
+            return;
+        }
+        let (vol, cam, pose) = rough_volume();
+        for cam in [
+            cam,
+            PinholeCamera::new(300.0, 300.0, 159.5, 119.5, 320, 240).unwrap(),
+        ] {
+            let (mut a, mut b) = (SurfacePrediction::new(cam), SurfacePrediction::new(cam));
+            vol.raycast_with(&cam, &pose, &mut a, true);
+            vol.raycast_with(&cam, &pose, &mut b, false);
+            let (mut both, mut differ, mut worst, mut worst_n, mut far) = (0, 0, 0f64, 1f64, 0);
+            for i in 0..a.vertices.len() {
+                let (va, vb) = (a.vertices[i], b.vertices[i]);
+                match (va[0].is_nan(), vb[0].is_nan()) {
+                    (true, true) => {}
+                    (false, false) => {
+                        both += 1;
+                        let e = (0..3)
+                            .map(|k| (va[k] - vb[k]) as f64)
+                            .map(|x| x * x)
+                            .sum::<f64>();
+                        worst = worst.max(e.sqrt());
+                        far += (e.sqrt() > 1e-5) as usize;
+                        let (na, nb) = (a.normals[i], b.normals[i]);
+                        let dot = (0..3).map(|k| (na[k] * nb[k]) as f64).sum::<f64>();
+                        worst_n = worst_n.min(dot);
+                        far += (dot < 0.999) as usize;
+                    }
+                    _ => differ += 1,
+                }
+            }
+            assert!(both > cam.width * cam.height / 2);
+            assert!(differ * 1000 <= both, "{differ} of {both} pixels differ");
+            // f32 ray arithmetic: the same samples up to rounding, so the same crossing to 10 µm;
+            // a sample that rounds across a step boundary moves it within its bracket only
+            // (and its normal with it where it lands in the next trilinear cell)
+            assert!(
+                far * 1000 <= both,
+                "{far} of {both} hits moved by more than 10 µm or turned"
+            );
+            assert!(worst < 1e-3, "vertex off by {worst} m");
+            assert!(worst_n > 0.9, "normals differ: cos {worst_n}");
+        }
     }
 }

@@ -1,0 +1,641 @@
+//! The ray cast eight rays at a time (AVX2 + FMA, f32 lanes), in two phases per image row:
+//!
+//! 1. **March**: each lane marches one pixel's ray with the steps of [`super::RayMarch`]
+//!    (block jumps across unallocated blocks and blocks without a negative voxel, μ/2 in
+//!    unobserved voxels, `max(0.8 F μ, s/2)` in observed positive ones) until its first negative
+//!    voxel sample; a lane that is done is refilled with the next pixel of the row at once, so
+//!    the eight chains of dependent loads (block slot, then voxel) stay in flight together.
+//! 2. **Hit**: the rays that met a negative voxel are refined eight at a time: the trilinear F at
+//!    the sample and at the last positive sample (or, where the trilinear F is still positive
+//!    at the sample, half a voxel further, as the scalar march's next step does), the linear
+//!    zero crossing between them and the normal from the gradient of the trilinear cell there.
+//!
+//! Every ray whose refinement is not one of these two common cases (a walk back, a miss, an
+//! unobserved corner of the second cell, ...) is cast again on the scalar path from its start,
+//! so the outcome per pixel is the scalar march's up to f32 rounding of the ray arithmetic.
+//! Corners are gathered (`vpgatherdd`) through a per-cast table of block offsets over the
+//! allocated box, with the block's `has_negative` flag in the lowest bit.
+
+use super::{BLOCK_SIDE, RANGE_TILE};
+use std::arch::x86_64::*;
+
+/// The constants of one cast, shared by all rows.
+pub(super) struct CastContext<'a> {
+    /// Per-block entries over the allocated box (power-of-two sides): `-1` unallocated, else
+    /// `(offset of the block's first F in f32 units) << 1 | has_negative`.
+    pub table: &'a [i32],
+    /// Block key of the table's first entry.
+    pub lo: [i32; 3],
+    /// log2 of the table's sides (x, y; z is whatever is left).
+    pub bits: [u32; 3],
+    /// The block storage as f32 (F at even offsets from an entry, W at odd).
+    pub base: *const f32,
+    /// The `[t_min, t_max]` range image, `tw` tiles a row.
+    pub range: &'a [[f32; 2]],
+    pub tw: usize,
+    pub width: usize,
+    /// Camera centre (world).
+    pub o: [f32; 3],
+    /// World ray of pixel `(u, v)` before normalisation: `rot_x · (u − cx)/fx + rot_y · (v −
+    /// cy)/fy + rot_z` (columns of the rotation).
+    pub rot: [[f32; 3]; 3],
+    pub cx: f32,
+    pub cy: f32,
+    pub inv_fx: f32,
+    pub inv_fy: f32,
+    pub vs: f32,
+    pub mu: f32,
+    pub near: f32,
+    pub far: f32,
+}
+
+// SAFETY (for the whole context): `base` points into the volume's block vector, alive and
+// unchanged for the cast (the volume is borrowed immutably), and every table entry plus a
+// voxel offset stays inside it.
+unsafe impl Sync for CastContext<'_> {}
+
+/// Per-lane exclusive prefix counts of the set bits of an 8-bit mask: lane `i` of entry `m`
+/// is the number of set bits of `m` below bit `i`.
+const PREFIX: [[i32; 8]; 256] = {
+    let mut t = [[0i32; 8]; 256];
+    let mut m = 0;
+    while m < 256 {
+        let mut i = 0;
+        let mut c = 0;
+        while i < 8 {
+            t[m][i] = c;
+            if (m >> i) & 1 == 1 {
+                c += 1;
+            }
+            i += 1;
+        }
+        m += 1;
+    }
+    t
+};
+
+/// Rays of a row waiting for their hit phase (structure of arrays).
+struct Candidates {
+    u: [i32; 16],
+    t: [f32; 16],
+    prev: [f32; 16],
+    t1: [f32; 16],
+    n: usize,
+}
+
+/// The unit world ray of pixels `u` of row `v` (same operations in both phases).
+#[inline(always)]
+unsafe fn ray_dir(c: &CastContext<'_>, u: __m256i, y: f32) -> [__m256; 3] {
+    unsafe {
+        let x = _mm256_mul_ps(
+            _mm256_sub_ps(_mm256_cvtepi32_ps(u), _mm256_set1_ps(c.cx)),
+            _mm256_set1_ps(c.inv_fx),
+        );
+        let mut d = [_mm256_setzero_ps(); 3];
+        for (k, dk) in d.iter_mut().enumerate() {
+            let a = c.rot[1][k] * y + c.rot[2][k];
+            *dk = _mm256_fmadd_ps(_mm256_set1_ps(c.rot[0][k]), x, _mm256_set1_ps(a));
+        }
+        let n2 = _mm256_fmadd_ps(
+            d[2],
+            d[2],
+            _mm256_fmadd_ps(d[1], d[1], _mm256_mul_ps(d[0], d[0])),
+        );
+        let inv = _mm256_div_ps(_mm256_set1_ps(1.0), _mm256_sqrt_ps(n2));
+        [
+            _mm256_mul_ps(d[0], inv),
+            _mm256_mul_ps(d[1], inv),
+            _mm256_mul_ps(d[2], inv),
+        ]
+    }
+}
+
+/// Table index of block keys `k` and a mask of the keys outside the table.
+#[inline(always)]
+unsafe fn table_index(c: &CastContext<'_>, k: [__m256i; 3]) -> (__m256i, __m256i) {
+    unsafe {
+        let rx = _mm256_sub_epi32(k[0], _mm256_set1_epi32(c.lo[0]));
+        let ry = _mm256_sub_epi32(k[1], _mm256_set1_epi32(c.lo[1]));
+        let rz = _mm256_sub_epi32(k[2], _mm256_set1_epi32(c.lo[2]));
+        let out = _mm256_or_si256(
+            _mm256_or_si256(
+                _mm256_and_si256(rx, _mm256_set1_epi32(!((1i32 << c.bits[0]) - 1))),
+                _mm256_and_si256(ry, _mm256_set1_epi32(!((1i32 << c.bits[1]) - 1))),
+            ),
+            _mm256_and_si256(rz, _mm256_set1_epi32(!((1i32 << c.bits[2]) - 1))),
+        );
+        let idx = _mm256_or_si256(
+            _mm256_or_si256(
+                rx,
+                _mm256_sll_epi32(ry, _mm_cvtsi32_si128(c.bits[0] as i32)),
+            ),
+            _mm256_sll_epi32(rz, _mm_cvtsi32_si128((c.bits[0] + c.bits[1]) as i32)),
+        );
+        let outside = _mm256_xor_si256(
+            _mm256_cmpeq_epi32(out, _mm256_setzero_si256()),
+            _mm256_set1_epi32(-1),
+        );
+        (idx, outside)
+    }
+}
+
+/// Table entries of block keys `k` for the lanes of `lanes` (`-1` elsewhere).
+#[inline(always)]
+unsafe fn entries(c: &CastContext<'_>, k: [__m256i; 3], lanes: __m256i) -> __m256i {
+    unsafe {
+        let (idx, outside) = table_index(c, k);
+        let m = _mm256_andnot_si256(outside, lanes);
+        _mm256_mask_i32gather_epi32::<4>(_mm256_set1_epi32(-1), c.table.as_ptr(), idx, m)
+    }
+}
+
+/// Index of voxel `g & 7` inside its block, times two (the `[F, W]` pairs).
+#[inline(always)]
+unsafe fn voxel_offset(g: [__m256i; 3]) -> __m256i {
+    unsafe {
+        let m = _mm256_set1_epi32(BLOCK_SIDE as i32 - 1);
+        let x = _mm256_and_si256(g[0], m);
+        let y = _mm256_slli_epi32::<3>(_mm256_and_si256(g[1], m));
+        let z = _mm256_slli_epi32::<6>(_mm256_and_si256(g[2], m));
+        _mm256_slli_epi32::<1>(_mm256_or_si256(_mm256_or_si256(x, y), z))
+    }
+}
+
+/// `(F, W)` of the voxels at `entry` + `vox` for the lanes of `lanes` (0 elsewhere).
+#[inline(always)]
+unsafe fn gather_fw(
+    c: &CastContext<'_>,
+    entry: __m256i,
+    vox: __m256i,
+    lanes: __m256i,
+) -> (__m256, __m256) {
+    unsafe {
+        let off = _mm256_add_epi32(_mm256_srai_epi32::<1>(entry), vox);
+        let m = _mm256_castsi256_ps(lanes);
+        let z = _mm256_setzero_ps();
+        (
+            _mm256_mask_i32gather_ps::<4>(z, c.base, off, m),
+            _mm256_mask_i32gather_ps::<4>(z, c.base.add(1), off, m),
+        )
+    }
+}
+
+/// `b − a` (the gradient's differences).
+#[inline(always)]
+unsafe fn sub(a: __m256, b: __m256) -> __m256 {
+    unsafe { _mm256_sub_ps(b, a) }
+}
+
+/// Voxel of points `p`: `floor(p / s)`.
+#[inline(always)]
+unsafe fn voxels_of(p: &[__m256; 3], inv_vs: __m256) -> [__m256i; 3] {
+    unsafe {
+        [
+            _mm256_cvttps_epi32(_mm256_floor_ps(_mm256_mul_ps(p[0], inv_vs))),
+            _mm256_cvttps_epi32(_mm256_floor_ps(_mm256_mul_ps(p[1], inv_vs))),
+            _mm256_cvttps_epi32(_mm256_floor_ps(_mm256_mul_ps(p[2], inv_vs))),
+        ]
+    }
+}
+
+/// Block keys of voxels `g`.
+#[inline(always)]
+unsafe fn block_keys(g: &[__m256i; 3]) -> [__m256i; 3] {
+    unsafe {
+        [
+            _mm256_srai_epi32::<3>(g[0]),
+            _mm256_srai_epi32::<3>(g[1]),
+            _mm256_srai_epi32::<3>(g[2]),
+        ]
+    }
+}
+
+#[inline(always)]
+unsafe fn point(c: &CastContext<'_>, d: &[__m256; 3], t: __m256) -> [__m256; 3] {
+    unsafe {
+        [
+            _mm256_fmadd_ps(d[0], t, _mm256_set1_ps(c.o[0])),
+            _mm256_fmadd_ps(d[1], t, _mm256_set1_ps(c.o[1])),
+            _mm256_fmadd_ps(d[2], t, _mm256_set1_ps(c.o[2])),
+        ]
+    }
+}
+
+/// The eight corner F of the trilinear cells containing `p`, the fractional positions, and
+/// the lanes whose eight corners are all observed (within `lanes`).
+#[inline(always)]
+unsafe fn cell(
+    c: &CastContext<'_>,
+    p: &[__m256; 3],
+    lanes: __m256i,
+) -> ([__m256; 8], [__m256; 3], __m256i) {
+    unsafe {
+        let inv = _mm256_set1_ps(1.0 / c.vs);
+        let half = _mm256_set1_ps(0.5);
+        let mut fr = [_mm256_setzero_ps(); 3];
+        let mut g0 = [_mm256_setzero_si256(); 3];
+        let mut g1 = [_mm256_setzero_si256(); 3];
+        let one = _mm256_set1_epi32(1);
+        for k in 0..3 {
+            let q = _mm256_fmsub_ps(p[k], inv, half);
+            let gf = _mm256_floor_ps(q);
+            fr[k] = _mm256_sub_ps(q, gf);
+            g0[k] = _mm256_cvttps_epi32(gf);
+            g1[k] = _mm256_add_epi32(g0[k], one);
+        }
+        let mut fs = [_mm256_setzero_ps(); 8];
+        let mut obs = lanes;
+        for (ci, f) in fs.iter_mut().enumerate() {
+            let g = [
+                if ci & 1 == 0 { g0[0] } else { g1[0] },
+                if ci & 2 == 0 { g0[1] } else { g1[1] },
+                if ci & 4 == 0 { g0[2] } else { g1[2] },
+            ];
+            let e = entries(c, block_keys(&g), lanes);
+            let alloc = _mm256_cmpgt_epi32(e, _mm256_set1_epi32(-1));
+            let (fv, wv) = gather_fw(c, e, voxel_offset(g), alloc);
+            *f = fv;
+            let seen = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_GT_OQ>(wv, _mm256_setzero_ps()));
+            obs = _mm256_and_si256(obs, _mm256_and_si256(alloc, seen));
+        }
+        (fs, fr, obs)
+    }
+}
+
+#[inline(always)]
+unsafe fn lerp(a: __m256, b: __m256, t: __m256) -> __m256 {
+    unsafe { _mm256_fmadd_ps(_mm256_sub_ps(b, a), t, a) }
+}
+
+#[inline(always)]
+unsafe fn trilinear(f: &[__m256; 8], fr: &[__m256; 3]) -> __m256 {
+    unsafe {
+        lerp(
+            lerp(lerp(f[0], f[1], fr[0]), lerp(f[2], f[3], fr[0]), fr[1]),
+            lerp(lerp(f[4], f[5], fr[0]), lerp(f[6], f[7], fr[0]), fr[1]),
+            fr[2],
+        )
+    }
+}
+
+#[inline(always)]
+fn mask_of(m: __m256i) -> u32 {
+    // SAFETY: AVX is enabled wherever this inlines (the target-feature functions below)
+    unsafe { _mm256_movemask_ps(_mm256_castsi256_ps(m)) as u32 }
+}
+
+/// Casts the rays of row `v` into `vrow`/`nrow` (left NaN where nothing is hit);
+/// `scalar(u)` casts pixel `u` on the scalar path (the uncommon refinements).
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA; `c` must describe the volume as [`CastContext`] says.
+#[target_feature(enable = "avx2,fma")]
+pub(super) unsafe fn cast_row(
+    c: &CastContext<'_>,
+    v: usize,
+    vrow: &mut [[f32; 3]],
+    nrow: &mut [[f32; 3]],
+    scalar: &mut dyn FnMut(usize) -> Option<([f32; 3], [f32; 3])>,
+) {
+    // SAFETY: AVX2 and FMA are enabled (the caller's contract); loads, stores and gathers stay
+    // inside the arrays, the row and the context's storage
+    unsafe { cast_row_impl(c, v, vrow, nrow, scalar) }
+}
+
+#[inline(always)]
+unsafe fn cast_row_impl(
+    c: &CastContext<'_>,
+    v: usize,
+    vrow: &mut [[f32; 3]],
+    nrow: &mut [[f32; 3]],
+    scalar: &mut dyn FnMut(usize) -> Option<([f32; 3], [f32; 3])>,
+) {
+    unsafe {
+        let w = c.width;
+        let y = (v as f32 - c.cy) * c.inv_fy;
+        let range_row = &c.range[(v / RANGE_TILE) * c.tw..(v / RANGE_TILE + 1) * c.tw];
+        let vs = c.vs;
+        let bs = vs * BLOCK_SIDE as f32;
+        let nan = _mm256_set1_ps(f32::NAN);
+        let mut cand = Candidates {
+            u: [0; 16],
+            t: [0.0; 16],
+            prev: [0.0; 16],
+            t1: [0.0; 16],
+            n: 0,
+        };
+        // lane state
+        let mut t = _mm256_setzero_ps();
+        let mut t1 = _mm256_set1_ps(-1.0);
+        let mut prev = nan;
+        let mut d = [_mm256_setzero_ps(); 3];
+        let mut inv_d = [_mm256_setzero_ps(); 3];
+        let mut u = _mm256_setzero_si256();
+        let mut live = _mm256_setzero_si256();
+        let mut refill: u32 = 0xFF;
+        let mut next: i32 = 0;
+        let mut lanes_t = [0f32; 8];
+        let mut lanes_prev = [0f32; 8];
+        let mut lanes_t1 = [0f32; 8];
+        let mut lanes_u = [0i32; 8];
+        loop {
+            if refill != 0 {
+                let prefix = _mm256_loadu_si256(PREFIX[refill as usize].as_ptr() as *const __m256i);
+                let un = _mm256_add_epi32(_mm256_set1_epi32(next), prefix);
+                next += refill.count_ones() as i32;
+                let bit = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
+                let sel = _mm256_cmpeq_epi32(
+                    _mm256_and_si256(_mm256_set1_epi32(refill as i32), bit),
+                    bit,
+                );
+                let valid =
+                    _mm256_and_si256(sel, _mm256_cmpgt_epi32(_mm256_set1_epi32(w as i32), un));
+                let dn = ray_dir(c, un, y);
+                let tile = _mm256_slli_epi32::<1>(_mm256_srli_epi32::<2>(un));
+                let rp = range_row.as_ptr() as *const f32;
+                let vm = _mm256_castsi256_ps(valid);
+                let r0 = _mm256_mask_i32gather_ps::<4>(_mm256_setzero_ps(), rp, tile, vm);
+                let r1 = _mm256_mask_i32gather_ps::<4>(_mm256_set1_ps(-1.0), rp.add(1), tile, vm);
+                let t0n = _mm256_max_ps(r0, _mm256_set1_ps(c.near));
+                let t1n = _mm256_min_ps(r1, _mm256_set1_ps(c.far));
+                let s = _mm256_castsi256_ps(sel);
+                t = _mm256_blendv_ps(t, t0n, s);
+                t1 = _mm256_blendv_ps(t1, t1n, s);
+                prev = _mm256_blendv_ps(prev, nan, s);
+                for k in 0..3 {
+                    d[k] = _mm256_blendv_ps(d[k], dn[k], s);
+                    inv_d[k] =
+                        _mm256_blendv_ps(inv_d[k], _mm256_div_ps(_mm256_set1_ps(1.0), dn[k]), s);
+                }
+                u = _mm256_blendv_epi8(u, un, sel);
+                live = _mm256_or_si256(_mm256_andnot_si256(sel, live), valid);
+            }
+            if mask_of(live) == 0 {
+                break;
+            }
+            // one march step of every live lane
+            let ok = _mm256_and_si256(
+                live,
+                _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LE_OQ>(t, t1)),
+            );
+            let p = point(c, &d, t);
+            let inv_vs = _mm256_set1_ps(1.0 / vs);
+            let g = voxels_of(&p, inv_vs);
+            let key = block_keys(&g);
+            let e = entries(c, key, ok);
+            let alloc = _mm256_cmpgt_epi32(e, _mm256_set1_epi32(-1));
+            let hasneg = _mm256_and_si256(
+                alloc,
+                _mm256_cmpeq_epi32(
+                    _mm256_and_si256(e, _mm256_set1_epi32(1)),
+                    _mm256_set1_epi32(1),
+                ),
+            );
+            let (f, wt) = gather_fw(c, e, voxel_offset(g), hasneg);
+            let hn = _mm256_castsi256_ps(hasneg);
+            let seen = _mm256_and_ps(hn, _mm256_cmp_ps::<_CMP_GT_OQ>(wt, _mm256_setzero_ps()));
+            let pos = _mm256_and_ps(seen, _mm256_cmp_ps::<_CMP_GE_OQ>(f, _mm256_setzero_ps()));
+            let neg = _mm256_and_ps(seen, _mm256_cmp_ps::<_CMP_LT_OQ>(f, _mm256_setzero_ps()));
+            let unseen = _mm256_andnot_ps(seen, hn);
+            // jump to the block exit (lanes without a negative-holding block)
+            let mut t_exit = _mm256_set1_ps(f32::INFINITY);
+            for k in 0..3 {
+                let up = _mm256_cmp_ps::<_CMP_GT_OQ>(d[k], _mm256_setzero_ps());
+                let dn = _mm256_cmp_ps::<_CMP_LT_OQ>(d[k], _mm256_setzero_ps());
+                let kk = _mm256_sub_epi32(key[k], _mm256_castps_si256(up)); // key + 1 where up
+                let edge = _mm256_mul_ps(_mm256_cvtepi32_ps(kk), _mm256_set1_ps(bs));
+                let tk = _mm256_mul_ps(_mm256_sub_ps(edge, _mm256_set1_ps(c.o[k])), inv_d[k]);
+                let tk = _mm256_blendv_ps(_mm256_set1_ps(f32::INFINITY), tk, _mm256_or_ps(up, dn));
+                t_exit = _mm256_min_ps(tk, t_exit);
+            }
+            let t_jump = _mm256_max_ps(
+                _mm256_add_ps(t_exit, _mm256_set1_ps(1e-3 * vs)),
+                _mm256_add_ps(t, _mm256_set1_ps(0.05 * vs)),
+            );
+            let t_pos = _mm256_add_ps(
+                t,
+                _mm256_max_ps(
+                    _mm256_mul_ps(f, _mm256_set1_ps(0.8 * c.mu)),
+                    _mm256_set1_ps(0.5 * vs),
+                ),
+            );
+            let t_unseen = _mm256_add_ps(t, _mm256_set1_ps(0.5 * c.mu));
+            let okf = _mm256_castsi256_ps(ok);
+            let mut tn = _mm256_blendv_ps(t_jump, t_unseen, unseen);
+            tn = _mm256_blendv_ps(tn, t_pos, pos);
+            tn = _mm256_blendv_ps(tn, t, neg);
+            let pn = _mm256_blendv_ps(nan, t, pos);
+            let pn = _mm256_blendv_ps(pn, prev, neg);
+            t = _mm256_blendv_ps(t, tn, okf);
+            prev = _mm256_blendv_ps(prev, pn, okf);
+            let done = _mm256_andnot_si256(ok, live);
+            let hit = mask_of(_mm256_castps_si256(neg)); // neg implies ok
+            refill = mask_of(done) | hit;
+            if hit != 0 {
+                _mm256_storeu_ps(lanes_t.as_mut_ptr(), t);
+                _mm256_storeu_ps(lanes_prev.as_mut_ptr(), prev);
+                _mm256_storeu_ps(lanes_t1.as_mut_ptr(), t1);
+                _mm256_storeu_si256(lanes_u.as_mut_ptr() as *mut __m256i, u);
+                let mut m = hit;
+                while m != 0 {
+                    let i = m.trailing_zeros() as usize;
+                    m &= m - 1;
+                    let n = cand.n;
+                    cand.u[n] = lanes_u[i];
+                    cand.t[n] = lanes_t[i];
+                    cand.prev[n] = lanes_prev[i];
+                    cand.t1[n] = lanes_t1[i];
+                    cand.n += 1;
+                }
+                if cand.n >= 8 {
+                    // the batch's pixels are < w
+                    hit_batch(c, y, &cand, 0, 8, vrow, nrow, scalar);
+                    let n = cand.n - 8;
+                    cand.u.copy_within(8..8 + n, 0);
+                    cand.t.copy_within(8..8 + n, 0);
+                    cand.prev.copy_within(8..8 + n, 0);
+                    cand.t1.copy_within(8..8 + n, 0);
+                    cand.n = n;
+                }
+            }
+        }
+        if cand.n > 0 {
+            hit_batch(c, y, &cand, 0, cand.n, vrow, nrow, scalar);
+        }
+    }
+}
+
+/// The hit phase of candidates `i0..i0 + n` (n ≤ 8).
+#[allow(clippy::too_many_arguments)]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn hit_batch(
+    c: &CastContext<'_>,
+    y: f32,
+    cand: &Candidates,
+    i0: usize,
+    n: usize,
+    vrow: &mut [[f32; 3]],
+    nrow: &mut [[f32; 3]],
+    scalar: &mut dyn FnMut(usize) -> Option<([f32; 3], [f32; 3])>,
+) {
+    let vs = c.vs;
+    let idx = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+    let lanes = _mm256_cmpgt_epi32(_mm256_set1_epi32(n as i32), idx);
+    // SAFETY: the arrays hold 16 entries and i0 + 8 <= 16
+    let (u, t, tp, t1) = unsafe {
+        (
+            _mm256_loadu_si256(cand.u.as_ptr().add(i0) as *const __m256i),
+            _mm256_loadu_ps(cand.t.as_ptr().add(i0)),
+            _mm256_loadu_ps(cand.prev.as_ptr().add(i0)),
+            _mm256_loadu_ps(cand.t1.as_ptr().add(i0)),
+        )
+    };
+    let u = _mm256_and_si256(u, lanes);
+    let d = unsafe { ray_dir(c, u, y) };
+    let zero = _mm256_setzero_ps();
+    // the sample's trilinear F
+    let (fa_c, fr_a, obs_a) = unsafe { cell(c, &point(c, &d, t), lanes) };
+    let f_a = unsafe { trilinear(&fa_c, &fr_a) };
+    let obs_a = _mm256_castsi256_ps(obs_a);
+    let case_n = _mm256_and_ps(obs_a, _mm256_cmp_ps::<_CMP_LT_OQ>(f_a, zero));
+    let case_p = _mm256_andnot_ps(case_n, obs_a);
+    // N: back to the last positive sample (within two voxels); P: on by half a voxel, where
+    // the scalar march's next sample must meet a negative voxel again
+    let t_on = _mm256_add_ps(t, _mm256_set1_ps(0.5 * vs));
+    let t2 = _mm256_blendv_ps(t_on, tp, case_n);
+    let cond_n = _mm256_and_ps(
+        case_n,
+        _mm256_cmp_ps::<_CMP_LE_OQ>(_mm256_sub_ps(t, tp), _mm256_set1_ps(2.0 * vs)),
+    );
+    let p2 = unsafe { point(c, &d, t2) };
+    let cond_p = {
+        let inv_vs = _mm256_set1_ps(1.0 / vs);
+        let g = unsafe { voxels_of(&p2, inv_vs) };
+        let key = unsafe { block_keys(&g) };
+        let m = _mm256_and_ps(case_p, _mm256_cmp_ps::<_CMP_LE_OQ>(t2, t1));
+        let e = unsafe { entries(c, key, _mm256_castps_si256(m)) };
+        let hasneg = _mm256_and_si256(
+            _mm256_cmpgt_epi32(e, _mm256_set1_epi32(-1)),
+            _mm256_cmpeq_epi32(
+                _mm256_and_si256(e, _mm256_set1_epi32(1)),
+                _mm256_set1_epi32(1),
+            ),
+        );
+        let (f, wt) = unsafe { gather_fw(c, e, voxel_offset(g), hasneg) };
+        _mm256_and_ps(
+            _mm256_and_ps(
+                _mm256_castsi256_ps(hasneg),
+                _mm256_cmp_ps::<_CMP_GT_OQ>(wt, zero),
+            ),
+            _mm256_cmp_ps::<_CMP_LT_OQ>(f, zero),
+        )
+    };
+    let second = _mm256_or_ps(cond_n, cond_p);
+    let (fb_c, fr_b, obs_b) = unsafe { cell(c, &p2, _mm256_castps_si256(second)) };
+    let f_b = unsafe { trilinear(&fb_c, &fr_b) };
+    // (ta, fa) the positive end, (tb, fb) the negative one
+    let ta = _mm256_blendv_ps(t, tp, case_n);
+    let tb = _mm256_blendv_ps(t2, t, case_n);
+    let fa = _mm256_blendv_ps(f_a, f_b, case_n);
+    let fb = _mm256_blendv_ps(f_b, f_a, case_n);
+    let hit = _mm256_and_ps(
+        _mm256_and_ps(second, _mm256_castsi256_ps(obs_b)),
+        _mm256_and_ps(
+            _mm256_cmp_ps::<_CMP_GT_OQ>(fa, zero),
+            _mm256_cmp_ps::<_CMP_LT_OQ>(fb, zero),
+        ),
+    );
+    let mut ts = _mm256_fmadd_ps(
+        _mm256_sub_ps(tb, ta),
+        _mm256_div_ps(fa, _mm256_sub_ps(fa, fb)),
+        ta,
+    );
+    // the other negative samples: walk back in half-voxel steps to a positive trilinear F (at
+    // most to the last positive sample less half a voxel, or μ + one voxel, never before
+    // `near`), as the scalar refinement does
+    let h = _mm256_set1_ps(0.5 * vs);
+    let mut walk = _mm256_andnot_ps(hit, case_n);
+    let has_prev = _mm256_cmp_ps::<_CMP_ORD_Q>(tp, tp);
+    let t_min = _mm256_max_ps(
+        _mm256_blendv_ps(
+            _mm256_sub_ps(t, _mm256_set1_ps(c.mu + vs)),
+            _mm256_sub_ps(tp, h),
+            has_prev,
+        ),
+        _mm256_set1_ps(c.near),
+    );
+    let mut hit = hit;
+    let (mut tn, mut fneg) = (t, f_a);
+    while _mm256_movemask_ps(walk) != 0 {
+        let tw = _mm256_sub_ps(tn, h);
+        let active = _mm256_and_ps(walk, _mm256_cmp_ps::<_CMP_GE_OQ>(tw, t_min));
+        let (wc, wfr, wobs) = unsafe { cell(c, &point(c, &d, tw), _mm256_castps_si256(active)) };
+        let fw = unsafe { trilinear(&wc, &wfr) };
+        let seen = _mm256_castsi256_ps(wobs);
+        let found = _mm256_and_ps(seen, _mm256_cmp_ps::<_CMP_GT_OQ>(fw, zero));
+        let t_hit = _mm256_fmadd_ps(h, _mm256_div_ps(fw, _mm256_sub_ps(fw, fneg)), tw);
+        ts = _mm256_blendv_ps(ts, t_hit, found);
+        hit = _mm256_or_ps(hit, found);
+        walk = _mm256_andnot_ps(found, seen);
+        tn = tw;
+        fneg = fw;
+    }
+    let ps = unsafe { point(c, &d, ts) };
+    let (cc, fr, obs_c) = unsafe { cell(c, &ps, _mm256_castps_si256(hit)) };
+    let (fx, fy, fz) = (fr[0], fr[1], fr[2]);
+    let gx = unsafe {
+        lerp(
+            lerp(sub(cc[0], cc[1]), sub(cc[2], cc[3]), fy),
+            lerp(sub(cc[4], cc[5]), sub(cc[6], cc[7]), fy),
+            fz,
+        )
+    };
+    let gy = unsafe {
+        lerp(
+            lerp(sub(cc[0], cc[2]), sub(cc[1], cc[3]), fx),
+            lerp(sub(cc[4], cc[6]), sub(cc[5], cc[7]), fx),
+            fz,
+        )
+    };
+    let gz = unsafe {
+        lerp(
+            lerp(sub(cc[0], cc[4]), sub(cc[1], cc[5]), fx),
+            lerp(sub(cc[2], cc[6]), sub(cc[3], cc[7]), fx),
+            fy,
+        )
+    };
+    let n2 = _mm256_fmadd_ps(gz, gz, _mm256_fmadd_ps(gy, gy, _mm256_mul_ps(gx, gx)));
+    let nrm = _mm256_sqrt_ps(n2);
+    let good = _mm256_and_ps(
+        _mm256_castsi256_ps(obs_c),
+        _mm256_cmp_ps::<_CMP_GT_OQ>(nrm, _mm256_set1_ps(1e-12)),
+    );
+    let inv = _mm256_div_ps(_mm256_set1_ps(1.0), nrm);
+    let mut out = [[0f32; 8]; 7];
+    let vals = [
+        ps[0],
+        ps[1],
+        ps[2],
+        _mm256_mul_ps(gx, inv),
+        _mm256_mul_ps(gy, inv),
+        _mm256_mul_ps(gz, inv),
+    ];
+    for (o, x) in out.iter_mut().zip(vals) {
+        // SAFETY: 8-float arrays
+        unsafe { _mm256_storeu_ps(o.as_mut_ptr(), x) };
+    }
+    let hit_m = mask_of(_mm256_castps_si256(hit));
+    let good_m = mask_of(_mm256_castps_si256(good));
+    for (i, &px) in cand.u[i0..i0 + n].iter().enumerate() {
+        let px = px as usize;
+        if hit_m >> i & 1 == 1 {
+            if good_m >> i & 1 == 1 {
+                vrow[px] = [out[0][i], out[1][i], out[2][i]];
+                nrow[px] = [out[3][i], out[4][i], out[5][i]];
+            }
+        } else if let Some((p, nv)) = scalar(px) {
+            vrow[px] = p;
+            nrow[px] = nv;
+        }
+    }
+}
