@@ -317,6 +317,40 @@ impl Level {
         }
     }
 
+    /// `v += Σ_s coef[s] a_{rows[s]}`: one pass over the level's rows (the combination kernel
+    /// skips the zero coefficients) when the rows with a coefficient are dense (their spans
+    /// cover at least half of their entries), else row by row over their spans; `dense` (at
+    /// least `rows()` long) is scratch.
+    pub(crate) fn add_rows_to(
+        &self,
+        rows: &[usize],
+        coef: &[f64],
+        v: &mut [f64],
+        dense: &mut [f64],
+    ) {
+        let (mut cover, mut count) = (0, 0);
+        for (&i, &c) in rows.iter().zip(coef) {
+            if c != 0.0 {
+                cover += self.span[i].1 - self.span[i].0;
+                count += 1;
+            }
+        }
+        if count >= 4 && 2 * cover >= count * self.n_vars {
+            let d = &mut dense[..self.rows];
+            d.fill(0.0);
+            for (&i, &c) in rows.iter().zip(coef) {
+                d[i] += c;
+            }
+            super::kernels::add_combination(d, &self.a, self.n_vars, self.n_vars, v);
+        } else {
+            for (&i, &c) in rows.iter().zip(coef) {
+                if c != 0.0 {
+                    self.add_row_to(i, c, v);
+                }
+            }
+        }
+    }
+
     /// `out[..f] = a_i Z` for a row-major `Z` (`n × f`, row stride `stride`).
     #[inline]
     pub(crate) fn times(&self, i: usize, z: &[f64], stride: usize, f: usize, out: &mut [f64]) {

@@ -334,6 +334,8 @@ pub struct Workspace {
     tall_updates: usize,
     solution: Solution,
     spare: Vec<LevelReport>,
+    /// Scratch: one coefficient per row of a level (`Level::add_rows_to`).
+    coef: Vec<f64>,
     /// The cold start's guess of level 0's active inequality rows ([`Ldp`]): its rows `g_i`,
     /// bounds, tolerances and level-0 row of each.
     ldp: Ldp,
@@ -344,6 +346,9 @@ pub struct Workspace {
     ldp_gt: Vec<f64>,
     ldp_gram: Vec<f64>,
     ldp_g: Vec<f64>,
+    /// Level 1's active rows `F = A_1 Z_0` (stride `n`) and targets.
+    ldp_f: Vec<f64>,
+    ldp_t: Vec<f64>,
     ldp_lo: Vec<f64>,
     ldp_up: Vec<f64>,
     ldp_tol: Vec<f64>,
@@ -364,6 +369,7 @@ impl Workspace {
         }
         let max_cap = caps.iter().copied().max().unwrap_or(0);
         let cap0 = caps.first().copied().unwrap_or(0);
+        let cap1 = caps.get(1).copied().unwrap_or(0);
         let spare = (0..caps.len())
             .map(|_| LevelReport {
                 violation_sq: 0.0,
@@ -409,16 +415,19 @@ impl Workspace {
             updates: true,
             tall_updates: 0,
             spare,
+            coef: vec![0.0; max_cap],
             ldp: Ldp::new(n, cap0),
             ldp_b: vec![0.0; n * n],
             ldp_zb: vec![0.0; n * n],
-            ldp_gt: vec![0.0; n * cap0],
+            ldp_gt: vec![0.0; n * cap0.max(cap1)],
+            ldp_f: vec![0.0; cap1 * n],
+            ldp_t: vec![0.0; cap1],
             ldp_gram: vec![0.0; cap0 * cap0],
             ldp_g: vec![0.0; cap0 * n],
             ldp_lo: vec![0.0; cap0],
             ldp_up: vec![0.0; cap0],
             ldp_tol: vec![0.0; cap0],
-            ldp_row: vec![0; cap0],
+            ldp_row: vec![0; cap0.max(cap1)],
         }
     }
 
@@ -562,13 +571,24 @@ impl Workspace {
         for f in &mut self.factors[from..] {
             f.eq_valid = false;
         }
-        self.factorize(levels, from, None, settings);
-        if !warm && iterations < settings.max_iterations && self.guess_active_rows(levels, settings)
-        {
-            // Cold start: level 0's inequality rows that the guess makes active, in one
-            // factorisation instead of one update per row.
-            self.factorize(levels, 0, None, settings);
-            iterations += 1;
+        let guess = !warm
+            && settings.cold_start_guess
+            && settings.damping == 0.0
+            && iterations < settings.max_iterations
+            && from == 0
+            && p >= 2;
+        if !guess {
+            self.factorize(levels, from, None, settings);
+        } else {
+            // Cold start: level 0 and Z_0 first; level 0's inequality rows that the guess makes
+            // active then enter in one factorisation instead of one update per row.
+            self.factorize_levels(levels, 0, 1, None, settings);
+            if self.guess_active_rows(levels, settings) {
+                self.factorize(levels, 0, None, settings);
+                iterations += 1;
+            } else {
+                self.factorize(levels, 1, None, settings);
+            }
         }
         self.x.copy_from_slice(&self.xs);
         // Warm start: every row violated at x joins the active set at its violated bound (the
@@ -787,23 +807,116 @@ impl Workspace {
         unchanged
     }
 
-    /// Cold start: when level 1 is tall and of full column rank over the null space `Z_0` of
-    /// level 0's equalities (its QR `Wᵀ A_1 Z_0 Π = [R; 0]`, fresh from the first
-    /// factorisation), the active set of level 0's inequality rows under level 1's objective is
-    /// the one of a least-distance problem in `w = R Πᵀ z − t` ([`Ldp`]); its rows
-    /// `g = R⁻ᵀ Πᵀ Z_0ᵀ c` and bounds `[l − c·x*, u − c·x*]` at the eHQP solution `x*`. Marks
-    /// the rows the guess makes active and returns whether it marked any (false when the shape
-    /// does not fit, no row is violated, or the method gave up). Only a guess: the active-set
-    /// loop goes on from it and checks it like any other active set.
+    /// Cold start, after the factorisation of level 0 (with its equalities only) and `Z_0`:
+    /// when level 1's rows `F = A_1 Z_0` are of full column rank, its objective over `x = x_0 +
+    /// Z_0 z` is `‖R z − t‖²` plus a constant, `RᵀR = FᵀF` (Cholesky; the accuracy of a guess
+    /// suffices), so the active set of level 0's inequality rows under level 1's objective is
+    /// the one of a least-distance problem in `w = R z − t` ([`Ldp`]): rows `g = R⁻ᵀ Z_0ᵀ c`,
+    /// bounds `[l − c·x*, u − c·x*]` at level 1's minimiser `x*`. Marks the rows the guess
+    /// makes active and returns whether it marked any (false when the shape does not fit, no
+    /// row is violated, or the method gave up). Only a guess: the active-set loop goes on from
+    /// it and checks it like any other active set.
     fn guess_active_rows(&mut self, levels: &[Level], settings: &Settings) -> bool {
         let n = self.n;
-        if levels.len() < 2 || settings.damping != 0.0 || !settings.cold_start_guess {
-            return false;
-        }
         let f1 = &self.factors[1];
         let nf = f1.free;
-        if !(f1.tall_qr && f1.left_qr && f1.gn == 0 && f1.rank == nf && nf > 0) {
+        let (l1, b1) = (&levels[1], self.base[1]);
+        let m1 = (0..l1.rows())
+            .filter(|&i| self.state[b1 + i] == RowState::Equal)
+            .count();
+        if nf == 0 || m1 < nf || levels[0].rows() == 0 {
             return false;
+        }
+        // F = A_1 Z_0 (rows with stride n, in ldp_f), targets t = b − A_1 x_0.
+        let mut scale = 1.0f64;
+        let mut j = 0;
+        for i in 0..l1.rows() {
+            if self.state[b1 + i] == RowState::Equal {
+                self.ldp_row[j] = i;
+                self.ldp_t[j] = l1.lower(i) - l1.dot(i, &f1.x_in);
+                scale = scale.max(l1.norm(i));
+                j += 1;
+            }
+        }
+        let fmat = &mut self.ldp_f;
+        let mut j = 0;
+        while j < m1 {
+            let row = |r: usize| self.ldp_row[j + r];
+            let general =
+                (0..4).all(|r| j + r < m1 && !matches!(l1.kind(row(r)), RowKind::Bound(_)));
+            if f1.z_identity {
+                fmat[j * n..j * n + n].fill(0.0);
+                l1.add_row_to(row(0), 1.0, &mut fmat[j * n..j * n + n]);
+                j += 1;
+            } else if general {
+                l1.times4([0, 1, 2, 3].map(row), &f1.z, n, nf, &mut fmat[j * n..], n);
+                j += 4;
+            } else {
+                l1.times(row(0), &f1.z, n, nf, &mut fmat[j * n..]);
+                j += 1;
+            }
+        }
+        // Q = FᵀF (through Fᵀ, stride m1) and Fᵀt.
+        let ft = &mut self.ldp_gt;
+        for j in 0..m1 {
+            for c in 0..nf {
+                ft[c * m1 + j] = fmat[j * n + c];
+            }
+        }
+        let q = &mut self.ldp_b;
+        let mut c = 0;
+        while c + 4 <= nf {
+            let r = |k: usize| &ft[(c + k) * m1..(c + k + 1) * m1];
+            combination4([r(0), r(1), r(2), r(3)], fmat, n, nf, &mut q[c * n..], n);
+            c += 4;
+        }
+        for c in c..nf {
+            let out = &mut q[c * n..c * n + nf];
+            out.fill(0.0);
+            add_combination(&ft[c * m1..(c + 1) * m1], fmat, n, nf, out);
+        }
+        let rhs = &mut self.rhs;
+        for c in 0..nf {
+            rhs[c] = dot(&ft[c * m1..(c + 1) * m1], &self.ldp_t[..m1]);
+        }
+        // Q = RᵀR in place (R upper, rows of q), every pivot clearly non-zero (the tall QR's
+        // acceptance, |R_jj| > 10³ · tol · max ‖a_i‖).
+        let accept = 1e3 * settings.rank_tolerance * scale;
+        for s in 0..nf {
+            for c in s..nf {
+                let mut v = q[s * n + c];
+                for k in 0..s {
+                    v -= q[k * n + s] * q[k * n + c];
+                }
+                q[s * n + c] = v;
+            }
+            let d = q[s * n + s];
+            // NaN-safe: a pivot that is not clearly positive sends the shape away.
+            if d.partial_cmp(&(accept * accept)) != Some(std::cmp::Ordering::Greater) {
+                return false;
+            }
+            let d = d.sqrt();
+            for c in s..nf {
+                q[s * n + c] /= d;
+            }
+        }
+        // y = R⁻¹ R⁻ᵀ Fᵀt, x* = x_0 + Z_0 y (in xs: the factorisation that follows sets it).
+        for s in 0..nf {
+            rhs[s] /= q[s * n + s];
+            let v = rhs[s];
+            for c in s + 1..nf {
+                rhs[c] -= q[s * n + c] * v;
+            }
+        }
+        for s in (0..nf).rev() {
+            let v = dot(&q[s * n + s + 1..s * n + nf], &rhs[s + 1..nf]);
+            rhs[s] = (rhs[s] - v) / q[s * n + s];
+        }
+        self.xs.copy_from_slice(&f1.x_in);
+        if f1.z_identity {
+            axpy(1.0, &rhs[..n], &mut self.xs);
+        } else {
+            add_rows_times(&f1.z, n, n, nf, &rhs[..nf], &mut self.xs);
         }
         let level = &levels[0];
         let ptol = settings.primal_tolerance;
@@ -823,41 +936,37 @@ impl Workspace {
         if m == 0 {
             return false;
         }
-        // X = R⁻¹ (upper triangular) by rows from the last, B = Π X (row perm[c] of B is row
-        // c of X), then Z_0 B.
-        let b = &mut self.ldp_b;
+        // X = R⁻¹ (upper triangular) by rows from the last (in ldp_zb), then Z_0 X (in
+        // ldp_b, over Q: Q is no longer needed).
         let x = &mut self.ldp_zb;
         for s in (0..nf).rev() {
             let (head, below) = x.split_at_mut((s + 1) * n);
             let row = &mut head[s * n..s * n + nf];
             row.fill(0.0);
-            add_combination(&f1.t[s * n + s + 1..s * n + nf], below, n, nf, row);
-            let d = f1.t[s * n + s];
+            add_combination(&q[s * n + s + 1..s * n + nf], below, n, nf, row);
+            let d = q[s * n + s];
             for v in row.iter_mut() {
                 *v = -*v / d;
             }
             row[s] += 1.0 / d;
         }
-        for (c, &pc) in f1.perm[..nf].iter().enumerate() {
-            b[pc * n..pc * n + nf].copy_from_slice(&x[c * n..c * n + nf]);
-        }
         let zb: &[f64] = if f1.z_identity {
-            b
-        } else {
-            let mut q = 0;
-            while q + 4 <= n {
-                let z = |r: usize| &f1.z[(q + r) * n..(q + r) * n + nf];
-                combination4([z(0), z(1), z(2), z(3)], b, n, nf, &mut x[q * n..], n);
-                q += 4;
-            }
-            for q in q..n {
-                let out = &mut x[q * n..q * n + nf];
-                out.fill(0.0);
-                add_combination(&f1.z[q * n..q * n + nf], b, n, nf, out);
-            }
             x
+        } else {
+            let mut q0 = 0;
+            while q0 + 4 <= n {
+                let z = |r: usize| &f1.z[(q0 + r) * n..(q0 + r) * n + nf];
+                combination4([z(0), z(1), z(2), z(3)], x, n, nf, &mut q[q0 * n..], n);
+                q0 += 4;
+            }
+            for q0 in q0..n {
+                let out = &mut q[q0 * n..q0 * n + nf];
+                out.fill(0.0);
+                add_combination(&f1.z[q0 * n..q0 * n + nf], x, n, nf, out);
+            }
+            q
         };
-        // G = C Z_0 B, four rows at a time where they are not bounds; Gᵀ.
+        // G = C Z_0 R⁻¹, four rows at a time where they are not bounds; Gᵀ.
         let general = |j: usize| !matches!(level.kind(self.ldp_row[j]), RowKind::Bound(_));
         let mut j = 0;
         while j < m {
@@ -962,6 +1071,19 @@ impl Workspace {
         appended: Option<(usize, usize)>,
         settings: &Settings,
     ) {
+        self.factorize_levels(levels, from, levels.len(), appended, settings);
+    }
+
+    /// [`Self::factorize`] of levels `from..until` only (`until < p` leaves `x*` unset; `Z` and
+    /// `x` of level `until` are formed).
+    fn factorize_levels(
+        &mut self,
+        levels: &[Level],
+        from: usize,
+        until: usize,
+        appended: Option<(usize, usize)>,
+        settings: &Settings,
+    ) {
         let n = self.n;
         let p = levels.len();
         let Workspace {
@@ -987,7 +1109,7 @@ impl Workspace {
             factors[0].x_in.fill(0.0);
         }
         let rtol2 = settings.rank_tolerance * settings.rank_tolerance;
-        for (k, level) in levels.iter().enumerate().skip(from) {
+        for (k, level) in levels.iter().enumerate().take(until).skip(from) {
             let (cur, rest) = factors.split_at_mut(k + 1);
             let f = &mut cur[k];
             let nf = f.free;
@@ -1350,18 +1472,18 @@ impl Workspace {
                 if k < p {
                     let f = &self.factors[k];
                     self.v.fill(0.0);
-                    for s in 0..f.m {
-                        let w = f.mult[s];
-                        if w != 0.0 {
-                            levels[k].add_row_to(f.act[s], w, &mut self.v);
-                        }
-                    }
+                    levels[k].add_rows_to(
+                        &f.act[..f.m],
+                        &f.mult[..f.m],
+                        &mut self.v,
+                        &mut self.coef,
+                    );
                 } else {
                     self.v.copy_from_slice(&self.x);
                 }
                 for j in (jmin..k).rev() {
                     let f = &mut self.factors[j];
-                    back_substitute(f, &levels[j], n, &mut self.v, &mut self.u);
+                    back_substitute(f, &levels[j], n, &mut self.v, &mut self.u, &mut self.coef);
                     judge(
                         f,
                         j,
@@ -1826,7 +1948,14 @@ fn solve_level(
 
 /// Multipliers of level j's active rows cancelling the level-j block of the gradient `v`
 /// (`T_jᵀ λ̃ = −Y_jᵀ v`, dependent rows get 0); `f.mult = W_j λ̃`, then `v ← v + A_jᵀ λ`.
-fn back_substitute(f: &mut Factor, level: &Level, n: usize, v: &mut [f64], u: &mut [f64]) {
+fn back_substitute(
+    f: &mut Factor,
+    level: &Level,
+    n: usize,
+    v: &mut [f64],
+    u: &mut [f64],
+    coef: &mut [f64],
+) {
     let (m, r) = (f.m, f.rank);
     f.project(n, v, u);
     f.mult[r..m].fill(0.0);
@@ -1845,11 +1974,7 @@ fn back_substitute(f: &mut Factor, level: &Level, n: usize, v: &mut [f64], u: &m
     }
     let mut mult = std::mem::take(&mut f.mult);
     f.apply_w(&mut mult);
-    for (&i, &l) in f.act[..m].iter().zip(&mult[..m]) {
-        if l != 0.0 {
-            level.add_row_to(i, l, v);
-        }
-    }
+    level.add_rows_to(&f.act[..m], &mult[..m], v, coef);
     f.mult = mult;
 }
 
@@ -1907,6 +2032,13 @@ fn gather_row(
 /// time where four consecutive slots hold rows that are not bounds.
 fn gather_products(f: &mut Factor, level: &Level, n: usize, m0: usize, m: usize) {
     let nf = f.free;
+    if !f.z_identity && m > m0 {
+        // Targets b − a·x_{k−1} (`mult` as scratch).
+        level.dot_list(&f.act[m0..m], &f.x_in, &mut f.mult[m0..m]);
+        for (t, d) in f.tgt[m0..m].iter_mut().zip(&f.mult[m0..m]) {
+            *t -= d;
+        }
+    }
     let mut s = m0;
     while s < m {
         let i = f.act[s];
@@ -1935,8 +2067,8 @@ fn gather_products(f: &mut Factor, level: &Level, n: usize, m0: usize, m: usize)
     }
 }
 
-/// Slot `m` of the factor for active row `i`: its index, target `b − a·x_{k−1}` and rank
-/// threshold (its row `a Z_{k−1}` by [`gather_products`]).
+/// Slot `m` of the factor for active row `i`: its index, target `b` and rank threshold (its
+/// row `a Z_{k−1}` and the target's `− a·x_{k−1}` by [`gather_products`]).
 fn gather_target(f: &mut Factor, level: &Level, i: usize, st: RowState, m: usize, rtol2: f64) {
     f.act[m] = i;
     let target = if st == RowState::Upper {
@@ -1946,11 +2078,8 @@ fn gather_target(f: &mut Factor, level: &Level, i: usize, st: RowState, m: usize
     };
     // With `Z_{k−1} = I` no level above has rank, so `x_{k−1} = 0`.
     debug_assert!(!f.z_identity || f.x_in.iter().all(|&v| v == 0.0));
-    f.tgt[m] = if f.z_identity {
-        target
-    } else {
-        target - level.dot(i, &f.x_in)
-    };
+    // `− a·x_{k−1}` follows in `gather_products` (four rows at a time).
+    f.tgt[m] = target;
     let s = level.norm(i).max(1.0);
     f.thr[m] = rtol2 * s * s;
 }
