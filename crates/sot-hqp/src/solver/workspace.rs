@@ -421,7 +421,7 @@ impl Workspace {
             ldp_zb: vec![0.0; n * n],
             ldp_gt: vec![0.0; n * cap0.max(cap1)],
             ldp_f: vec![0.0; cap1 * n],
-            ldp_t: vec![0.0; cap1],
+            ldp_t: vec![0.0; cap0.max(cap1)],
             ldp_gram: vec![0.0; cap0 * cap0],
             ldp_g: vec![0.0; cap0 * n],
             ldp_lo: vec![0.0; cap0],
@@ -833,10 +833,13 @@ impl Workspace {
         for i in 0..l1.rows() {
             if self.state[b1 + i] == RowState::Equal {
                 self.ldp_row[j] = i;
-                self.ldp_t[j] = l1.lower(i) - l1.dot(i, &f1.x_in);
                 scale = scale.max(l1.norm(i));
                 j += 1;
             }
+        }
+        l1.dot_list(&self.ldp_row[..m1], &f1.x_in, &mut self.ldp_t[..m1]);
+        for (t, &i) in self.ldp_t[..m1].iter_mut().zip(&self.ldp_row[..m1]) {
+            *t = l1.lower(i) - *t;
         }
         let fmat = &mut self.ldp_f;
         let mut j = 0;
@@ -876,28 +879,30 @@ impl Workspace {
             add_combination(&ft[c * m1..(c + 1) * m1], fmat, n, nf, out);
         }
         let rhs = &mut self.rhs;
-        for c in 0..nf {
-            rhs[c] = dot(&ft[c * m1..(c + 1) * m1], &self.ldp_t[..m1]);
-        }
+        rhs[..nf].fill(0.0);
+        add_combination(&self.ldp_t[..m1], fmat, n, nf, &mut rhs[..nf]);
         // Q = RᵀR in place (R upper, rows of q), every pivot clearly non-zero (the tall QR's
         // acceptance, |R_jj| > 10³ · tol · max ‖a_i‖).
         let accept = 1e3 * settings.rank_tolerance * scale;
+        // Right-looking, by rows: row s is final once the rows above have been taken off it.
         for s in 0..nf {
-            for c in s..nf {
-                let mut v = q[s * n + c];
-                for k in 0..s {
-                    v -= q[k * n + s] * q[k * n + c];
-                }
-                q[s * n + c] = v;
-            }
-            let d = q[s * n + s];
+            let (top, below) = q.split_at_mut((s + 1) * n);
+            let rs = &mut top[s * n + s..s * n + nf];
+            let d = rs[0];
             // NaN-safe: a pivot that is not clearly positive sends the shape away.
             if d.partial_cmp(&(accept * accept)) != Some(std::cmp::Ordering::Greater) {
                 return false;
             }
-            let d = d.sqrt();
-            for c in s..nf {
-                q[s * n + c] /= d;
+            let inv = 1.0 / d.sqrt();
+            for v in rs.iter_mut() {
+                *v *= inv;
+            }
+            for i in s + 1..nf {
+                let a = rs[i - s];
+                let ri = &mut below[(i - s - 1) * n + i..(i - s - 1) * n + nf];
+                for (x, &y) in ri.iter_mut().zip(&rs[i - s..]) {
+                    *x -= a * y;
+                }
             }
         }
         // y = R⁻¹ R⁻ᵀ Fᵀt, x* = x_0 + Z_0 y (in xs: the factorisation that follows sets it).
@@ -926,15 +931,19 @@ impl Workspace {
             if self.state[i] != RowState::Inactive || !(lo.is_finite() || up.is_finite()) {
                 continue;
             }
-            let sx = level.dot(i, &self.xs);
-            self.ldp_lo[m] = lo - sx;
-            self.ldp_up[m] = up - sx;
             self.ldp_tol[m] = ptol * level.norm(i).max(1.0);
             self.ldp_row[m] = i;
             m += 1;
         }
         if m == 0 {
             return false;
+        }
+        // Bounds less c·x*, four rows at a time.
+        level.dot_list(&self.ldp_row[..m], &self.xs, &mut self.ldp_t[..m]);
+        for j in 0..m {
+            let (i, sx) = (self.ldp_row[j], self.ldp_t[j]);
+            self.ldp_lo[j] = level.lower(i) - sx;
+            self.ldp_up[j] = level.upper(i) - sx;
         }
         // X = R⁻¹ (upper triangular) by rows from the last (in ldp_zb), then Z_0 X (in
         // ldp_b, over Q: Q is no longer needed).
