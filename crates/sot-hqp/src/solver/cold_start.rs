@@ -114,18 +114,21 @@ impl Ldp {
                 for j in 0..k {
                     self.q[j] = self.side[j] * side * gram[self.act[j] * gs + p];
                 }
+                // (Short vectors: plain loops rather than the kernels' calls.)
                 for j in 0..k {
-                    let s = dot(&self.l[j * cap..j * cap + j], &self.q[..j]);
+                    let lj = &self.l[j * cap..j * cap + j];
+                    let s: f64 = lj.iter().zip(&self.q[..j]).map(|(a, b)| a * b).sum();
                     self.q[j] = (self.q[j] - s) / self.l[j * cap + j];
                 }
-                let ll = dot(&self.q[..k], &self.q[..k]);
+                let ll: f64 = self.q[..k].iter().map(|v| v * v).sum();
                 self.r[..k].copy_from_slice(&self.q[..k]);
+                // Lᵀ r = l by columns of L (rows of the row-major factor): contiguous updates.
                 for j in (0..k).rev() {
-                    let mut s = self.r[j];
-                    for i in j + 1..k {
-                        s -= self.l[i * cap + j] * self.r[i];
+                    let rj = self.r[j] / self.l[j * cap + j];
+                    self.r[j] = rj;
+                    for (ri, &lji) in self.r[..j].iter_mut().zip(&self.l[j * cap..j * cap + j]) {
+                        *ri -= lji * rj;
                     }
-                    self.r[j] = s / self.l[j * cap + j];
                 }
                 // z = a_p − A_Aᵀ r, the primal direction (orthogonal to the active rows),
                 // through its products G z with every row.
