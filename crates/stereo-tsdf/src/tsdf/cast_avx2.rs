@@ -76,11 +76,160 @@ const PREFIX: [[i32; 8]; 256] = {
 
 /// Rays of a row waiting for their hit phase (structure of arrays).
 struct Candidates {
-    u: [i32; 16],
-    t: [f32; 16],
-    prev: [f32; 16],
-    t1: [f32; 16],
+    u: [i32; 32],
+    t: [f32; 32],
+    prev: [f32; 32],
+    t1: [f32; 32],
     n: usize,
+}
+
+/// Eight rays being marched: per lane its parameter `t`, end `t1`, last positive sample
+/// (NaN: none), unit direction and its inverse, pixel, whether it holds a ray; and the lanes
+/// to refill before the next step.
+struct Group {
+    t: __m256,
+    t1: __m256,
+    prev: __m256,
+    d: [__m256; 3],
+    inv_d: [__m256; 3],
+    u: __m256i,
+    live: __m256i,
+    refill: u32,
+}
+
+impl Group {
+    #[inline(always)]
+    fn new() -> Self {
+        // SAFETY: AVX is enabled wherever this inlines (cast_row)
+        unsafe {
+            Self {
+                t: _mm256_setzero_ps(),
+                t1: _mm256_set1_ps(-1.0),
+                prev: _mm256_set1_ps(f32::NAN),
+                d: [_mm256_setzero_ps(); 3],
+                inv_d: [_mm256_setzero_ps(); 3],
+                u: _mm256_setzero_si256(),
+                live: _mm256_setzero_si256(),
+                refill: 0xFF,
+            }
+        }
+    }
+
+    /// Gives the lanes to refill the next pixels of the row (from `next`); a lane past the
+    /// row's end goes idle.
+    #[inline(always)]
+    unsafe fn refill(
+        &mut self,
+        c: &CastContext<'_>,
+        next: &mut i32,
+        y: f32,
+        range_row: &[[f32; 2]],
+    ) {
+        if self.refill == 0 {
+            return;
+        }
+        unsafe {
+            let refill = self.refill;
+            let prefix = _mm256_loadu_si256(PREFIX[refill as usize].as_ptr() as *const __m256i);
+            let un = _mm256_add_epi32(_mm256_set1_epi32(*next), prefix);
+            *next += refill.count_ones() as i32;
+            let bit = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
+            let sel =
+                _mm256_cmpeq_epi32(_mm256_and_si256(_mm256_set1_epi32(refill as i32), bit), bit);
+            let valid = _mm256_and_si256(
+                sel,
+                _mm256_cmpgt_epi32(_mm256_set1_epi32(c.width as i32), un),
+            );
+            let dn = ray_dir(c, un, y);
+            let tile = _mm256_slli_epi32::<1>(_mm256_srli_epi32::<2>(un));
+            let rp = range_row.as_ptr() as *const f32;
+            let vm = _mm256_castsi256_ps(valid);
+            let r0 = _mm256_mask_i32gather_ps::<4>(_mm256_setzero_ps(), rp, tile, vm);
+            let r1 = _mm256_mask_i32gather_ps::<4>(_mm256_set1_ps(-1.0), rp.add(1), tile, vm);
+            let t0n = _mm256_max_ps(r0, _mm256_set1_ps(c.near));
+            let t1n = _mm256_min_ps(r1, _mm256_set1_ps(c.far));
+            let s = _mm256_castsi256_ps(sel);
+            self.t = _mm256_blendv_ps(self.t, t0n, s);
+            self.t1 = _mm256_blendv_ps(self.t1, t1n, s);
+            self.prev = _mm256_blendv_ps(self.prev, _mm256_set1_ps(f32::NAN), s);
+            for ((d, inv), dn) in self.d.iter_mut().zip(self.inv_d.iter_mut()).zip(dn) {
+                *d = _mm256_blendv_ps(*d, dn, s);
+                *inv = _mm256_blendv_ps(*inv, _mm256_div_ps(_mm256_set1_ps(1.0), dn), s);
+            }
+            self.u = _mm256_blendv_epi8(self.u, un, sel);
+            self.live = _mm256_or_si256(_mm256_andnot_si256(sel, self.live), valid);
+            self.refill = 0;
+        }
+    }
+
+    /// One march step of every live lane; returns the lanes that met a negative voxel (their
+    /// `t` and `prev` left at that sample) and marks them and the finished ones for refill.
+    #[inline(always)]
+    unsafe fn step(&mut self, c: &CastContext<'_>, bs: f32) -> u32 {
+        unsafe {
+            let vs = c.vs;
+            let nan = _mm256_set1_ps(f32::NAN);
+            let (t, d) = (self.t, &self.d);
+            let ok = _mm256_and_si256(
+                self.live,
+                _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LE_OQ>(t, self.t1)),
+            );
+            let p = point(c, d, t);
+            let inv_vs = _mm256_set1_ps(1.0 / vs);
+            let g = voxels_of(&p, inv_vs);
+            let key = block_keys(&g);
+            let e = entries(c, key, ok);
+            let alloc = _mm256_cmpgt_epi32(e, _mm256_set1_epi32(-1));
+            let hasneg = _mm256_and_si256(
+                alloc,
+                _mm256_cmpeq_epi32(
+                    _mm256_and_si256(e, _mm256_set1_epi32(1)),
+                    _mm256_set1_epi32(1),
+                ),
+            );
+            let (f, wt) = gather_fw(c, e, voxel_offset(g), hasneg);
+            let hn = _mm256_castsi256_ps(hasneg);
+            let seen = _mm256_and_ps(hn, _mm256_cmp_ps::<_CMP_GT_OQ>(wt, _mm256_setzero_ps()));
+            let pos = _mm256_and_ps(seen, _mm256_cmp_ps::<_CMP_GE_OQ>(f, _mm256_setzero_ps()));
+            let neg = _mm256_and_ps(seen, _mm256_cmp_ps::<_CMP_LT_OQ>(f, _mm256_setzero_ps()));
+            let unseen = _mm256_andnot_ps(seen, hn);
+            // jump to the block exit (lanes without a negative-holding block)
+            let mut t_exit = _mm256_set1_ps(f32::INFINITY);
+            for k in 0..3 {
+                let up = _mm256_cmp_ps::<_CMP_GT_OQ>(d[k], _mm256_setzero_ps());
+                let dn = _mm256_cmp_ps::<_CMP_LT_OQ>(d[k], _mm256_setzero_ps());
+                let kk = _mm256_sub_epi32(key[k], _mm256_castps_si256(up)); // key + 1 where up
+                let edge = _mm256_mul_ps(_mm256_cvtepi32_ps(kk), _mm256_set1_ps(bs));
+                let tk = _mm256_mul_ps(_mm256_sub_ps(edge, _mm256_set1_ps(c.o[k])), self.inv_d[k]);
+                let tk = _mm256_blendv_ps(_mm256_set1_ps(f32::INFINITY), tk, _mm256_or_ps(up, dn));
+                t_exit = _mm256_min_ps(tk, t_exit);
+            }
+            let t_jump = _mm256_max_ps(
+                _mm256_add_ps(t_exit, _mm256_set1_ps(1e-3 * vs)),
+                _mm256_add_ps(t, _mm256_set1_ps(0.05 * vs)),
+            );
+            let t_pos = _mm256_add_ps(
+                t,
+                _mm256_max_ps(
+                    _mm256_mul_ps(f, _mm256_set1_ps(0.8 * c.mu)),
+                    _mm256_set1_ps(0.5 * vs),
+                ),
+            );
+            let t_unseen = _mm256_add_ps(t, _mm256_set1_ps(0.5 * c.mu));
+            let okf = _mm256_castsi256_ps(ok);
+            let mut tn = _mm256_blendv_ps(t_jump, t_unseen, unseen);
+            tn = _mm256_blendv_ps(tn, t_pos, pos);
+            tn = _mm256_blendv_ps(tn, t, neg);
+            let pn = _mm256_blendv_ps(nan, t, pos);
+            let pn = _mm256_blendv_ps(pn, self.prev, neg);
+            self.t = _mm256_blendv_ps(t, tn, okf);
+            self.prev = _mm256_blendv_ps(self.prev, pn, okf);
+            let done = _mm256_andnot_si256(ok, self.live);
+            let hit = mask_of(_mm256_castps_si256(neg)); // neg implies ok
+            self.refill = mask_of(done) | hit;
+            hit
+        }
+    }
 }
 
 /// The unit world ray of pixels `u` of row `v` (same operations in both phases).
@@ -171,11 +320,29 @@ unsafe fn gather_fw(
 ) -> (__m256, __m256) {
     unsafe {
         let off = _mm256_add_epi32(_mm256_srai_epi32::<1>(entry), vox);
-        let m = _mm256_castsi256_ps(lanes);
-        let z = _mm256_setzero_ps();
+        // each [F, W] pair as one 64-bit element, lanes (0, 1, 4, 5) and (2, 3, 6, 7), so that
+        // the in-lane shuffles below leave F and W in lane order
+        let perm = _mm256_setr_epi32(0, 1, 4, 5, 2, 3, 6, 7);
+        let off = _mm256_permutevar8x32_epi32(off, perm);
+        let m = _mm256_permutevar8x32_epi32(lanes, perm);
+        let z = _mm256_setzero_si256();
+        let base = c.base as *const i64;
+        let a = _mm256_mask_i32gather_epi64::<4>(
+            z,
+            base,
+            _mm256_castsi256_si128(off),
+            _mm256_cvtepi32_epi64(_mm256_castsi256_si128(m)),
+        );
+        let b = _mm256_mask_i32gather_epi64::<4>(
+            z,
+            base,
+            _mm256_extracti128_si256::<1>(off),
+            _mm256_cvtepi32_epi64(_mm256_extracti128_si256::<1>(m)),
+        );
+        let (a, b) = (_mm256_castsi256_ps(a), _mm256_castsi256_ps(b));
         (
-            _mm256_mask_i32gather_ps::<4>(z, c.base, off, m),
-            _mm256_mask_i32gather_ps::<4>(z, c.base.add(1), off, m),
+            _mm256_shuffle_ps::<0b10_00_10_00>(a, b),
+            _mm256_shuffle_ps::<0b11_01_11_01>(a, b),
         )
     }
 }
@@ -243,6 +410,44 @@ unsafe fn cell(
             g0[k] = _mm256_cvttps_epi32(gf);
             g1[k] = _mm256_add_epi32(g0[k], one);
         }
+        // the corners' blocks: corner `ci` of a lane lies in block key0 + (ci ∩ cross), cross
+        // the axes along which the cell leaves its base block; a block beyond the base is
+        // gathered only for the lanes that cross all of ci's axes (and only if there are any),
+        // the others take the entry of a corner with fewer axes
+        let key0 = block_keys(&g0);
+        let seven = _mm256_set1_epi32(BLOCK_SIDE as i32 - 1);
+        let cross = [
+            _mm256_cmpeq_epi32(_mm256_and_si256(g0[0], seven), seven),
+            _mm256_cmpeq_epi32(_mm256_and_si256(g0[1], seven), seven),
+            _mm256_cmpeq_epi32(_mm256_and_si256(g0[2], seven), seven),
+        ];
+        let lane_bits = mask_of(lanes);
+        let cross_bits = [mask_of(cross[0]), mask_of(cross[1]), mask_of(cross[2])];
+        let mut ent = [_mm256_set1_epi32(-1); 8];
+        ent[0] = entries(c, key0, lanes);
+        for ci in 1..8usize {
+            let mut all = lanes;
+            let mut bits = lane_bits;
+            let mut key = key0;
+            for k in 0..3 {
+                if ci >> k & 1 == 1 {
+                    all = _mm256_and_si256(all, cross[k]);
+                    bits &= cross_bits[k];
+                    key[k] = _mm256_add_epi32(key0[k], one);
+                }
+            }
+            let mut e = if bits != 0 {
+                entries(c, key, all)
+            } else {
+                _mm256_set1_epi32(-1)
+            };
+            for k in 0..3 {
+                if ci >> k & 1 == 1 {
+                    e = _mm256_blendv_epi8(ent[ci & !(1 << k)], e, cross[k]);
+                }
+            }
+            ent[ci] = e;
+        }
         let mut fs = [_mm256_setzero_ps(); 8];
         let mut obs = lanes;
         for (ci, f) in fs.iter_mut().enumerate() {
@@ -251,7 +456,7 @@ unsafe fn cell(
                 if ci & 2 == 0 { g0[1] } else { g1[1] },
                 if ci & 4 == 0 { g0[2] } else { g1[2] },
             ];
-            let e = entries(c, block_keys(&g), lanes);
+            let e = ent[ci];
             let alloc = _mm256_cmpgt_epi32(e, _mm256_set1_epi32(-1));
             let (fv, wv) = gather_fw(c, e, voxel_offset(g), alloc);
             *f = fv;
@@ -311,152 +516,61 @@ unsafe fn cast_row_impl(
     scalar: &mut dyn FnMut(usize) -> Option<([f32; 3], [f32; 3])>,
 ) {
     unsafe {
-        let w = c.width;
         let y = (v as f32 - c.cy) * c.inv_fy;
         let range_row = &c.range[(v / RANGE_TILE) * c.tw..(v / RANGE_TILE + 1) * c.tw];
         let vs = c.vs;
         let bs = vs * BLOCK_SIDE as f32;
-        let nan = _mm256_set1_ps(f32::NAN);
         let mut cand = Candidates {
-            u: [0; 16],
-            t: [0.0; 16],
-            prev: [0.0; 16],
-            t1: [0.0; 16],
+            u: [0; 32],
+            t: [0.0; 32],
+            prev: [0.0; 32],
+            t1: [0.0; 32],
             n: 0,
         };
-        // lane state
-        let mut t = _mm256_setzero_ps();
-        let mut t1 = _mm256_set1_ps(-1.0);
-        let mut prev = nan;
-        let mut d = [_mm256_setzero_ps(); 3];
-        let mut inv_d = [_mm256_setzero_ps(); 3];
-        let mut u = _mm256_setzero_si256();
-        let mut live = _mm256_setzero_si256();
-        let mut refill: u32 = 0xFF;
+        // two groups of eight lanes, stepped alternately: their chains of dependent loads
+        // overlap in the CPU
+        let mut groups = [Group::new(), Group::new()];
         let mut next: i32 = 0;
-        let mut lanes_t = [0f32; 8];
-        let mut lanes_prev = [0f32; 8];
-        let mut lanes_t1 = [0f32; 8];
-        let mut lanes_u = [0i32; 8];
         loop {
-            if refill != 0 {
-                let prefix = _mm256_loadu_si256(PREFIX[refill as usize].as_ptr() as *const __m256i);
-                let un = _mm256_add_epi32(_mm256_set1_epi32(next), prefix);
-                next += refill.count_ones() as i32;
-                let bit = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
-                let sel = _mm256_cmpeq_epi32(
-                    _mm256_and_si256(_mm256_set1_epi32(refill as i32), bit),
-                    bit,
-                );
-                let valid =
-                    _mm256_and_si256(sel, _mm256_cmpgt_epi32(_mm256_set1_epi32(w as i32), un));
-                let dn = ray_dir(c, un, y);
-                let tile = _mm256_slli_epi32::<1>(_mm256_srli_epi32::<2>(un));
-                let rp = range_row.as_ptr() as *const f32;
-                let vm = _mm256_castsi256_ps(valid);
-                let r0 = _mm256_mask_i32gather_ps::<4>(_mm256_setzero_ps(), rp, tile, vm);
-                let r1 = _mm256_mask_i32gather_ps::<4>(_mm256_set1_ps(-1.0), rp.add(1), tile, vm);
-                let t0n = _mm256_max_ps(r0, _mm256_set1_ps(c.near));
-                let t1n = _mm256_min_ps(r1, _mm256_set1_ps(c.far));
-                let s = _mm256_castsi256_ps(sel);
-                t = _mm256_blendv_ps(t, t0n, s);
-                t1 = _mm256_blendv_ps(t1, t1n, s);
-                prev = _mm256_blendv_ps(prev, nan, s);
-                for k in 0..3 {
-                    d[k] = _mm256_blendv_ps(d[k], dn[k], s);
-                    inv_d[k] =
-                        _mm256_blendv_ps(inv_d[k], _mm256_div_ps(_mm256_set1_ps(1.0), dn[k]), s);
-                }
-                u = _mm256_blendv_epi8(u, un, sel);
-                live = _mm256_or_si256(_mm256_andnot_si256(sel, live), valid);
+            for g in groups.iter_mut() {
+                g.refill(c, &mut next, y, range_row);
             }
-            if mask_of(live) == 0 {
+            if mask_of(_mm256_or_si256(groups[0].live, groups[1].live)) == 0 {
                 break;
             }
-            // one march step of every live lane
-            let ok = _mm256_and_si256(
-                live,
-                _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LE_OQ>(t, t1)),
-            );
-            let p = point(c, &d, t);
-            let inv_vs = _mm256_set1_ps(1.0 / vs);
-            let g = voxels_of(&p, inv_vs);
-            let key = block_keys(&g);
-            let e = entries(c, key, ok);
-            let alloc = _mm256_cmpgt_epi32(e, _mm256_set1_epi32(-1));
-            let hasneg = _mm256_and_si256(
-                alloc,
-                _mm256_cmpeq_epi32(
-                    _mm256_and_si256(e, _mm256_set1_epi32(1)),
-                    _mm256_set1_epi32(1),
-                ),
-            );
-            let (f, wt) = gather_fw(c, e, voxel_offset(g), hasneg);
-            let hn = _mm256_castsi256_ps(hasneg);
-            let seen = _mm256_and_ps(hn, _mm256_cmp_ps::<_CMP_GT_OQ>(wt, _mm256_setzero_ps()));
-            let pos = _mm256_and_ps(seen, _mm256_cmp_ps::<_CMP_GE_OQ>(f, _mm256_setzero_ps()));
-            let neg = _mm256_and_ps(seen, _mm256_cmp_ps::<_CMP_LT_OQ>(f, _mm256_setzero_ps()));
-            let unseen = _mm256_andnot_ps(seen, hn);
-            // jump to the block exit (lanes without a negative-holding block)
-            let mut t_exit = _mm256_set1_ps(f32::INFINITY);
-            for k in 0..3 {
-                let up = _mm256_cmp_ps::<_CMP_GT_OQ>(d[k], _mm256_setzero_ps());
-                let dn = _mm256_cmp_ps::<_CMP_LT_OQ>(d[k], _mm256_setzero_ps());
-                let kk = _mm256_sub_epi32(key[k], _mm256_castps_si256(up)); // key + 1 where up
-                let edge = _mm256_mul_ps(_mm256_cvtepi32_ps(kk), _mm256_set1_ps(bs));
-                let tk = _mm256_mul_ps(_mm256_sub_ps(edge, _mm256_set1_ps(c.o[k])), inv_d[k]);
-                let tk = _mm256_blendv_ps(_mm256_set1_ps(f32::INFINITY), tk, _mm256_or_ps(up, dn));
-                t_exit = _mm256_min_ps(tk, t_exit);
+            for g in groups.iter_mut() {
+                let hit = g.step(c, bs);
+                if hit != 0 {
+                    let mut lanes_t = [0f32; 8];
+                    let mut lanes_prev = [0f32; 8];
+                    let mut lanes_t1 = [0f32; 8];
+                    let mut lanes_u = [0i32; 8];
+                    _mm256_storeu_ps(lanes_t.as_mut_ptr(), g.t);
+                    _mm256_storeu_ps(lanes_prev.as_mut_ptr(), g.prev);
+                    _mm256_storeu_ps(lanes_t1.as_mut_ptr(), g.t1);
+                    _mm256_storeu_si256(lanes_u.as_mut_ptr() as *mut __m256i, g.u);
+                    let mut m = hit;
+                    while m != 0 {
+                        let i = m.trailing_zeros() as usize;
+                        m &= m - 1;
+                        let n = cand.n;
+                        cand.u[n] = lanes_u[i];
+                        cand.t[n] = lanes_t[i];
+                        cand.prev[n] = lanes_prev[i];
+                        cand.t1[n] = lanes_t1[i];
+                        cand.n += 1;
+                    }
+                }
             }
-            let t_jump = _mm256_max_ps(
-                _mm256_add_ps(t_exit, _mm256_set1_ps(1e-3 * vs)),
-                _mm256_add_ps(t, _mm256_set1_ps(0.05 * vs)),
-            );
-            let t_pos = _mm256_add_ps(
-                t,
-                _mm256_max_ps(
-                    _mm256_mul_ps(f, _mm256_set1_ps(0.8 * c.mu)),
-                    _mm256_set1_ps(0.5 * vs),
-                ),
-            );
-            let t_unseen = _mm256_add_ps(t, _mm256_set1_ps(0.5 * c.mu));
-            let okf = _mm256_castsi256_ps(ok);
-            let mut tn = _mm256_blendv_ps(t_jump, t_unseen, unseen);
-            tn = _mm256_blendv_ps(tn, t_pos, pos);
-            tn = _mm256_blendv_ps(tn, t, neg);
-            let pn = _mm256_blendv_ps(nan, t, pos);
-            let pn = _mm256_blendv_ps(pn, prev, neg);
-            t = _mm256_blendv_ps(t, tn, okf);
-            prev = _mm256_blendv_ps(prev, pn, okf);
-            let done = _mm256_andnot_si256(ok, live);
-            let hit = mask_of(_mm256_castps_si256(neg)); // neg implies ok
-            refill = mask_of(done) | hit;
-            if hit != 0 {
-                _mm256_storeu_ps(lanes_t.as_mut_ptr(), t);
-                _mm256_storeu_ps(lanes_prev.as_mut_ptr(), prev);
-                _mm256_storeu_ps(lanes_t1.as_mut_ptr(), t1);
-                _mm256_storeu_si256(lanes_u.as_mut_ptr() as *mut __m256i, u);
-                let mut m = hit;
-                while m != 0 {
-                    let i = m.trailing_zeros() as usize;
-                    m &= m - 1;
-                    let n = cand.n;
-                    cand.u[n] = lanes_u[i];
-                    cand.t[n] = lanes_t[i];
-                    cand.prev[n] = lanes_prev[i];
-                    cand.t1[n] = lanes_t1[i];
-                    cand.n += 1;
-                }
-                if cand.n >= 8 {
-                    // the batch's pixels are < w
-                    hit_batch(c, y, &cand, 0, 8, vrow, nrow, scalar);
-                    let n = cand.n - 8;
-                    cand.u.copy_within(8..8 + n, 0);
-                    cand.t.copy_within(8..8 + n, 0);
-                    cand.prev.copy_within(8..8 + n, 0);
-                    cand.t1.copy_within(8..8 + n, 0);
-                    cand.n = n;
-                }
+            while cand.n >= 8 {
+                // the batch's pixels are < w
+                hit_batch(c, y, &cand, 0, 8, vrow, nrow, scalar);
+                let n = cand.n - 8;
+                cand.u.copy_within(8..8 + n, 0);
+                cand.t.copy_within(8..8 + n, 0);
+                cand.prev.copy_within(8..8 + n, 0);
+                cand.t1.copy_within(8..8 + n, 0);
+                cand.n = n;
             }
         }
         if cand.n > 0 {
@@ -481,7 +595,7 @@ unsafe fn hit_batch(
     let vs = c.vs;
     let idx = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
     let lanes = _mm256_cmpgt_epi32(_mm256_set1_epi32(n as i32), idx);
-    // SAFETY: the arrays hold 16 entries and i0 + 8 <= 16
+    // SAFETY: the arrays hold 32 entries and i0 + 8 <= 32
     let (u, t, tp, t1) = unsafe {
         (
             _mm256_loadu_si256(cand.u.as_ptr().add(i0) as *const __m256i),
