@@ -2,16 +2,17 @@
 //! Goldfarb & Idnani (1983) on the least-distance problem of one level's inequality rows under
 //! the next level's objective.
 //!
-//! When the level below the inequality rows is tall and of full column rank over the free
-//! dimensions `Z` (its QR `Wᵀ A Z Π = [R; 0]`), its objective is `‖w‖²` plus a constant in the
-//! coordinates `w = R Πᵀ z − t` (`x = x* + Z Π R⁻¹ w`, `x*` the eHQP solution), and inequality
-//! row `c` reads `l ≤ c·x* + g·w ≤ u` with `g = R⁻ᵀ Πᵀ Zᵀ cᵀ`: the least-distance problem
-//! `min ½‖w‖²` subject to `l − c·x* ≤ g·w ≤ u − c·x*`. Its dual active-set method (as DAQP's)
-//! starts at the unconstrained minimum `w = 0`, adds the most violated row and drops rows whose
-//! multiplier would change sign, in O(k f) per step for `k` active rows, instead of one HCOD update
-//! per row. The active set it ends with is only a guess for the HQP active set (the solver goes
-//! on from it with its own primal steps and lexicographic dual check, so the solution stays the
-//! exact one): `None` when the rows look infeasible or the method runs past its step limit.
+//! When the next level's rows are of full column rank over the free dimensions `Z` (`F = A Z`,
+//! `RᵀR = FᵀF`), its objective over `x = x_0 + Z z` is `‖w‖²` plus a constant in the
+//! coordinates `w = R z − t` (`x = x* + Z R⁻¹ w`, `x*` its minimiser), and inequality row `c`
+//! reads `l ≤ c·x* + g·w ≤ u` with `g = R⁻ᵀ Zᵀ cᵀ`: the least-distance problem `min ½‖w‖²`
+//! subject to `l − c·x* ≤ g·w ≤ u − c·x*` (built by `Workspace::guess_active_rows`). Its dual
+//! active-set method (as DAQP's) starts at the unconstrained minimum `w = 0`, adds the most
+//! violated row and drops rows whose multiplier would change sign, in O(k m) per step for `k`
+//! active of `m` rows on the rows' Gram matrix, instead of one HCOD update per row. The active
+//! set it ends with is only a guess for the HQP active set (the solver goes on from it with its
+//! own primal steps and lexicographic dual check, so the solution stays the exact one): `None`
+//! when the rows look infeasible or the method runs past its step limit.
 
 use super::kernels::{axpy, dot};
 

@@ -22,6 +22,12 @@
 //! factorised by a column-pivoted QR, `W_kᵀ A_k Z_{k−1} Π = [R; 0]`, with the permutation stored as
 //! swap reflectors in `H_k` (so `T_k = R`, `Z_k` is empty and the rest is unchanged).
 //!
+//! Cold start. The most violated row of the highest level enters, one at a time with full steps
+//! (a dual start). When level 1 is of full column rank over the null space `Z_0` of level 0's
+//! equalities, level 0's active inequality rows under level 1's objective are first guessed by
+//! the dual active-set method on a least-distance problem ([`super::cold_start`]) and enter in
+//! one factorisation; the loop then checks the guess like any other active set.
+//!
 //! HCOD update (Sec. 5). When one row enters level j and raises its rank, `Z_j` becomes
 //! `(Z_j P)[:, 1..]` for the new reflector `P`, the next level's rows `a Z_j` follow by the same
 //! reflector, and a tall level below keeps its QR through a rank-one update of `R` by plane
