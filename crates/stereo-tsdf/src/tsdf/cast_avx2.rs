@@ -388,28 +388,68 @@ unsafe fn point(c: &CastContext<'_>, d: &[__m256; 3], t: __m256) -> [__m256; 3] 
     }
 }
 
-/// The eight corner F of the trilinear cells containing `p`, the fractional positions, and
-/// the lanes whose eight corners are all observed (within `lanes`).
+/// The base voxel of the trilinear cells containing `p` and the fractional positions.
 #[inline(always)]
-unsafe fn cell(
-    c: &CastContext<'_>,
-    p: &[__m256; 3],
-    lanes: __m256i,
-) -> ([__m256; 8], [__m256; 3], __m256i) {
+unsafe fn cell_base(c: &CastContext<'_>, p: &[__m256; 3]) -> ([__m256i; 3], [__m256; 3]) {
     unsafe {
         let inv = _mm256_set1_ps(1.0 / c.vs);
         let half = _mm256_set1_ps(0.5);
         let mut fr = [_mm256_setzero_ps(); 3];
         let mut g0 = [_mm256_setzero_si256(); 3];
-        let mut g1 = [_mm256_setzero_si256(); 3];
-        let one = _mm256_set1_epi32(1);
         for k in 0..3 {
             let q = _mm256_fmsub_ps(p[k], inv, half);
             let gf = _mm256_floor_ps(q);
             fr[k] = _mm256_sub_ps(q, gf);
             g0[k] = _mm256_cvttps_epi32(gf);
-            g1[k] = _mm256_add_epi32(g0[k], one);
         }
+        (g0, fr)
+    }
+}
+
+/// Lanes whose cells have the same base voxel.
+#[inline(always)]
+unsafe fn same_cell(a: &[__m256i; 3], b: &[__m256i; 3]) -> __m256 {
+    unsafe {
+        _mm256_castsi256_ps(_mm256_and_si256(
+            _mm256_and_si256(
+                _mm256_cmpeq_epi32(a[0], b[0]),
+                _mm256_cmpeq_epi32(a[1], b[1]),
+            ),
+            _mm256_cmpeq_epi32(a[2], b[2]),
+        ))
+    }
+}
+
+/// A cell's corners, fractional position, base voxel and observed lanes (see [`cell`]).
+type Cell = ([__m256; 8], [__m256; 3], [__m256i; 3], __m256i);
+
+/// The eight corner F of the trilinear cells containing `p`, the fractional positions, the
+/// base voxels, and the lanes whose eight corners are all observed (within `lanes`).
+#[inline(always)]
+unsafe fn cell(c: &CastContext<'_>, p: &[__m256; 3], lanes: __m256i) -> Cell {
+    unsafe {
+        let (g0, fr) = cell_base(c, p);
+        let (fs, obs) = corners(c, &g0, lanes);
+        (fs, fr, g0, obs)
+    }
+}
+
+/// The eight corner F of the cells with base voxels `g0` and the lanes (within `lanes`)
+/// whose corners are all observed.
+#[inline(always)]
+unsafe fn corners(
+    c: &CastContext<'_>,
+    g0: &[__m256i; 3],
+    lanes: __m256i,
+) -> ([__m256; 8], __m256i) {
+    unsafe {
+        let g0 = *g0;
+        let one = _mm256_set1_epi32(1);
+        let g1 = [
+            _mm256_add_epi32(g0[0], one),
+            _mm256_add_epi32(g0[1], one),
+            _mm256_add_epi32(g0[2], one),
+        ];
         // the corners' blocks: corner `ci` of a lane lies in block key0 + (ci ∩ cross), cross
         // the axes along which the cell leaves its base block; a block beyond the base is
         // gathered only for the lanes that cross all of ci's axes (and only if there are any),
@@ -463,7 +503,7 @@ unsafe fn cell(
             let seen = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_GT_OQ>(wv, _mm256_setzero_ps()));
             obs = _mm256_and_si256(obs, _mm256_and_si256(alloc, seen));
         }
-        (fs, fr, obs)
+        (fs, obs)
     }
 }
 
@@ -608,7 +648,7 @@ unsafe fn hit_batch(
     let d = unsafe { ray_dir(c, u, y) };
     let zero = _mm256_setzero_ps();
     // the sample's trilinear F
-    let (fa_c, fr_a, obs_a) = unsafe { cell(c, &point(c, &d, t), lanes) };
+    let (fa_c, fr_a, g_a, obs_a) = unsafe { cell(c, &point(c, &d, t), lanes) };
     let f_a = unsafe { trilinear(&fa_c, &fr_a) };
     let obs_a = _mm256_castsi256_ps(obs_a);
     let case_n = _mm256_and_ps(obs_a, _mm256_cmp_ps::<_CMP_LT_OQ>(f_a, zero));
@@ -645,7 +685,7 @@ unsafe fn hit_batch(
         )
     };
     let second = _mm256_or_ps(cond_n, cond_p);
-    let (fb_c, fr_b, obs_b) = unsafe { cell(c, &p2, _mm256_castps_si256(second)) };
+    let (fb_c, fr_b, g_b, obs_b) = unsafe { cell(c, &p2, _mm256_castps_si256(second)) };
     let f_b = unsafe { trilinear(&fb_c, &fr_b) };
     // (ta, fa) the positive end, (tb, fb) the negative one
     let ta = _mm256_blendv_ps(t, tp, case_n);
@@ -680,22 +720,59 @@ unsafe fn hit_batch(
     );
     let mut hit = hit;
     let (mut tn, mut fneg) = (t, f_a);
+    // the cell where each walk found its crossing (the normal's cell is often that one)
+    let mut found_c = fa_c;
+    let mut found_g = g_a;
+    let mut found_any = _mm256_setzero_ps();
     while _mm256_movemask_ps(walk) != 0 {
         let tw = _mm256_sub_ps(tn, h);
         let active = _mm256_and_ps(walk, _mm256_cmp_ps::<_CMP_GE_OQ>(tw, t_min));
-        let (wc, wfr, wobs) = unsafe { cell(c, &point(c, &d, tw), _mm256_castps_si256(active)) };
+        let (wc, wfr, wg, wobs) =
+            unsafe { cell(c, &point(c, &d, tw), _mm256_castps_si256(active)) };
         let fw = unsafe { trilinear(&wc, &wfr) };
         let seen = _mm256_castsi256_ps(wobs);
         let found = _mm256_and_ps(seen, _mm256_cmp_ps::<_CMP_GT_OQ>(fw, zero));
         let t_hit = _mm256_fmadd_ps(h, _mm256_div_ps(fw, _mm256_sub_ps(fw, fneg)), tw);
         ts = _mm256_blendv_ps(ts, t_hit, found);
         hit = _mm256_or_ps(hit, found);
+        for (k, x) in found_c.iter_mut().enumerate() {
+            *x = _mm256_blendv_ps(*x, wc[k], found);
+        }
+        let fi = _mm256_castps_si256(found);
+        for (k, x) in found_g.iter_mut().enumerate() {
+            *x = _mm256_blendv_epi8(*x, wg[k], fi);
+        }
+        found_any = _mm256_or_ps(found_any, found);
         walk = _mm256_andnot_ps(found, seen);
         tn = tw;
         fneg = fw;
     }
     let ps = unsafe { point(c, &d, ts) };
-    let (cc, fr, obs_c) = unsafe { cell(c, &ps, _mm256_castps_si256(hit)) };
+    // the normal's cell: the first sample's, the bracket's other end's or the walk's where it
+    // is one of those (all their corners observed there), else gathered
+    let (g_c, fr) = unsafe { cell_base(c, &ps) };
+    let obs_a = _mm256_castps_si256(obs_a);
+    let eq_a = _mm256_and_ps(unsafe { same_cell(&g_c, &g_a) }, _mm256_castsi256_ps(obs_a));
+    let eq_b = _mm256_and_ps(
+        unsafe { same_cell(&g_c, &g_b) },
+        _mm256_and_ps(second, _mm256_castsi256_ps(obs_b)),
+    );
+    let eq_w = _mm256_and_ps(unsafe { same_cell(&g_c, &found_g) }, found_any);
+    let mut cc = fa_c;
+    for k in 0..8 {
+        cc[k] = _mm256_blendv_ps(cc[k], fb_c[k], eq_b);
+        cc[k] = _mm256_blendv_ps(cc[k], found_c[k], eq_w);
+    }
+    let known = _mm256_or_ps(_mm256_or_ps(eq_a, eq_b), eq_w);
+    let need = _mm256_andnot_ps(known, hit);
+    let mut obs_c = _mm256_castps_si256(known);
+    if _mm256_movemask_ps(need) != 0 {
+        let (gc, gobs) = unsafe { corners(c, &g_c, _mm256_castps_si256(need)) };
+        for k in 0..8 {
+            cc[k] = _mm256_blendv_ps(cc[k], gc[k], need);
+        }
+        obs_c = _mm256_or_si256(obs_c, gobs);
+    }
     let (fx, fy, fz) = (fr[0], fr[1], fr[2]);
     let gx = unsafe {
         lerp(
