@@ -213,6 +213,8 @@ pub struct SurfacePrediction {
     range: Vec<[f32; 2]>,
     /// Scratch of the vector ray cast: block entries over the allocated box.
     table: Vec<i32>,
+    /// Scratch of the ray cast: the range image of the second half of the blocks.
+    range_half: Vec<[f32; 2]>,
 }
 
 /// Rays the ray cast advances alternately per row.
@@ -234,6 +236,7 @@ impl SurfacePrediction {
                 camera.width.div_ceil(RANGE_TILE) * camera.height.div_ceil(RANGE_TILE),
             ),
             table: Vec::new(),
+            range_half: Vec::new(),
         }
     }
 
@@ -1024,11 +1027,12 @@ impl TsdfVolume {
         let (w, h) = (camera.width, camera.height);
         out.camera = *camera;
         out.pose = *pose;
-        out.vertices.clear();
+        // (the rows are cleared to NaN in parallel below)
         out.vertices.resize(w * h, [f32::NAN; 3]);
-        out.normals.clear();
         out.normals.resize(w * h, [f32::NAN; 3]);
         if self.blocks.is_empty() {
+            out.vertices.fill([f32::NAN; 3]);
+            out.normals.fill([f32::NAN; 3]);
             return;
         }
         let vs = self.settings.voxel_size;
@@ -1043,9 +1047,11 @@ impl TsdfVolume {
         // (InfiniTAM's range image): a ray starts at its tile's nearest surface block, so no
         // time goes into the empty space in front of it
         let (tw, th) = (w.div_ceil(RANGE_TILE), h.div_ceil(RANGE_TILE));
+        let empty = [f32::INFINITY, f32::NEG_INFINITY];
         out.range.clear();
-        out.range
-            .resize(tw * th, [f32::INFINITY, f32::NEG_INFINITY]);
+        out.range.resize(tw * th, empty);
+        out.range_half.clear();
+        out.range_half.resize(tw * th, empty);
         let inv = pose.inverse();
         // the smallest z-component of a unit pixel ray is at an image corner; rays sample
         // only t >= near, so z >= near · that
@@ -1056,72 +1062,86 @@ impl TsdfVolume {
             .fold(1.0, f64::min);
         let z_clip = 0.99 * near * dz_min;
         let half_diagonal = 0.5 * 3f64.sqrt() * bs;
-        for b in self.blocks.iter().filter(|b| b.has_negative) {
-            let lo = Vector3::new(b.key[0] as f64, b.key[1] as f64, b.key[2] as f64) * bs;
-            let closest = Vector3::new(
-                o.x.clamp(lo.x, lo.x + bs),
-                o.y.clamp(lo.y, lo.y + bs),
-                o.z.clamp(lo.z, lo.z + bs),
-            );
-            let t_lo = (closest - o).norm();
-            if t_lo > far {
-                continue;
-            }
-            // no ray samples in front of z_clip: a block wholly behind it is never met (the
-            // ground under and behind the robot), one crossing it may be met anywhere
-            let centre = inv * Point3::from(lo + Vector3::repeat(0.5 * bs));
-            if centre.z + half_diagonal < z_clip {
-                continue;
-            }
-            let (mut t_hi, mut all_ahead, mut any_ahead) = (0.0f64, true, false);
-            let (mut u0, mut u1, mut v0, mut v1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-            for c in 0..8 {
-                let corner = lo
-                    + Vector3::new(
-                        (c & 1) as f64 * bs,
-                        ((c >> 1) & 1) as f64 * bs,
-                        ((c >> 2) & 1) as f64 * bs,
-                    );
-                t_hi = t_hi.max((corner - o).norm());
-                let pc = inv * Point3::from(corner);
-                if pc.z >= z_clip {
-                    any_ahead = true;
-                    let (u, v) = (
-                        camera.fx * pc.x / pc.z + camera.cx,
-                        camera.fy * pc.y / pc.z + camera.cy,
-                    );
-                    u0 = u0.min(u);
-                    u1 = u1.max(u);
-                    v0 = v0.min(v);
-                    v1 = v1.max(v);
-                } else {
-                    all_ahead = false;
-                }
-            }
-            if t_hi < near || !any_ahead {
-                continue;
-            }
-            let (tx0, tx1, ty0, ty1) = if all_ahead {
-                if u1 < -1.0 || v1 < -1.0 || u0 > w as f64 || v0 > h as f64 {
+        let splat = |blocks: &[Block], range: &mut [[f32; 2]]| {
+            for b in blocks.iter().filter(|b| b.has_negative) {
+                let lo = Vector3::new(b.key[0] as f64, b.key[1] as f64, b.key[2] as f64) * bs;
+                let closest = Vector3::new(
+                    o.x.clamp(lo.x, lo.x + bs),
+                    o.y.clamp(lo.y, lo.y + bs),
+                    o.z.clamp(lo.z, lo.z + bs),
+                );
+                let t_lo = (closest - o).norm();
+                if t_lo > far {
                     continue;
                 }
-                let tile = |x: f64, n: usize| ((x.max(0.0) as usize).min(n - 1)) / RANGE_TILE;
-                (
-                    tile(u0 - 1.0, w),
-                    tile(u1 + 1.0, w),
-                    tile(v0 - 1.0, h),
-                    tile(v1 + 1.0, h),
-                )
-            } else {
-                (0, tw - 1, 0, th - 1)
-            };
-            let (a, z) = ((t_lo - vs) as f32, (t_hi + vs) as f32);
-            for ty in ty0..=ty1 {
-                for r in &mut out.range[ty * tw + tx0..=ty * tw + tx1] {
-                    r[0] = r[0].min(a);
-                    r[1] = r[1].max(z);
+                // no ray samples in front of z_clip: a block wholly behind it is never met (the
+                // ground under and behind the robot), one crossing it may be met anywhere
+                let centre = inv * Point3::from(lo + Vector3::repeat(0.5 * bs));
+                if centre.z + half_diagonal < z_clip {
+                    continue;
+                }
+                let (mut t_hi, mut all_ahead, mut any_ahead) = (0.0f64, true, false);
+                let (mut u0, mut u1, mut v0, mut v1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+                for c in 0..8 {
+                    let corner = lo
+                        + Vector3::new(
+                            (c & 1) as f64 * bs,
+                            ((c >> 1) & 1) as f64 * bs,
+                            ((c >> 2) & 1) as f64 * bs,
+                        );
+                    t_hi = t_hi.max((corner - o).norm());
+                    let pc = inv * Point3::from(corner);
+                    if pc.z >= z_clip {
+                        any_ahead = true;
+                        let (u, v) = (
+                            camera.fx * pc.x / pc.z + camera.cx,
+                            camera.fy * pc.y / pc.z + camera.cy,
+                        );
+                        u0 = u0.min(u);
+                        u1 = u1.max(u);
+                        v0 = v0.min(v);
+                        v1 = v1.max(v);
+                    } else {
+                        all_ahead = false;
+                    }
+                }
+                if t_hi < near || !any_ahead {
+                    continue;
+                }
+                let (tx0, tx1, ty0, ty1) = if all_ahead {
+                    if u1 < -1.0 || v1 < -1.0 || u0 > w as f64 || v0 > h as f64 {
+                        continue;
+                    }
+                    let tile = |x: f64, n: usize| ((x.max(0.0) as usize).min(n - 1)) / RANGE_TILE;
+                    (
+                        tile(u0 - 1.0, w),
+                        tile(u1 + 1.0, w),
+                        tile(v0 - 1.0, h),
+                        tile(v1 + 1.0, h),
+                    )
+                } else {
+                    (0, tw - 1, 0, th - 1)
+                };
+                let (a, z) = ((t_lo - vs) as f32, (t_hi + vs) as f32);
+                for ty in ty0..=ty1 {
+                    for r in &mut range[ty * tw + tx0..=ty * tw + tx1] {
+                        r[0] = r[0].min(a);
+                        r[1] = r[1].max(z);
+                    }
                 }
             }
+        };
+        // the blocks in two halves in parallel, then the two images merged (min and max do
+        // not depend on the order)
+        let mid = self.blocks.len() / 2;
+        let (ra, rb) = (&mut out.range, &mut out.range_half);
+        rayon::join(
+            || splat(&self.blocks[..mid], ra),
+            || splat(&self.blocks[mid..], rb),
+        );
+        for (a, b) in out.range.iter_mut().zip(&out.range_half) {
+            a[0] = a[0].min(b[0]);
+            a[1] = a[1].max(b[1]);
         }
         let range = &out.range[..];
         let lim = MarchLimits {
@@ -1172,6 +1192,8 @@ impl TsdfVolume {
                     .zip(out.normals.par_chunks_mut(w))
                     .enumerate()
                     .for_each(|(v, (vrow, nrow))| {
+                        vrow.fill([f32::NAN; 3]);
+                        nrow.fill([f32::NAN; 3]);
                         let mut rd = Reader::new(self);
                         let mut scalar = |u: usize| {
                             let mut ray = ray_of(u, v)?;
@@ -1198,6 +1220,8 @@ impl TsdfVolume {
             .zip(out.normals.par_chunks_mut(w))
             .enumerate()
             .for_each(|(v, (vrow, nrow))| {
+                vrow.fill([f32::NAN; 3]);
+                nrow.fill([f32::NAN; 3]);
                 let ray_of = |u: usize| ray_of(u, v);
                 // two rays in flight, stepped alternately (each with its own caches); a
                 // finished one is replaced by the next pixel's
