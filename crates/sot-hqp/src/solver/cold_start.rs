@@ -14,7 +14,7 @@
 //! own primal steps and lexicographic dual check, so the solution stays the exact one): `None`
 //! when the rows look infeasible or the method runs past its step limit.
 
-use super::kernels::{axpy, dot};
+use super::kernels::{add_combination, axpy, dot};
 
 /// Scratch of [`Ldp::solve`], sized once.
 #[derive(Debug, Clone)]
@@ -34,6 +34,11 @@ pub(super) struct Ldp {
     /// `g_i·w` of every row, and `g_i·z` of the step direction `z`.
     gw: Vec<f64>,
     gz: Vec<f64>,
+    /// Rows of the Gram matrix `g_i·g_j` (stride `rows`), formed when row `i` is first chosen
+    /// to enter (`have[i]`): only the rows that enter are ever needed.
+    gram: Vec<f64>,
+    have: Vec<bool>,
+    rows: usize,
 }
 
 impl Ldp {
@@ -51,20 +56,48 @@ impl Ldp {
             r: vec![0.0; cap],
             gw: vec![0.0; rows],
             gz: vec![0.0; rows],
+            gram: vec![0.0; rows * rows],
+            have: vec![false; rows],
+            rows,
         }
     }
 
-    /// `min ½‖w‖²` subject to `lo_i ≤ g_i·w ≤ up_i`, `i < m` (`lo_i < up_i`, either possibly
-    /// infinite; at most `f` rows independent), given the Gram matrix `gram[i*gs + j] = g_i·g_j`
-    /// of the rows: every step works on it alone (the rows themselves are not needed, and `w =
-    /// −Σ λ_j σ_j g_j` is never formed). A row counts as violated beyond `tol_i`. Returns the
-    /// number of active rows (listed in `act`, `side`, `lambda`), or `None` when the rows are
-    /// infeasible (or degenerate beyond the method) or `max_steps` steps are spent.
+    /// `min ½‖w‖²` subject to `lo_i ≤ g_i·w ≤ up_i`, `i < m ≤ rows` (`lo_i < up_i`, either
+    /// possibly infinite; at most `f` rows independent), for the rows `g_i = g[i*gs ..][..f]`
+    /// and their transpose `gt[c*gts ..][..m]`. Every step works on rows of the Gram matrix
+    /// `g_i·g_j` alone (`w = −Σ λ_j σ_j g_j` is never formed), each formed when its row first
+    /// enters. A row counts as violated beyond `tol_i`. Returns the number of active rows
+    /// (listed in `act`, `side`, `lambda`), or `None` when the rows are infeasible (or
+    /// degenerate beyond the method) or `max_steps` steps are spent.
     #[allow(clippy::too_many_arguments)]
     pub fn solve(
         &mut self,
-        gram: &[f64],
+        g: &[f64],
         gs: usize,
+        gt: &[f64],
+        gts: usize,
+        f: usize,
+        m: usize,
+        lo: &[f64],
+        up: &[f64],
+        tol: &[f64],
+        max_steps: usize,
+    ) -> Option<usize> {
+        self.have[..m].fill(false);
+        let mut gram = std::mem::take(&mut self.gram);
+        let found = self.solve_on(&mut gram, g, gs, gt, gts, f, m, lo, up, tol, max_steps);
+        self.gram = gram;
+        found
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn solve_on(
+        &mut self,
+        gram: &mut [f64],
+        g: &[f64],
+        gs: usize,
+        gt: &[f64],
+        gts: usize,
         f: usize,
         m: usize,
         lo: &[f64],
@@ -73,9 +106,9 @@ impl Ldp {
         max_steps: usize,
     ) -> Option<usize> {
         let cap = self.cap;
+        let rs = self.rows;
         self.k = 0;
         self.gw[..m].fill(0.0);
-        let grow = |i: usize| &gram[i * gs..i * gs + m];
         let mut steps = 0;
         loop {
             // The most violated row (violation over its tolerance).
@@ -101,8 +134,17 @@ impl Ldp {
                 // Active yet violated: the factor has lost accuracy.
                 return None;
             }
+            if !self.have[p] {
+                // Row p of the Gram matrix, G g_p (through Gᵀ).
+                let out = &mut gram[p * rs..p * rs + m];
+                out.fill(0.0);
+                add_combination(&g[p * gs..p * gs + f], gt, gts, m, out);
+                self.have[p] = true;
+            }
+            let gram: &[f64] = gram;
+            let grow = |i: usize| &gram[i * rs..i * rs + m];
             let bound = if side > 0.0 { up[p] } else { lo[p] };
-            let app = gram[p * gs + p];
+            let app = gram[p * rs + p];
             // The added row's multiplier, raised by partial steps that drop other rows.
             let mut lp = 0.0;
             loop {
@@ -113,7 +155,7 @@ impl Ldp {
                 let k = self.k;
                 // q = A_A a_p, then M r = q through L (forward: l = L⁻¹ q kept in q).
                 for j in 0..k {
-                    self.q[j] = self.side[j] * side * gram[self.act[j] * gs + p];
+                    self.q[j] = self.side[j] * side * gram[self.act[j] * rs + p];
                 }
                 // (Short vectors: plain loops rather than the kernels' calls.)
                 for j in 0..k {
@@ -190,7 +232,7 @@ impl Ldp {
                     self.side.copy_within(j + 1..k, j);
                     self.lambda.copy_within(j + 1..k, j);
                     self.k = k - 1;
-                    if !self.refactor(gram, gs) {
+                    if !self.refactor(gram) {
                         return None;
                     }
                 }
@@ -200,8 +242,8 @@ impl Ldp {
 
     /// Cholesky of `M = A_A A_Aᵀ` from scratch (after a row left); false when it is not clearly
     /// positive definite.
-    fn refactor(&mut self, gram: &[f64], gs: usize) -> bool {
-        let (cap, k) = (self.cap, self.k);
+    fn refactor(&mut self, gram: &[f64]) -> bool {
+        let (cap, k, gs) = (self.cap, self.k, self.rows);
         for a in 0..k {
             let ia = self.act[a];
             for b in 0..=a {
@@ -259,17 +301,10 @@ mod tests {
                 };
             }
             let tol = vec![1e-9; m];
-            let gram: Vec<f64> = (0..m * m)
-                .map(|ij| {
-                    dot(
-                        &g[ij / m * f..(ij / m + 1) * f],
-                        &g[ij % m * f..(ij % m + 1) * f],
-                    )
-                })
-                .collect();
-            let mut ldp = Ldp::new(f, m);
+            let gt: Vec<f64> = (0..f * m).map(|cj| g[cj % m * f + cj / m]).collect();
+            let mut ldp = Ldp::new(f, m + 3);
             let k = ldp
-                .solve(&gram, m, f, m, &lo, &up, &tol, 1000)
+                .solve(&g, f, &gt, m, f, m, &lo, &up, &tol, 1000)
                 .unwrap_or_else(|| panic!("trial {trial}: feasible problem reported infeasible"));
             // w = −Σ λ_j σ_j g_j with λ ≥ 0: every row feasible, active rows at their bound.
             let mut w = vec![0.0; f];
@@ -303,10 +338,12 @@ mod tests {
     #[test]
     fn ldp_reports_infeasible_rows() {
         // w ≥ 1 and w ≤ −1 on one coordinate.
-        let gram = [1.0, 1.0, 1.0, 1.0];
+        let g = [1.0, 1.0];
         let mut ldp = Ldp::new(1, 2);
         let r = ldp.solve(
-            &gram,
+            &g,
+            1,
+            &g,
             2,
             1,
             2,

@@ -345,12 +345,11 @@ pub struct Workspace {
     /// The cold start's guess of level 0's active inequality rows ([`Ldp`]): its rows `g_i`,
     /// bounds, tolerances and level-0 row of each.
     ldp: Ldp,
-    /// `B = Π R⁻¹` and `Z_0 B` (`n × f`, stride `n`), the rows' transpose `Gᵀ` and Gram
-    /// matrix `G Gᵀ` (stride `caps[0]`).
+    /// `FᵀF`, its factor `R`, then `Z_0 R⁻¹` (`ldp_b`) and `R⁻¹` (`ldp_zb`), `n × f` with
+    /// stride `n`; the rows' transpose `Gᵀ` (stride `caps[0]`; first `Fᵀ`, stride `m_1`).
     ldp_b: Vec<f64>,
     ldp_zb: Vec<f64>,
     ldp_gt: Vec<f64>,
-    ldp_gram: Vec<f64>,
     ldp_g: Vec<f64>,
     /// Level 1's active rows `F = A_1 Z_0` (stride `n`) and targets.
     ldp_f: Vec<f64>,
@@ -428,7 +427,6 @@ impl Workspace {
             ldp_gt: vec![0.0; n * cap0.max(cap1)],
             ldp_f: vec![0.0; cap1 * n],
             ldp_t: vec![0.0; cap0.max(cap1)],
-            ldp_gram: vec![0.0; cap0 * cap0],
             ldp_g: vec![0.0; cap0 * n],
             ldp_lo: vec![0.0; cap0],
             ldp_up: vec![0.0; cap0],
@@ -1000,28 +998,11 @@ impl Workspace {
                 self.ldp_gt[c * cap0 + j] = self.ldp_g[j * n + c];
             }
         }
-        // Gram matrix G Gᵀ.
-        let mut j = 0;
-        while j + 4 <= m {
-            let g = |r: usize| &self.ldp_g[(j + r) * n..(j + r) * n + nf];
-            combination4(
-                [g(0), g(1), g(2), g(3)],
-                &self.ldp_gt,
-                cap0,
-                m,
-                &mut self.ldp_gram[j * cap0..],
-                cap0,
-            );
-            j += 4;
-        }
-        for j in j..m {
-            let out = &mut self.ldp_gram[j * cap0..j * cap0 + m];
-            out.fill(0.0);
-            add_combination(&self.ldp_g[j * n..j * n + nf], &self.ldp_gt, cap0, m, out);
-        }
         let steps = 3 * (m + nf) + 10;
         let found = self.ldp.solve(
-            &self.ldp_gram,
+            &self.ldp_g,
+            n,
+            &self.ldp_gt,
             cap0,
             nf,
             m,
