@@ -319,7 +319,7 @@ impl Level {
 
     /// `v += Σ_s coef[s] a_{rows[s]}`: one pass over the level's rows (the combination kernel
     /// skips the zero coefficients) when the rows with a coefficient are dense (their spans
-    /// cover at least half of their entries), else row by row over their spans; `dense` (at
+    /// cover at least 90 % of their entries), else row by row over their spans; `dense` (at
     /// least `rows()` long) is scratch.
     pub(crate) fn add_rows_to(
         &self,
@@ -335,7 +335,7 @@ impl Level {
                 count += 1;
             }
         }
-        if count >= 4 && 2 * cover >= count * self.n_vars {
+        if count >= 4 && 10 * cover >= 9 * count * self.n_vars {
             let d = &mut dense[..self.rows];
             d.fill(0.0);
             for (&i, &c) in rows.iter().zip(coef) {
