@@ -1192,8 +1192,7 @@ impl TsdfVolume {
                     .zip(out.normals.par_chunks_mut(w))
                     .enumerate()
                     .for_each(|(v, (vrow, nrow))| {
-                        vrow.fill([f32::NAN; 3]);
-                        nrow.fill([f32::NAN; 3]);
+                        // (cast_row writes every pixel)
                         let mut rd = Reader::new(self);
                         let mut scalar = |u: usize| {
                             let mut ray = ray_of(u, v)?;

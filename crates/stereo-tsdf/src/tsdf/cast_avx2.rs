@@ -529,7 +529,8 @@ fn mask_of(m: __m256i) -> u32 {
     unsafe { _mm256_movemask_ps(_mm256_castsi256_ps(m)) as u32 }
 }
 
-/// Casts the rays of row `v` into `vrow`/`nrow` (left NaN where nothing is hit);
+/// Casts the rays of row `v` into `vrow`/`nrow` (NaN where nothing is hit; every pixel is
+/// written once);
 /// `scalar(u)` casts pixel `u` on the scalar path (the uncommon refinements).
 ///
 /// # Safety
@@ -580,6 +581,19 @@ unsafe fn cast_row_impl(
             }
             for g in groups.iter_mut() {
                 let hit = g.step(c, bs);
+                // lanes that ended without meeting a negative voxel: no surface
+                let mut done = g.refill & !hit & mask_of(g.live);
+                if done != 0 {
+                    let mut lanes_u = [0i32; 8];
+                    _mm256_storeu_si256(lanes_u.as_mut_ptr() as *mut __m256i, g.u);
+                    while done != 0 {
+                        let i = done.trailing_zeros() as usize;
+                        done &= done - 1;
+                        let px = lanes_u[i] as usize;
+                        vrow[px] = [f32::NAN; 3];
+                        nrow[px] = [f32::NAN; 3];
+                    }
+                }
                 if hit != 0 {
                     let mut lanes_t = [0f32; 8];
                     let mut lanes_prev = [0f32; 8];
@@ -819,14 +833,19 @@ unsafe fn hit_batch(
     let good_m = mask_of(_mm256_castps_si256(good));
     for (i, &px) in cand.u[i0..i0 + n].iter().enumerate() {
         let px = px as usize;
-        if hit_m >> i & 1 == 1 {
+        let (p, nv) = if hit_m >> i & 1 == 1 {
             if good_m >> i & 1 == 1 {
-                vrow[px] = [out[0][i], out[1][i], out[2][i]];
-                nrow[px] = [out[3][i], out[4][i], out[5][i]];
+                (
+                    [out[0][i], out[1][i], out[2][i]],
+                    [out[3][i], out[4][i], out[5][i]],
+                )
+            } else {
+                ([f32::NAN; 3], [f32::NAN; 3])
             }
-        } else if let Some((p, nv)) = scalar(px) {
-            vrow[px] = p;
-            nrow[px] = nv;
-        }
+        } else {
+            scalar(px).unwrap_or(([f32::NAN; 3], [f32::NAN; 3]))
+        };
+        vrow[px] = p;
+        nrow[px] = nv;
     }
 }
