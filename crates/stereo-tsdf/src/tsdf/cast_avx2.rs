@@ -669,12 +669,30 @@ unsafe fn hit_batch(
     let case_p = _mm256_andnot_ps(case_n, obs_a);
     // N: back to the last positive sample (within two voxels); P: on by half a voxel, where
     // the scalar march's next sample must meet a negative voxel again
-    let t_on = _mm256_add_ps(t, _mm256_set1_ps(0.5 * vs));
-    let t2 = _mm256_blendv_ps(t_on, tp, case_n);
+    // W: without a positive sample that close, the walk back's first step, half a voxel back
+    // (at most to the last positive sample less half a voxel, or μ + one voxel, never before
+    // `near`, as the scalar refinement)
+    let h = _mm256_set1_ps(0.5 * vs);
+    let has_prev = _mm256_cmp_ps::<_CMP_ORD_Q>(tp, tp);
+    let t_min = _mm256_max_ps(
+        _mm256_blendv_ps(
+            _mm256_sub_ps(t, _mm256_set1_ps(c.mu + vs)),
+            _mm256_sub_ps(tp, h),
+            has_prev,
+        ),
+        _mm256_set1_ps(c.near),
+    );
+    let t_on = _mm256_add_ps(t, h);
+    let t_back = _mm256_sub_ps(t, h);
     let cond_n = _mm256_and_ps(
         case_n,
         _mm256_cmp_ps::<_CMP_LE_OQ>(_mm256_sub_ps(t, tp), _mm256_set1_ps(2.0 * vs)),
     );
+    let cond_w = _mm256_and_ps(
+        _mm256_andnot_ps(cond_n, case_n),
+        _mm256_cmp_ps::<_CMP_GE_OQ>(t_back, t_min),
+    );
+    let t2 = _mm256_blendv_ps(_mm256_blendv_ps(t_on, tp, cond_n), t_back, cond_w);
     let p2 = unsafe { point(c, &d, t2) };
     let cond_p = {
         let inv_vs = _mm256_set1_ps(1.0 / vs);
@@ -698,7 +716,7 @@ unsafe fn hit_batch(
             _mm256_cmp_ps::<_CMP_LT_OQ>(f, zero),
         )
     };
-    let second = _mm256_or_ps(cond_n, cond_p);
+    let second = _mm256_or_ps(_mm256_or_ps(cond_n, cond_p), cond_w);
     let (fb_c, fr_b, g_b, obs_b) = unsafe { cell(c, &p2, _mm256_castps_si256(second)) };
     let f_b = unsafe { trilinear(&fb_c, &fr_b) };
     // (ta, fa) the positive end, (tb, fb) the negative one
@@ -706,34 +724,33 @@ unsafe fn hit_batch(
     let tb = _mm256_blendv_ps(t2, t, case_n);
     let fa = _mm256_blendv_ps(f_a, f_b, case_n);
     let fb = _mm256_blendv_ps(f_b, f_a, case_n);
-    let hit = _mm256_and_ps(
-        _mm256_and_ps(second, _mm256_castsi256_ps(obs_b)),
+    let obs_b = _mm256_castsi256_ps(obs_b);
+    let hit_np = _mm256_and_ps(
+        _mm256_and_ps(_mm256_or_ps(cond_n, cond_p), obs_b),
         _mm256_and_ps(
             _mm256_cmp_ps::<_CMP_GT_OQ>(fa, zero),
             _mm256_cmp_ps::<_CMP_LT_OQ>(fb, zero),
         ),
     );
-    let mut ts = _mm256_fmadd_ps(
+    let w_pos = _mm256_cmp_ps::<_CMP_GT_OQ>(f_b, zero);
+    let hit_w = _mm256_and_ps(_mm256_and_ps(cond_w, obs_b), w_pos);
+    let ts_np = _mm256_fmadd_ps(
         _mm256_sub_ps(tb, ta),
         _mm256_div_ps(fa, _mm256_sub_ps(fa, fb)),
         ta,
     );
-    // the other negative samples: walk back in half-voxel steps to a positive trilinear F (at
-    // most to the last positive sample less half a voxel, or μ + one voxel, never before
-    // `near`), as the scalar refinement does
-    let h = _mm256_set1_ps(0.5 * vs);
-    let mut walk = _mm256_andnot_ps(hit, case_n);
-    let has_prev = _mm256_cmp_ps::<_CMP_ORD_Q>(tp, tp);
-    let t_min = _mm256_max_ps(
-        _mm256_blendv_ps(
-            _mm256_sub_ps(t, _mm256_set1_ps(c.mu + vs)),
-            _mm256_sub_ps(tp, h),
-            has_prev,
-        ),
-        _mm256_set1_ps(c.near),
+    let ts_w = _mm256_fmadd_ps(h, _mm256_div_ps(f_b, _mm256_sub_ps(f_b, f_a)), t_back);
+    let mut ts = _mm256_blendv_ps(ts_np, ts_w, hit_w);
+    let mut hit = _mm256_or_ps(hit_np, hit_w);
+    // the other negative samples walk (on) back in half-voxel steps to a positive trilinear F:
+    // from the sample where the bracket with the last positive one failed, from the first step
+    // back where that was negative
+    let on_w = _mm256_andnot_ps(w_pos, _mm256_and_ps(cond_w, obs_b));
+    let mut walk = _mm256_or_ps(_mm256_andnot_ps(hit_np, cond_n), on_w);
+    let (mut tn, mut fneg) = (
+        _mm256_blendv_ps(t, t_back, cond_w),
+        _mm256_blendv_ps(f_a, f_b, cond_w),
     );
-    let mut hit = hit;
-    let (mut tn, mut fneg) = (t, f_a);
     // the cell where each walk found its crossing (the normal's cell is often that one)
     let mut found_c = fa_c;
     let mut found_g = g_a;
@@ -769,7 +786,7 @@ unsafe fn hit_batch(
     let eq_a = _mm256_and_ps(unsafe { same_cell(&g_c, &g_a) }, _mm256_castsi256_ps(obs_a));
     let eq_b = _mm256_and_ps(
         unsafe { same_cell(&g_c, &g_b) },
-        _mm256_and_ps(second, _mm256_castsi256_ps(obs_b)),
+        _mm256_and_ps(second, obs_b),
     );
     let eq_w = _mm256_and_ps(unsafe { same_cell(&g_c, &found_g) }, found_any);
     let mut cc = fa_c;
