@@ -4,7 +4,8 @@
 //!    (block jumps across unallocated blocks and blocks without a negative voxel, μ/2 in
 //!    unobserved voxels, `max(0.8 F μ, s/2)` in observed positive ones) until its first negative
 //!    voxel sample; a lane that is done is refilled with the next pixel of the row at once, so
-//!    the eight chains of dependent loads (block slot, then voxel) stay in flight together.
+//!    the chains of dependent loads (block slot, then voxel) of three such groups of eight stay
+//!    in flight together.
 //! 2. **Hit**: the rays that met a negative voxel are refined eight at a time: the trilinear F at
 //!    the sample and at the last positive sample (or, where the trilinear F is still positive
 //!    at the sample, half a voxel further, as the scalar march's next step does), the linear
@@ -74,7 +75,8 @@ const PREFIX: [[i32; 8]; 256] = {
     t
 };
 
-/// Rays of a row waiting for their hit phase (structure of arrays).
+/// Rays of a row waiting for their hit phase (structure of arrays): fewer than 8 between
+/// batches, plus at most 8 from each of the three groups.
 struct Candidates {
     u: [i32; 32],
     t: [f32; 32],
@@ -568,15 +570,19 @@ unsafe fn cast_row_impl(
             t1: [0.0; 32],
             n: 0,
         };
-        // two groups of eight lanes, stepped alternately: their chains of dependent loads
+        // three groups of eight lanes, stepped in turn: their chains of dependent loads
         // overlap in the CPU
-        let mut groups = [Group::new(), Group::new()];
+        let mut groups = [Group::new(), Group::new(), Group::new()];
         let mut next: i32 = 0;
         loop {
             for g in groups.iter_mut() {
                 g.refill(c, &mut next, y, range_row);
             }
-            if mask_of(_mm256_or_si256(groups[0].live, groups[1].live)) == 0 {
+            if mask_of(_mm256_or_si256(
+                _mm256_or_si256(groups[0].live, groups[1].live),
+                groups[2].live,
+            )) == 0
+            {
                 break;
             }
             for g in groups.iter_mut() {
