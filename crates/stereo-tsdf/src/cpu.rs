@@ -16,6 +16,7 @@ pub(crate) fn avx2_available() -> bool {
 
 /// Whether the CPU has AVX2 and FMA (the vector ray cast fuses its multiply-adds).
 #[inline]
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 pub(crate) fn avx2_fma_available() -> bool {
     #[cfg(target_arch = "x86_64")]
     {

@@ -212,6 +212,7 @@ pub struct SurfacePrediction {
     /// Scratch of the ray cast: the `[t_min, t_max]` of the surface blocks per pixel tile.
     range: Vec<[f32; 2]>,
     /// Scratch of the vector ray cast: block entries over the allocated box.
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
     table: Vec<i32>,
     /// Scratch of the ray cast: the range image of the second half of the blocks.
     range_half: Vec<[f32; 2]>,
@@ -1165,53 +1166,51 @@ impl TsdfVolume {
             && crate::cpu::avx2_fma_available()
             && let Some((lo, bits)) = self.cast_table(&mut out.table)
         {
-            {
-                let rot = pose.rotation.to_rotation_matrix();
-                let m = rot.matrix();
-                let ctx = cast_avx2::CastContext {
-                    table: &out.table,
-                    lo,
-                    bits,
-                    base: self.blocks.as_ptr() as *const f32,
-                    range,
-                    tw,
-                    width: w,
-                    o: [o.x as f32, o.y as f32, o.z as f32],
-                    rot: [0, 1, 2].map(|c| [0, 1, 2].map(|r| m[(r, c)] as f32)),
-                    cx: camera.cx as f32,
-                    cy: camera.cy as f32,
-                    inv_fx: (1.0 / camera.fx) as f32,
-                    inv_fy: (1.0 / camera.fy) as f32,
-                    vs: vs as f32,
-                    mu: mu as f32,
-                    near: near as f32,
-                    far: far as f32,
-                };
-                out.vertices
-                    .par_chunks_mut(w)
-                    .zip(out.normals.par_chunks_mut(w))
-                    .enumerate()
-                    .for_each(|(v, (vrow, nrow))| {
-                        // (cast_row writes every pixel)
-                        let mut rd = Reader::new(self);
-                        let mut scalar = |u: usize| {
-                            let mut ray = ray_of(u, v)?;
-                            loop {
-                                if let Some(hit) = ray.step(&mut rd, &lim) {
-                                    return hit.map(|(p, n)| {
-                                        (
-                                            [p.x as f32, p.y as f32, p.z as f32],
-                                            [n.x as f32, n.y as f32, n.z as f32],
-                                        )
-                                    });
-                                }
+            let rot = pose.rotation.to_rotation_matrix();
+            let m = rot.matrix();
+            let ctx = cast_avx2::CastContext {
+                table: &out.table,
+                lo,
+                bits,
+                base: self.blocks.as_ptr() as *const f32,
+                range,
+                tw,
+                width: w,
+                o: [o.x as f32, o.y as f32, o.z as f32],
+                rot: [0, 1, 2].map(|c| [0, 1, 2].map(|r| m[(r, c)] as f32)),
+                cx: camera.cx as f32,
+                cy: camera.cy as f32,
+                inv_fx: (1.0 / camera.fx) as f32,
+                inv_fy: (1.0 / camera.fy) as f32,
+                vs: vs as f32,
+                mu: mu as f32,
+                near: near as f32,
+                far: far as f32,
+            };
+            out.vertices
+                .par_chunks_mut(w)
+                .zip(out.normals.par_chunks_mut(w))
+                .enumerate()
+                .for_each(|(v, (vrow, nrow))| {
+                    // (cast_row writes every pixel)
+                    let mut rd = Reader::new(self);
+                    let mut scalar = |u: usize| {
+                        let mut ray = ray_of(u, v)?;
+                        loop {
+                            if let Some(hit) = ray.step(&mut rd, &lim) {
+                                return hit.map(|(p, n)| {
+                                    (
+                                        [p.x as f32, p.y as f32, p.z as f32],
+                                        [n.x as f32, n.y as f32, n.z as f32],
+                                    )
+                                });
                             }
-                        };
-                        // SAFETY: AVX2 and FMA detected; the context describes this volume
-                        unsafe { cast_avx2::cast_row(&ctx, v, vrow, nrow, &mut scalar) };
-                    });
-                return;
-            }
+                        }
+                    };
+                    // SAFETY: AVX2 and FMA detected; the context describes this volume
+                    unsafe { cast_avx2::cast_row(&ctx, v, vrow, nrow, &mut scalar) };
+                });
+            return;
         }
         let _ = simd;
         out.vertices

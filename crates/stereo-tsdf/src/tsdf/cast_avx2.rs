@@ -7,9 +7,12 @@
 //!    the chains of dependent loads (block slot, then voxel) of three such groups of eight stay
 //!    in flight together.
 //! 2. **Hit**: the rays that met a negative voxel are refined eight at a time: the trilinear F at
-//!    the sample and at the last positive sample (or, where the trilinear F is still positive
-//!    at the sample, half a voxel further, as the scalar march's next step does), the linear
-//!    zero crossing between them and the normal from the gradient of the trilinear cell there.
+//!    the sample and at a second point: the last positive sample if it is within two voxels,
+//!    else half a voxel back (the walk back's first step), or, where the trilinear F is still
+//!    positive at the sample, half a voxel on (the scalar march's next step); the linear zero
+//!    crossing between them where their signs differ, else the walk back on in half-voxel
+//!    steps; the normal from the gradient of the crossing's trilinear cell (reused from one of
+//!    the cells above where it is one of them).
 //!
 //! Every ray whose refinement is not one of these two common cases (a walk back, a miss, an
 //! unobserved corner of the second cell, ...) is cast again on the scalar path from its start,
