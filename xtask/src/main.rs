@@ -8,6 +8,7 @@ use std::process::{Command, ExitCode};
 use clap::{Parser, Subcommand};
 
 mod sim;
+mod sweep;
 
 #[derive(Parser)]
 #[command(
@@ -36,6 +37,12 @@ enum Task {
     ///
     /// Exit status 0 for a completed walk, 1 for a fall or an error.
     Sim(sim::SimArgs),
+    /// The same walk over several seeds without logs: one line per walk (outcome, steps,
+    /// distance, peak impact force) and a total, to measure the closed loop's robustness.
+    ///
+    /// `--compare-blind` walks each seed with vision and blind and compares their peak impact
+    /// forces (Sec. 4.2). Exit status 0 when every walk completes, 1 otherwise.
+    Sweep(sweep::SweepArgs),
 }
 
 fn workspace_root() -> PathBuf {
@@ -86,6 +93,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Task::Fixtures { only } => fixtures(only.as_deref()),
         Task::Sim(args) => sim::run(args, &workspace_root()),
+        Task::Sweep(args) => sweep::run(args, &workspace_root()),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -7,15 +7,12 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rough_walk::walk::{Goal, StepReport, Walk, WalkOutcome, WalkReport, WalkSettings};
 use walk_sim::terrain::{TERRAIN_NAMES, TerrainSpec};
 
-/// Arguments of `cargo xtask sim`.
-#[derive(Args, Debug)]
-pub struct SimArgs {
+/// The walk's options, shared by `cargo xtask sim` and `cargo xtask sweep`.
+#[derive(Args, Clone, Debug)]
+pub struct WalkArgs {
     /// Terrain: a generator name (flat, gravel, rough, obstacles, slope, stairs) or a TOML spec file.
     #[arg(long, default_value = "gravel")]
-    terrain: String,
-    /// Seed of the terrain (for generator names) and of the sensor noise.
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
+    pub(crate) terrain: String,
     /// Distance to walk (m).
     #[arg(long, conflicts_with = "duration")]
     distance: Option<f64>,
@@ -31,12 +28,9 @@ pub struct SimArgs {
     /// Robot URDF (free-flyer, with sole, IMU and camera frames).
     #[arg(long)]
     model: Option<PathBuf>,
-    /// MCAP log to write (default target/walks/TERRAIN-seedN.mcap).
-    #[arg(long)]
-    out: Option<PathBuf>,
     /// Blind mode: land towards flat ground (no stereo reconstruction).
     #[arg(long)]
-    no_vision: bool,
+    pub(crate) no_vision: bool,
     /// Follow the pattern generator in open loop (no foot compliance).
     #[arg(long)]
     no_compliance: bool,
@@ -49,12 +43,25 @@ pub struct SimArgs {
     /// Control rate of the stack of tasks (Hz): 1000 (default) or 200 like the paper.
     #[arg(long, default_value_t = 1000.0)]
     control_rate: f64,
+}
+
+/// Arguments of `cargo xtask sim`.
+#[derive(Args, Debug)]
+pub struct SimArgs {
+    #[command(flatten)]
+    walk: WalkArgs,
+    /// Seed of the terrain (for generator names) and of the sensor noise.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// MCAP log to write (default target/walks/TERRAIN-seedN.mcap).
+    #[arg(long)]
+    out: Option<PathBuf>,
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
 }
 
-fn terrain_spec(name: &str, seed: u64, root: &Path) -> Result<TerrainSpec, String> {
+pub(crate) fn terrain_spec(name: &str, seed: u64, root: &Path) -> Result<TerrainSpec, String> {
     if TERRAIN_NAMES.contains(&name) {
         return TerrainSpec::by_name(name, seed).map_err(|e| e.to_string());
     }
@@ -71,21 +78,18 @@ fn terrain_spec(name: &str, seed: u64, root: &Path) -> Result<TerrainSpec, Strin
     })
 }
 
-/// Runs the walk; `Err` carries the message for a non-zero exit.
-pub fn run(a: SimArgs, root: &Path) -> Result<(), String> {
-    let spec = terrain_spec(&a.terrain, a.seed, root)?;
+/// The walk's settings from the command line, for `seed`, logging to `log` if given.
+pub fn walk_settings(
+    a: &WalkArgs,
+    seed: u64,
+    log: Option<PathBuf>,
+    root: &Path,
+) -> Result<WalkSettings, String> {
+    let spec = terrain_spec(&a.terrain, seed, root)?;
     let urdf = a
         .model
         .clone()
         .unwrap_or_else(|| root.join("models/hrp2/hrp2.urdf"));
-    let out = a
-        .out
-        .clone()
-        .unwrap_or_else(|| root.join(format!("target/walks/{}-seed{}.mcap", spec.name(), a.seed)));
-    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir)
-            .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
-    }
     let mut s = WalkSettings::new(urdf, spec);
     s.goal = match (a.distance, a.duration) {
         (_, Some(d)) => Goal::Duration(d),
@@ -104,9 +108,24 @@ pub fn run(a: SimArgs, root: &Path) -> Result<(), String> {
         ));
     }
     s.controller.control_period = 1.0 / a.control_rate;
-    s.seed = a.seed;
+    s.seed = seed;
     s.deterministic = a.deterministic;
-    s.log = Some(out);
+    s.log = log;
+    Ok(s)
+}
+
+/// Runs the walk; `Err` carries the message for a non-zero exit.
+pub fn run(a: SimArgs, root: &Path) -> Result<(), String> {
+    let name = terrain_spec(&a.walk.terrain, a.seed, root)?.name();
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| root.join(format!("target/walks/{}-seed{}.mcap", name, a.seed)));
+    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    }
+    let s = walk_settings(&a.walk, a.seed, Some(out), root)?;
     let expected = match s.goal {
         Goal::Distance(m) => m / s.speed.max(1e-3),
         Goal::Duration(d) => d,

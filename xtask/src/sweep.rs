@@ -1,0 +1,150 @@
+//! `cargo xtask sweep`: the same walk over several seeds, one line per walk and a total, to
+//! measure how robust the closed loop is on a terrain (and, with `--compare-blind`, the impact
+//! forces of the blind mode against the vision mode on the same terrain and seed, Sec. 4.2).
+
+use std::path::Path;
+
+use clap::Args;
+use rough_walk::walk::{Walk, WalkOutcome, WalkReport};
+
+use crate::sim::{WalkArgs, walk_settings};
+
+/// Arguments of `cargo xtask sweep`.
+#[derive(Args, Debug)]
+pub struct SweepArgs {
+    #[command(flatten)]
+    walk: WalkArgs,
+    /// Seeds: a half-open range `A..B` or a comma-separated list.
+    #[arg(long, default_value = "0..10")]
+    seeds: String,
+    /// Walk every seed twice, with vision and blind, and compare their peak impact forces.
+    #[arg(long)]
+    compare_blind: bool,
+}
+
+/// Parses `A..B` or `a,b,c`.
+fn parse_seeds(text: &str) -> Result<Vec<u64>, String> {
+    let bad = || format!("seeds `{text}` (expected A..B or a comma-separated list)");
+    if let Some((a, b)) = text.split_once("..") {
+        let a: u64 = a.trim().parse().map_err(|_| bad())?;
+        let b: u64 = b.trim().parse().map_err(|_| bad())?;
+        if b <= a {
+            return Err(bad());
+        }
+        return Ok((a..b).collect());
+    }
+    text.split(',')
+        .map(|s| s.trim().parse().map_err(|_| bad()))
+        .collect()
+}
+
+/// One walk without a log.
+fn walk(a: &WalkArgs, seed: u64, root: &Path) -> Result<WalkReport, String> {
+    let s = walk_settings(a, seed, None, root)?;
+    Walk::new(s)
+        .and_then(|w| w.run(|_| {}))
+        .map_err(|e| format!("seed {seed}: {e}"))
+}
+
+/// Largest and mean peak impact force over the steps (N).
+fn impacts(r: &WalkReport) -> (f64, f64) {
+    let n = r.steps.len();
+    if n == 0 {
+        return (f64::NAN, f64::NAN);
+    }
+    let max = r.steps.iter().map(|s| s.peak_impact).fold(0.0, f64::max);
+    let mean = r.steps.iter().map(|s| s.peak_impact).sum::<f64>() / n as f64;
+    (max, mean)
+}
+
+fn outcome(r: &WalkReport) -> String {
+    match &r.outcome {
+        WalkOutcome::Completed => "completed".into(),
+        WalkOutcome::Fell { time, .. } => format!("fell at {time:.2} s"),
+    }
+}
+
+/// Runs the sweep; `Err` when a walk fails to start or any walk falls.
+pub fn run(a: SweepArgs, root: &Path) -> Result<(), String> {
+    let seeds = parse_seeds(&a.seeds)?;
+    let mode = if a.walk.no_vision { "blind" } else { "vision" };
+    println!(
+        "  terrain {} ({mode}), {} seeds",
+        a.walk.terrain,
+        seeds.len()
+    );
+    println!();
+    if a.compare_blind {
+        println!(
+            "  seed  vision: outcome      steps  peak max / mean   blind: outcome       steps  peak max / mean"
+        );
+    } else {
+        println!("  seed  outcome          steps  distance  peak impact max / mean");
+    }
+    let (mut completed, mut steps, mut distance, mut walks) = (0usize, 0usize, 0.0, 0usize);
+    let mut blind_higher = 0usize;
+    for &seed in &seeds {
+        let mut vision_args = a.walk.clone();
+        if a.compare_blind {
+            vision_args.no_vision = false;
+        }
+        let r = walk(&vision_args, seed, root)?;
+        walks += 1;
+        completed += usize::from(r.outcome == WalkOutcome::Completed);
+        steps += r.steps.len();
+        distance += r.distance;
+        let (max, mean) = impacts(&r);
+        if a.compare_blind {
+            let mut blind_args = a.walk.clone();
+            blind_args.no_vision = true;
+            let b = walk(&blind_args, seed, root)?;
+            walks += 1;
+            completed += usize::from(b.outcome == WalkOutcome::Completed);
+            steps += b.steps.len();
+            distance += b.distance;
+            let (bmax, bmean) = impacts(&b);
+            blind_higher += usize::from(bmax > max);
+            println!(
+                "  {seed:>4}  {:<18} {:>5}  {max:>6.0} / {mean:>4.0} N   {:<18} {:>5}  {bmax:>6.0} / {bmean:>4.0} N",
+                outcome(&r),
+                r.steps.len(),
+                outcome(&b),
+                b.steps.len()
+            );
+        } else {
+            println!(
+                "  {seed:>4}  {:<16} {:>5}  {:>6.2} m  {max:>6.0} / {mean:>4.0} N",
+                outcome(&r),
+                r.steps.len(),
+                r.distance
+            );
+        }
+    }
+    println!();
+    println!("  completed {completed} of {walks} walks; {steps} steps, {distance:.2} m in all");
+    if a.compare_blind {
+        println!(
+            "  blind peak impact above vision's on {blind_higher} of {} seeds",
+            seeds.len()
+        );
+    }
+    if completed == walks {
+        Ok(())
+    } else {
+        Err(format!("{} of {walks} walks fell", walks - completed))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::parse_seeds;
+
+    #[test]
+    fn seeds_parse_as_ranges_and_lists() {
+        assert_eq!(parse_seeds("2..5").unwrap(), vec![2, 3, 4]);
+        assert_eq!(parse_seeds("7, 1,3").unwrap(), vec![7, 1, 3]);
+        assert!(parse_seeds("5..5").is_err());
+        assert!(parse_seeds("a..3").is_err());
+        assert!(parse_seeds("1,,2").is_err());
+    }
+}
