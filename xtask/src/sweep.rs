@@ -57,6 +57,24 @@ fn impacts(r: &WalkReport) -> (f64, f64) {
     (max, mean)
 }
 
+/// Totals over the walks of a sweep.
+#[derive(Default)]
+struct Tally {
+    walks: usize,
+    completed: usize,
+    steps: usize,
+    distance: f64,
+}
+
+impl Tally {
+    fn add(&mut self, r: &WalkReport) {
+        self.walks += 1;
+        self.completed += usize::from(r.outcome == WalkOutcome::Completed);
+        self.steps += r.steps.len();
+        self.distance += r.distance;
+    }
+}
+
 fn outcome(r: &WalkReport) -> String {
     match &r.outcome {
         WalkOutcome::Completed => "completed".into(),
@@ -81,7 +99,7 @@ pub fn run(a: SweepArgs, root: &Path) -> Result<(), String> {
     } else {
         println!("  seed  outcome          steps  distance  peak impact max / mean");
     }
-    let (mut completed, mut steps, mut distance, mut walks) = (0usize, 0usize, 0.0, 0usize);
+    let mut tally = Tally::default();
     let mut blind_higher = 0usize;
     for &seed in &seeds {
         let mut vision_args = a.walk.clone();
@@ -89,19 +107,13 @@ pub fn run(a: SweepArgs, root: &Path) -> Result<(), String> {
             vision_args.no_vision = false;
         }
         let r = walk(&vision_args, seed, root)?;
-        walks += 1;
-        completed += usize::from(r.outcome == WalkOutcome::Completed);
-        steps += r.steps.len();
-        distance += r.distance;
+        tally.add(&r);
         let (max, mean) = impacts(&r);
         if a.compare_blind {
             let mut blind_args = a.walk.clone();
             blind_args.no_vision = true;
             let b = walk(&blind_args, seed, root)?;
-            walks += 1;
-            completed += usize::from(b.outcome == WalkOutcome::Completed);
-            steps += b.steps.len();
-            distance += b.distance;
+            tally.add(&b);
             let (bmax, bmean) = impacts(&b);
             blind_higher += usize::from(bmax > max);
             println!(
@@ -121,6 +133,12 @@ pub fn run(a: SweepArgs, root: &Path) -> Result<(), String> {
         }
     }
     println!();
+    let Tally {
+        walks,
+        completed,
+        steps,
+        distance,
+    } = tally;
     println!("  completed {completed} of {walks} walks; {steps} steps, {distance:.2} m in all");
     if a.compare_blind {
         println!(

@@ -247,9 +247,9 @@ impl Level {
         }
     }
 
-    /// `[a_b·x for b in batch]` over the union of the four rows' spans.
+    /// The union `lo..hi` of the spans of the four rows of `batch`.
     #[inline]
-    fn dot4(&self, batch: [usize; 4], x: &[f64]) -> [f64; 4] {
+    fn batch_span(&self, batch: [usize; 4]) -> (usize, usize) {
         let lo = batch.iter().map(|&b| self.span[b].0).min().unwrap_or(0);
         let hi = batch
             .iter()
@@ -257,6 +257,13 @@ impl Level {
             .max()
             .unwrap_or(0)
             .max(lo);
+        (lo, hi)
+    }
+
+    /// `[a_b·x for b in batch]` over the union of the four rows' spans.
+    #[inline]
+    fn dot4(&self, batch: [usize; 4], x: &[f64]) -> [f64; 4] {
+        let (lo, hi) = self.batch_span(batch);
         super::kernels::dot4(batch.map(|b| self.within(b, lo, hi)), &x[lo..hi])
     }
 
@@ -382,13 +389,7 @@ impl Level {
                 .iter()
                 .all(|&b| !matches!(self.kind[b], RowKind::Bound(_)))
         );
-        let lo = batch.iter().map(|&b| self.span[b].0).min().unwrap_or(0);
-        let hi = batch
-            .iter()
-            .map(|&b| self.span[b].1)
-            .max()
-            .unwrap_or(0)
-            .max(lo);
+        let (lo, hi) = self.batch_span(batch);
         super::kernels::combination4(
             batch.map(|b| self.within(b, lo, hi)),
             &z[lo * stride..],
