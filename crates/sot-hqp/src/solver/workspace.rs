@@ -333,6 +333,9 @@ pub struct Workspace {
     copy_revision: Vec<u64>,
     prev_settings: (f64, f64),
     factors_current: bool,
+    /// Whether the last solve ended at the cold-start guess's point without refactorising
+    /// ([`Self::guess_is_optimal`]): the factors do not match the final active set.
+    factors_stale: bool,
     /// Whether factorisations are updated (tall levels, targets) when one row enters a level;
     /// `false` only in tests, which compare against refactorising.
     updates: bool,
@@ -358,6 +361,8 @@ pub struct Workspace {
     ldp_up: Vec<f64>,
     ldp_tol: Vec<f64>,
     ldp_row: Vec<usize>,
+    /// Number of rows the last guess made active (`ldp.act[..guess_rows]`).
+    guess_rows: usize,
 }
 
 impl Workspace {
@@ -417,6 +422,8 @@ impl Workspace {
             copy_revision: vec![0; max_rows_per_level.len()],
             prev_settings: (0.0, 0.0),
             factors_current: false,
+            factors_stale: false,
+            guess_rows: 0,
             updates: true,
             tall_updates: 0,
             spare,
@@ -504,7 +511,7 @@ impl Workspace {
 
         let unchanged = self.unchanged_levels(levels, settings, warm);
         let (status, iterations) = self.run(levels, settings, warm, unchanged);
-        self.factors_current = status != Status::IterationLimit;
+        self.factors_current = status != Status::IterationLimit && !self.factors_stale;
 
         for (k, level) in levels.iter().enumerate() {
             self.warm_rows[k] = level.rows();
@@ -575,6 +582,7 @@ impl Workspace {
         for f in &mut self.factors[from..] {
             f.eq_valid = false;
         }
+        self.factors_stale = false;
         let guess = !warm
             && settings.cold_start_guess
             && settings.damping == 0.0
@@ -588,8 +596,14 @@ impl Workspace {
             // active then enter in one factorisation instead of one update per row.
             self.factorize_levels(levels, 0, 1, None, settings);
             if self.guess_active_rows(levels, settings) {
-                self.factorize(levels, 0, None, settings);
                 iterations += 1;
+                if p == 2 && self.guess_is_optimal(levels, settings) {
+                    // The guess's point is the optimum: the factors are left as they are (level
+                    // 0 without the guessed rows); the next warm start refactorises.
+                    self.factors_stale = true;
+                    return (Status::Optimal, iterations);
+                }
+                self.factorize(levels, 0, None, settings);
             } else {
                 self.factorize(levels, 1, None, settings);
             }
@@ -1014,6 +1028,7 @@ impl Workspace {
         let Some(k) = found.filter(|&k| k > 0) else {
             return false;
         };
+        self.guess_rows = k;
         for j in 0..k {
             let i = self.ldp_row[self.ldp.act[j]];
             self.state[i] = if self.ldp.side[j] > 0.0 {
@@ -1023,6 +1038,104 @@ impl Workspace {
             };
         }
         true
+    }
+
+    /// After [`Self::guess_active_rows`] marked rows, with two levels: whether the guess's point
+    /// `x = x* + Z_0 R⁻¹ w`, `w = −Σ_j λ_j σ_j g_j`, is the lexicographic optimum, left in `x`.
+    /// Level 1 is of full column rank over `Z_0`, so (level 0 hard, level 1's squared violation)
+    /// is a strictly convex QP whose unique minimiser is the lexicographic optimum of both levels
+    /// (and the least-norm one). Its KKT conditions are checked on the rows themselves, not on
+    /// the guess's Cholesky factor: every row of level 0 holds within the primal tolerance
+    /// (equalities and guessed rows at their bound, the others inside their bounds), level 1's
+    /// inequality rows hold (so its violation is its equality rows' residual alone), the
+    /// multipliers `λ_j ≥ 0` (the dual method keeps them so), and the stationarity residual
+    /// `r = Z_0ᵀ (A_1ᵀ(A_1 x − b_1) + Σ_j λ_j σ_j c_j)` moves `x` by at most `‖R⁻¹‖_F² ‖r‖ ≤
+    /// tol · max(‖x‖_∞, 1)` (`tol` the primal tolerance; `‖R⁻¹‖_F² ≥ 1 / σ_min(A_1 Z_0)²`).
+    fn guess_is_optimal(&mut self, levels: &[Level], settings: &Settings) -> bool {
+        let n = self.n;
+        let ptol = settings.primal_tolerance;
+        let f1 = &self.factors[1];
+        let nf = f1.free;
+        let (l0, l1) = (&levels[0], &levels[1]);
+        let (b0, b1) = (self.base[0], self.base[1]);
+        let k = self.guess_rows;
+        // w = −Σ λ_j σ_j g_j, then x = x* + (Z_0 R⁻¹) w.
+        let w = &mut self.u[..nf];
+        w.fill(0.0);
+        for j in 0..k {
+            let (lam, side) = (self.ldp.lambda[j], self.ldp.side[j]);
+            if lam.is_nan() || lam < 0.0 {
+                return false;
+            }
+            let r = self.ldp.act[j];
+            axpy(-lam * side, &self.ldp_g[r * n..r * n + nf], w);
+        }
+        let zb = if f1.z_identity {
+            &self.ldp_zb
+        } else {
+            &self.ldp_b
+        };
+        self.x.copy_from_slice(&self.xs);
+        add_rows_times(zb, n, n, nf, w, &mut self.x);
+        // Every row of level 0 at x.
+        let ax = &mut self.ax[b0..b0 + l0.rows()];
+        l0.dot_rows(&self.x, ax, |_| true);
+        for (i, &s) in ax.iter().enumerate() {
+            let tol = ptol * l0.norm(i).max(1.0);
+            let (lo, up) = (l0.lower(i), l0.upper(i));
+            let ok = match self.state[b0 + i] {
+                RowState::Inactive => s >= lo - tol && s <= up + tol,
+                RowState::Lower | RowState::Equal => (s - lo).abs() <= tol,
+                RowState::Upper => (s - up).abs() <= tol,
+            };
+            if !ok {
+                return false;
+            }
+        }
+        // v = Σ λ_j σ_j c_j over the guessed rows, then A_1ᵀ e for the residuals e = A_1 x − b_1
+        // of level 1's equality rows (its inequality rows must hold).
+        let v = &mut self.v;
+        v.fill(0.0);
+        for j in 0..k {
+            let i = self.ldp_row[self.ldp.act[j]];
+            l0.add_row_to(i, self.ldp.lambda[j] * self.ldp.side[j], v);
+        }
+        let ax = &mut self.ax[b1..b1 + l1.rows()];
+        l1.dot_rows(&self.x, ax, |_| true);
+        let mut m1 = 0;
+        for (i, &s) in ax.iter().enumerate() {
+            let (lo, up) = (l1.lower(i), l1.upper(i));
+            if self.state[b1 + i] == RowState::Equal {
+                self.ldp_row[m1] = i;
+                self.coef[m1] = s - lo;
+                m1 += 1;
+            } else {
+                let tol = ptol * l1.norm(i).max(1.0);
+                // NaN-safe: a row that does not clearly hold sends the guess to the loop.
+                if !(s >= lo - tol && s <= up + tol) {
+                    return false;
+                }
+            }
+        }
+        l1.add_rows_to(&self.ldp_row[..m1], &self.coef[..m1], v, &mut self.ldp_t);
+        // r = Z_0ᵀ v.
+        let r = &mut self.rhs[..nf];
+        if f1.z_identity {
+            r.copy_from_slice(&v[..nf]);
+        } else {
+            r.fill(0.0);
+            add_combination(v, &f1.z, n, nf, r);
+        }
+        let r2 = dot(r, r);
+        let inv2: f64 = (0..nf)
+            .map(|s| {
+                let row = &self.ldp_zb[s * n + s..s * n + nf];
+                dot(row, row)
+            })
+            .sum();
+        let xmax = self.x.iter().fold(1.0f64, |a, &b| a.max(b.abs()));
+        // NaN-safe: only a clearly small bound accepts.
+        inv2 * r2.sqrt() <= ptol * xmax
     }
 
     /// The inactive row most violated (scaled by its norm) at `x`, in the highest-priority level
@@ -2479,6 +2592,109 @@ mod tests {
         assert_eq!(kept(3.0, true), 0);
         assert_eq!(kept(3.0, true), 1);
         assert_eq!(kept(3.0, true), 2);
+    }
+
+    /// A two-level TSID-like hierarchy in `n` variables: `neq` hard equalities and `nin` hard
+    /// inequalities around a point (feasible), then `m1` cost rows whose columns are scaled by
+    /// `1, s, s², …` up to `cond` (so `cond` is about the cost's condition number).
+    fn tsid_pair(rng: &mut impl Rng, n: usize, neq: usize, nin: usize, cond: f64) -> Vec<Level> {
+        let x0: Vec<f64> = (0..n).map(|_| uniform(rng)).collect();
+        let mut hard = Level::with_capacity(n, neq + nin + 2);
+        let mut a = vec![0.0; n];
+        for _ in 0..neq {
+            a.iter_mut().for_each(|v| *v = uniform(rng));
+            hard.push_eq(&a, dot(&a, &x0)).unwrap();
+        }
+        for _ in 0..nin {
+            a.iter_mut().for_each(|v| *v = uniform(rng));
+            let s = dot(&a, &x0);
+            hard.push_ineq(
+                &a,
+                s - 0.5 - rng.random::<f64>(),
+                s + 0.1 * rng.random::<f64>(),
+            )
+            .unwrap();
+        }
+        let m1 = n + n / 2;
+        let mut cost = Level::with_capacity(n, m1);
+        let step = cond.powf(1.0 / (n.max(2) - 1) as f64);
+        for _ in 0..m1 {
+            let mut scale = 1.0;
+            for v in &mut a {
+                *v = scale * uniform(rng);
+                scale /= step;
+            }
+            cost.push_eq(&a, dot(&a, &x0) + 3.0 * uniform(rng)).unwrap();
+        }
+        vec![hard, cost]
+    }
+
+    /// The cold start that ends at the guess's point (no second factorisation) gives the
+    /// solution and active rows of the loop without the guess, leaves its factors marked stale,
+    /// and the warm start after it (which refactorises) gives the same again; an ill-conditioned
+    /// cost or a contradictory hard level goes through the loop instead.
+    #[test]
+    fn cold_start_at_the_guess_matches_the_loop_and_warm_starts() {
+        let mut rng = ChaCha8Rng::seed_from_u64(0x05ee_d00a);
+        let on = Settings::default();
+        let off = Settings::default().cold_start_guess(false);
+        let compare = |a: &Solution, b: &Solution, what: &str| {
+            assert_eq!(a.status, b.status, "{what}");
+            for (x, y) in a.x.iter().zip(&b.x) {
+                assert!(
+                    (x - y).abs() <= 1e-8 * (1.0 + y.abs()),
+                    "{what}: x {x} vs {y}"
+                );
+            }
+            for (x, y) in a.violations().zip(b.violations()) {
+                assert!((x - y).abs() <= 1e-9 * (1.0 + y), "{what}: {x:e} vs {y:e}");
+            }
+        };
+        let mut at_guess = 0;
+        for case in 0..60 {
+            let n = rng.random_range(6..=30);
+            // Ill-conditioned costs: beyond the guess's Cholesky (1e7), or within it but
+            // beyond the check of the point (3e4).
+            let cond = match case % 8 {
+                3 => 3e4,
+                7 => 1e7,
+                _ => 3.0,
+            };
+            let mut levels = tsid_pair(&mut rng, n, n / 3, n, cond);
+            let contradictory = case % 10 == 9;
+            if contradictory {
+                let a: Vec<f64> = (0..n).map(|_| uniform(&mut rng)).collect();
+                levels[0].push_eq(&a, 1.0).unwrap();
+                levels[0].push_eq(&a, -1.0).unwrap();
+            }
+            let caps: Vec<usize> = levels.iter().map(|l| l.rows()).collect();
+            let mut ws = Workspace::new(n, &caps);
+            let with = ws.solve(&levels, &on).unwrap().clone();
+            let stale = ws.factors_stale;
+            assert_eq!(ws.factors_current, !stale);
+            let warm = ws.solve(&levels, &on).unwrap().clone();
+            assert!(ws.factors_current && !ws.factors_stale);
+            // From the optimal active set, one eHQP solve (stale factors kept as if current
+            // would still converge, in many more iterations).
+            assert_eq!(warm.iterations, 1, "case {case}: warm start");
+            ws.reset_warm_start();
+            let without = ws.solve(&levels, &off).unwrap().clone();
+            let what = format!("case {case} (n = {n}, cond {cond:e})");
+            compare(&with, &without, &what);
+            compare(&warm, &without, &what);
+            if stale {
+                at_guess += 1;
+                assert!(cond < 1e3 && !contradictory, "{what}: ended at the guess");
+                assert_eq!(with.status, Status::Optimal);
+                for (a, b) in with.levels.iter().zip(&without.levels) {
+                    assert_eq!(a.active_rows, b.active_rows, "{what}");
+                }
+            }
+        }
+        assert!(
+            at_guess >= 25,
+            "only {at_guess} cold starts ended at the guess"
+        );
     }
 
     /// A tall level updated by rotations, one column of `Z_{k−1}` leaving at a time (random
