@@ -518,11 +518,20 @@ impl Workspace {
         }
         self.warm_levels = p;
         self.warm_valid = true;
-        self.report(levels, settings, status, iterations);
+        self.report(levels, settings, status, iterations, self.factors_stale);
         Ok(&self.solution)
     }
 
-    fn report(&mut self, levels: &[Level], settings: &Settings, status: Status, iterations: usize) {
+    /// Fills the solution from `x` and the active set; `at_x`: `ax` already holds every row's
+    /// `a·x` (the cold start that ended at the guess's point checked them all).
+    fn report(
+        &mut self,
+        levels: &[Level],
+        settings: &Settings,
+        status: Status,
+        iterations: usize,
+        at_x: bool,
+    ) {
         let p = levels.len();
         let sol = &mut self.solution;
         while sol.levels.len() > p {
@@ -544,9 +553,15 @@ impl Workspace {
             let mut v2 = 0.0;
             let mut worst = 0.0f64;
             // `ax_star` as scratch (the next primal step recomputes it before reading it).
-            let ax = &mut self.ax_star[self.base[k]..];
-            level.dot_rows(&self.x, ax, |_| true);
-            for (i, &ai) in ax[..level.rows()].iter().enumerate() {
+            let b = self.base[k];
+            let ax = if at_x {
+                &self.ax[b..b + level.rows()]
+            } else {
+                let ax = &mut self.ax_star[b..b + level.rows()];
+                level.dot_rows(&self.x, ax, |_| true);
+                ax
+            };
+            for (i, &ai) in ax.iter().enumerate() {
                 let v = level.violation(i, ai);
                 v2 += v * v;
                 worst = worst.max(v / level.norm(i).max(1.0));
@@ -878,12 +893,8 @@ impl Workspace {
             }
         }
         // Q = FᵀF (through Fᵀ, stride m1) and Fᵀt.
-        let ft = &mut self.ldp_gt;
-        for j in 0..m1 {
-            for c in 0..nf {
-                ft[c * m1 + j] = fmat[j * n + c];
-            }
-        }
+        let ft = &mut self.ldp_gt[..nf * m1];
+        transpose(fmat, n, m1, nf, ft, m1);
         let q = &mut self.ldp_b;
         let mut c = 0;
         while c + 4 <= nf {
@@ -1007,11 +1018,7 @@ impl Workspace {
             }
         }
         let cap0 = self.caps[0];
-        for j in 0..m {
-            for c in 0..nf {
-                self.ldp_gt[c * cap0 + j] = self.ldp_g[j * n + c];
-            }
-        }
+        transpose(&self.ldp_g, n, m, nf, &mut self.ldp_gt, cap0);
         let steps = 3 * (m + nf) + 10;
         let found = self.ldp.solve(
             &self.ldp_g,
@@ -1092,13 +1099,21 @@ impl Workspace {
                 return false;
             }
         }
-        // v = Σ λ_j σ_j c_j over the guessed rows, then A_1ᵀ e for the residuals e = A_1 x − b_1
-        // of level 1's equality rows (its inequality rows must hold).
+        // r = Z_0ᵀ Σ λ_j σ_j c_j over the guessed rows, plus Fᵀ e, F = A_1 Z_0 (the guess's,
+        // its rows in order) and e = A_1 x − b_1 the residuals of level 1's equality rows (its
+        // inequality rows must hold).
         let v = &mut self.v;
         v.fill(0.0);
         for j in 0..k {
             let i = self.ldp_row[self.ldp.act[j]];
             l0.add_row_to(i, self.ldp.lambda[j] * self.ldp.side[j], v);
+        }
+        let r = &mut self.rhs[..nf];
+        if f1.z_identity {
+            r.copy_from_slice(&v[..nf]);
+        } else {
+            r.fill(0.0);
+            add_combination(v, &f1.z, n, nf, r);
         }
         let ax = &mut self.ax[b1..b1 + l1.rows()];
         l1.dot_rows(&self.x, ax, |_| true);
@@ -1106,7 +1121,6 @@ impl Workspace {
         for (i, &s) in ax.iter().enumerate() {
             let (lo, up) = (l1.lower(i), l1.upper(i));
             if self.state[b1 + i] == RowState::Equal {
-                self.ldp_row[m1] = i;
                 self.coef[m1] = s - lo;
                 m1 += 1;
             } else {
@@ -1117,15 +1131,7 @@ impl Workspace {
                 }
             }
         }
-        l1.add_rows_to(&self.ldp_row[..m1], &self.coef[..m1], v, &mut self.ldp_t);
-        // r = Z_0ᵀ v.
-        let r = &mut self.rhs[..nf];
-        if f1.z_identity {
-            r.copy_from_slice(&v[..nf]);
-        } else {
-            r.fill(0.0);
-            add_combination(v, &f1.z, n, nf, r);
-        }
+        add_combination(&self.coef[..m1], &self.ldp_f, n, nf, r);
         let r2 = dot(r, r);
         let inv2: f64 = (0..nf)
             .map(|s| {
@@ -1811,6 +1817,18 @@ fn tall_level(
     f.m = m;
     f.wn = nf;
     Tall::Done(m)
+}
+
+/// `dst[c*ds + j] = src[j*ss + c]` for `j < rows`, `c < cols` (by destination rows: the
+/// stores contiguous, the slices bound once).
+fn transpose(src: &[f64], ss: usize, rows: usize, cols: usize, dst: &mut [f64], ds: usize) {
+    let src = &src[..(rows.max(1) - 1) * ss + cols];
+    for c in 0..cols {
+        let out = &mut dst[c * ds..c * ds + rows];
+        for (j, o) in out.iter_mut().enumerate() {
+            *o = src[j * ss + c];
+        }
+    }
 }
 
 /// Plane rotation `(c, s)` with `[c s; −s c] [a; b] = [ρ; 0]`; returns `(c, s, ρ)`.
