@@ -1819,14 +1819,14 @@ fn tall_level(
     Tall::Done(m)
 }
 
-/// `dst[c*ds + j] = src[j*ss + c]` for `j < rows`, `c < cols` (by destination rows: the
-/// stores contiguous, the slices bound once).
+/// `dst[c*ds + j] = src[j*ss + c]` for `j < rows`, `c < cols` (by source rows, the slices
+/// bound once).
 fn transpose(src: &[f64], ss: usize, rows: usize, cols: usize, dst: &mut [f64], ds: usize) {
-    let src = &src[..(rows.max(1) - 1) * ss + cols];
-    for c in 0..cols {
-        let out = &mut dst[c * ds..c * ds + rows];
-        for (j, o) in out.iter_mut().enumerate() {
-            *o = src[j * ss + c];
+    let dst = &mut dst[..(cols.max(1) - 1) * ds + rows];
+    for j in 0..rows {
+        let row = &src[j * ss..j * ss + cols];
+        for (c, &v) in row.iter().enumerate() {
+            dst[c * ds + j] = v;
         }
     }
 }
