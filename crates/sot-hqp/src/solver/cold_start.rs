@@ -28,6 +28,8 @@ pub(super) struct Ldp {
     /// Cholesky factor `L` of `M = A_A A_Aᵀ` (row-major, stride `cap`), `A_A` the active rows
     /// times their sides.
     l: Vec<f64>,
+    /// `1 / L_jj` (the triangular solves multiply: no division on their dependent chains).
+    dinv: Vec<f64>,
     cap: usize,
     q: Vec<f64>,
     r: Vec<f64>,
@@ -51,6 +53,7 @@ impl Ldp {
             lambda: vec![0.0; cap],
             k: 0,
             l: vec![0.0; cap * cap],
+            dinv: vec![0.0; cap],
             cap,
             q: vec![0.0; cap],
             r: vec![0.0; cap],
@@ -161,13 +164,13 @@ impl Ldp {
                 for j in 0..k {
                     let lj = &self.l[j * cap..j * cap + j];
                     let s: f64 = lj.iter().zip(&self.q[..j]).map(|(a, b)| a * b).sum();
-                    self.q[j] = (self.q[j] - s) / self.l[j * cap + j];
+                    self.q[j] = (self.q[j] - s) * self.dinv[j];
                 }
                 let ll: f64 = self.q[..k].iter().map(|v| v * v).sum();
                 self.r[..k].copy_from_slice(&self.q[..k]);
                 // Lᵀ r = l by columns of L (rows of the row-major factor): contiguous updates.
                 for j in (0..k).rev() {
-                    let rj = self.r[j] / self.l[j * cap + j];
+                    let rj = self.r[j] * self.dinv[j];
                     self.r[j] = rj;
                     for (ri, &lji) in self.r[..j].iter_mut().zip(&self.l[j * cap..j * cap + j]) {
                         *ri -= lji * rj;
@@ -220,6 +223,7 @@ impl Ldp {
                     }
                     self.l[k * cap..k * cap + k].copy_from_slice(&self.q[..k]);
                     self.l[k * cap + k] = zz.sqrt();
+                    self.dinv[k] = 1.0 / self.l[k * cap + k];
                     self.act[k] = p;
                     self.side[k] = side;
                     self.lambda[k] = lp;
@@ -258,6 +262,7 @@ impl Ldp {
                         return false;
                     }
                     self.l[a * cap + a] = s.sqrt();
+                    self.dinv[a] = 1.0 / self.l[a * cap + a];
                 } else {
                     self.l[a * cap + b] = s / self.l[b * cap + b];
                 }
