@@ -348,8 +348,9 @@ pub struct Workspace {
     /// The cold start's guess of level 0's active inequality rows ([`Ldp`]): its rows `g_i`,
     /// bounds, tolerances and level-0 row of each.
     ldp: Ldp,
-    /// `FᵀF`, its factor `R`, then `Z_0 R⁻¹` (`ldp_b`) and `R⁻¹` (`ldp_zb`), `n × f` with
-    /// stride `n`; the rows' transpose `Gᵀ` (stride `caps[0]`; first `Fᵀ`, stride `m_1`).
+    /// `FᵀF` and its factor `R` (`ldp_b`), `R⁻¹` (`ldp_zb`), `f × f` with stride `n`; the
+    /// rows' transpose `Gᵀ` (stride `caps[0]`; first `Fᵀ`, stride `m_1`, then `C Z_0`, stride
+    /// `n`).
     ldp_b: Vec<f64>,
     ldp_zb: Vec<f64>,
     ldp_gt: Vec<f64>,
@@ -974,8 +975,7 @@ impl Workspace {
             self.ldp_lo[j] = level.lower(i) - sx;
             self.ldp_up[j] = level.upper(i) - sx;
         }
-        // X = R⁻¹ (upper triangular) by rows from the last (in ldp_zb), then Z_0 X (in
-        // ldp_b, over Q: Q is no longer needed).
+        // X = R⁻¹ (upper triangular) by rows from the last (in ldp_zb).
         let x = &mut self.ldp_zb;
         for s in (0..nf).rev() {
             let (head, below) = x.split_at_mut((s + 1) * n);
@@ -988,34 +988,42 @@ impl Workspace {
             }
             row[s] += 1.0 / d;
         }
-        let zb: &[f64] = if f1.z_identity {
-            x
-        } else {
-            let mut q0 = 0;
-            while q0 + 4 <= n {
-                let z = |r: usize| &f1.z[(q0 + r) * n..(q0 + r) * n + nf];
-                combination4([z(0), z(1), z(2), z(3)], x, n, nf, &mut q[q0 * n..], n);
-                q0 += 4;
-            }
-            for q0 in q0..n {
-                let out = &mut q[q0 * n..q0 * n + nf];
-                out.fill(0.0);
-                add_combination(&f1.z[q0 * n..q0 * n + nf], x, n, nf, out);
-            }
-            q
-        };
-        // G = C Z_0 R⁻¹, four rows at a time where they are not bounds; Gᵀ.
+        // G = (C Z_0) R⁻¹: C Z_0 four rows at a time where they are not bounds (in ldp_gt,
+        // stride n; with Z_0 = I, C itself), then times R⁻¹ four rows at a time; Gᵀ below.
         let general = |j: usize| !matches!(level.kind(self.ldp_row[j]), RowKind::Bound(_));
+        let cz = &mut self.ldp_gt;
         let mut j = 0;
         while j < m {
-            if j + 4 <= m && (j..j + 4).all(general) {
+            if f1.z_identity {
+                cz[j * n..j * n + n].fill(0.0);
+                level.add_row_to(self.ldp_row[j], 1.0, &mut cz[j * n..j * n + n]);
+                j += 1;
+            } else if j + 4 <= m && (j..j + 4).all(general) {
                 let batch = [0, 1, 2, 3].map(|r| self.ldp_row[j + r]);
-                level.times4(batch, zb, n, nf, &mut self.ldp_g[j * n..], n);
+                level.times4(batch, &f1.z, n, nf, &mut cz[j * n..], n);
                 j += 4;
             } else {
-                level.times(self.ldp_row[j], zb, n, nf, &mut self.ldp_g[j * n..]);
+                level.times(self.ldp_row[j], &f1.z, n, nf, &mut cz[j * n..]);
                 j += 1;
             }
+        }
+        let mut j = 0;
+        while j + 4 <= m {
+            let h = |r: usize| &cz[(j + r) * n..(j + r) * n + nf];
+            combination4(
+                [h(0), h(1), h(2), h(3)],
+                x,
+                n,
+                nf,
+                &mut self.ldp_g[j * n..],
+                n,
+            );
+            j += 4;
+        }
+        for j in j..m {
+            let out = &mut self.ldp_g[j * n..j * n + nf];
+            out.fill(0.0);
+            add_combination(&cz[j * n..j * n + nf], x, n, nf, out);
         }
         let cap0 = self.caps[0];
         transpose(&self.ldp_g, n, m, nf, &mut self.ldp_gt, cap0);
@@ -1066,7 +1074,7 @@ impl Workspace {
         let (l0, l1) = (&levels[0], &levels[1]);
         let (b0, b1) = (self.base[0], self.base[1]);
         let k = self.guess_rows;
-        // w = −Σ λ_j σ_j g_j, then x = x* + (Z_0 R⁻¹) w.
+        // w = −Σ λ_j σ_j g_j, then x = x* + Z_0 (R⁻¹ w).
         let w = &mut self.u[..nf];
         w.fill(0.0);
         for j in 0..k {
@@ -1077,13 +1085,16 @@ impl Workspace {
             let r = self.ldp.act[j];
             axpy(-lam * side, &self.ldp_g[r * n..r * n + nf], w);
         }
-        let zb = if f1.z_identity {
-            &self.ldp_zb
-        } else {
-            &self.ldp_b
-        };
+        // R⁻¹ w (in v, free until below).
+        let rw = &mut self.v[..nf];
+        rw.fill(0.0);
+        add_rows_times(&self.ldp_zb, n, nf, nf, w, rw);
         self.x.copy_from_slice(&self.xs);
-        add_rows_times(zb, n, n, nf, w, &mut self.x);
+        if f1.z_identity {
+            axpy(1.0, rw, &mut self.x);
+        } else {
+            add_rows_times(&f1.z, n, n, nf, rw, &mut self.x);
+        }
         // Every row of level 0 at x.
         let ax = &mut self.ax[b0..b0 + l0.rows()];
         l0.dot_rows(&self.x, ax, |_| true);
