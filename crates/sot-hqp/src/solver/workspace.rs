@@ -26,7 +26,10 @@
 //! (a dual start). When level 1 is of full column rank over the null space `Z_0` of level 0's
 //! equalities, level 0's active inequality rows under level 1's objective are first guessed by
 //! the dual active-set method on a least-distance problem ([`super::cold_start`]) and enter in
-//! one factorisation; the loop then checks the guess like any other active set.
+//! one factorisation; the loop then checks the guess like any other active set. With two levels
+//! the guess's point, when it satisfies the KKT conditions of (level 0 hard, level 1's squared
+//! violation) checked on the rows themselves, is the unique lexicographic optimum and the solve
+//! ends there, without the second factorisation (`Workspace::guess_is_optimal`).
 //!
 //! HCOD update (Sec. 5). When one row enters level j and raises its rank, `Z_j` becomes
 //! `(Z_j P)[:, 1..]` for the new reflector `P`, the next level's rows `a Z_j` follow by the same
