@@ -1474,8 +1474,53 @@ mod avx512 {
         ostride: usize,
     ) {
         let len = c[0].len();
+        // SAFETY: as the caller checks (coefficients contiguous).
+        unsafe { blocks4(c.map(|r| r.as_ptr()), 1, len, z, stride, f, out, ostride) }
+    }
+
+    /// See [`super::combination4_columns`]: [`combination4`] with the coefficients of row `r`
+    /// at `a[q*astride + r]`.
+    ///
+    /// # Safety
+    /// As [`super::combination4_columns`] checks.
+    #[target_feature(enable = "avx512f")]
+    #[allow(clippy::too_many_arguments)]
+    pub unsafe fn combination4_columns(
+        a: &[f64],
+        astride: usize,
+        len: usize,
+        z: &[f64],
+        stride: usize,
+        f: usize,
+        out: &mut [f64],
+        ostride: usize,
+    ) {
+        let ap = a.as_ptr();
+        // SAFETY: as the caller checks (coefficients q < len at ap + q·astride + r).
+        unsafe {
+            let cp = [0, 1, 2, 3].map(|r| ap.add(r));
+            blocks4(cp, astride, len, z, stride, f, out, ostride)
+        }
+    }
+
+    /// Column blocks of [`combination4`], coefficient `q` of row `r` at `c[r] + q·cs`.
+    ///
+    /// # Safety
+    /// As [`combination4`], with `len` coefficients at stride `cs` behind each `c[r]`.
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn blocks4(
+        cp: [*const f64; 4],
+        cs: usize,
+        len: usize,
+        z: &[f64],
+        stride: usize,
+        f: usize,
+        out: &mut [f64],
+        ostride: usize,
+    ) {
         let (zp, op) = (z.as_ptr(), out.as_mut_ptr());
-        let cp = c.map(|r| r.as_ptr());
         let mut j = 0;
         // SAFETY: reads rows q < len of z at columns j.. below f, writes the four output rows
         // below f (caller), tails masked.
@@ -1483,10 +1528,10 @@ mod avx512 {
             while j < f {
                 let w = (f - j).min(32);
                 match w.div_ceil(8) {
-                    1 => block4::<1>(cp, len, zp, stride, op, ostride, j, w),
-                    2 => block4::<2>(cp, len, zp, stride, op, ostride, j, w),
-                    3 => block4::<3>(cp, len, zp, stride, op, ostride, j, w),
-                    _ => block4::<4>(cp, len, zp, stride, op, ostride, j, w),
+                    1 => block4::<1>(cp, cs, len, zp, stride, op, ostride, j, w),
+                    2 => block4::<2>(cp, cs, len, zp, stride, op, ostride, j, w),
+                    3 => block4::<3>(cp, cs, len, zp, stride, op, ostride, j, w),
+                    _ => block4::<4>(cp, cs, len, zp, stride, op, ostride, j, w),
                 }
                 j += w;
             }
@@ -1502,6 +1547,7 @@ mod avx512 {
     #[allow(clippy::too_many_arguments)]
     unsafe fn block4<const K: usize>(
         c: [*const f64; 4],
+        cs: usize,
         len: usize,
         zp: *const f64,
         stride: usize,
@@ -1524,7 +1570,7 @@ mod avx512 {
                     *zk = _mm512_maskz_loadu_pd(mask(k), zr.add(8 * k));
                 }
                 for (r, ar) in acc.iter_mut().enumerate() {
-                    let b = _mm512_set1_pd(*c[r].add(q));
+                    let b = _mm512_set1_pd(*c[r].add(q * cs));
                     for (a, &zk) in ar.iter_mut().zip(&zv) {
                         *a = _mm512_fmadd_pd(b, zk, *a);
                     }
@@ -1683,6 +1729,45 @@ pub fn add_combination(c: &[f64], z: &[f64], stride: usize, f: usize, out: &mut 
     for (q, &cq) in c.iter().enumerate() {
         if cq != 0.0 {
             axpy_portable(cq, &z[q * stride..q * stride + f], &mut out[..f]);
+        }
+    }
+}
+
+/// `out[r*ostride ..][..f] = Σ_{q<len} a[q*astride + r] z[q*stride ..][..f]` for `r < 4`: the
+/// four rows of `Aᵀ Z` for four columns of a row-major `A` (`len` rows, row stride `astride`),
+/// without forming `Aᵀ` ([`combination4`] with strided coefficients).
+#[inline]
+#[allow(clippy::too_many_arguments)]
+pub fn combination4_columns(
+    a: &[f64],
+    astride: usize,
+    len: usize,
+    z: &[f64],
+    stride: usize,
+    f: usize,
+    out: &mut [f64],
+    ostride: usize,
+) {
+    if f == 0 {
+        return;
+    }
+    assert!(len == 0 || (len - 1) * astride + 4 <= a.len());
+    assert!(out.len() >= 3 * ostride + f && (len == 0 || (len - 1) * stride + f <= z.len()));
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f") {
+        // SAFETY: the CPU supports AVX-512F; the sizes are checked above.
+        return unsafe {
+            avx512::combination4_columns(a, astride, len, z, stride, f, out, ostride)
+        };
+    }
+    for r in 0..4 {
+        let o = &mut out[r * ostride..r * ostride + f];
+        o.fill(0.0);
+        for q in 0..len {
+            let cq = a[q * astride + r];
+            if cq != 0.0 {
+                axpy_portable(cq, &z[q * stride..q * stride + f], o);
+            }
         }
     }
 }
@@ -2363,6 +2448,41 @@ mod tests {
                         );
                     }
                     // Entries between rows untouched.
+                    for j in f..ostride.min(out.len() - r * ostride) {
+                        assert_eq!(out[r * ostride + j], 7.0);
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn four_column_combinations_match_the_sum_for_every_width() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(43);
+        for len in [0usize, 1, 5, 13, 60] {
+            for f in 1..=70 {
+                let (stride, astride) = (f + 3, 9);
+                let z: Vec<f64> = (0..len.max(1) * stride)
+                    .map(|_| rng.random_range(-1.0..1.0))
+                    .collect();
+                let a: Vec<f64> = (0..len.max(1) * astride)
+                    .map(|_| rng.random_range(-1.0..1.0))
+                    .collect();
+                let ostride = f + 2;
+                let mut out = vec![7.0; 4 * ostride];
+                // Columns 2..6 of the rows of `a` as the coefficients.
+                combination4_columns(&a[2..], astride, len, &z, stride, f, &mut out, ostride);
+                for r in 0..4 {
+                    for j in 0..f {
+                        let want: f64 = (0..len)
+                            .map(|q| a[q * astride + 2 + r] * z[q * stride + j])
+                            .sum();
+                        assert!(
+                            (out[r * ostride + j] - want).abs() < 1e-12,
+                            "len {len} f {f}"
+                        );
+                    }
                     for j in f..ostride.min(out.len() - r * ostride) {
                         assert_eq!(out[r * ostride + j], 7.0);
                     }

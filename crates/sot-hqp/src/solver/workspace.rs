@@ -40,8 +40,9 @@
 use super::cold_start::Ldp;
 use super::kernels::{
     add_combination, add_rows_times, apply_householder, apply_reflector_block4, apply_reflectors,
-    apply_reflectors_rows, axpy, combination4, copy_rows, dot, form_null_basis, householder_panel,
-    make_householder, reflect_rows, rotate, shift_left, shift_rows,
+    apply_reflectors_rows, axpy, combination4, combination4_columns, copy_rows, dot,
+    form_null_basis, householder_panel, make_householder, reflect_rows, rotate, shift_left,
+    shift_rows,
 };
 use super::{HqpError, Level, RowKind, Settings};
 
@@ -896,20 +897,19 @@ impl Workspace {
                 j += 1;
             }
         }
-        // Q = FᵀF (through Fᵀ, stride m1) and Fᵀt.
-        let ft = &mut self.ldp_gt[..nf * m1];
-        transpose(fmat, n, m1, nf, ft, m1);
+        // Q = FᵀF, four rows at a time from four columns of F (no Fᵀ formed), and Fᵀt.
         let q = &mut self.ldp_b;
         let mut c = 0;
         while c + 4 <= nf {
-            let r = |k: usize| &ft[(c + k) * m1..(c + k + 1) * m1];
-            combination4([r(0), r(1), r(2), r(3)], fmat, n, nf, &mut q[c * n..], n);
+            combination4_columns(&fmat[c..], n, m1, fmat, n, nf, &mut q[c * n..], n);
             c += 4;
         }
         for c in c..nf {
             let out = &mut q[c * n..c * n + nf];
             out.fill(0.0);
-            add_combination(&ft[c * m1..(c + 1) * m1], fmat, n, nf, out);
+            for j in 0..m1 {
+                axpy(fmat[j * n + c], &fmat[j * n..j * n + nf], out);
+            }
         }
         let rhs = &mut self.rhs;
         rhs[..nf].fill(0.0);
