@@ -61,7 +61,7 @@ pub struct SimArgs {
     quiet: bool,
 }
 
-pub(crate) fn terrain_spec(name: &str, seed: u64, root: &Path) -> Result<TerrainSpec, String> {
+fn terrain_spec(name: &str, seed: u64, root: &Path) -> Result<TerrainSpec, String> {
     if TERRAIN_NAMES.contains(&name) {
         return TerrainSpec::by_name(name, seed).map_err(|e| e.to_string());
     }
@@ -78,13 +78,8 @@ pub(crate) fn terrain_spec(name: &str, seed: u64, root: &Path) -> Result<Terrain
     })
 }
 
-/// The walk's settings from the command line, for `seed`, logging to `log` if given.
-pub fn walk_settings(
-    a: &WalkArgs,
-    seed: u64,
-    log: Option<PathBuf>,
-    root: &Path,
-) -> Result<WalkSettings, String> {
+/// The walk's settings from the command line, for `seed`, without a log.
+pub fn walk_settings(a: &WalkArgs, seed: u64, root: &Path) -> Result<WalkSettings, String> {
     let spec = terrain_spec(&a.terrain, seed, root)?;
     let urdf = a
         .model
@@ -110,22 +105,24 @@ pub fn walk_settings(
     s.controller.control_period = 1.0 / a.control_rate;
     s.seed = seed;
     s.deterministic = a.deterministic;
-    s.log = log;
     Ok(s)
 }
 
 /// Runs the walk; `Err` carries the message for a non-zero exit.
 pub fn run(a: SimArgs, root: &Path) -> Result<(), String> {
-    let name = terrain_spec(&a.walk.terrain, a.seed, root)?.name();
-    let out = a
-        .out
-        .clone()
-        .unwrap_or_else(|| root.join(format!("target/walks/{}-seed{}.mcap", name, a.seed)));
+    let mut s = walk_settings(&a.walk, a.seed, root)?;
+    let out = a.out.clone().unwrap_or_else(|| {
+        root.join(format!(
+            "target/walks/{}-seed{}.mcap",
+            s.terrain.name(),
+            a.seed
+        ))
+    });
     if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir)
             .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
     }
-    let s = walk_settings(&a.walk, a.seed, Some(out), root)?;
+    s.log = Some(out);
     let expected = match s.goal {
         Goal::Distance(m) => m / s.speed.max(1e-3),
         Goal::Duration(d) => d,

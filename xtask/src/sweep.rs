@@ -40,7 +40,7 @@ fn parse_seeds(text: &str) -> Result<Vec<u64>, String> {
 
 /// One walk without a log.
 fn walk(a: &WalkArgs, seed: u64, root: &Path) -> Result<WalkReport, String> {
-    let s = walk_settings(a, seed, None, root)?;
+    let s = walk_settings(a, seed, root)?;
     Walk::new(s)
         .and_then(|w| w.run(|_| {}))
         .map_err(|e| format!("seed {seed}: {e}"))
