@@ -14,7 +14,7 @@
 //! own primal steps and lexicographic dual check, so the solution stays the exact one): `None`
 //! when the rows look infeasible or the method runs past its step limit.
 
-use super::kernels::{add_combination, axpy, dot};
+use super::kernels::{add_combination, axpy, combination4, combination4_indexed, dot};
 
 /// Scratch of [`Ldp::solve`], sized once.
 #[derive(Debug, Clone)]
@@ -272,6 +272,306 @@ impl Ldp {
     }
 }
 
+/// A basis of the null space of equality rows `A x = b` (`m × n`, `m < n`) by the LU
+/// factorisation of `Aᵀ` with partial pivoting, `P Aᵀ = L U` (the pivots chosen among the
+/// columns of `A`: every multiplier is at most 1 in magnitude), whose null-space basis `Z = Pᵀ
+/// [−L_1⁻ᵀ L_2ᵀ; I]` (`L_1` the leading `m × m` block of `L`) is the stable one of Fletcher &
+/// Johnson (1997). Row `j` of `A` is column `j` of `Aᵀ`: right-looking in panels of four rows,
+/// each row pivoted on its largest remaining entry (the columns swapped in every row) and scaled
+/// into its column of `L`, the rows below the panel updated by the panel's four rows at once.
+/// `b` rides along as one more column of `A` (a row of `Aᵀ` that is never a pivot), so it ends
+/// as `U⁻ᵀ b` and the back substitution that forms `−L_1⁻ᵀ L_2ᵀ` gives `x_0 = Pᵀ [L_1⁻ᵀ U⁻ᵀ b;
+/// 0]`, `A x_0 = b`, with it. About `m² (n − m/3) / 2 + m² f / 2` multiply-adds (`f = n − m`;
+/// 47 k for 36 rows of 60) against the LQ's `m² (n − m/3)` and the `2 m f (n − m/2)` of
+/// forming its orthonormal `Z` (135 k): the cold start's guess needs a basis of `ker A`, not an
+/// orthonormal one, and the `f` unit rows of this `Z` cost nothing in products `a Z`.
+#[derive(Debug, Clone)]
+pub(super) struct Elimination {
+    /// The rows being factorised (stride `s`, `n + 1` rounded up to eight: `b` after the `n`
+    /// coefficients, then zeros; `U` left of the diagonal, the pivot on it, `L`'s column right
+    /// of it).
+    w: Vec<f64>,
+    /// Column permutation (column `j` of `A Pᵀ` is column `perm[j]` of `A`).
+    perm: Vec<usize>,
+    /// `[D, y]` in pivot order (stride `s`): `D = −L_1⁻ᵀ L_2ᵀ`, the rows of `Z` at the pivot
+    /// columns, and `y = L_1⁻ᵀ U⁻ᵀ b`, `x_0` there; the coefficients of one substitution step.
+    d: Vec<f64>,
+    coef: Vec<f64>,
+    /// The basis `Z` (`n × f`, stride `n`) and the particular solution `x_0`.
+    pub z: Vec<f64>,
+    pub x0: Vec<f64>,
+    /// `f = n − m`.
+    pub free: usize,
+    /// `‖D‖_F²` (`‖Z‖_F² = f + ‖D‖_F²`).
+    pub d_norm2: f64,
+    n: usize,
+    s: usize,
+    m: usize,
+}
+
+impl Elimination {
+    /// Scratch for at most `rows` rows of `n` entries.
+    pub fn new(n: usize, rows: usize) -> Self {
+        let rows = rows.min(n);
+        let s = (n + 1).next_multiple_of(8);
+        Self {
+            w: vec![0.0; rows * s],
+            perm: vec![0; n],
+            d: vec![0.0; rows * s],
+            coef: vec![0.0; rows],
+            z: vec![0.0; n * n],
+            x0: vec![0.0; n],
+            free: n,
+            d_norm2: 0.0,
+            n,
+            s,
+            m: 0,
+        }
+    }
+
+    /// Most rows [`Self::row_mut`] takes.
+    pub fn capacity(&self) -> usize {
+        self.coef.len()
+    }
+
+    /// Row `j`'s coefficients and right-hand side, to be filled before [`Self::eliminate`].
+    pub fn row_mut(&mut self, j: usize) -> (&mut [f64], &mut f64) {
+        let s = self.s;
+        let (a, b) = self.w[j * s..(j + 1) * s].split_at_mut(self.n);
+        b[1..].fill(0.0);
+        (a, &mut b[0])
+    }
+
+    /// The rows `D_k` of `Z` at the pivot columns, in pivot order (`f` entries each), their
+    /// stride and their number `m`.
+    pub fn pivot_rows(&self) -> (&[f64], usize, usize) {
+        (&self.d, self.s, self.m)
+    }
+
+    /// The pivot columns in pivot order (the variables of the rows of [`Self::pivot_rows`])
+    /// and the free columns in order (the variables of `Z`'s unit rows, column `j` the `j`-th).
+    pub fn columns(&self) -> (&[usize], &[usize]) {
+        self.perm[..self.n].split_at(self.m)
+    }
+
+    /// `out[r*ostride ..][..f] = a_r Z` for four rows `a_r` of `n` coefficients: the pivot
+    /// rows `D` by their variables' coefficients, then the unit rows' coefficients added (the
+    /// `f` rows of the identity cost nothing).
+    pub fn times4(&self, a: [&[f64]; 4], out: &mut [f64], ostride: usize) {
+        let s = self.s;
+        let (piv, free) = self.columns();
+        combination4_indexed(a, piv, &self.d, s, self.free, out, ostride);
+        for (r, ar) in a.iter().enumerate() {
+            let o = &mut out[r * ostride..r * ostride + free.len()];
+            for (v, &c) in o.iter_mut().zip(free) {
+                *v += ar[c];
+            }
+        }
+    }
+
+    /// Factorises the first `m` rows (`0 < m < n`, `m ≤` [`Self::capacity`]) and forms `Z`
+    /// and `x_0`. False (nothing formed) when a pivot is not clearly above `accept` (dependent
+    /// rows, left to the rank-revealing LQ) or `‖D‖_F²` is not below `max_norm2` (NaN-safe: a
+    /// non-finite entry fails too).
+    pub fn eliminate(&mut self, m: usize, accept: f64, max_norm2: f64) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU supports the features `eliminate_avx512` is compiled for.
+            return unsafe { self.eliminate_avx512(m, accept, max_norm2) };
+        }
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: the CPU supports the features `eliminate_fma` is compiled for.
+            return unsafe { self.eliminate_fma(m, accept, max_norm2) };
+        }
+        self.eliminate_in::<false>(m, accept, max_norm2)
+    }
+
+    /// [`Self::eliminate`] compiled for AVX2 + FMA (the panel updates fused and four wide).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn eliminate_fma(&mut self, m: usize, accept: f64, max_norm2: f64) -> bool {
+        self.eliminate_in::<true>(m, accept, max_norm2)
+    }
+
+    /// [`Self::eliminate`] compiled for AVX-512F (eight wide).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    fn eliminate_avx512(&mut self, m: usize, accept: f64, max_norm2: f64) -> bool {
+        self.eliminate_in::<true>(m, accept, max_norm2)
+    }
+
+    #[inline(always)]
+    fn eliminate_in<const FMA: bool>(&mut self, m: usize, accept: f64, max_norm2: f64) -> bool {
+        let (n, s) = (self.n, self.s);
+        debug_assert!(m > 0 && m < n && m <= self.capacity());
+        self.m = m;
+        for (c, p) in self.perm.iter_mut().enumerate() {
+            *p = c;
+        }
+        let w = &mut self.w[..m * s];
+        let mut j0 = 0;
+        while j0 < m {
+            let je = (j0 + 4).min(m);
+            // The panel: rows j0..je one at a time.
+            for j in j0..je {
+                let (c, size) = argmax_abs(&w[j * s + j..j * s + n]);
+                // NaN-safe: a pivot that is not clearly non-zero fails.
+                if size.partial_cmp(&accept) != Some(std::cmp::Ordering::Greater) {
+                    return false;
+                }
+                let c = j + c;
+                if c != j {
+                    for row in w.chunks_exact_mut(s) {
+                        row.swap(j, c);
+                    }
+                    self.perm.swap(j, c);
+                }
+                let (top, below) = w.split_at_mut((j + 1) * s);
+                let lj = &mut top[j * s + j..j * s + s];
+                let inv = 1.0 / lj[0];
+                for v in &mut lj[1..] {
+                    *v *= inv;
+                }
+                let lj = &lj[1..];
+                for ri in below[..(je - j - 1) * s].chunks_exact_mut(s) {
+                    let a = ri[j];
+                    for (x, &l) in ri[j + 1..].iter_mut().zip(lj) {
+                        *x = if FMA { (-a).mul_add(l, *x) } else { *x - a * l };
+                    }
+                }
+            }
+            // The rows below: the panel's updates in one pass, with the multipliers of its
+            // rows' unit lower triangle (U entries, kept in place).
+            let (panel, trail) = w.split_at_mut(je * s);
+            let b = je - j0;
+            let p = |r: usize| &panel[(j0 + r.min(b - 1)) * s + je..(j0 + r.min(b - 1) + 1) * s];
+            let (p0, p1, p2, p3) = (p(0), p(1), p(2), p(3));
+            // T = (the panel's unit lower triangle)⁻¹: the multipliers α = a T of a row's
+            // entries a at the panel's columns (independent products, no chain per row).
+            let mut t = [[0.0f64; 4]; 4];
+            for r in 0..b {
+                t[r][r] = 1.0;
+                for q in (0..r).rev() {
+                    // Row q of T times column r: −Σ_{q ≤ k < r} T[q][k] L[j0 + r][j0 + k].
+                    let mut v = 0.0;
+                    for k in q..r {
+                        v -= t[q][k] * panel[(j0 + k) * s + j0 + r];
+                    }
+                    t[q][r] = v;
+                }
+            }
+            for ri in trail.chunks_exact_mut(s) {
+                let raw: [f64; 4] = std::array::from_fn(|r| if r < b { ri[j0 + r] } else { 0.0 });
+                let al: [f64; 4] = std::array::from_fn(|r| {
+                    raw[0] * t[0][r] + raw[1] * t[1][r] + raw[2] * t[2][r] + raw[3] * t[3][r]
+                });
+                for (x, &a) in ri[j0..je].iter_mut().zip(&al) {
+                    *x = a;
+                }
+                let [a0, a1, a2, a3] = al.map(|v| -v);
+                for ((((x, &v0), &v1), &v2), &v3) in
+                    ri[je..].iter_mut().zip(p0).zip(p1).zip(p2).zip(p3)
+                {
+                    *x = if FMA {
+                        a3.mul_add(v3, a2.mul_add(v2, a1.mul_add(v1, a0.mul_add(v0, *x))))
+                    } else {
+                        *x + a0 * v0 + a1 * v1 + a2 * v2 + a3 * v3
+                    };
+                }
+            }
+            j0 = je;
+        }
+        let f = n - m;
+        self.free = f;
+        // From the last row up: [D_k, y_k] = [−L_2[.., k], (U⁻ᵀ b)_k] − Σ_{l>k} L_1[l, k]
+        // [D_l, y_l] (row k right of its diagonal holds L's column k, then U⁻ᵀ b).
+        // In blocks of four rows from the bottom: the rows below the block in one product
+        // (out_k = Σ_{l below} L_1[l, k] [D_l, y_l]), then the block's own triangle.
+        let mut norm2 = 0.0;
+        let mut ke = m;
+        while ke > 0 {
+            let k0 = ke.saturating_sub(4);
+            let (head, below) = self.d.split_at_mut(ke * s);
+            let blk = &mut head[k0 * s..];
+            let rows = ke - k0;
+            if rows == 4 && ke < m {
+                let c = |r: usize| &w[(k0 + r) * s + ke..(k0 + r) * s + m];
+                combination4([c(0), c(1), c(2), c(3)], below, s, f + 1, blk, s);
+            } else {
+                for r in 0..rows {
+                    let o = &mut blk[r * s..r * s + f + 1];
+                    o.fill(0.0);
+                    add_combination(&w[(k0 + r) * s + ke..(k0 + r) * s + m], below, s, f + 1, o);
+                }
+            }
+            for r in (0..rows).rev() {
+                let k = k0 + r;
+                let wk = &w[k * s..(k + 1) * s];
+                let (mine, later) = blk[r * s..].split_at_mut(s);
+                let dk = &mut mine[..f + 1];
+                for (o, &v) in dk.iter_mut().zip(&wk[m..n]) {
+                    *o = -v - *o;
+                }
+                dk[f] = wk[n] - dk[f];
+                for (q, &l) in wk[k + 1..ke].iter().enumerate() {
+                    axpy(-l, &later[q * s..q * s + f + 1], dk);
+                }
+                norm2 += dot(&dk[..f], &dk[..f]);
+            }
+            ke = k0;
+        }
+        // NaN-safe: only a clearly bounded basis is kept.
+        if norm2.partial_cmp(&max_norm2) != Some(std::cmp::Ordering::Less) {
+            return false;
+        }
+        self.d_norm2 = norm2;
+        self.x0.fill(0.0);
+        for k in 0..m {
+            let c = self.perm[k];
+            self.x0[c] = self.d[k * s + f];
+            self.z[c * n..c * n + f].copy_from_slice(&self.d[k * s..k * s + f]);
+        }
+        for j in 0..f {
+            let c = self.perm[m + j];
+            let row = &mut self.z[c * n..c * n + f];
+            row.fill(0.0);
+            row[j] = 1.0;
+        }
+        true
+    }
+}
+
+/// The index and magnitude of the entry of largest magnitude (the first of equals; NaN
+/// entries are passed over): a vectorisable maximum, then its first index.
+#[inline(always)]
+fn argmax_abs(x: &[f64]) -> (usize, f64) {
+    let mut lanes = [0.0f64; 8];
+    let chunks = x.chunks_exact(8);
+    let tail = chunks.remainder();
+    for c in chunks {
+        for (l, &v) in lanes.iter_mut().zip(c) {
+            let a = v.abs();
+            *l = if a > *l { a } else { *l };
+        }
+    }
+    for (l, &v) in lanes.iter_mut().zip(tail) {
+        let a = v.abs();
+        *l = if a > *l { a } else { *l };
+    }
+    let size = lanes.iter().fold(0.0f64, |a, &b| if b > a { b } else { a });
+    // The first block of eight holding it (branch-free within a block), then its place there.
+    let mut at = 0;
+    for (b, c) in x.chunks(8).enumerate() {
+        if c.iter().fold(false, |hit, v| hit | (v.abs() == size)) {
+            at = 8 * b + c.iter().position(|v| v.abs() == size).unwrap_or(0);
+            break;
+        }
+    }
+    (at, size)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -338,6 +638,84 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// Random equality rows (well and badly scaled, some with nearly dependent rows): the
+    /// eliminated basis spans the null space (`A Z = 0`, `f` independent columns: unit rows at
+    /// the free columns) and `A x_0 = b`; dependent rows are refused.
+    #[test]
+    fn elimination_spans_the_null_space() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let mut formed = 0;
+        for trial in 0..300 {
+            let n = rng.random_range(2..70);
+            let m = rng.random_range(1..n);
+            let mut el = Elimination::new(n, m + rng.random_range(0..3));
+            let scale = [1.0, 1e-3, 1e4][trial % 3];
+            let dependent = trial % 7 == 0 && m >= 3;
+            let mut a = vec![0.0; m * n];
+            let mut b = vec![0.0; m];
+            for i in 0..m {
+                for v in &mut a[i * n..(i + 1) * n] {
+                    *v = scale * rng.random_range(-1.0..1.0);
+                }
+                b[i] = rng.random_range(-3.0..3.0);
+            }
+            if dependent {
+                // The last row a combination of the first two.
+                for c in 0..n {
+                    a[(m - 1) * n + c] = 0.5 * a[c] - 2.0 * a[n + c];
+                }
+            }
+            for i in 0..m {
+                let (row, bi) = el.row_mut(i);
+                row.copy_from_slice(&a[i * n..(i + 1) * n]);
+                *bi = b[i];
+            }
+            let ok = el.eliminate(m, 1e-6 * scale, 1e8);
+            if dependent {
+                assert!(!ok, "trial {trial}: dependent rows accepted");
+                continue;
+            }
+            assert!(ok, "trial {trial}: independent rows refused");
+            formed += 1;
+            let f = n - m;
+            assert_eq!(el.free, f);
+            for i in 0..m {
+                let ai = &a[i * n..(i + 1) * n];
+                let norm = dot(ai, ai).sqrt();
+                for j in 0..f {
+                    let s: f64 = (0..n).map(|q| ai[q] * el.z[q * n + j]).sum();
+                    assert!(
+                        s.abs() <= 1e-11 * norm * (1.0 + el.d_norm2.sqrt()),
+                        "trial {trial}: a_{i} z_{j} = {s}"
+                    );
+                }
+                assert!(
+                    (dot(ai, &el.x0) - b[i]).abs()
+                        <= 1e-10 * (1.0 + norm * dot(&el.x0, &el.x0).sqrt()),
+                    "trial {trial}: row {i} of A x_0 = b"
+                );
+            }
+            // f unit rows at distinct free columns, and ‖D‖_F² the pivot rows' norm.
+            let mut units = vec![0usize; f];
+            let mut d2 = 0.0;
+            for q in 0..n {
+                let row = &el.z[q * n..q * n + f];
+                let ones: Vec<usize> = (0..f).filter(|&j| row[j] == 1.0).collect();
+                if ones.len() == 1
+                    && row.iter().filter(|&&v| v != 0.0).count() == 1
+                    && el.x0[q] == 0.0
+                {
+                    units[ones[0]] += 1;
+                } else {
+                    d2 += dot(row, row);
+                }
+            }
+            assert!(units.iter().all(|&u| u >= 1), "trial {trial}: unit rows");
+            assert!((d2 - el.d_norm2).abs() <= 1e-9 * (1.0 + d2) || units.iter().any(|&u| u > 1));
+        }
+        assert!(formed > 200);
     }
 
     #[test]

@@ -1475,7 +1475,49 @@ mod avx512 {
     ) {
         let len = c[0].len();
         // SAFETY: as the caller checks (coefficients contiguous).
-        unsafe { blocks4(c.map(|r| r.as_ptr()), 1, len, z, stride, f, out, ostride) }
+        unsafe {
+            blocks4(
+                c.map(|r| r.as_ptr()),
+                |q| q,
+                len,
+                z,
+                stride,
+                f,
+                out,
+                ostride,
+            )
+        }
+    }
+
+    /// See [`super::combination4_indexed`]: [`combination4`] with the coefficient of row `r`
+    /// for row `q` of `z` at `c[r][idx[q]]`.
+    ///
+    /// # Safety
+    /// As [`super::combination4_indexed`] checks.
+    #[target_feature(enable = "avx512f")]
+    pub unsafe fn combination4_indexed(
+        c: [&[f64]; 4],
+        idx: &[usize],
+        z: &[f64],
+        stride: usize,
+        f: usize,
+        out: &mut [f64],
+        ostride: usize,
+    ) {
+        let ip = idx.as_ptr();
+        // SAFETY: as the caller checks (every idx[q] within each row of c).
+        unsafe {
+            blocks4(
+                c.map(|r| r.as_ptr()),
+                |q| *ip.add(q),
+                idx.len(),
+                z,
+                stride,
+                f,
+                out,
+                ostride,
+            )
+        }
     }
 
     /// See [`super::combination4_columns`]: [`combination4`] with the coefficients of row `r`
@@ -1499,20 +1541,20 @@ mod avx512 {
         // SAFETY: as the caller checks (coefficients q < len at ap + q·astride + r).
         unsafe {
             let cp = [0, 1, 2, 3].map(|r| ap.add(r));
-            blocks4(cp, astride, len, z, stride, f, out, ostride)
+            blocks4(cp, |q| q * astride, len, z, stride, f, out, ostride)
         }
     }
 
-    /// Column blocks of [`combination4`], coefficient `q` of row `r` at `c[r] + q·cs`.
+    /// Column blocks of [`combination4`], coefficient `q` of row `r` at `c[r] + cs(q)`.
     ///
     /// # Safety
-    /// As [`combination4`], with `len` coefficients at stride `cs` behind each `c[r]`.
+    /// As [`combination4`], with `len` coefficients at the offsets `cs(q)` behind each `c[r]`.
     #[inline]
     #[target_feature(enable = "avx512f")]
     #[allow(clippy::too_many_arguments)]
     unsafe fn blocks4(
         cp: [*const f64; 4],
-        cs: usize,
+        cs: impl Fn(usize) -> usize + Copy,
         len: usize,
         z: &[f64],
         stride: usize,
@@ -1547,7 +1589,7 @@ mod avx512 {
     #[allow(clippy::too_many_arguments)]
     unsafe fn block4<const K: usize>(
         c: [*const f64; 4],
-        cs: usize,
+        cs: impl Fn(usize) -> usize + Copy,
         len: usize,
         zp: *const f64,
         stride: usize,
@@ -1570,7 +1612,7 @@ mod avx512 {
                     *zk = _mm512_maskz_loadu_pd(mask(k), zr.add(8 * k));
                 }
                 for (r, ar) in acc.iter_mut().enumerate() {
-                    let b = _mm512_set1_pd(*c[r].add(q * cs));
+                    let b = _mm512_set1_pd(*c[r].add(cs(q)));
                     for (a, &zk) in ar.iter_mut().zip(&zv) {
                         *a = _mm512_fmadd_pd(b, zk, *a);
                     }
@@ -1799,6 +1841,42 @@ pub fn combination4(
         let o = &mut out[r * ostride..r * ostride + f];
         o.fill(0.0);
         add_combination(cr, z, stride, f, o);
+    }
+}
+
+/// `out[r*ostride ..][..f] = Σ_{q<len} c[r][idx[q]] z[q*stride ..][..f]` for `r < 4`
+/// (`len = idx.len()`): [`combination4`] with the coefficients of row `q` of `z` gathered by
+/// `idx` — four rows times the rows of a matrix listed by the variables they belong to.
+#[inline]
+pub fn combination4_indexed(
+    c: [&[f64]; 4],
+    idx: &[usize],
+    z: &[f64],
+    stride: usize,
+    f: usize,
+    out: &mut [f64],
+    ostride: usize,
+) {
+    let len = idx.len();
+    if f == 0 {
+        return;
+    }
+    let lim = c.iter().map(|r| r.len()).min().unwrap_or(0);
+    assert!(idx.iter().all(|&i| i < lim));
+    assert!(out.len() >= 3 * ostride + f && (len == 0 || (len - 1) * stride + f <= z.len()));
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f") {
+        // SAFETY: the CPU supports AVX-512F; the sizes and indices are checked above.
+        return unsafe { avx512::combination4_indexed(c, idx, z, stride, f, out, ostride) };
+    }
+    for (r, cr) in c.iter().enumerate() {
+        let o = &mut out[r * ostride..r * ostride + f];
+        o.fill(0.0);
+        for (q, &i) in idx.iter().enumerate() {
+            if cr[i] != 0.0 {
+                axpy_portable(cr[i], &z[q * stride..q * stride + f], o);
+            }
+        }
     }
 }
 
@@ -2448,6 +2526,41 @@ mod tests {
                         );
                     }
                     // Entries between rows untouched.
+                    for j in f..ostride.min(out.len() - r * ostride) {
+                        assert_eq!(out[r * ostride + j], 7.0);
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn indexed_combinations_match_the_sum_for_every_width() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(47);
+        for len in [0usize, 1, 5, 13, 36] {
+            for f in 1..=70 {
+                let (stride, n) = (f + 3, 61);
+                let z: Vec<f64> = (0..len.max(1) * stride)
+                    .map(|_| rng.random_range(-1.0..1.0))
+                    .collect();
+                let a: Vec<Vec<f64>> = (0..4)
+                    .map(|_| (0..n).map(|_| rng.random_range(-1.0..1.0)).collect())
+                    .collect();
+                // Distinct indices in a scrambled order.
+                let idx: Vec<usize> = (0..len).map(|q| (q * 17 + 5) % n).collect();
+                let ostride = f + 2;
+                let mut out = vec![7.0; 4 * ostride];
+                let c = [&a[0][..], &a[1][..], &a[2][..], &a[3][..]];
+                combination4_indexed(c, &idx, &z, stride, f, &mut out, ostride);
+                for r in 0..4 {
+                    for j in 0..f {
+                        let want: f64 = (0..len).map(|q| a[r][idx[q]] * z[q * stride + j]).sum();
+                        assert!(
+                            (out[r * ostride + j] - want).abs() < 1e-12,
+                            "len {len} f {f}"
+                        );
+                    }
                     for j in f..ostride.min(out.len() - r * ostride) {
                         assert_eq!(out[r * ostride + j], 7.0);
                     }

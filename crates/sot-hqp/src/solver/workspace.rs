@@ -29,7 +29,10 @@
 //! one factorisation; the loop then checks the guess like any other active set. With two levels
 //! the guess's point, when it satisfies the KKT conditions of (level 0 hard, level 1's squared
 //! violation) checked on the rows themselves, is the unique lexicographic optimum and the solve
-//! ends there, without the second factorisation (`Workspace::guess_is_optimal`).
+//! ends there, without the second factorisation (`Workspace::guess_is_optimal`); there the
+//! guess works on a basis of `ker` of level 0's equalities by elimination (the LU of their
+//! transpose with partial pivoting, [`super::cold_start::Elimination`]), not on the LQ's
+//! orthonormal `Z_0`, and level 0 is factorised only when the loop goes on.
 //!
 //! HCOD update (Sec. 5). When one row enters level j and raises its rank, `Z_j` becomes
 //! `(Z_j P)[:, 1..]` for the new reflector `P`, the next level's rows `a Z_j` follow by the same
@@ -37,7 +40,7 @@
 //! rotations (the leaving column rotated out; the rotations join `W`), its targets and `x_j` moving
 //! by the one new column of `Y_j`: O(n f) per added row instead of refactorising the levels below.
 
-use super::cold_start::Ldp;
+use super::cold_start::{Elimination, Ldp};
 use super::kernels::{
     add_combination, add_rows_times, apply_householder, apply_reflector_block4, apply_reflectors,
     apply_reflectors_rows, axpy, combination4, combination4_columns, copy_rows, dot,
@@ -368,6 +371,12 @@ pub struct Workspace {
     ldp_row: Vec<usize>,
     /// Number of rows the last guess made active (`ldp.act[..guess_rows]`).
     guess_rows: usize,
+    /// The cold start's basis of level 0's equalities by elimination (two levels), in place of
+    /// the LQ's orthonormal `Z_0` while only the guess needs it; whether it may (`false` only in
+    /// tests, which compare against the LQ's basis) and whether the last solve used it.
+    elim: Elimination,
+    eliminate: bool,
+    eliminated: bool,
 }
 
 impl Workspace {
@@ -444,6 +453,9 @@ impl Workspace {
             ldp_up: vec![0.0; cap0],
             ldp_tol: vec![0.0; cap0],
             ldp_row: vec![0; cap0.max(cap1)],
+            elim: Elimination::new(n, cap0),
+            eliminate: true,
+            eliminated: false,
         }
     }
 
@@ -603,6 +615,7 @@ impl Workspace {
             f.eq_valid = false;
         }
         self.factors_stale = false;
+        self.eliminated = false;
         let guess = !warm
             && settings.cold_start_guess
             && settings.damping == 0.0
@@ -613,19 +626,26 @@ impl Workspace {
             self.factorize(levels, from, None, settings);
         } else {
             // Cold start: level 0 and Z_0 first; level 0's inequality rows that the guess makes
-            // active then enter in one factorisation instead of one update per row.
-            self.factorize_levels(levels, 0, 1, None, settings);
-            if self.guess_active_rows(levels, settings) {
+            // active then enter in one factorisation instead of one update per row. With two
+            // levels, where the guess's point may be the optimum, Z_0 comes from elimination
+            // (any basis serves the guess) and level 0 is factorised only if the loop runs.
+            let elim = p == 2 && self.eliminate && self.eliminate_level0(levels, settings);
+            self.eliminated = elim;
+            if !elim {
+                self.factorize_levels(levels, 0, 1, None, settings);
+            }
+            if self.guess_active_rows(levels, settings, elim) {
                 iterations += 1;
-                if p == 2 && self.guess_is_optimal(levels, settings) {
+                if p == 2 && self.guess_is_optimal(levels, settings, elim) {
                     // The guess's point is the optimum: the factors are left as they are (level
-                    // 0 without the guessed rows); the next warm start refactorises.
+                    // 0 without the guessed rows, or not formed); the next warm start
+                    // refactorises.
                     self.factors_stale = true;
                     return (Status::Optimal, iterations);
                 }
                 self.factorize(levels, 0, None, settings);
             } else {
-                self.factorize(levels, 1, None, settings);
+                self.factorize(levels, if elim { 0 } else { 1 }, None, settings);
             }
         }
         self.x.copy_from_slice(&self.xs);
@@ -854,10 +874,16 @@ impl Workspace {
     /// makes active and returns whether it marked any (false when the shape does not fit, no
     /// row is violated, or the method gave up). Only a guess: the active-set loop goes on from
     /// it and checks it like any other active set.
-    fn guess_active_rows(&mut self, levels: &[Level], settings: &Settings) -> bool {
+    fn guess_active_rows(&mut self, levels: &[Level], settings: &Settings, elim: bool) -> bool {
         let n = self.n;
-        let f1 = &self.factors[1];
-        let nf = f1.free;
+        // Level 0's null-space basis and particular solution: elimination's or the LQ's.
+        let (z, x_in, nf, z_identity) = if elim {
+            let e = &self.elim;
+            (&e.z[..], &e.x0[..], e.free, false)
+        } else {
+            let f1 = &self.factors[1];
+            (&f1.z[..], &f1.x_in[..], f1.free, f1.z_identity)
+        };
         let (l1, b1) = (&levels[1], self.base[1]);
         let m1 = (0..l1.rows())
             .filter(|&i| self.state[b1 + i] == RowState::Equal)
@@ -875,7 +901,7 @@ impl Workspace {
                 j += 1;
             }
         }
-        l1.dot_list(&self.ldp_row[..m1], &f1.x_in, &mut self.ldp_t[..m1]);
+        l1.dot_list(&self.ldp_row[..m1], x_in, &mut self.ldp_t[..m1]);
         for (t, &i) in self.ldp_t[..m1].iter_mut().zip(&self.ldp_row[..m1]) {
             *t = l1.lower(i) - *t;
         }
@@ -885,15 +911,19 @@ impl Workspace {
             let row = |r: usize| self.ldp_row[j + r];
             let general =
                 (0..4).all(|r| j + r < m1 && !matches!(l1.kind(row(r)), RowKind::Bound(_)));
-            if f1.z_identity {
+            if z_identity {
                 fmat[j * n..j * n + n].fill(0.0);
                 l1.add_row_to(row(0), 1.0, &mut fmat[j * n..j * n + n]);
                 j += 1;
+            } else if general && elim {
+                let batch = [0, 1, 2, 3].map(|r| l1.row(row(r)));
+                self.elim.times4(batch, &mut fmat[j * n..], n);
+                j += 4;
             } else if general {
-                l1.times4([0, 1, 2, 3].map(row), &f1.z, n, nf, &mut fmat[j * n..], n);
+                l1.times4([0, 1, 2, 3].map(row), z, n, nf, &mut fmat[j * n..], n);
                 j += 4;
             } else {
-                l1.times(row(0), &f1.z, n, nf, &mut fmat[j * n..]);
+                l1.times(row(0), z, n, nf, &mut fmat[j * n..]);
                 j += 1;
             }
         }
@@ -950,11 +980,11 @@ impl Workspace {
             let v = dot(&q[s * n + s + 1..s * n + nf], &rhs[s + 1..nf]);
             rhs[s] = (rhs[s] - v) / q[s * n + s];
         }
-        self.xs.copy_from_slice(&f1.x_in);
-        if f1.z_identity {
+        self.xs.copy_from_slice(x_in);
+        if z_identity {
             axpy(1.0, &rhs[..n], &mut self.xs);
         } else {
-            add_rows_times(&f1.z, n, n, nf, &rhs[..nf], &mut self.xs);
+            add_rows_times(z, n, n, nf, &rhs[..nf], &mut self.xs);
         }
         let level = &levels[0];
         let ptol = settings.primal_tolerance;
@@ -997,16 +1027,21 @@ impl Workspace {
         let cz = &mut self.ldp_gt;
         let mut j = 0;
         while j < m {
-            if f1.z_identity {
+            if z_identity {
                 cz[j * n..j * n + n].fill(0.0);
                 level.add_row_to(self.ldp_row[j], 1.0, &mut cz[j * n..j * n + n]);
                 j += 1;
             } else if j + 4 <= m && (j..j + 4).all(general) {
                 let batch = [0, 1, 2, 3].map(|r| self.ldp_row[j + r]);
-                level.times4(batch, &f1.z, n, nf, &mut cz[j * n..], n);
+                if elim {
+                    self.elim
+                        .times4(batch.map(|i| level.row(i)), &mut cz[j * n..], n);
+                } else {
+                    level.times4(batch, z, n, nf, &mut cz[j * n..], n);
+                }
                 j += 4;
             } else {
-                level.times(self.ldp_row[j], &f1.z, n, nf, &mut cz[j * n..]);
+                level.times(self.ldp_row[j], z, n, nf, &mut cz[j * n..]);
                 j += 1;
             }
         }
@@ -1068,12 +1103,17 @@ impl Workspace {
     /// inequality rows hold (so its violation is its equality rows' residual alone), the
     /// multipliers `λ_j ≥ 0` (the dual method keeps them so), and the stationarity residual
     /// `r = Z_0ᵀ (A_1ᵀ(A_1 x − b_1) + Σ_j λ_j σ_j c_j)` moves `x` by at most `‖R⁻¹‖_F² ‖r‖ ≤
-    /// tol · max(‖x‖_∞, 1)` (`tol` the primal tolerance; `‖R⁻¹‖_F² ≥ 1 / σ_min(A_1 Z_0)²`).
-    fn guess_is_optimal(&mut self, levels: &[Level], settings: &Settings) -> bool {
+    /// tol · max(‖x‖_∞, 1)` (`tol` the primal tolerance; `‖R⁻¹‖_F² ≥ 1 / σ_min(A_1 Z_0)²`), or,
+    /// on elimination's `Z_0` (`elim`, not orthonormal), by at most `‖Z_0 R⁻¹‖_F ‖R⁻¹‖_F ‖r‖`.
+    fn guess_is_optimal(&mut self, levels: &[Level], settings: &Settings, elim: bool) -> bool {
         let n = self.n;
         let ptol = settings.primal_tolerance;
-        let f1 = &self.factors[1];
-        let nf = f1.free;
+        let (z, nf, z_identity) = if elim {
+            (&self.elim.z[..], self.elim.free, false)
+        } else {
+            let f1 = &self.factors[1];
+            (&f1.z[..], f1.free, f1.z_identity)
+        };
         let (l0, l1) = (&levels[0], &levels[1]);
         let (b0, b1) = (self.base[0], self.base[1]);
         let k = self.guess_rows;
@@ -1093,10 +1133,10 @@ impl Workspace {
         rw.fill(0.0);
         add_rows_times(&self.ldp_zb, n, nf, nf, w, rw);
         self.x.copy_from_slice(&self.xs);
-        if f1.z_identity {
+        if z_identity {
             axpy(1.0, rw, &mut self.x);
         } else {
-            add_rows_times(&f1.z, n, n, nf, rw, &mut self.x);
+            add_rows_times(z, n, n, nf, rw, &mut self.x);
         }
         // Every row of level 0 at x.
         let ax = &mut self.ax[b0..b0 + l0.rows()];
@@ -1123,11 +1163,11 @@ impl Workspace {
             l0.add_row_to(i, self.ldp.lambda[j] * self.ldp.side[j], v);
         }
         let r = &mut self.rhs[..nf];
-        if f1.z_identity {
+        if z_identity {
             r.copy_from_slice(&v[..nf]);
         } else {
             r.fill(0.0);
-            add_combination(v, &f1.z, n, nf, r);
+            add_combination(v, z, n, nf, r);
         }
         let ax = &mut self.ax[b1..b1 + l1.rows()];
         l1.dot_rows(&self.x, ax, |_| true);
@@ -1154,8 +1194,75 @@ impl Workspace {
             })
             .sum();
         let xmax = self.x.iter().fold(1.0f64, |a, &b| a.max(b.abs()));
+        let limit = ptol * xmax;
         // NaN-safe: only a clearly small bound accepts.
-        inv2 * r2.sqrt() <= ptol * xmax
+        if !elim {
+            return inv2 * r2.sqrt() <= limit;
+        }
+        // Elimination's Z_0 is not orthonormal: x moves by Z_0 R⁻¹ R⁻ᵀ r, at most ‖Z_0 R⁻¹‖_F
+        // ‖R⁻¹‖_F ‖r‖, and ‖Z_0 R⁻¹‖_F² = ‖R⁻¹‖_F² + ‖D R⁻¹‖_F² (D its pivot rows) ≤ ‖R⁻¹‖_F²
+        // (1 + ‖D‖_F²): the cheap bound first, then ‖D R⁻¹‖_F itself.
+        let (cheap, zf) = (inv2 * r2.sqrt(), (1.0 + self.elim.d_norm2).sqrt());
+        if cheap * zf <= limit {
+            return true;
+        }
+        if !matches!(
+            cheap.partial_cmp(&limit),
+            Some(std::cmp::Ordering::Less | std::cmp::Ordering::Equal)
+        ) {
+            return false;
+        }
+        let (d, ds, m) = self.elim.pivot_rows();
+        let x = &self.ldp_zb;
+        let out = &mut self.gram;
+        let mut dr2 = 0.0;
+        let mut j = 0;
+        while j < m {
+            let rows = (m - j).min(4);
+            if rows == 4 {
+                let h = |r: usize| &d[(j + r) * ds..(j + r) * ds + nf];
+                combination4([h(0), h(1), h(2), h(3)], x, n, nf, out, n);
+            } else {
+                for r in 0..rows {
+                    let o = &mut out[r * n..r * n + nf];
+                    o.fill(0.0);
+                    add_combination(&d[(j + r) * ds..(j + r) * ds + nf], x, n, nf, o);
+                }
+            }
+            for r in 0..rows {
+                dr2 += dot(&out[r * n..r * n + nf], &out[r * n..r * n + nf]);
+            }
+            j += rows;
+        }
+        ((inv2 + dr2) * inv2).sqrt() * r2.sqrt() <= limit
+    }
+
+    /// Cold start with two levels: `Z_0` and `x_0` of level 0's equality rows by elimination
+    /// ([`Elimination`]); false (the LQ's instead) without equality rows, with as many as
+    /// variables, or with rows that elimination finds dependent.
+    fn eliminate_level0(&mut self, levels: &[Level], settings: &Settings) -> bool {
+        let (l0, n) = (&levels[0], self.n);
+        let mut m = 0;
+        let mut scale = 1.0f64;
+        for i in 0..l0.rows() {
+            if self.state[self.base[0] + i] != RowState::Equal {
+                continue;
+            }
+            if m == self.elim.capacity() {
+                return false;
+            }
+            let (row, b) = self.elim.row_mut(m);
+            row.copy_from_slice(l0.row(i));
+            *b = l0.lower(i);
+            scale = scale.max(l0.norm(i));
+            m += 1;
+        }
+        if m == 0 || m >= n {
+            return false;
+        }
+        // Pivots clearly non-zero (the guess's Cholesky's acceptance), and ‖Z_0‖_F below 10⁴.
+        self.elim
+            .eliminate(m, 1e3 * settings.rank_tolerance * scale, 1e8)
     }
 
     /// The inactive row most violated (scaled by its norm) at `x`, in the highest-priority level
@@ -2726,6 +2833,103 @@ mod tests {
         assert!(
             at_guess >= 25,
             "only {at_guess} cold starts ended at the guess"
+        );
+    }
+
+    /// The two-level cold start on elimination's basis gives the solution and active rows of
+    /// the cold start on the LQ's orthonormal basis and of the loop without the guess: random
+    /// pairs with well-conditioned, badly scaled (columns over six orders of magnitude) and
+    /// nearly dependent equality rows (one a combination of two others to 1e-3), ill-conditioned
+    /// costs, and redundant equality rows, which elimination refuses (the LQ decides the rank).
+    #[test]
+    fn cold_start_by_elimination_matches_the_lq_basis_and_the_loop() {
+        let mut rng = ChaCha8Rng::seed_from_u64(0x0e11_4a7e);
+        let on = Settings::default();
+        let off = Settings::default().cold_start_guess(false);
+        let compare = |a: &Solution, b: &Solution, what: &str| {
+            assert_eq!(a.status, b.status, "{what}");
+            for (x, y) in a.x.iter().zip(&b.x) {
+                assert!(
+                    (x - y).abs() <= 1e-8 * (1.0 + y.abs()),
+                    "{what}: x {x} vs {y}"
+                );
+            }
+            for (x, y) in a.violations().zip(b.violations()) {
+                assert!((x - y).abs() <= 1e-9 * (1.0 + y), "{what}: {x:e} vs {y:e}");
+            }
+            for (ra, rb) in a.levels.iter().zip(&b.levels) {
+                assert_eq!(ra.active_rows, rb.active_rows, "{what}");
+            }
+        };
+        let (mut eliminated, mut at_guess) = (0, 0);
+        for case in 0..120 {
+            let n = rng.random_range(4..=40);
+            let neq = rng.random_range(1..n.min(25));
+            let kind = case % 6;
+            let cond = if kind == 5 { 3e4 } else { 3.0 };
+            let mut levels = tsid_pair(&mut rng, n, neq, n, cond);
+            // Level 0 again around a point x0 it holds at: columns scaled (kind 4), then a
+            // combination of the first two equality rows, exact (2) or off by 1e-3 (3).
+            let x0: Vec<f64> = (0..n).map(|_| uniform(&mut rng)).collect();
+            let col_scale: Vec<f64> = (0..n)
+                .map(|_| {
+                    if kind == 4 {
+                        10f64.powf(3.0 * uniform(&mut rng))
+                    } else {
+                        1.0
+                    }
+                })
+                .collect();
+            let mut hard = Level::with_capacity(n, neq + n + 1);
+            let mut rows = Vec::new();
+            for i in 0..neq + n {
+                let a: Vec<f64> = (0..n).map(|c| uniform(&mut rng) * col_scale[c]).collect();
+                let s = dot(&a, &x0);
+                if i < neq {
+                    hard.push_eq(&a, s).unwrap();
+                    rows.push(a);
+                } else {
+                    hard.push_ineq(
+                        &a,
+                        s - 0.5 - rng.random::<f64>(),
+                        s + 0.1 * rng.random::<f64>(),
+                    )
+                    .unwrap();
+                }
+            }
+            if (kind == 2 || kind == 3) && neq >= 2 {
+                let noise = if kind == 3 { 1e-3 } else { 0.0 };
+                let a: Vec<f64> = (0..n)
+                    .map(|c| 0.5 * rows[0][c] - 2.0 * rows[1][c] + noise * uniform(&mut rng))
+                    .collect();
+                hard.push_eq(&a, dot(&a, &x0)).unwrap();
+            }
+            levels[0] = hard;
+            let caps: Vec<usize> = levels.iter().map(|l| l.rows()).collect();
+            let what = format!("case {case} (n = {n}, {neq} equalities, kind {kind})");
+            let mut ws = Workspace::new(n, &caps);
+            let with = ws.solve(&levels, &on).unwrap().clone();
+            let used = ws.eliminated;
+            if kind == 2 && neq >= 2 {
+                assert!(!used, "{what}: dependent rows eliminated");
+            }
+            eliminated += used as usize;
+            at_guess += (used && ws.factors_stale) as usize;
+            let warm = ws.solve(&levels, &on).unwrap().clone();
+            assert_eq!(warm.iterations, 1, "{what}: warm start");
+            ws.reset_warm_start();
+            ws.eliminate = false;
+            let lq = ws.solve(&levels, &on).unwrap().clone();
+            assert!(!ws.eliminated);
+            ws.reset_warm_start();
+            let without = ws.solve(&levels, &off).unwrap().clone();
+            compare(&with, &without, &what);
+            compare(&lq, &without, &what);
+            compare(&warm, &without, &what);
+        }
+        assert!(
+            eliminated >= 90 && at_guess >= 70,
+            "{eliminated} cold starts eliminated, {at_guess} ended at the guess"
         );
     }
 
