@@ -14,7 +14,9 @@
 //! own primal steps and lexicographic dual check, so the solution stays the exact one): `None`
 //! when the rows look infeasible or the method runs past its step limit.
 
-use super::kernels::{add_combination, axpy, combination4, combination4_indexed, dot};
+use super::kernels::{
+    add_combination, add_gathered4, axpy, combination4, combination4_indexed, dot,
+};
 
 /// Scratch of [`Ldp::solve`], sized once.
 #[derive(Debug, Clone)]
@@ -361,12 +363,7 @@ impl Elimination {
         let s = self.s;
         let (piv, free) = self.columns();
         combination4_indexed(a, piv, &self.d, s, self.free, out, ostride);
-        for (r, ar) in a.iter().enumerate() {
-            let o = &mut out[r * ostride..r * ostride + free.len()];
-            for (v, &c) in o.iter_mut().zip(free) {
-                *v += ar[c];
-            }
-        }
+        add_gathered4(a, free, out, ostride);
     }
 
     /// Factorises the first `m` rows (`0 < m < n`, `m ≤` [`Self::capacity`]) and forms `Z`
@@ -463,12 +460,18 @@ impl Elimination {
                 }
             }
             for ri in trail.chunks_exact_mut(s) {
-                let raw: [f64; 4] = std::array::from_fn(|r| if r < b { ri[j0 + r] } else { 0.0 });
+                // (Fixed-size copies for full panels: a loop of variable length becomes a call.)
+                let head = &mut ri[j0..je];
+                let raw: [f64; 4] = match <&mut [f64; 4]>::try_from(&mut *head) {
+                    Ok(full) => *full,
+                    Err(_) => std::array::from_fn(|r| if r < b { head[r] } else { 0.0 }),
+                };
                 let al: [f64; 4] = std::array::from_fn(|r| {
                     raw[0] * t[0][r] + raw[1] * t[1][r] + raw[2] * t[2][r] + raw[3] * t[3][r]
                 });
-                for (x, &a) in ri[j0..je].iter_mut().zip(&al) {
-                    *x = a;
+                match <&mut [f64; 4]>::try_from(&mut *head) {
+                    Ok(full) => *full = al,
+                    Err(_) => head.copy_from_slice(&al[..b]),
                 }
                 let [a0, a1, a2, a3] = al.map(|v| -v);
                 for ((((x, &v0), &v1), &v2), &v3) in

@@ -1489,6 +1489,33 @@ mod avx512 {
         }
     }
 
+    /// See [`super::add_gathered4`]: eight entries of each row at a time by one gather.
+    ///
+    /// # Safety
+    /// As [`super::add_gathered4`] checks.
+    #[target_feature(enable = "avx512f")]
+    pub unsafe fn add_gathered4(c: [&[f64]; 4], idx: &[usize], out: &mut [f64], ostride: usize) {
+        let (len, op) = (idx.len(), out.as_mut_ptr());
+        let mut j = 0;
+        // SAFETY: idx[j] within every row of c, out rows hold len entries (caller); lanes at or
+        // beyond len are masked.
+        unsafe {
+            while j < len {
+                let l = (len - j).min(8);
+                let mask = ((1u32 << l) - 1) as u8;
+                let vi = _mm512_maskz_loadu_epi64(mask, idx.as_ptr().add(j) as *const i64);
+                for (r, cr) in c.iter().enumerate() {
+                    let g =
+                        _mm512_mask_i64gather_pd::<8>(_mm512_setzero_pd(), mask, vi, cr.as_ptr());
+                    let o = op.add(r * ostride + j);
+                    let v = _mm512_maskz_loadu_pd(mask, o);
+                    _mm512_mask_storeu_pd(o, mask, _mm512_add_pd(v, g));
+                }
+                j += l;
+            }
+        }
+    }
+
     /// See [`super::combination4_indexed`]: [`combination4`] with the coefficient of row `r`
     /// for row `q` of `z` at `c[r][idx[q]]`.
     ///
@@ -1876,6 +1903,28 @@ pub fn combination4_indexed(
             if cr[i] != 0.0 {
                 axpy_portable(cr[i], &z[q * stride..q * stride + f], o);
             }
+        }
+    }
+}
+
+/// `out[r*ostride + j] += c[r][idx[j]]` for `r < 4`, `j < idx.len()`: four rows' coefficients
+/// gathered by `idx` (AVX-512 gathers of eight).
+#[inline]
+pub fn add_gathered4(c: [&[f64]; 4], idx: &[usize], out: &mut [f64], ostride: usize) {
+    let len = idx.len();
+    if len == 0 {
+        return;
+    }
+    let lim = c.iter().map(|r| r.len()).min().unwrap_or(0);
+    assert!(idx.iter().all(|&i| i < lim) && out.len() >= 3 * ostride + len);
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f") {
+        // SAFETY: the CPU supports AVX-512F; the sizes and indices are checked above.
+        return unsafe { avx512::add_gathered4(c, idx, out, ostride) };
+    }
+    for (r, cr) in c.iter().enumerate() {
+        for (o, &i) in out[r * ostride..r * ostride + len].iter_mut().zip(idx) {
+            *o += cr[i];
         }
     }
 }
@@ -2553,6 +2602,17 @@ mod tests {
                 let mut out = vec![7.0; 4 * ostride];
                 let c = [&a[0][..], &a[1][..], &a[2][..], &a[3][..]];
                 combination4_indexed(c, &idx, &z, stride, f, &mut out, ostride);
+                // Gathered coefficients added, the first f (or fewer) of idx cycled.
+                let gi: Vec<usize> = (0..f.min(len.max(1))).map(|j| (j * 29 + 3) % n).collect();
+                let before = out.clone();
+                add_gathered4(c, &gi, &mut out, ostride);
+                for r in 0..4 {
+                    for (j, &i) in gi.iter().enumerate() {
+                        let want = before[r * ostride + j] + a[r][i];
+                        assert_eq!(out[r * ostride + j], want, "gather len {} f {f}", gi.len());
+                        out[r * ostride + j] = before[r * ostride + j];
+                    }
+                }
                 for r in 0..4 {
                     for j in 0..f {
                         let want: f64 = (0..len).map(|q| a[r][idx[q]] * z[q * stride + j]).sum();

@@ -1015,11 +1015,11 @@ impl Workspace {
             let row = &mut head[s * n..s * n + nf];
             row.fill(0.0);
             add_combination(&q[s * n + s + 1..s * n + nf], below, n, nf, row);
-            let d = q[s * n + s];
+            let dinv = 1.0 / q[s * n + s];
             for v in row.iter_mut() {
-                *v = -*v / d;
+                *v *= -dinv;
             }
-            row[s] += 1.0 / d;
+            row[s] += dinv;
         }
         // G = (C Z_0) R⁻¹: C Z_0 four rows at a time where they are not bounds (in ldp_gt,
         // stride n; with Z_0 = I, C itself), then times R⁻¹ four rows at a time; Gᵀ below.
