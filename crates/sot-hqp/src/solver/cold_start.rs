@@ -471,7 +471,14 @@ impl Elimination {
                 });
                 match <&mut [f64; 4]>::try_from(&mut *head) {
                     Ok(full) => *full = al,
-                    Err(_) => head.copy_from_slice(&al[..b]),
+                    // (An indexed loop, not `copy_from_slice`: the call would change how the
+                    // whole update compiles, ~0.3 µs slower measured.)
+                    #[allow(clippy::manual_memcpy)]
+                    Err(_) => {
+                        for r in 0..b {
+                            head[r] = al[r];
+                        }
+                    }
                 }
                 let [a0, a1, a2, a3] = al.map(|v| -v);
                 for ((((x, &v0), &v1), &v2), &v3) in
@@ -675,7 +682,22 @@ mod tests {
                 row.copy_from_slice(&a[i * n..(i + 1) * n]);
                 *bi = b[i];
             }
+            // The portable build (no FMA) on a copy gives the same basis to rounding.
+            let mut portable = el.clone();
+            let ok_portable = portable.eliminate_in::<false>(m, 1e-6 * scale, 1e8);
             let ok = el.eliminate(m, 1e-6 * scale, 1e8);
+            assert_eq!(ok, ok_portable, "trial {trial}: portable elimination");
+            if ok {
+                assert_eq!(el.columns(), portable.columns(), "trial {trial}: pivots");
+                let (d, ds, _) = el.pivot_rows();
+                let (dp, _, _) = portable.pivot_rows();
+                for k in 0..m {
+                    for j in 0..=n - m {
+                        let (x, y) = (d[k * ds + j], dp[k * ds + j]);
+                        assert!((x - y).abs() <= 1e-9 * (1.0 + y.abs()), "trial {trial}: D");
+                    }
+                }
+            }
             if dependent {
                 assert!(!ok, "trial {trial}: dependent rows accepted");
                 continue;

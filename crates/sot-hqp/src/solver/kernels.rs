@@ -1871,6 +1871,21 @@ pub fn combination4(
     }
 }
 
+#[cfg(test)]
+thread_local! {
+    /// Tests only: the kernels below take their portable paths on this thread.
+    static PORTABLE: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Whether a test asked for the portable paths (always false outside tests).
+#[inline(always)]
+fn portable_only() -> bool {
+    #[cfg(test)]
+    return PORTABLE.with(|p| p.get());
+    #[cfg(not(test))]
+    false
+}
+
 /// `out[r*ostride ..][..f] = Σ_{q<len} c[r][idx[q]] z[q*stride ..][..f]` for `r < 4`
 /// (`len = idx.len()`): [`combination4`] with the coefficients of row `q` of `z` gathered by
 /// `idx` — four rows times the rows of a matrix listed by the variables they belong to.
@@ -1892,7 +1907,7 @@ pub fn combination4_indexed(
     assert!(idx.iter().all(|&i| i < lim));
     assert!(out.len() >= 3 * ostride + f && (len == 0 || (len - 1) * stride + f <= z.len()));
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx512f") {
+    if !portable_only() && std::arch::is_x86_feature_detected!("avx512f") {
         // SAFETY: the CPU supports AVX-512F; the sizes and indices are checked above.
         return unsafe { avx512::combination4_indexed(c, idx, z, stride, f, out, ostride) };
     }
@@ -1918,7 +1933,7 @@ pub fn add_gathered4(c: [&[f64]; 4], idx: &[usize], out: &mut [f64], ostride: us
     let lim = c.iter().map(|r| r.len()).min().unwrap_or(0);
     assert!(idx.iter().all(|&i| i < lim) && out.len() >= 3 * ostride + len);
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx512f") {
+    if !portable_only() && std::arch::is_x86_feature_detected!("avx512f") {
         // SAFETY: the CPU supports AVX-512F; the sizes and indices are checked above.
         return unsafe { avx512::add_gathered4(c, idx, out, ostride) };
     }
@@ -2601,11 +2616,24 @@ mod tests {
                 let ostride = f + 2;
                 let mut out = vec![7.0; 4 * ostride];
                 let c = [&a[0][..], &a[1][..], &a[2][..], &a[3][..]];
+                // The portable path first, the dispatched one (AVX-512 here) over it.
+                let mut portable = vec![7.0; 4 * ostride];
+                PORTABLE.with(|p| p.set(true));
+                combination4_indexed(c, &idx, &z, stride, f, &mut portable, ostride);
+                PORTABLE.with(|p| p.set(false));
                 combination4_indexed(c, &idx, &z, stride, f, &mut out, ostride);
+                for (x, y) in out.iter().zip(&portable) {
+                    assert!((x - y).abs() < 1e-12, "len {len} f {f}: portable");
+                }
                 // Gathered coefficients added, the first f (or fewer) of idx cycled.
                 let gi: Vec<usize> = (0..f.min(len.max(1))).map(|j| (j * 29 + 3) % n).collect();
                 let before = out.clone();
+                let mut portable = out.clone();
+                PORTABLE.with(|p| p.set(true));
+                add_gathered4(c, &gi, &mut portable, ostride);
+                PORTABLE.with(|p| p.set(false));
                 add_gathered4(c, &gi, &mut out, ostride);
+                assert_eq!(out, portable, "gather len {} f {f}: portable", gi.len());
                 for r in 0..4 {
                     for (j, &i) in gi.iter().enumerate() {
                         let want = before[r * ostride + j] + a[r][i];
