@@ -1261,7 +1261,7 @@ struct TriangleRaster {
     vmax: f64,
     sgn: f64,
     edges: [(f64, f64, f64, f64); 3],
-    /// All vertex coordinates are integers below 2^20 in magnitude: [`Self::exact_span`]
+    /// All vertex coordinates are integers below 2^20 in magnitude: [`Self::exact_spans`]
     /// applies.
     integral: bool,
 }
@@ -2441,10 +2441,10 @@ fn linked_run_pairs(
 }
 
 /// Removes 4-connected segments (neighbours within `sim`) smaller than `min_size` pixels,
-/// as [`remove_small_segments`] does, by run-length labelling in [`SEGMENT_BANDS`] row bands
-/// in parallel: each band splits its rows into runs of horizontally linked pixels and
-/// merges the runs of consecutive rows that are linked in some column (union-find over
-/// runs, not pixels); the sets that meet across a band border are merged the same way,
+/// as the tests' pixel-flooding reference `remove_small_segments` does, by run-length
+/// labelling in [`SEGMENT_BANDS`] row bands in parallel: each band splits its rows into
+/// runs of horizontally linked pixels and merges the runs of consecutive rows that are
+/// linked in some column (union-find over runs, not pixels); the sets that meet across a band border are merged the same way,
 /// and a segment is removed when its merged size is below `min_size`. The segments are the
 /// connected components of a symmetric relation on the input, so they and the result do
 /// not depend on the order of the search.
