@@ -1,22 +1,70 @@
 //! Prints the controller's events of a walk as they happen (lift-off, first contact, touchdown,
-//! tasks, fallbacks) and the outcome.
+//! tasks, fallbacks) and the outcome. With a period `EVERY` (control ticks), it also prints,
+//! every `EVERY` ticks, what the stack of tasks commands beside what the simulator measures:
+//! per sole, the total normal force and centre of pressure of the stack's contact forces and of
+//! the simulated contact points, and the sole's roll and pitch; then the CoM, its reference and
+//! the planned ZMP.
 //!
-//! `cargo run --release -p rough-walk --example trace -- [TERRAIN] [SEED] [DISTANCE]`
+//! `cargo run --release -p rough-walk --example trace -- [TERRAIN] [SEED] [DISTANCE] [EVERY]`
 
+use nalgebra::{Isometry3, Point3};
 use rough_walk::controller::ControlEvent;
 use rough_walk::walk::{Goal, Walk, WalkSettings};
+use sot_hqp::stack::StackOfTasks;
+use walk_sim::sensors::FootContacts;
 use walk_sim::terrain::TerrainSpec;
+
+/// Total vertical force and its centre of pressure (world x-y) of point forces.
+fn pressure(forces: impl Iterator<Item = (Point3<f64>, f64)>) -> (usize, f64, [f64; 2]) {
+    let (mut n, mut fz, mut cop) = (0, 0.0, [0.0; 2]);
+    for (p, f) in forces {
+        n += 1;
+        fz += f;
+        cop[0] += p.x * f;
+        cop[1] += p.y * f;
+    }
+    if fz.abs() > 1.0 {
+        cop = [cop[0] / fz, cop[1] / fz];
+    }
+    (n, fz, cop)
+}
+
+/// The stack's unparked contacts of `frame` at `pose`: count, normal force, CoP.
+fn commanded(sot: &StackOfTasks, frame: &str, pose: &Isometry3<f64>) -> (usize, f64, [f64; 2]) {
+    pressure(sot.contact_names().filter_map(|name| {
+        let c = sot.contact(name).ok()?;
+        if sot.is_contact_parked(name) || c.frame() != frame {
+            return None;
+        }
+        let f = sot.contact_force(name).ok()?;
+        Some((pose * Point3::from(c.point()), f.z))
+    }))
+}
+
+/// The simulated contact points of the foot named `foot`: count, normal force, CoP.
+fn measured(contacts: &[FootContacts], foot: &str) -> (usize, f64, [f64; 2]) {
+    pressure(
+        contacts
+            .iter()
+            .filter(|c| c.foot == foot)
+            .flat_map(|c| c.points.iter())
+            .map(|p| (Point3::from(p.position_world), p.force_world.z)),
+    )
+}
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
     let terrain = args.next().unwrap_or_else(|| "flat".into());
     let seed: u64 = args.next().map(|s| s.parse()).transpose()?.unwrap_or(1);
     let distance: f64 = args.next().map(|s| s.parse()).transpose()?.unwrap_or(1.0);
+    let every: Option<u64> = args.next().map(|s| s.parse()).transpose()?;
     let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/hrp2/hrp2.urdf");
     let mut s = WalkSettings::new(urdf, TerrainSpec::by_name(&terrain, seed)?);
     s.goal = Goal::Distance(distance);
     s.vision = false;
+    let frames = s.controller.frames.clone();
     let mut walk = Walk::new(s)?;
+    let mut tick = 0u64;
     while walk.step()?.is_none() {
         let t = walk.sim().time();
         for e in walk.controller().events() {
@@ -29,6 +77,34 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 other => println!("{t:.3} {other:?}"),
             }
         }
+        tick += 1;
+        if every.is_none_or(|e| e == 0 || !tick.is_multiple_of(e)) {
+            continue;
+        }
+        let (sim, ctl) = (walk.sim(), walk.controller());
+        let mut line = format!("{t:.3}");
+        for (sole, foot) in frames.soles.iter().zip(&frames.sim_feet) {
+            let pose = sim.frame_placement(sole)?;
+            let (nc, fc, pc) = commanded(ctl.stack(), sole, &pose);
+            let (nm, fm, pm) = measured(sim.foot_contacts(), foot);
+            let (roll, pitch, _) = pose.rotation.euler_angles();
+            line += &format!(
+                " | {sole}: stack {nc} {fc:4.0} N @ ({:+.3}, {:+.3}), sim {nm} {fm:4.0} N @ \
+                 ({:+.3}, {:+.3}), tilt ({:+.1}, {:+.1})°",
+                pc[0],
+                pc[1],
+                pm[0],
+                pm[1],
+                roll.to_degrees(),
+                pitch.to_degrees()
+            );
+        }
+        let (com, _) = ctl.com();
+        let r = ctl.reference();
+        println!(
+            "{line} | com ({:+.3}, {:+.3}, {:.3}) ref ({:+.3}, {:+.3}) zmp ({:+.3}, {:+.3})",
+            com.x, com.y, com.z, r.com.pos[0], r.com.pos[1], r.zmp[0], r.zmp[1]
+        );
     }
     println!("{:?}", walk.outcome());
     Ok(())
