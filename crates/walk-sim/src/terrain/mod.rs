@@ -5,6 +5,7 @@
 //! vertical line through (x, y), found by an exact parry ray cast.
 
 mod generate;
+mod grid;
 mod spec;
 
 use std::path::Path;
@@ -65,6 +66,9 @@ pub struct Terrain {
     parts: Vec<Part>,
     z_min: f64,
     z_max: f64,
+    /// The upright boxes (stones, obstacles) bucketed for ray casts, and which parts it
+    /// answers for.
+    grid: Option<(grid::BoxGrid, Vec<bool>)>,
 }
 
 impl std::fmt::Debug for Terrain {
@@ -114,11 +118,13 @@ impl Terrain {
                 z_max = z_max.max(aabb.maxs.z);
             }
         }
+        let grid = grid::BoxGrid::build(&parts);
         Self {
             spec,
             parts,
             z_min,
             z_max,
+            grid,
         }
     }
 
@@ -169,6 +175,37 @@ impl Terrain {
 
     /// Casts a ray against the terrain: (distance along `dir`, outward normal) of the first hit.
     pub fn cast_ray(
+        &self,
+        origin: Vector3<f64>,
+        dir: Vector3<f64>,
+        max_dist: f64,
+    ) -> Option<(f64, Vector3<f64>)> {
+        let ray = Ray::new(to_parry(origin), to_parry(dir));
+        let mut best: Option<(f64, Vector3<f64>)> = None;
+        for (i, p) in self.parts.iter().enumerate() {
+            if self.grid.as_ref().is_some_and(|(_, covered)| covered[i]) {
+                continue;
+            }
+            if let Some(hit) =
+                p.shape
+                    .cast_ray_and_get_normal(&p.pose, &ray, best.map_or(max_dist, |b| b.0), true)
+                && best.is_none_or(|b| hit.time_of_impact < b.0)
+            {
+                best = Some((hit.time_of_impact, from_parry(hit.normal)));
+            }
+        }
+        if let Some((grid, _)) = &self.grid
+            && let Some(hit) = grid.cast(origin, dir, best.map_or(max_dist, |b| b.0))
+            && best.is_none_or(|b| hit.0 < b.0)
+        {
+            best = Some(hit);
+        }
+        best
+    }
+
+    /// [`Self::cast_ray`] through parry alone, without the box grid (the grid's reference).
+    #[cfg(test)]
+    fn cast_ray_parry(
         &self,
         origin: Vector3<f64>,
         dir: Vector3<f64>,
