@@ -174,18 +174,31 @@ impl Terrain {
     }
 
     /// Casts a ray against the terrain: (distance along `dir`, outward normal) of the first hit.
+    #[inline]
     pub fn cast_ray(
         &self,
         origin: Vector3<f64>,
         dir: Vector3<f64>,
         max_dist: f64,
     ) -> Option<(f64, Vector3<f64>)> {
+        match &self.grid {
+            None => self.cast_ray_parry(origin, dir, max_dist),
+            Some((grid, covered)) => self.cast_ray_grid(grid, covered, origin, dir, max_dist),
+        }
+    }
+
+    /// [`Self::cast_ray`] with the upright boxes answered by `grid`.
+    fn cast_ray_grid(
+        &self,
+        grid: &grid::BoxGrid,
+        covered: &[bool],
+        origin: Vector3<f64>,
+        dir: Vector3<f64>,
+        max_dist: f64,
+    ) -> Option<(f64, Vector3<f64>)> {
         let ray = Ray::new(to_parry(origin), to_parry(dir));
         let mut best: Option<(f64, Vector3<f64>)> = None;
-        for (i, p) in self.parts.iter().enumerate() {
-            if self.grid.as_ref().is_some_and(|(_, covered)| covered[i]) {
-                continue;
-            }
+        for (p, _) in self.parts.iter().zip(covered).filter(|(_, c)| !**c) {
             if let Some(hit) =
                 p.shape
                     .cast_ray_and_get_normal(&p.pose, &ray, best.map_or(max_dist, |b| b.0), true)
@@ -194,8 +207,7 @@ impl Terrain {
                 best = Some((hit.time_of_impact, from_parry(hit.normal)));
             }
         }
-        if let Some((grid, _)) = &self.grid
-            && let Some(hit) = grid.cast(origin, dir, best.map_or(max_dist, |b| b.0))
+        if let Some(hit) = grid.cast(origin, dir, best.map_or(max_dist, |b| b.0))
             && best.is_none_or(|b| hit.0 < b.0)
         {
             best = Some(hit);
@@ -204,7 +216,7 @@ impl Terrain {
     }
 
     /// [`Self::cast_ray`] through parry alone, without the box grid (the grid's reference).
-    #[cfg(test)]
+    #[inline]
     fn cast_ray_parry(
         &self,
         origin: Vector3<f64>,
