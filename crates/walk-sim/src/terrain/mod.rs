@@ -2,7 +2,8 @@
 //!
 //! A [`Terrain`] is a union of solids (half-spaces, a parry heightfield, a parry compound of
 //! cuboids and wedges). Its surface at (x, y) is the highest point of that union on the
-//! vertical line through (x, y), found by an exact parry ray cast.
+//! vertical line through (x, y), found by an exact ray cast (parry's, or a grid walk over the
+//! upright boxes when there are many of them).
 
 mod generate;
 mod grid;
