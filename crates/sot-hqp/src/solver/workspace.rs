@@ -2768,6 +2768,26 @@ mod tests {
         vec![hard, cost]
     }
 
+    /// Same status, `x` within 1e-8 (1 + |x|), violations within 1e-9 (1 + w) and, with
+    /// `rows`, the same active rows at every level.
+    fn assert_same_solution(a: &Solution, b: &Solution, what: &str, rows: bool) {
+        assert_eq!(a.status, b.status, "{what}");
+        for (x, y) in a.x.iter().zip(&b.x) {
+            assert!(
+                (x - y).abs() <= 1e-8 * (1.0 + y.abs()),
+                "{what}: x {x} vs {y}"
+            );
+        }
+        for (x, y) in a.violations().zip(b.violations()) {
+            assert!((x - y).abs() <= 1e-9 * (1.0 + y), "{what}: {x:e} vs {y:e}");
+        }
+        if rows {
+            for (ra, rb) in a.levels.iter().zip(&b.levels) {
+                assert_eq!(ra.active_rows, rb.active_rows, "{what}");
+            }
+        }
+    }
+
     /// The cold start that ends at the guess's point (no second factorisation) gives the
     /// solution and active rows of the loop without the guess, leaves its factors marked stale,
     /// and the warm start after it (which refactorises) gives the same again; an ill-conditioned
@@ -2777,18 +2797,8 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(0x05ee_d00a);
         let on = Settings::default();
         let off = Settings::default().cold_start_guess(false);
-        let compare = |a: &Solution, b: &Solution, what: &str| {
-            assert_eq!(a.status, b.status, "{what}");
-            for (x, y) in a.x.iter().zip(&b.x) {
-                assert!(
-                    (x - y).abs() <= 1e-8 * (1.0 + y.abs()),
-                    "{what}: x {x} vs {y}"
-                );
-            }
-            for (x, y) in a.violations().zip(b.violations()) {
-                assert!((x - y).abs() <= 1e-9 * (1.0 + y), "{what}: {x:e} vs {y:e}");
-            }
-        };
+        let compare =
+            |a: &Solution, b: &Solution, what: &str| assert_same_solution(a, b, what, false);
         let mut at_guess = 0;
         for case in 0..60 {
             let n = rng.random_range(6..=30);
@@ -2846,21 +2856,8 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(0x0e11_4a7e);
         let on = Settings::default();
         let off = Settings::default().cold_start_guess(false);
-        let compare = |a: &Solution, b: &Solution, what: &str| {
-            assert_eq!(a.status, b.status, "{what}");
-            for (x, y) in a.x.iter().zip(&b.x) {
-                assert!(
-                    (x - y).abs() <= 1e-8 * (1.0 + y.abs()),
-                    "{what}: x {x} vs {y}"
-                );
-            }
-            for (x, y) in a.violations().zip(b.violations()) {
-                assert!((x - y).abs() <= 1e-9 * (1.0 + y), "{what}: {x:e} vs {y:e}");
-            }
-            for (ra, rb) in a.levels.iter().zip(&b.levels) {
-                assert_eq!(ra.active_rows, rb.active_rows, "{what}");
-            }
-        };
+        let compare =
+            |a: &Solution, b: &Solution, what: &str| assert_same_solution(a, b, what, true);
         let (mut eliminated, mut at_guess) = (0, 0);
         for case in 0..120 {
             let n = rng.random_range(4..=40);
