@@ -295,8 +295,12 @@ struct Foot {
     /// removed).
     owned: bool,
     stance_since: f64,
-    /// When walk-mpc was told of this landing at its first contact.
+    /// When walk-mpc was told of this landing at its first contact, while its double support
+    /// is held for it.
     announced: Option<f64>,
+    /// Whether walk-mpc has been told of this landing (at its first contact): its touchdown,
+    /// when it comes, must not be reported again, even after the hold ran out.
+    told: bool,
     /// Contact reports of the last `landing_hold` seconds (time, sole point, sole force),
     /// given to the landing as if reported now: on gravel the simulator reports a different
     /// one or two loaded points per tick, and the landing needs the set it rests on.
@@ -475,6 +479,7 @@ impl Controller {
                 owned: false,
                 stance_since: 0.0,
                 announced: None,
+                told: false,
                 held: Vec::with_capacity(64),
             });
         }
@@ -733,6 +738,7 @@ impl Controller {
                 f.memory.clear();
                 f.slots = [None; STANCE_SLOTS];
                 f.owned = false;
+                f.told = false;
                 f.lift_off = t;
                 self.feet[i].first_contact = None;
                 self.events.push(ControlEvent::LiftOff { side });
@@ -1129,6 +1135,7 @@ impl Controller {
                 })?;
                 self.pg.hold_double_support(true);
                 foot.announced = Some(t);
+                foot.told = true;
             }
         }
         if let Some(f) = plan.fallback
@@ -1157,12 +1164,13 @@ impl Controller {
                 foot.first_contact = None;
                 if foot.announced.take().is_some() {
                     self.pg.hold_double_support(false);
-                } else {
+                } else if !foot.told {
                     self.pg.touchdown(Touchdown {
                         side,
                         pose: foot_pose(&ev.landed_pose),
                     })?;
                 }
+                foot.told = false;
                 let short = ev.zmp_margin < self.settings.small_support_margin;
                 self.pg.set_next_single_support(
                     self.settings.short_single_support.filter(|_| short),
@@ -1173,6 +1181,7 @@ impl Controller {
                 if foot.announced.take().is_some() {
                     self.pg.hold_double_support(false);
                 }
+                foot.told = false;
                 self.events
                     .push(ControlEvent::LandingAborted { side, time, reason });
             }
