@@ -60,7 +60,7 @@ impl UprightBox {
         if t_in <= 0.0 {
             return Some((0.0, Vector3::zeros()));
         }
-        if t_in > max_t || axis == usize::MAX {
+        if t_in > max_t {
             return None;
         }
         let mut nl = [0.0; 3];
@@ -84,6 +84,13 @@ pub(crate) struct BoxGrid {
     items: Vec<u32>,
     z_lo: f64,
     z_hi: f64,
+    /// Per terrain part, whether its solids are among the boxes.
+    covered: Vec<bool>,
+}
+
+/// The cell, in `0..n`, of coordinate `v` on an axis starting at `lo` (clamped at the ends).
+fn cell_index(v: f64, lo: f64, cell: f64, n: usize) -> usize {
+    (((v - lo) / cell).floor().max(0.0) as usize).min(n - 1)
 }
 
 /// The box of a cuboid placed at `pose`, if the pose is a pure yaw (an upright box).
@@ -105,9 +112,9 @@ fn upright(pose: &Pose, shape: &dyn Shape) -> Option<UprightBox> {
 }
 
 impl BoxGrid {
-    /// The grid over the parts that are upright boxes or compounds of them. Returns the grid
-    /// and, per part, whether the grid answers for it; `None` when there are too few boxes.
-    pub(crate) fn build(parts: &[Part]) -> Option<(Self, Vec<bool>)> {
+    /// The grid over the parts that are upright boxes or compounds of them; `None` when there
+    /// are too few boxes.
+    pub(crate) fn build(parts: &[Part]) -> Option<Self> {
         let mut boxes = Vec::new();
         let mut covered = vec![false; parts.len()];
         for (i, part) in parts.iter().enumerate() {
@@ -166,8 +173,7 @@ impl BoxGrid {
             .max(1e-3);
         let nx = (((hi[0] - lo[0]) / cell).ceil() as usize).max(1);
         let ny = (((hi[1] - lo[1]) / cell).ceil() as usize).max(1);
-        let index =
-            |v: f64, lo: f64, n: usize| (((v - lo) / cell).floor().max(0.0) as usize).min(n - 1);
+        let index = |v: f64, lo: f64, n: usize| cell_index(v, lo, cell, n);
         let mut counts = vec![0u32; nx * ny + 1];
         let cells_of = |r: &[f64; 4]| {
             let (x0, x1) = (index(r[0], lo[0], nx), index(r[2], lo[0], nx));
@@ -191,20 +197,23 @@ impl BoxGrid {
                 fill[c] += 1;
             }
         }
-        Some((
-            Self {
-                boxes,
-                origin: lo,
-                cell,
-                nx,
-                ny,
-                starts,
-                items,
-                z_lo,
-                z_hi,
-            },
+        Some(Self {
+            boxes,
+            origin: lo,
+            cell,
+            nx,
+            ny,
+            starts,
+            items,
+            z_lo,
+            z_hi,
             covered,
-        ))
+        })
+    }
+
+    /// Whether terrain part `part` is answered by the grid (its solids are among the boxes).
+    pub(crate) fn covers(&self, part: usize) -> bool {
+        self.covered[part]
     }
 
     /// First hit of the ray `o + t d` (t in [0, max_t]) with the boxes: (t, outward normal).
@@ -237,11 +246,8 @@ impl BoxGrid {
         let (oa, da) = ([o.x, o.y, o.z], [d.x, d.y, d.z]);
         // Amanatides–Woo traversal of the cells from t0 to t1.
         let start = [o.x + t0 * d.x, o.y + t0 * d.y];
-        let cell_of = |v: f64, lo: f64, n: usize| {
-            (((v - lo) / self.cell).floor().max(0.0) as usize).min(n - 1) as i64
-        };
-        let mut ix = cell_of(start[0], self.origin[0], self.nx);
-        let mut iy = cell_of(start[1], self.origin[1], self.ny);
+        let mut ix = cell_index(start[0], self.origin[0], self.cell, self.nx) as i64;
+        let mut iy = cell_index(start[1], self.origin[1], self.cell, self.ny) as i64;
         let step = |v: f64| if v > 0.0 { 1 } else { -1 };
         let (sx, sy) = (step(d.x), step(d.y));
         let next = |i: i64, s: i64, lo: f64, p: f64, v: f64| {
@@ -307,7 +313,7 @@ mod tests {
     fn grid_hits_are_parrys_hits() {
         for seed in [0, 1, 7] {
             let terrain = Terrain::by_name("gravel", seed).unwrap();
-            let (grid, _) = terrain.grid.as_ref().expect("gravel has a box grid");
+            let grid = terrain.grid.as_ref().expect("gravel has a box grid");
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
             let (mut stones, mut rays) = (0, 0);
             for k in 0..30_000 {
@@ -339,7 +345,7 @@ mod tests {
                     (target - origin).normalize()
                 };
                 let ours = terrain.cast_ray(origin, dir, 20.0);
-                let parry = terrain.cast_ray_parry(origin, dir, 20.0);
+                let parry = terrain.cast_parts(origin, dir, 20.0, |_| true);
                 rays += 1;
                 match (ours, parry) {
                     (None, None) => {}

@@ -67,9 +67,8 @@ pub struct Terrain {
     parts: Vec<Part>,
     z_min: f64,
     z_max: f64,
-    /// The upright boxes (stones, obstacles) bucketed for ray casts, and which parts it
-    /// answers for.
-    grid: Option<(grid::BoxGrid, Vec<bool>)>,
+    /// The upright boxes (stones, obstacles) bucketed for ray casts.
+    grid: Option<grid::BoxGrid>,
 }
 
 impl std::fmt::Debug for Terrain {
@@ -182,51 +181,32 @@ impl Terrain {
         dir: Vector3<f64>,
         max_dist: f64,
     ) -> Option<(f64, Vector3<f64>)> {
-        match &self.grid {
-            None => self.cast_ray_parry(origin, dir, max_dist),
-            Some((grid, covered)) => self.cast_ray_grid(grid, covered, origin, dir, max_dist),
+        let Some(grid) = &self.grid else {
+            return self.cast_parts(origin, dir, max_dist, |_| true);
+        };
+        let best = self.cast_parts(origin, dir, max_dist, |i| !grid.covers(i));
+        match grid.cast(origin, dir, best.map_or(max_dist, |b| b.0)) {
+            Some(hit) if best.is_none_or(|b| hit.0 < b.0) => Some(hit),
+            _ => best,
         }
     }
 
-    /// [`Self::cast_ray`] with the upright boxes answered by `grid`.
-    fn cast_ray_grid(
-        &self,
-        grid: &grid::BoxGrid,
-        covered: &[bool],
-        origin: Vector3<f64>,
-        dir: Vector3<f64>,
-        max_dist: f64,
-    ) -> Option<(f64, Vector3<f64>)> {
-        let ray = Ray::new(to_parry(origin), to_parry(dir));
-        let mut best: Option<(f64, Vector3<f64>)> = None;
-        for (p, _) in self.parts.iter().zip(covered).filter(|(_, c)| !**c) {
-            if let Some(hit) =
-                p.shape
-                    .cast_ray_and_get_normal(&p.pose, &ray, best.map_or(max_dist, |b| b.0), true)
-                && best.is_none_or(|b| hit.time_of_impact < b.0)
-            {
-                best = Some((hit.time_of_impact, from_parry(hit.normal)));
-            }
-        }
-        if let Some(hit) = grid.cast(origin, dir, best.map_or(max_dist, |b| b.0))
-            && best.is_none_or(|b| hit.0 < b.0)
-        {
-            best = Some(hit);
-        }
-        best
-    }
-
-    /// [`Self::cast_ray`] through parry alone, without the box grid (the grid's reference).
+    /// The first hit among the parts `keep` selects, through parry (the whole terrain for the
+    /// grid's test reference).
     #[inline]
-    fn cast_ray_parry(
+    fn cast_parts(
         &self,
         origin: Vector3<f64>,
         dir: Vector3<f64>,
         max_dist: f64,
+        keep: impl Fn(usize) -> bool,
     ) -> Option<(f64, Vector3<f64>)> {
         let ray = Ray::new(to_parry(origin), to_parry(dir));
         let mut best: Option<(f64, Vector)> = None;
-        for p in &self.parts {
+        for (i, p) in self.parts.iter().enumerate() {
+            if !keep(i) {
+                continue;
+            }
             if let Some(hit) =
                 p.shape
                     .cast_ray_and_get_normal(&p.pose, &ray, best.map_or(max_dist, |b| b.0), true)
