@@ -272,6 +272,18 @@ pub struct CycleTiming {
     pub hqp: Duration,
 }
 
+/// What walk-mpc has heard of a landing before its touchdown (`early_touchdown`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Announced {
+    /// Nothing: its touchdown is reported when it comes.
+    No,
+    /// Its first contact, at this time; walk-mpc holds the double support for it.
+    Holding(f64),
+    /// Its first contact; the hold ran out with nothing to settle on. Its touchdown, when it
+    /// comes, is not reported again.
+    Released,
+}
+
 struct Foot {
     sole_frame: String,
     /// `"<sole_frame>/"`: the prefix of this foot's contact names.
@@ -295,12 +307,8 @@ struct Foot {
     /// removed).
     owned: bool,
     stance_since: f64,
-    /// When walk-mpc was told of this landing at its first contact, while its double support
-    /// is held for it.
-    announced: Option<f64>,
-    /// Whether walk-mpc has been told of this landing (at its first contact): its touchdown,
-    /// when it comes, must not be reported again, even after the hold ran out.
-    told: bool,
+    /// Whether walk-mpc has heard of this landing at its first contact (`early_touchdown`).
+    announced: Announced,
     /// Contact reports of the last `landing_hold` seconds (time, sole point, sole force),
     /// given to the landing as if reported now: on gravel the simulator reports a different
     /// one or two loaded points per tick, and the landing needs the set it rests on.
@@ -478,8 +486,7 @@ impl Controller {
                 slot_names: std::array::from_fn(|k| format!("{}/s{k}", fr.soles[i])),
                 owned: false,
                 stance_since: 0.0,
-                announced: None,
-                told: false,
+                announced: Announced::No,
                 held: Vec::with_capacity(64),
             });
         }
@@ -709,11 +716,12 @@ impl Controller {
                 // A landing announced to walk-mpc at its first contact that is still
                 // complying when the held double support runs out ends on what it has (its
                 // touchdown releases the hold); with nothing to settle on, the hold ends.
-                if let (Some(t0), Some(max)) = (foot.announced, self.settings.early_touchdown)
+                if let (Announced::Holding(t0), Some(max)) =
+                    (foot.announced, self.settings.early_touchdown)
                     && t - t0 > max
                     && !foot.landing.settle(t, &sole)?
                 {
-                    foot.announced = None;
+                    foot.announced = Announced::Released;
                     self.pg.hold_double_support(false);
                 }
             } else {
@@ -738,7 +746,7 @@ impl Controller {
                 f.memory.clear();
                 f.slots = [None; STANCE_SLOTS];
                 f.owned = false;
-                f.told = false;
+                f.announced = Announced::No;
                 f.lift_off = t;
                 self.feet[i].first_contact = None;
                 self.events.push(ControlEvent::LiftOff { side });
@@ -1134,8 +1142,7 @@ impl Controller {
                     pose: foot_pose(&sole),
                 })?;
                 self.pg.hold_double_support(true);
-                foot.announced = Some(t);
-                foot.told = true;
+                foot.announced = Announced::Holding(t);
             }
         }
         if let Some(f) = plan.fallback
@@ -1162,15 +1169,14 @@ impl Controller {
                 };
                 foot.scheduled = None;
                 foot.first_contact = None;
-                if foot.announced.take().is_some() {
-                    self.pg.hold_double_support(false);
-                } else if !foot.told {
-                    self.pg.touchdown(Touchdown {
+                match std::mem::replace(&mut foot.announced, Announced::No) {
+                    Announced::Holding(_) => self.pg.hold_double_support(false),
+                    Announced::Released => {}
+                    Announced::No => self.pg.touchdown(Touchdown {
                         side,
                         pose: foot_pose(&ev.landed_pose),
-                    })?;
+                    })?,
                 }
-                foot.told = false;
                 let short = ev.zmp_margin < self.settings.small_support_margin;
                 self.pg.set_next_single_support(
                     self.settings.short_single_support.filter(|_| short),
@@ -1178,10 +1184,10 @@ impl Controller {
                 self.events.push(ControlEvent::Touchdown(record));
             }
             Some(LandingEvent::Aborted { time, reason, .. }) => {
-                if foot.announced.take().is_some() {
+                if let Announced::Holding(_) = std::mem::replace(&mut foot.announced, Announced::No)
+                {
                     self.pg.hold_double_support(false);
                 }
-                foot.told = false;
                 self.events
                     .push(ControlEvent::LandingAborted { side, time, reason });
             }
