@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use rough_walk::walk::{Goal, StepReport, Walk, WalkOutcome, WalkReport, WalkSettings};
+use rough_walk::walk::{Goal, Walk, WalkOutcome, WalkReport, WalkSettings};
 use walk_sim::terrain::{TERRAIN_NAMES, TerrainSpec};
 
 /// The walk's options, shared by `cargo xtask sim` and `cargo xtask sweep`.
@@ -162,6 +162,16 @@ fn ms(d: std::time::Duration) -> String {
     format!("{:.3} ms", d.as_secs_f64() * 1e3)
 }
 
+/// Largest and mean peak impact force over the steps of a walk (N); `None` without a step.
+pub fn peak_impacts(r: &WalkReport) -> Option<(f64, f64)> {
+    if r.steps.is_empty() {
+        return None;
+    }
+    let max = r.steps.iter().map(|s| s.peak_impact).fold(0.0, f64::max);
+    let mean = r.steps.iter().map(|s| s.peak_impact).sum::<f64>() / r.steps.len() as f64;
+    Some((max, mean))
+}
+
 fn print_summary(r: &WalkReport) {
     let outcome = match &r.outcome {
         WalkOutcome::Completed => "no (walk completed)".to_string(),
@@ -184,13 +194,7 @@ fn print_summary(r: &WalkReport) {
             ),
         ),
         ("peak impact force (max, mean over steps)", {
-            let peaks: Vec<f64> = r.steps.iter().map(|s: &StepReport| s.peak_impact).collect();
-            let max = peaks.iter().cloned().fold(0.0, f64::max);
-            let mean = if peaks.is_empty() {
-                0.0
-            } else {
-                peaks.iter().sum::<f64>() / peaks.len() as f64
-            };
+            let (max, mean) = peak_impacts(r).unwrap_or((0.0, 0.0));
             format!("{max:.0} N, {mean:.0} N")
         }),
         ("CoM tracking RMS (x-y)", format!("{:.4} m", r.com_rms)),

@@ -7,7 +7,7 @@ use std::path::Path;
 use clap::Args;
 use rough_walk::walk::{Walk, WalkOutcome, WalkReport};
 
-use crate::sim::{WalkArgs, walk_settings};
+use crate::sim::{WalkArgs, peak_impacts, walk_settings};
 
 /// Arguments of `cargo xtask sweep`.
 #[derive(Args, Debug)]
@@ -46,15 +46,9 @@ fn walk(a: &WalkArgs, seed: u64, root: &Path) -> Result<WalkReport, String> {
         .map_err(|e| format!("seed {seed}: {e}"))
 }
 
-/// Largest and mean peak impact force over the steps (N).
+/// Largest and mean peak impact force over the steps (N), NaN without a step.
 fn impacts(r: &WalkReport) -> (f64, f64) {
-    let n = r.steps.len();
-    if n == 0 {
-        return (f64::NAN, f64::NAN);
-    }
-    let max = r.steps.iter().map(|s| s.peak_impact).fold(0.0, f64::max);
-    let mean = r.steps.iter().map(|s| s.peak_impact).sum::<f64>() / n as f64;
-    (max, mean)
+    peak_impacts(r).unwrap_or((f64::NAN, f64::NAN))
 }
 
 /// Totals over the walks of a sweep.
