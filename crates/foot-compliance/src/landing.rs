@@ -268,6 +268,11 @@ pub struct LandingSettings {
     /// How far below the predicted ground the foot or an extreme may search before giving
     /// up (m). Default 4 cm.
     pub max_extra_descent: f64,
+    /// Mean downward speed of that search for the foot (m/s): once the planned touchdown
+    /// time has passed without a contact, the sole goes on down to `max_extra_descent` below
+    /// the predicted ground in `max_extra_descent / search_speed` seconds. Default 2 cm/s,
+    /// Sec. 4.2's slow arrival (a ground 1 cm lower than predicted then costs 0.5 s).
+    pub search_speed: f64,
     /// An extreme within this of its target has reached it (m). Default 1 mm.
     pub reach_tolerance: f64,
     /// A reduced contact within this of an existing contact (sole plane) is the same one
@@ -299,6 +304,7 @@ impl Default for LandingSettings {
             max_descent_speed: 0.03,
             press_depth: 0.005,
             max_extra_descent: 0.04,
+            search_speed: 0.02,
             reach_tolerance: 0.001,
             contact_match_tolerance: 0.01,
             on_line_tolerance: 0.003,
@@ -318,6 +324,7 @@ impl LandingSettings {
         let positive = [
             ("max_descent_speed", self.max_descent_speed),
             ("max_extra_descent", self.max_extra_descent),
+            ("search_speed", self.search_speed),
             ("reach_tolerance", self.reach_tolerance),
             ("contact_match_tolerance", self.contact_match_tolerance),
             ("on_line_tolerance", self.on_line_tolerance),
@@ -727,7 +734,7 @@ impl FootLanding {
                 end_linear_velocity: Vector3::zeros(),
                 end_angular_velocity: Vector3::zeros(),
                 end_time: plan.phase2.end_time
-                    + 1.5 * self.settings.max_extra_descent / self.settings.swing.touchdown_speed,
+                    + self.settings.max_extra_descent / self.settings.search_speed,
             });
             self.plan.fallback = Some(Fallback::NoContactAtTouchdown {
                 predicted_z: plan.target_height,

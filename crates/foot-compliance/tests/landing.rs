@@ -20,10 +20,14 @@ const STEP: Footprint = Footprint {
 };
 
 fn foot() -> FootLanding {
+    foot_with(LandingSettings::default())
+}
+
+fn foot_with(settings: LandingSettings) -> FootLanding {
     FootLanding::new(
         "right_sole",
         SoleGeometry::hrp2(),
-        LandingSettings::default(),
+        settings,
         &flat_pose(0.0, 0.0, 0.0, 0.0),
     )
     .unwrap()
@@ -52,7 +56,16 @@ struct Record {
 }
 
 fn land<G: GroundModel>(bench: &mut Bench, ground: &G, ticks: usize) -> (FootLanding, Record) {
-    let mut f = foot();
+    land_with(LandingSettings::default(), bench, ground, ticks)
+}
+
+fn land_with<G: GroundModel>(
+    settings: LandingSettings,
+    bench: &mut Bench,
+    ground: &G,
+    ticks: usize,
+) -> (FootLanding, Record) {
+    let mut f = foot_with(settings);
     f.schedule_step(STEP).unwrap();
     let mut rec = Record {
         reasons: Vec::new(),
@@ -285,6 +298,27 @@ fn no_contact_at_touchdown_descends_slowly_then_lands() {
     );
     assert!(td.time > STEP.touchdown_time);
     assert!((td.landed_pose.translation.vector.z + 0.02).abs() < 3e-4);
+}
+
+#[test]
+fn a_faster_search_meets_a_lower_ground_sooner() {
+    // The same 2 cm plate: the search below the model goes down at `search_speed` on
+    // average, so five times the speed finds the ground in well under half the time, and
+    // both land on the plate.
+    let delay = |search_speed: f64| {
+        let mut bench = Bench::new(Terrain::Flat(-0.02), flat_pose(0.0, 0.0, 0.0, 0.0));
+        let settings = LandingSettings {
+            search_speed,
+            ..LandingSettings::default()
+        };
+        let (_f, rec) = land_with(settings, &mut bench, &FlatGround::new(0.0), 4000);
+        let td = rec.touchdown.expect("touchdown");
+        assert!((td.landed_pose.translation.vector.z + 0.02).abs() < 3e-4);
+        td.time - STEP.touchdown_time
+    };
+    let (slow, fast) = (delay(0.02), delay(0.1));
+    assert!(slow > 0.0 && fast > 0.0, "{slow} {fast}");
+    assert!(fast < 0.5 * slow, "{fast} s against {slow} s");
 }
 
 #[test]
@@ -640,6 +674,17 @@ fn bad_inputs_are_typed_errors() {
         FootLanding::new("f", sole, bad, &pose),
         Err(ComplianceError::InvalidSetting {
             name: "max_descent_speed",
+            ..
+        })
+    ));
+    let bad = LandingSettings {
+        search_speed: 0.0,
+        ..LandingSettings::default()
+    };
+    assert!(matches!(
+        FootLanding::new("f", sole, bad, &pose),
+        Err(ComplianceError::InvalidSetting {
+            name: "search_speed",
             ..
         })
     ));
