@@ -43,6 +43,10 @@ pub struct WalkArgs {
     /// Control rate of the stack of tasks (Hz): 1000 (default) or 200 like the paper.
     #[arg(long, default_value_t = 1000.0)]
     control_rate: f64,
+    /// Blind mode's ground-height error (m, positive: the ground is met late): a robustness
+    /// test of the landing.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    blind_ground_error: f64,
 }
 
 /// Arguments of `cargo xtask sim`.
@@ -105,6 +109,7 @@ pub fn walk_settings(a: &WalkArgs, seed: u64, root: &Path) -> Result<WalkSetting
     s.controller.control_period = 1.0 / a.control_rate;
     s.seed = seed;
     s.deterministic = a.deterministic;
+    s.blind_ground_error = a.blind_ground_error;
     Ok(s)
 }
 

@@ -148,12 +148,15 @@ impl Default for ControllerSettings {
             landing: LandingSettings {
                 max_descent_speed: 0.1,
                 // walk-mpc cannot wait long for a late foot (its CoM falls towards the swing side
-                // meanwhile): arrive at 5 cm/s, and keep descending at that speed below a ground
-                // that is lower than planned (foot-compliance's 2 cm/s makes 1 cm half a second).
+                // meanwhile): arrive at 5 cm/s, and search below a ground that is lower than
+                // planned at 15 cm/s (foot-compliance's 2 cm/s makes 1 cm half a second). On flat
+                // ground with the blind model 2 cm too high the walk then completes; it fell
+                // after one step when the search went at 3.3 cm/s (tests/late_landing.rs).
                 swing: SwingSettings {
                     touchdown_speed: 0.05,
                     ..SwingSettings::default()
                 },
+                search_speed: 0.15,
                 ..LandingSettings::default()
             },
             estimator: EstimatorSettings::default(),

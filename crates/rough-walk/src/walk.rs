@@ -62,6 +62,10 @@ pub struct WalkSettings {
     pub log: Option<PathBuf>,
     /// Compliance of the simulated soles (HRP-2's rubber sole layer); `None`: rigid soles.
     pub sole_compliance: Option<SoleCompliance>,
+    /// Height error of the blind ground model (m): the landings expect the ground this much
+    /// above the supporting sole (positive: the foot meets the ground late, negative: early).
+    /// A robustness test of the landing on flat ground; 0 (the paper's blind case) by default.
+    pub blind_ground_error: f64,
 }
 
 impl WalkSettings {
@@ -87,6 +91,7 @@ impl WalkSettings {
                 stiffness: 2e5,
                 damping: 2e3,
             }),
+            blind_ground_error: 0.0,
         }
     }
 
@@ -109,6 +114,12 @@ impl WalkSettings {
         }
         if !(self.max_time.is_finite() && self.max_time > 0.0) {
             return bad(format!("max time {} s", self.max_time));
+        }
+        if !(self.blind_ground_error.is_finite() && self.blind_ground_error.abs() <= 0.1) {
+            return bad(format!(
+                "blind ground error {} m (need |e| ≤ 0.1 m)",
+                self.blind_ground_error
+            ));
         }
         Ok(())
     }
@@ -529,7 +540,8 @@ impl Walk {
                 feet: self.sim.foot_contacts(),
                 ground_truth: Some((q, v)),
             };
-            // The blind ground model: flat at the height of the more loaded foot.
+            // The blind ground model: flat at the height of the more loaded foot (plus the
+            // error of a robustness test).
             let mut load = [0.0; 2];
             for (i, n) in self.settings.controller.frames.sim_feet.iter().enumerate() {
                 load[i] = self
@@ -542,7 +554,8 @@ impl Walk {
             }
             let support = if load[0] >= load[1] { 0 } else { 1 };
             if load[support] > 50.0 {
-                self.flat.height = self.controller.estimator().sole_pose(support).translation.z;
+                self.flat.height = self.controller.estimator().sole_pose(support).translation.z
+                    + self.settings.blind_ground_error;
             }
             let ground: &dyn GroundModel = match &self.vision {
                 Some(v) if self.settings.controller.compliance => v.ground(),

@@ -1,0 +1,45 @@
+//! A landing that meets the ground later than planned: on flat ground with the blind model
+//! 2 cm too high, every swing reaches its target height above the ground at its planned
+//! touchdown time and must search further down while the single support goes on (the gravel
+//! walks' most common failure, in miniature). The search descends at
+//! `LandingSettings::search_speed`; at the former 3.3 cm/s the walk fell after one step.
+
+use rough_walk::walk::{Goal, Walk, WalkOutcome, WalkSettings};
+use walk_sim::terrain::TerrainSpec;
+
+const URDF: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/hrp2/hrp2.urdf");
+
+#[test]
+fn the_flat_walk_completes_when_every_foot_meets_the_ground_two_centimetres_late() {
+    let mut s = WalkSettings::new(URDF, TerrainSpec::by_name("flat", 0).unwrap());
+    s.goal = Goal::Distance(2.0);
+    s.vision = false;
+    s.blind_ground_error = 0.02;
+    let r = Walk::new(s).unwrap().run(|_| {}).unwrap();
+    assert_eq!(r.outcome, WalkOutcome::Completed, "{r:#?}");
+    assert!((r.distance - 2.0).abs() < 0.15, "walked {} m", r.distance);
+    // The error really delays the landings: the walking steps (not the closing one, planned
+    // on the spot) touch down after their planned time, by the search below the model.
+    let late: Vec<f64> = r
+        .steps
+        .iter()
+        .filter_map(|s| {
+            let planned = s.record.planned?.touchdown_time;
+            Some(s.record.touchdown - planned)
+        })
+        .collect();
+    let n_late = late.iter().filter(|d| **d > 0.05).count();
+    assert!(
+        n_late * 2 >= late.len(),
+        "only {n_late} of {} touchdowns more than 50 ms late: {late:?}",
+        late.len()
+    );
+}
+
+#[test]
+fn an_unbounded_blind_ground_error_is_refused() {
+    let mut s = WalkSettings::new(URDF, TerrainSpec::by_name("flat", 0).unwrap());
+    s.blind_ground_error = f64::NAN;
+    let e = Walk::new(s).err().expect("NaN accepted").to_string();
+    assert!(e.contains("blind ground error"), "{e}");
+}
