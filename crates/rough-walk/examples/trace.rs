@@ -5,7 +5,8 @@
 //! the simulated contact points, and the sole's roll and pitch; then the CoM, its reference and
 //! the planned ZMP.
 //!
-//! `cargo run --release -p rough-walk --example trace -- [TERRAIN] [SEED] [DISTANCE] [EVERY]`
+//! `cargo run --release -p rough-walk --example trace -- [TERRAIN] [SEED] [DISTANCE] [EVERY]
+//! [BLIND_GROUND_ERROR]`
 
 use nalgebra::{Isometry3, Point3};
 use rough_walk::controller::ControlEvent;
@@ -58,10 +59,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let seed: u64 = args.next().map(|s| s.parse()).transpose()?.unwrap_or(1);
     let distance: f64 = args.next().map(|s| s.parse()).transpose()?.unwrap_or(1.0);
     let every: Option<u64> = args.next().map(|s| s.parse()).transpose()?;
+    let ground_error: f64 = args.next().map(|s| s.parse()).transpose()?.unwrap_or(0.0);
     let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/hrp2/hrp2.urdf");
     let mut s = WalkSettings::new(urdf, TerrainSpec::by_name(&terrain, seed)?);
     s.goal = Goal::Distance(distance);
     s.vision = false;
+    s.blind_ground_error = ground_error;
     let frames = s.controller.frames.clone();
     let mut walk = Walk::new(s)?;
     let mut tick = 0u64;
