@@ -182,25 +182,57 @@ pub fn render_view(
     }
 }
 
-impl Simulator {
-    /// Renders the stereo pair seen from the head frames at the current state.
-    pub fn render_stereo(&self, head: &StereoHead) -> Result<StereoPair, SimError> {
-        let lp = self.frame_placement(&head.left_frame)?;
-        let rp = self.frame_placement(&head.right_frame)?;
-        let seed = self
-            .steps()
-            .wrapping_mul(2)
-            .wrapping_add(self.settings().noise.seed);
+/// What a stereo capture takes from the simulator's state at its instant: both camera poses,
+/// the photometric noise seed and the time. The terrain never changes, so rendering it later,
+/// for example on another thread while the simulation goes on, gives the pair
+/// [`Simulator::render_stereo`] gives at that instant, bit for bit.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StereoCapture {
+    /// Left optical frame in the world.
+    pub left_pose: Isometry3<f64>,
+    /// Right optical frame in the world.
+    pub right_pose: Isometry3<f64>,
+    /// Seed of the photometric noise (the left view's; the right one derives from it).
+    pub seed: u64,
+    /// Simulated time of the capture (s).
+    pub time: f64,
+}
+
+impl StereoCapture {
+    /// Renders both views of `terrain` (in parallel).
+    pub fn render(&self, terrain: &Terrain, head: &StereoHead) -> StereoPair {
         let (left, right) = rayon::join(
-            || render_view(self.terrain(), &lp, head, seed),
-            || render_view(self.terrain(), &rp, head, seed ^ 0xA5A5_A5A5),
+            || render_view(terrain, &self.left_pose, head, self.seed),
+            || render_view(terrain, &self.right_pose, head, self.seed ^ 0xA5A5_A5A5),
         );
-        Ok(StereoPair {
-            baseline: (lp.translation.vector - rp.translation.vector).norm(),
+        StereoPair {
+            baseline: (self.left_pose.translation.vector - self.right_pose.translation.vector)
+                .norm(),
             left,
             right,
             intrinsics: head.intrinsics,
+            time: self.time,
+        }
+    }
+}
+
+impl Simulator {
+    /// The stereo capture of the head frames at the current state (render it with
+    /// [`StereoCapture::render`]).
+    pub fn stereo_capture(&self, head: &StereoHead) -> Result<StereoCapture, SimError> {
+        Ok(StereoCapture {
+            left_pose: self.frame_placement(&head.left_frame)?,
+            right_pose: self.frame_placement(&head.right_frame)?,
+            seed: self
+                .steps()
+                .wrapping_mul(2)
+                .wrapping_add(self.settings().noise.seed),
             time: self.time(),
         })
+    }
+
+    /// Renders the stereo pair seen from the head frames at the current state.
+    pub fn render_stereo(&self, head: &StereoHead) -> Result<StereoPair, SimError> {
+        Ok(self.stereo_capture(head)?.render(self.terrain(), head))
     }
 }

@@ -1,6 +1,7 @@
 //! The simulator: one call of [`Simulator::step`] advances the robot by `dt` under joint torques.
 
 use std::path::Path;
+use std::sync::Arc;
 
 use nalgebra::{DMatrix, DVector, Isometry3, Matrix3, UnitQuaternion, Vector3};
 use rand::SeedableRng;
@@ -229,7 +230,7 @@ struct Active {
 /// The full-dynamics simulator of a robot on a terrain.
 pub struct Simulator {
     robot: Robot,
-    terrain: Terrain,
+    terrain: Arc<Terrain>,
     collision: CollisionWorld,
     settings: SimSettings,
     feet: Vec<Foot>,
@@ -367,7 +368,7 @@ impl Simulator {
         let robot = Robot::new(model);
         let mut sim = Self {
             robot,
-            terrain,
+            terrain: Arc::new(terrain),
             collision,
             feet,
             imu_frame,
@@ -418,6 +419,11 @@ impl Simulator {
     /// The terrain.
     pub fn terrain(&self) -> &Terrain {
         &self.terrain
+    }
+    /// The terrain, shared (it never changes): for rendering on another thread, see
+    /// [`StereoCapture`](crate::camera::StereoCapture).
+    pub fn shared_terrain(&self) -> Arc<Terrain> {
+        Arc::clone(&self.terrain)
     }
     /// The settings.
     pub fn settings(&self) -> &SimSettings {

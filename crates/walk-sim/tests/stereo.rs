@@ -148,3 +148,24 @@ fn photometric_noise_has_the_configured_level() {
         / clean.left.image.data.len() as f64;
     assert!(var.sqrt() > 15.0, "texture contrast {}", var.sqrt());
 }
+
+#[test]
+fn a_capture_rendered_later_on_another_thread_is_the_pair_of_its_instant() {
+    let mut sim = sim_on("gravel");
+    let head = head(2.0);
+    let now = sim.render_stereo(&head).unwrap();
+    let capture = sim.stereo_capture(&head).unwrap();
+    // The robot moves on (no torque: it sags) before the capture is rendered.
+    let tau = vec![0.0; sim.model().nv - 6];
+    for _ in 0..50 {
+        sim.step(&tau).unwrap();
+    }
+    let terrain = sim.shared_terrain();
+    let h = head.clone();
+    let later = std::thread::spawn(move || capture.render(&terrain, &h))
+        .join()
+        .unwrap();
+    assert_eq!(later, now);
+    // And the state did move: a capture now sees another pair.
+    assert_ne!(sim.render_stereo(&head).unwrap(), now);
+}
