@@ -238,7 +238,7 @@ fn print_summary(r: &WalkReport) {
             ),
         ),
         (
-            "time in simulator / stack (HQP) / MPC / compliance / vision / log",
+            "loop thread: simulator / stack (HQP) / MPC / compliance / vision / log",
             format!(
                 "{:.3} / {:.3} ({:.3}) / {:.3} / {:.3} / {:.3} / {:.3} s",
                 r.stages.simulator.as_secs_f64(),
@@ -251,7 +251,7 @@ fn print_summary(r: &WalkReport) {
             ),
         ),
         (
-            "vision: frames, render / stereo / ICP+fusion",
+            "vision: frames, render / stereo (worker) / ICP+fusion",
             format!(
                 "{} frames, {:.3} / {:.3} / {:.3} s",
                 r.stages.vision_frames,

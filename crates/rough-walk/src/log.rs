@@ -883,9 +883,10 @@ impl WalkLog {
             ),
         ] {
             let img = &view.image;
+            // Stamped with the capture's instant; logged when the frame is fused.
             ch.log_with_meta(
                 &RawImage {
-                    timestamp: Some(ts(t)),
+                    timestamp: Some(ts(frame.pair.time)),
                     frame_id: id.into(),
                     width: img.width as u32,
                     height: img.height as u32,

@@ -3,6 +3,9 @@
 //! frame) is refined by ICP against the TSDF's ray-cast prediction, the frame is fused, and the
 //! fused surface is the [`GroundModel`] that sets the landing height (Sec. 4.2).
 
+use std::sync::{Arc, mpsc};
+use std::time::{Duration, Instant};
+
 use foot_compliance::{GroundModel, GroundSample};
 use nalgebra::Isometry3;
 use stereo_tsdf::{
@@ -10,8 +13,9 @@ use stereo_tsdf::{
     PinholeCamera, StereoCalibration, SurfacePrediction, TsdfSettings, TsdfVolume,
     disparity_to_depth,
 };
-use walk_sim::camera::{Intrinsics, StereoHead, StereoPair};
+use walk_sim::camera::{Intrinsics, StereoCapture, StereoHead, StereoPair};
 use walk_sim::sim::Simulator;
+use walk_sim::terrain::Terrain;
 
 use crate::controller::Controller;
 use crate::error::RoughWalkError;
@@ -45,6 +49,13 @@ pub struct VisionSettings {
     /// that reaches its target above the real ground lands late, and walk-mpc cannot wait
     /// for it. Default 0.01.
     pub landing_margin: f64,
+    /// Time from a capture to the fusion of its frame (s), shorter than the frame period.
+    /// Rendering, ELAS, depth and filtering run on a worker thread meanwhile, beside the
+    /// control loop, as a real stereo pipeline runs beside the controller; the map (and the
+    /// landings that read it) see the frame this much later. 0 processes each frame in the
+    /// tick of its capture, on the loop's thread. The result does not depend on the threads'
+    /// timing. Default 0.1.
+    pub latency: f64,
 }
 
 impl Default for VisionSettings {
@@ -61,6 +72,7 @@ impl Default for VisionSettings {
             half_confidence_weight: 0.5,
             max_depth: 2.5,
             landing_margin: 0.01,
+            latency: 0.1,
         }
     }
 }
@@ -112,16 +124,153 @@ pub struct VisionFrame<'a> {
     pub valid_depth: f64,
 }
 
-/// The vision pipeline and its buffers.
-pub struct Vision {
+/// The part of a frame that needs no map: rendering the capture, ELAS, depth and the
+/// bilateral filter.
+struct FrontEnd {
     head: StereoHead,
-    camera: PinholeCamera,
+    terrain: Arc<Terrain>,
     calib: StereoCalibration,
     elas: Elas,
     filter: BilateralFilter,
+    depth: Image<f32>,
+}
+
+/// A front end's output.
+struct FrontFrame {
+    pair: StereoPair,
+    filtered: Image<f32>,
+    render: Duration,
+    stereo: Duration,
+}
+
+impl FrontEnd {
+    fn process(&mut self, capture: &StereoCapture) -> Result<FrontFrame, RoughWalkError> {
+        let t0 = Instant::now();
+        let pair = capture.render(&self.terrain, &self.head);
+        let t1 = Instant::now();
+        let left = GrayImage::from_vec(
+            pair.left.image.width,
+            pair.left.image.height,
+            pair.left.image.data.clone(),
+        )?;
+        let right = GrayImage::from_vec(
+            pair.right.image.width,
+            pair.right.image.height,
+            pair.right.image.data.clone(),
+        )?;
+        let disparity = self.elas.compute(&left, &right)?;
+        disparity_to_depth(disparity, &self.calib, &mut self.depth)?;
+        let (w, h) = self.depth.size();
+        let mut filtered = Image::filled(w, h, 0.0);
+        self.filter.apply(&self.depth, &mut filtered);
+        Ok(FrontFrame {
+            pair,
+            filtered,
+            render: t1 - t0,
+            stereo: t1.elapsed(),
+        })
+    }
+}
+
+/// Where the front end runs.
+enum FrontRunner {
+    /// In the capture's tick, on the loop's thread (no latency).
+    Inline {
+        front: Box<FrontEnd>,
+        done: Option<Box<Result<FrontFrame, RoughWalkError>>>,
+    },
+    /// On a worker thread; captures go out, frames come back in order.
+    Worker {
+        captures: Option<mpsc::Sender<StereoCapture>>,
+        frames: mpsc::Receiver<Result<FrontFrame, RoughWalkError>>,
+        thread: Option<std::thread::JoinHandle<()>>,
+    },
+}
+
+impl FrontRunner {
+    fn new(front: FrontEnd, threaded: bool) -> Result<Self, RoughWalkError> {
+        if !threaded {
+            return Ok(Self::Inline {
+                front: Box::new(front),
+                done: None,
+            });
+        }
+        let (ctx, crx) = mpsc::channel::<StereoCapture>();
+        let (ftx, frx) = mpsc::channel();
+        let mut front = front;
+        let thread = std::thread::Builder::new()
+            .name("rough-walk-vision".into())
+            .spawn(move || {
+                for capture in crx {
+                    if ftx.send(front.process(&capture)).is_err() {
+                        break;
+                    }
+                }
+            })
+            .map_err(|e| RoughWalkError::InvalidSetting {
+                what: format!("vision worker thread: {e}"),
+            })?;
+        Ok(Self::Worker {
+            captures: Some(ctx),
+            frames: frx,
+            thread: Some(thread),
+        })
+    }
+
+    fn submit(&mut self, capture: StereoCapture) -> Result<(), RoughWalkError> {
+        match self {
+            Self::Inline { front, done } => *done = Some(Box::new(front.process(&capture))),
+            Self::Worker { captures, .. } => captures
+                .as_ref()
+                .and_then(|c| c.send(capture).ok())
+                .ok_or_else(worker_gone)?,
+        }
+        Ok(())
+    }
+
+    /// The frame of the oldest submitted capture (waits for the worker).
+    fn receive(&mut self) -> Result<FrontFrame, RoughWalkError> {
+        match self {
+            Self::Inline { done, .. } => *done.take().ok_or_else(worker_gone)?,
+            Self::Worker { frames, .. } => frames.recv().map_err(|_| worker_gone())?,
+        }
+    }
+}
+
+impl Drop for FrontRunner {
+    fn drop(&mut self) {
+        if let Self::Worker {
+            captures, thread, ..
+        } = self
+        {
+            // Closing the channel ends the worker's loop.
+            captures.take();
+            if let Some(t) = thread.take() {
+                let _ = t.join();
+            }
+        }
+    }
+}
+
+fn worker_gone() -> RoughWalkError {
+    RoughWalkError::VisionWorker
+}
+
+/// A capture whose frame is not fused yet.
+struct Pending {
+    due: f64,
+    kinematic: Isometry3<f64>,
+}
+
+/// The vision pipeline and its buffers.
+pub struct Vision {
+    camera: PinholeCamera,
+    front: FrontRunner,
+    head: StereoHead,
+    latency: f64,
+    pending: Option<Pending>,
     icp: Icp,
     use_icp: bool,
-    depth: Image<f32>,
     filtered: Image<f32>,
     prediction: SurfacePrediction,
     /// Half-resolution camera and depth of ICP: every second pixel of each row and column, as
@@ -137,8 +286,9 @@ pub struct Vision {
     frames: u64,
     /// Largest distance between the kinematic and the ICP camera pose (m).
     pub max_icp_correction: f64,
-    /// Wall-clock totals: rendering, ELAS + depth + filter, ICP + fusion.
-    pub timing: [std::time::Duration; 3],
+    /// Wall-clock totals: rendering, ELAS + depth + filter (on the worker thread when
+    /// [`VisionSettings::latency`] > 0), ICP + fusion.
+    pub timing: [Duration; 3],
 }
 
 impl Vision {
@@ -152,6 +302,15 @@ impl Vision {
         if !(s.landing_margin.is_finite() && s.landing_margin >= 0.0) {
             return Err(RoughWalkError::InvalidSetting {
                 what: format!("vision landing margin {} m (need ≥ 0)", s.landing_margin),
+            });
+        }
+        if !(s.latency.is_finite() && s.latency >= 0.0 && s.latency < 1.0 / s.rate) {
+            return Err(RoughWalkError::InvalidSetting {
+                what: format!(
+                    "vision latency {} s (need 0 ≤ latency < the frame period {} s)",
+                    s.latency,
+                    1.0 / s.rate
+                ),
             });
         }
         let intrinsics = Intrinsics::from_fov(s.width, s.height, s.hfov_deg);
@@ -182,12 +341,20 @@ impl Vision {
         // Only the ground ahead matters for landing: fuse up to `max_depth`.
         tsdf.max_depth = s.max_depth as f32;
         tsdf.max_blocks = 20_000;
-        Ok(Self {
-            head,
-            camera,
+        let front = FrontEnd {
+            head: head.clone(),
+            terrain: sim.shared_terrain(),
             calib,
             elas: Elas::new(ElasSettings::robotics().with_disparity_range(0, s.max_disparity)),
             filter: BilateralFilter::new(1.5, 0.02)?,
+            depth: Image::filled(s.width, s.height, 0.0),
+        };
+        Ok(Self {
+            camera,
+            front: FrontRunner::new(front, s.latency > 0.0)?,
+            head,
+            latency: s.latency,
+            pending: None,
             icp: Icp::new(IcpSettings {
                 stride: 1,
                 max_iterations: 8,
@@ -199,7 +366,6 @@ impl Vision {
                 ..IcpSettings::default()
             })?,
             use_icp: s.icp,
-            depth: Image::filled(s.width, s.height, 0.0),
             filtered: Image::filled(s.width, s.height, 0.0),
             prediction: SurfacePrediction::new(icp_camera),
             icp_camera,
@@ -215,7 +381,7 @@ impl Vision {
             pair: None,
             frames: 0,
             max_icp_correction: 0.0,
-            timing: [std::time::Duration::ZERO; 3],
+            timing: [Duration::ZERO; 3],
         })
     }
 
@@ -234,38 +400,36 @@ impl Vision {
         self.frames
     }
 
-    /// Captures and fuses a frame when one is due; returns it for logging.
+    /// Captures a frame when one is due, and fuses the frame captured `latency` ago; returns
+    /// the fused frame for logging.
     pub fn maybe_capture(
         &mut self,
         sim: &Simulator,
         controller: &Controller,
     ) -> Result<Option<VisionFrame<'_>>, RoughWalkError> {
         let t = sim.time();
-        if t + 1e-9 < self.next {
-            return Ok(None);
+        if self.pending.is_none() && t + 1e-9 >= self.next {
+            self.next += self.period;
+            // Kinematic camera pose in the controller's (estimated) world frame, at the capture.
+            let kinematic =
+                crate::estimator::to_iso(&controller.stack().data().o_m_f[self.left_frame]);
+            self.front.submit(sim.stereo_capture(&self.head)?)?;
+            self.pending = Some(Pending {
+                due: t + self.latency,
+                kinematic,
+            });
         }
-        self.next += self.period;
-        let t0 = std::time::Instant::now();
-        let pair = sim.render_stereo(&self.head)?;
-        let t1 = std::time::Instant::now();
-        let left = GrayImage::from_vec(
-            pair.left.image.width,
-            pair.left.image.height,
-            pair.left.image.data.clone(),
-        )?;
-        let right = GrayImage::from_vec(
-            pair.right.image.width,
-            pair.right.image.height,
-            pair.right.image.data.clone(),
-        )?;
-        let disparity = self.elas.compute(&left, &right)?;
-        disparity_to_depth(disparity, &self.calib, &mut self.depth)?;
-        self.filter.apply(&self.depth, &mut self.filtered);
-        let t2 = std::time::Instant::now();
+        let Some(p) = self.pending.as_ref().filter(|p| t + 1e-9 >= p.due) else {
+            return Ok(None);
+        };
+        let kinematic = p.kinematic;
+        self.pending = None;
+        let front = self.front.receive()?;
+        let t2 = Instant::now();
+        self.filtered = front.filtered;
+        let pair = front.pair;
         let valid = self.filtered.data().iter().filter(|d| **d > 0.0).count() as f64
             / self.filtered.data().len().max(1) as f64;
-        // Kinematic camera pose in the controller's (estimated) world frame.
-        let kinematic = crate::estimator::to_iso(&controller.stack().data().o_m_f[self.left_frame]);
         let mut pose = kinematic;
         let mut status = None;
         if self.use_icp && self.frames > 0 {
@@ -301,8 +465,8 @@ impl Vision {
             .volume
             .retain_within(&nalgebra::Point3::from(pose.translation.vector), 4.0);
         self.frames += 1;
-        self.timing[0] += t1 - t0;
-        self.timing[1] += t2 - t1;
+        self.timing[0] += front.render;
+        self.timing[1] += front.stereo;
         self.timing[2] += t2.elapsed();
         if std::env::var_os("ROUGH_WALK_VISION_DEBUG").is_some() {
             eprintln!(

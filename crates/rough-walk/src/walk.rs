@@ -280,11 +280,13 @@ pub struct StageTotals {
     pub hqp: Duration,
     /// Simulator steps.
     pub simulator: Duration,
-    /// Rendering, stereo and TSDF.
+    /// Vision on the loop's thread: submitting captures, waiting for the worker's frames,
+    /// ICP and fusion (all of vision when `VisionSettings::latency` is 0).
     pub vision: Duration,
     /// MCAP logging.
     pub logging: Duration,
-    /// Of vision: rendering, stereo (ELAS, depth, filter), ICP and fusion.
+    /// Vision's parts: rendering and stereo (ELAS, depth, filter), on the worker thread when
+    /// the latency is positive, then ICP and fusion.
     pub vision_parts: [Duration; 3],
     /// Vision frames fused.
     pub vision_frames: u64,

@@ -4,17 +4,19 @@
 use std::collections::BTreeMap;
 
 use foxglove::Decode;
-use foxglove::schemas::{FrameTransforms, Log, SceneUpdate};
+use foxglove::schemas::{FrameTransforms, Log, RawImage, SceneUpdate};
 use rough_walk::walk::{Goal, Walk, WalkOutcome, WalkReport, WalkSettings};
 use walk_sim::terrain::TerrainSpec;
 
-fn short_walk(path: &std::path::Path, deterministic: bool) -> WalkReport {
+/// A short flat walk; `vision`: with stereo at this latency (s).
+fn short_walk(path: &std::path::Path, deterministic: bool, vision: Option<f64>) -> WalkReport {
     let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/hrp2/hrp2.urdf");
     let mut s = WalkSettings::new(urdf, TerrainSpec::by_name("flat", 3).unwrap());
     s.goal = Goal::Duration(0.8);
     s.stand_before = 0.3;
     s.stand_after = 0.3;
-    s.vision = false;
+    s.vision = vision.is_some();
+    s.vision_settings.latency = vision.unwrap_or_default();
     s.deterministic = deterministic;
     s.log = Some(path.to_path_buf());
     Walk::new(s).unwrap().run(|_| {}).unwrap()
@@ -27,7 +29,7 @@ fn tmp(name: &str) -> std::path::PathBuf {
 #[test]
 fn log_has_every_channel_with_expected_counts_and_decodes() {
     let path = tmp("log.mcap");
-    let report = short_walk(&path, false);
+    let report = short_walk(&path, false, None);
     assert_eq!(report.outcome, WalkOutcome::Completed);
     let bytes = std::fs::read(&path).unwrap();
     let ticks = (report.sim_time / 1e-3).round() as usize;
@@ -111,8 +113,8 @@ fn log_has_every_channel_with_expected_counts_and_decodes() {
 #[test]
 fn deterministic_runs_give_identical_bytes() {
     let (a, b) = (tmp("a.mcap"), tmp("b.mcap"));
-    let ra = short_walk(&a, true);
-    let rb = short_walk(&b, true);
+    let ra = short_walk(&a, true, None);
+    let rb = short_walk(&b, true, None);
     let (ba, bb) = (std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
     assert_eq!(ra.steps.len(), rb.steps.len());
     assert!(ba.len() > 100_000);
@@ -133,4 +135,59 @@ fn deterministic_runs_give_identical_bytes() {
     assert!(!topics.iter().any(|t| t == "/timing"), "{topics:?}");
     std::fs::remove_file(&a).ok();
     std::fs::remove_file(&b).ok();
+}
+
+/// Image stamps minus log times of the camera channels, and the number of reconstructions.
+fn image_lags(bytes: &[u8]) -> (Vec<f64>, usize) {
+    let mut lags = Vec::new();
+    let mut reconstructions = 0;
+    for m in mcap::MessageStream::new(bytes).unwrap() {
+        let m = m.unwrap();
+        match m.channel.topic.as_str() {
+            "/camera/left" | "/camera/right" => {
+                let img = RawImage::decode(&m.data[..]).unwrap();
+                assert_eq!(img.data.len(), (img.width * img.height) as usize);
+                let ts = img.timestamp.unwrap();
+                let stamp = ts.sec() as f64 + 1e-9 * ts.nsec() as f64;
+                lags.push(m.log_time as f64 * 1e-9 - stamp);
+            }
+            "/reconstruction" => reconstructions += 1,
+            _ => {}
+        }
+    }
+    (lags, reconstructions)
+}
+
+/// With vision, the frames are rendered and matched on a worker thread while the loop goes on
+/// and fused `latency` (0.1 s) after their capture: the log is still the same bytes run after
+/// run, and each camera image is stamped with its capture, `latency` before it is logged.
+#[test]
+fn vision_logs_are_deterministic_and_stamp_images_at_their_capture() {
+    let latency = rough_walk::vision::VisionSettings::default().latency;
+    assert!(latency > 0.0);
+    let (a, b) = (tmp("va.mcap"), tmp("vb.mcap"));
+    let ra = short_walk(&a, true, Some(latency));
+    short_walk(&b, true, Some(latency));
+    assert_eq!(ra.outcome, WalkOutcome::Completed);
+    let (ba, bb) = (std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+    assert!(ba == bb, "deterministic vision logs differ");
+    let (lags, reconstructions) = image_lags(&ba);
+    // 5 Hz over the 1.4 s walk, from the first control cycle, the last capture fused in time.
+    assert!(lags.len() >= 2 * 6, "{} images", lags.len());
+    assert_eq!(lags.len(), 2 * reconstructions);
+    assert!(
+        lags.iter().all(|l| (l - latency).abs() < 1.5e-3),
+        "{lags:?}"
+    );
+    // Without latency each frame is fused, and logged, in the tick of its capture.
+    let c = tmp("vc.mcap");
+    short_walk(&c, true, Some(0.0));
+    let (lags, _) = image_lags(&std::fs::read(&c).unwrap());
+    assert!(
+        lags.len() >= 2 * 6 && lags.iter().all(|l| l.abs() < 1e-6),
+        "{lags:?}"
+    );
+    for p in [a, b, c] {
+        std::fs::remove_file(p).ok();
+    }
 }

@@ -66,3 +66,13 @@ fn flat_walk_with_vision_lands_on_time_on_the_fused_ground() {
         "touchdown minus planned time per step: {late:?}"
     );
 }
+
+#[test]
+fn a_vision_latency_beyond_the_frame_period_is_refused() {
+    let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/hrp2/hrp2.urdf");
+    let mut s = WalkSettings::new(urdf, TerrainSpec::by_name("flat", 1).unwrap());
+    s.vision = true;
+    s.vision_settings.latency = 0.2; // the period at 5 Hz
+    let e = Walk::new(s).err().expect("accepted").to_string();
+    assert!(e.contains("vision latency"), "{e}");
+}
