@@ -54,7 +54,7 @@ pub struct VisionSettings {
     /// control loop, as a real stereo pipeline runs beside the controller; the map (and the
     /// landings that read it) see the frame this much later. 0 processes each frame in the
     /// tick of its capture, on the loop's thread. The result does not depend on the threads'
-    /// timing. Default 0.1.
+    /// timing. Default 0.15 s (at 0.1 s the loop still waited for the worker in most frames).
     pub latency: f64,
 }
 
@@ -72,7 +72,7 @@ impl Default for VisionSettings {
             half_confidence_weight: 0.5,
             max_depth: 2.5,
             landing_margin: 0.01,
-            latency: 0.1,
+            latency: 0.15,
         }
     }
 }
