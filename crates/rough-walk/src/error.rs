@@ -30,9 +30,9 @@ pub enum RoughWalkError {
     /// The stereo reconstruction failed.
     #[error("stereo reconstruction: {0}")]
     Vision(#[from] stereo_tsdf::StereoTsdfError),
-    /// The vision worker thread stopped (it panicked) or lost a frame.
-    #[error("the vision worker thread stopped")]
-    VisionWorker,
+    /// The vision worker thread could not start, or stopped (it panicked).
+    #[error("vision worker thread: {0}")]
+    VisionWorker(String),
     /// Writing the MCAP log failed.
     #[error("MCAP log: {0}")]
     Log(String),

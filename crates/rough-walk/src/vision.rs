@@ -207,9 +207,7 @@ impl FrontRunner {
                     }
                 }
             })
-            .map_err(|e| RoughWalkError::InvalidSetting {
-                what: format!("vision worker thread: {e}"),
-            })?;
+            .map_err(|e| RoughWalkError::VisionWorker(format!("could not start: {e}")))?;
         Ok(Self::Worker {
             captures: Some(ctx),
             frames: frx,
@@ -253,7 +251,7 @@ impl Drop for FrontRunner {
 }
 
 fn worker_gone() -> RoughWalkError {
-    RoughWalkError::VisionWorker
+    RoughWalkError::VisionWorker("stopped before returning a frame (it panicked)".into())
 }
 
 /// A capture whose frame is not fused yet.
