@@ -2444,10 +2444,10 @@ fn linked_run_pairs(
 /// as the tests' pixel-flooding reference `remove_small_segments` does, by run-length
 /// labelling in [`SEGMENT_BANDS`] row bands in parallel: each band splits its rows into
 /// runs of horizontally linked pixels and merges the runs of consecutive rows that are
-/// linked in some column (union-find over runs, not pixels); the sets that meet across a band border are merged the same way,
-/// and a segment is removed when its merged size is below `min_size`. The segments are the
-/// connected components of a symmetric relation on the input, so they and the result do
-/// not depend on the order of the search.
+/// linked in some column (union-find over runs, not pixels); the sets that meet across a
+/// band border are merged the same way, and a segment is removed when its merged size is
+/// below `min_size`. The segments are the connected components of a symmetric relation on
+/// the input, so they and the result do not depend on the order of the search.
 fn remove_small_segments_banded(
     d: &mut [f32],
     w: usize,

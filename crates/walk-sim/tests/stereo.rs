@@ -166,6 +166,9 @@ fn a_capture_rendered_later_on_another_thread_is_the_pair_of_its_instant() {
         .join()
         .unwrap();
     assert_eq!(later, now);
-    // And the state did move: a capture now sees another pair.
-    assert_ne!(sim.render_stereo(&head).unwrap(), now);
+    // And the head did move meanwhile, so a render from the current state would differ.
+    assert_ne!(
+        sim.stereo_capture(&head).unwrap().left_pose,
+        capture.left_pose
+    );
 }

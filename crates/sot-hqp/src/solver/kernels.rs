@@ -1823,7 +1823,7 @@ pub fn combination4_columns(
     assert!(len == 0 || (len - 1) * astride + 4 <= a.len());
     assert!(out.len() >= 3 * ostride + f && (len == 0 || (len - 1) * stride + f <= z.len()));
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx512f") {
+    if !portable_only() && std::arch::is_x86_feature_detected!("avx512f") {
         // SAFETY: the CPU supports AVX-512F; the sizes are checked above.
         return unsafe {
             avx512::combination4_columns(a, astride, len, z, stride, f, out, ostride)
@@ -2558,6 +2558,26 @@ mod tests {
         }
     }
 
+    /// Each of the four output rows (stride `ostride`) holds `want(r, j)` for `j < f` within
+    /// 1e-12, and the entries between the rows keep the fill value 7.
+    fn assert_four_rows(
+        out: &[f64],
+        ostride: usize,
+        f: usize,
+        want: impl Fn(usize, usize) -> f64,
+        what: &str,
+    ) {
+        for r in 0..4 {
+            for j in 0..f {
+                let w = want(r, j);
+                assert!((out[r * ostride + j] - w).abs() < 1e-12, "{what}");
+            }
+            for j in f..ostride.min(out.len() - r * ostride) {
+                assert_eq!(out[r * ostride + j], 7.0, "{what}: between rows");
+            }
+        }
+    }
+
     #[test]
     fn four_row_combinations_match_the_sum_for_every_width() {
         use rand::{Rng, SeedableRng};
@@ -2581,19 +2601,8 @@ mod tests {
                     &mut out,
                     ostride,
                 );
-                for r in 0..4 {
-                    for j in 0..f {
-                        let want: f64 = (0..len).map(|q| c[r][q] * z[q * stride + j]).sum();
-                        assert!(
-                            (out[r * ostride + j] - want).abs() < 1e-12,
-                            "len {len} f {f}"
-                        );
-                    }
-                    // Entries between rows untouched.
-                    for j in f..ostride.min(out.len() - r * ostride) {
-                        assert_eq!(out[r * ostride + j], 7.0);
-                    }
-                }
+                let want = |r: usize, j: usize| (0..len).map(|q| c[r][q] * z[q * stride + j]).sum();
+                assert_four_rows(&out, ostride, f, want, &format!("len {len} f {f}"));
             }
         }
     }
@@ -2641,18 +2650,9 @@ mod tests {
                         out[r * ostride + j] = before[r * ostride + j];
                     }
                 }
-                for r in 0..4 {
-                    for j in 0..f {
-                        let want: f64 = (0..len).map(|q| a[r][idx[q]] * z[q * stride + j]).sum();
-                        assert!(
-                            (out[r * ostride + j] - want).abs() < 1e-12,
-                            "len {len} f {f}"
-                        );
-                    }
-                    for j in f..ostride.min(out.len() - r * ostride) {
-                        assert_eq!(out[r * ostride + j], 7.0);
-                    }
-                }
+                let want =
+                    |r: usize, j: usize| (0..len).map(|q| a[r][idx[q]] * z[q * stride + j]).sum();
+                assert_four_rows(&out, ostride, f, want, &format!("len {len} f {f}"));
             }
         }
     }
@@ -2671,22 +2671,20 @@ mod tests {
                     .map(|_| rng.random_range(-1.0..1.0))
                     .collect();
                 let ostride = f + 2;
-                let mut out = vec![7.0; 4 * ostride];
-                // Columns 2..6 of the rows of `a` as the coefficients.
-                combination4_columns(&a[2..], astride, len, &z, stride, f, &mut out, ostride);
-                for r in 0..4 {
-                    for j in 0..f {
-                        let want: f64 = (0..len)
-                            .map(|q| a[q * astride + 2 + r] * z[q * stride + j])
-                            .sum();
-                        assert!(
-                            (out[r * ostride + j] - want).abs() < 1e-12,
-                            "len {len} f {f}"
-                        );
-                    }
-                    for j in f..ostride.min(out.len() - r * ostride) {
-                        assert_eq!(out[r * ostride + j], 7.0);
-                    }
+                let want = |r: usize, j: usize| {
+                    (0..len)
+                        .map(|q| a[q * astride + 2 + r] * z[q * stride + j])
+                        .sum()
+                };
+                // Columns 2..6 of the rows of `a` as the coefficients, by the portable path and
+                // by the dispatched one (AVX-512 where the CPU has it).
+                for portable in [true, false] {
+                    let mut out = vec![7.0; 4 * ostride];
+                    PORTABLE.with(|p| p.set(portable));
+                    combination4_columns(&a[2..], astride, len, &z, stride, f, &mut out, ostride);
+                    PORTABLE.with(|p| p.set(false));
+                    let what = format!("len {len} f {f} portable {portable}");
+                    assert_four_rows(&out, ostride, f, want, &what);
                 }
             }
         }

@@ -2797,8 +2797,6 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(0x05ee_d00a);
         let on = Settings::default();
         let off = Settings::default().cold_start_guess(false);
-        let compare =
-            |a: &Solution, b: &Solution, what: &str| assert_same_solution(a, b, what, false);
         let mut at_guess = 0;
         for case in 0..60 {
             let n = rng.random_range(6..=30);
@@ -2829,8 +2827,8 @@ mod tests {
             ws.reset_warm_start();
             let without = ws.solve(&levels, &off).unwrap().clone();
             let what = format!("case {case} (n = {n}, cond {cond:e})");
-            compare(&with, &without, &what);
-            compare(&warm, &without, &what);
+            assert_same_solution(&with, &without, &what, false);
+            assert_same_solution(&warm, &without, &what, false);
             if stale {
                 at_guess += 1;
                 assert!(cond < 1e3 && !contradictory, "{what}: ended at the guess");
@@ -2856,8 +2854,6 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(0x0e11_4a7e);
         let on = Settings::default();
         let off = Settings::default().cold_start_guess(false);
-        let compare =
-            |a: &Solution, b: &Solution, what: &str| assert_same_solution(a, b, what, true);
         let (mut eliminated, mut at_guess) = (0, 0);
         for case in 0..120 {
             let n = rng.random_range(4..=40);
@@ -2920,9 +2916,9 @@ mod tests {
             assert!(!ws.eliminated);
             ws.reset_warm_start();
             let without = ws.solve(&levels, &off).unwrap().clone();
-            compare(&with, &without, &what);
-            compare(&lq, &without, &what);
-            compare(&warm, &without, &what);
+            assert_same_solution(&with, &without, &what, true);
+            assert_same_solution(&lq, &without, &what, true);
+            assert_same_solution(&warm, &without, &what, true);
         }
         assert!(
             eliminated >= 90 && at_guess >= 70,
