@@ -10,7 +10,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use sot_dynamics::{Data, ReferenceFrame, RootJoint, algorithm};
 use sot_hqp::solver::Status;
-use sot_hqp::stack::{Formulation, LevelKind, PointContact, StackSettings};
+use sot_hqp::stack::{ContactFeedback, Formulation, LevelKind, PointContact, StackSettings};
 use stack_common::*;
 
 fn settings(f: Formulation) -> StackSettings {
@@ -478,4 +478,87 @@ fn flight_phase_without_contacts_agrees_and_falls_freely() {
     }
     assert!(max_diff(&outs[0].tau, &outs[1].tau) < 1e-6);
     assert!(max_diff(&outs[0].ddq, &outs[1].ddq) < 1e-6);
+}
+
+#[test]
+fn contact_feedback_sets_the_points_classical_acceleration() {
+    // With feedback, each point accelerates as -kp (p - anchor) - kd v: the anchors are a few
+    // millimetres off the points and the robot moves, so both terms are non-zero.
+    let model = hrp2(RootJoint::FreeFlyer);
+    let q0 = half_sitting(&model);
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let points = ["r_sole_c1", "l_sole_c2"];
+    let (kp, kd) = (400.0, 30.0);
+    for _ in 0..3 {
+        let (q, v) = perturbed(&model, &q0, 0.05, 0.5, &mut rng);
+        let mut data = Data::new(&model);
+        algorithm::forward_kinematics(&model, &mut data, &q, &v, &vec![0.0; model.nv]).unwrap();
+        for f in [Formulation::Full, Formulation::Condensed] {
+            let mut sot = walking_stack(&q, settings(f), &[], None, Vector3::zeros());
+            let mut expected = Vec::new();
+            for (k, p) in points.iter().enumerate() {
+                let id = model.frame_id(p).unwrap();
+                let pos = algorithm::frame_placement(&model, &data, id)
+                    .unwrap()
+                    .translation;
+                let vel =
+                    algorithm::frame_velocity(&model, &data, id, ReferenceFrame::LocalWorldAligned)
+                        .unwrap()
+                        .linear;
+                let anchor = pos + Vector3::new(0.004, -0.003, 0.002 * (k as f64 + 1.0));
+                let mut c = PointContact::new(p, Vector3::zeros(), Vector3::z()).unwrap();
+                c.set_feedback(Some(ContactFeedback { anchor, kp, kd }))
+                    .unwrap();
+                sot.add_contact(p, c).unwrap();
+                expected.push(-kp * (pos - anchor) - kd * vel);
+            }
+            let ddq = sot.compute(0.0, &q, &v).unwrap().ddq.clone();
+            let mut after = Data::new(&model);
+            algorithm::forward_kinematics(&model, &mut after, &q, &v, &ddq).unwrap();
+            for (p, want) in points.iter().zip(&expected) {
+                let id = model.frame_id(p).unwrap();
+                let a = algorithm::frame_classical_acceleration(
+                    &model,
+                    &after,
+                    id,
+                    ReferenceFrame::LocalWorldAligned,
+                )
+                .unwrap();
+                assert!(
+                    want.norm() > 1.0,
+                    "{p}: feedback too small to test ({want:?})"
+                );
+                assert!(
+                    (a.linear - want).amax() < 1e-8,
+                    "{f:?} {p}: {:?} against {want:?}",
+                    a.linear
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn contact_feedback_rejects_bad_gains_and_anchors() {
+    let mut c = PointContact::new("l_sole", Vector3::zeros(), Vector3::z()).unwrap();
+    let ok = ContactFeedback {
+        anchor: Vector3::zeros(),
+        kp: 100.0,
+        kd: 20.0,
+    };
+    for bad in [
+        ContactFeedback { kp: -1.0, ..ok },
+        ContactFeedback { kd: f64::NAN, ..ok },
+        ContactFeedback {
+            anchor: Vector3::new(0.0, f64::INFINITY, 0.0),
+            ..ok
+        },
+    ] {
+        assert!(c.set_feedback(Some(bad)).is_err(), "{bad:?} accepted");
+        assert!(c.feedback().is_none());
+    }
+    c.set_feedback(Some(ok)).unwrap();
+    assert_eq!(c.feedback(), Some(&ok));
+    c.set_feedback(None).unwrap();
+    assert!(c.feedback().is_none());
 }

@@ -23,6 +23,21 @@ struct Ramp {
 /// environment on the robot) such that `f_min ≤ n·f ≤ f_max` (Eq. 4, with `f_min = 0` by default)
 /// and, unless disabled, inside the friction pyramid of `faces` faces inscribed in the cone of
 /// coefficient `μ`.
+/// Feedback that holds a contact point at an anchor, as TSID's contact gains: the point's
+/// acceleration row (Eq. 3) becomes `J_c q̈ + J̇_c q̇ = −k_p (p − p_anchor) − k_d ṗ` instead of
+/// `= 0`. Without it a point that is already moving (a sole rocking on stones) keeps its
+/// velocity in the stack's model; with it the stack brings the point back.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContactFeedback {
+    /// Where the point is held (world frame, m).
+    pub anchor: Vector3<f64>,
+    /// Stiffness (1/s², ≥ 0).
+    pub kp: f64,
+    /// Damping (1/s, ≥ 0).
+    pub kd: f64,
+}
+
+/// A point contact (see the module docs).
 #[derive(Debug, Clone, PartialEq)]
 pub struct PointContact {
     frame_name: String,
@@ -35,6 +50,7 @@ pub struct PointContact {
     max_normal_force: f64,
     min_normal_force: f64,
     ramp: Option<Ramp>,
+    pub(crate) feedback: Option<ContactFeedback>,
     pub(crate) joint: usize,
     /// The frame's placement in its joint (resolved by `prepare`).
     frame_placement: Se3,
@@ -67,10 +83,34 @@ impl PointContact {
             max_normal_force: f64::INFINITY,
             min_normal_force: 0.0,
             ramp: None,
+            feedback: None,
             joint: usize::MAX,
             frame_placement: Se3::identity(),
             placement: Se3::identity(),
         })
+    }
+
+    /// Sets (or, with `None`, clears) the point's [`ContactFeedback`]; the gains must be
+    /// finite and `≥ 0`, the anchor finite.
+    pub fn set_feedback(&mut self, feedback: Option<ContactFeedback>) -> Result<(), StackError> {
+        if let Some(f) = &feedback {
+            check_finite("contact feedback anchor", f.anchor.as_slice())?;
+            if !(f.kp.is_finite() && f.kp >= 0.0 && f.kd.is_finite() && f.kd >= 0.0) {
+                return Err(StackError::InvalidParameter {
+                    what: format!(
+                        "contact feedback gains kp = {}, kd = {} (need finite, ≥ 0)",
+                        f.kp, f.kd
+                    ),
+                });
+            }
+        }
+        self.feedback = feedback;
+        Ok(())
+    }
+
+    /// The point's feedback, if any.
+    pub fn feedback(&self) -> Option<&ContactFeedback> {
+        self.feedback.as_ref()
     }
 
     /// Sets the friction coefficient `μ > 0` and the number of pyramid faces (3 ≤ faces).

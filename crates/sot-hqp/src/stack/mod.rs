@@ -67,7 +67,7 @@ mod stack_of_tasks;
 pub mod task;
 pub mod tasks;
 
-pub use contact::PointContact;
+pub use contact::{ContactFeedback, PointContact};
 pub use error::StackError;
 pub use settings::{Capacity, Formulation, StackSettings};
 pub use stack_of_tasks::{LevelKind, LevelOutcome, Output, StackOfTasks};

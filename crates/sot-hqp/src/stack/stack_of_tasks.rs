@@ -779,12 +779,18 @@ impl StackOfTasks {
             let c = &s.contact;
             algorithm::point_jacobian(m, d, c.joint, &c.placement, lwa, &mut self.jac6)?;
             let acc = algorithm::point_classical_acceleration(m, d, c.joint, &c.placement, lwa)?;
+            let mut fb = Vector3::zeros();
+            if let Some(f) = c.feedback {
+                let vel = algorithm::point_velocity(m, d, c.joint, &c.placement, lwa)?;
+                let pos = d.o_m_i[c.joint].mul(&c.placement).translation;
+                fb = f.kp * (pos - f.anchor) + f.kd * vel.linear;
+            }
             for k in 0..3 {
                 let r = 3 * i + k;
                 for col in 0..nv {
                     self.jc[r * nv + col] = self.jac6[(k, col)];
                 }
-                self.drift[r] = acc.linear[k];
+                self.drift[r] = acc.linear[k] + fb[k];
             }
         }
         Ok(())
