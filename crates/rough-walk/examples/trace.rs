@@ -6,7 +6,7 @@
 //! the planned ZMP.
 //!
 //! `cargo run --release -p rough-walk --example trace -- [TERRAIN] [SEED] [DISTANCE] [EVERY]
-//! [BLIND_GROUND_ERROR]`
+//! [BLIND_GROUND_ERROR]`; `TERRAIN` is a generator name or a terrain spec file (`.toml`).
 
 use nalgebra::{Isometry3, Point3};
 use rough_walk::controller::ControlEvent;
@@ -61,7 +61,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let every: Option<u64> = args.next().map(|s| s.parse()).transpose()?;
     let ground_error: f64 = args.next().map(|s| s.parse()).transpose()?.unwrap_or(0.0);
     let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/hrp2/hrp2.urdf");
-    let mut s = WalkSettings::new(urdf, TerrainSpec::by_name(&terrain, seed)?);
+    // A generator name, or a terrain spec file (whose own seed then sets the terrain).
+    let spec = if terrain.ends_with(".toml") {
+        TerrainSpec::load(&terrain)?.spec
+    } else {
+        TerrainSpec::by_name(&terrain, seed)?
+    };
+    let mut s = WalkSettings::new(urdf, spec);
     s.goal = Goal::Distance(distance);
     s.vision = false;
     s.blind_ground_error = ground_error;
@@ -102,11 +108,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 pitch.to_degrees()
             );
         }
-        let (com, _) = ctl.com();
+        let (com, vcom) = ctl.com();
         let r = ctl.reference();
         println!(
-            "{line} | com ({:+.3}, {:+.3}, {:.3}) ref ({:+.3}, {:+.3}) zmp ({:+.3}, {:+.3})",
-            com.x, com.y, com.z, r.com.pos[0], r.com.pos[1], r.zmp[0], r.zmp[1]
+            "{line} | com ({:+.3}, {:+.3}, {:.3}) ref ({:+.3}, {:+.3}) zmp ({:+.3}, {:+.3}) \
+             dv ({:+.3}, {:+.3})",
+            com.x,
+            com.y,
+            com.z,
+            r.com.pos[0],
+            r.com.pos[1],
+            r.zmp[0],
+            r.zmp[1],
+            vcom.x - r.com.vel[0],
+            vcom.y - r.com.vel[1]
         );
     }
     println!("{:?}", walk.outcome());

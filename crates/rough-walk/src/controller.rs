@@ -14,8 +14,8 @@ use sot_dynamics::spatial::{Motion, Se3};
 use sot_dynamics::{Data, Model, algorithm};
 use sot_hqp::solver::Status;
 use sot_hqp::stack::{
-    Capacity, ComTask, FrameReference, FrameTask, InterpolationTarget, InterpolationTask,
-    PointContact, PostureTask, StackOfTasks, StackSettings, VerticalPointTask,
+    Capacity, ComTask, ContactFeedback, FrameReference, FrameTask, InterpolationTarget,
+    InterpolationTask, PointContact, PostureTask, StackOfTasks, StackSettings, VerticalPointTask,
 };
 use walk_mpc::{
     DefaultMpc, FootPose, PatternGenerator, Side, SupportKind, Touchdown, TouchdownMode,
@@ -126,6 +126,33 @@ pub struct ControllerSettings {
     /// walk-mpc hears of the landing only at touchdown, however long it complies. 0.1 s gives
     /// more steps on gravel but no longer walks before a fall (see the crate README).
     pub early_touchdown: Option<f64>,
+    /// Stance contacts of a rigid sole: `Some` makes the stance contacts of a foot, once its
+    /// contact memory takes over, the sole's four corners (scaled about the sole centre)
+    /// instead of the hull of the sensed points, each held at the point where it entered by a
+    /// [`ContactFeedback`]. `None` (the default): the sensed hull, no feedback. See the crate
+    /// README for what it does on gravel.
+    pub rigid_stance: Option<RigidStance>,
+}
+
+/// The rigid-sole stance of [`ControllerSettings::rigid_stance`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct RigidStance {
+    /// Scale of the corners about the sole centre (0, 1]: 1 is the whole sole.
+    pub scale: f64,
+    /// Gains of the corners' feedback about their anchors (TSID's contact gains).
+    pub feedback: Gains,
+}
+
+impl Default for RigidStance {
+    fn default() -> Self {
+        Self {
+            scale: 1.0,
+            feedback: Gains {
+                kp: 100.0,
+                kd: 20.0,
+            },
+        }
+    }
 }
 
 impl Default for ControllerSettings {
@@ -164,6 +191,7 @@ impl Default for ControllerSettings {
             small_support_margin: 0.02,
             short_single_support: None,
             early_touchdown: None,
+            rigid_stance: None,
         }
     }
 }
@@ -393,6 +421,21 @@ impl Controller {
                     settings.small_support_margin
                 ),
             });
+        }
+        if let Some(r) = &settings.rigid_stance {
+            let gains = [r.feedback.kp, r.feedback.kd];
+            if !(r.scale > 0.0
+                && r.scale <= 1.0
+                && gains.iter().all(|g| g.is_finite() && *g >= 0.0))
+            {
+                return Err(RoughWalkError::InvalidSetting {
+                    what: format!(
+                        "rigid stance scale {} (need 0 < s ≤ 1), feedback kp {} kd {} (need \
+                         finite, ≥ 0)",
+                        r.scale, r.feedback.kp, r.feedback.kd
+                    ),
+                });
+            }
         }
         if !(settings.control_period > 0.0 && settings.control_period <= 0.01) {
             return Err(RoughWalkError::InvalidSetting {
@@ -898,7 +941,14 @@ impl Controller {
             [[0.0; 2]; 2 * crate::support::MAX_REMEMBERED];
         let n = hull_len.min(hull.len());
         hull[..n].copy_from_slice(&foot.memory.support()[..n]);
-        let n = walk_mpc::geometry::drop_least_area_vertices(&mut hull, n, STANCE_HULL);
+        let mut n = walk_mpc::geometry::drop_least_area_vertices(&mut hull, n, STANCE_HULL);
+        if let Some(rigid) = &self.settings.rigid_stance {
+            // The rigid sole's corners, whatever the memory holds.
+            for (k, e) in SoleGeometry::hrp2().extremes().iter().enumerate() {
+                hull[k] = [rigid.scale * e.x, rigid.scale * e.y];
+            }
+            n = foot_compliance::EXTREMES;
+        }
         let hull = &hull[..n];
         let near = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).hypot(a[1] - b[1]) < merge;
         // Vertices that left the hull ramp out.
@@ -949,6 +999,20 @@ impl Controller {
                 normal,
                 max,
             )?;
+            // A rigid sole's corners are held where they entered (the stack's model of a
+            // sole rocking on stones then brings it back instead of letting it roll on).
+            let feedback = self
+                .settings
+                .rigid_stance
+                .as_ref()
+                .map(|r| ContactFeedback {
+                    anchor: (self.estimator.sole_pose(i) * Point3::new(h[0], h[1], 0.0)).coords,
+                    kp: r.feedback.kp,
+                    kd: r.feedback.kd,
+                });
+            self.sot
+                .contact_mut(&foot.slot_names[k])?
+                .set_feedback(feedback)?;
             foot.slots[k] = Some((h, None));
         }
         Ok(())
