@@ -936,19 +936,21 @@ impl Controller {
             foot.owned = true;
             foot.slots = [None; STANCE_SLOTS];
         }
-        // The hull, thinned to the slots by dropping the vertex of least area.
         let mut hull: [[f64; 2]; 2 * crate::support::MAX_REMEMBERED] =
             [[0.0; 2]; 2 * crate::support::MAX_REMEMBERED];
-        let n = hull_len.min(hull.len());
-        hull[..n].copy_from_slice(&foot.memory.support()[..n]);
-        let mut n = walk_mpc::geometry::drop_least_area_vertices(&mut hull, n, STANCE_HULL);
-        if let Some(rigid) = &self.settings.rigid_stance {
+        let n = if let Some(rigid) = &self.settings.rigid_stance {
             // The rigid sole's corners, whatever the memory holds.
-            for (k, e) in SoleGeometry::hrp2().extremes().iter().enumerate() {
-                hull[k] = [rigid.scale * e.x, rigid.scale * e.y];
+            let corners = foot.landing.sole().extremes();
+            for (h, e) in hull.iter_mut().zip(corners) {
+                *h = [rigid.scale * e.x, rigid.scale * e.y];
             }
-            n = foot_compliance::EXTREMES;
-        }
+            corners.len()
+        } else {
+            // The hull, thinned to the slots by dropping the vertex of least area.
+            let n = hull_len.min(hull.len());
+            hull[..n].copy_from_slice(&foot.memory.support()[..n]);
+            walk_mpc::geometry::drop_least_area_vertices(&mut hull, n, STANCE_HULL)
+        };
         let hull = &hull[..n];
         let near = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).hypot(a[1] - b[1]) < merge;
         // Vertices that left the hull ramp out.
@@ -968,7 +970,8 @@ impl Controller {
         }
         // New vertices ramp in (at once when the memory first takes over).
         let first = foot.slots.iter().all(Option::is_none);
-        let normal = self.estimator.sole_pose(i).rotation * Vector3::z();
+        let sole = self.estimator.sole_pose(i);
+        let normal = sole.rotation * Vector3::z();
         for &h in hull {
             if foot
                 .slots
@@ -1006,7 +1009,7 @@ impl Controller {
                 .rigid_stance
                 .as_ref()
                 .map(|r| ContactFeedback {
-                    anchor: (self.estimator.sole_pose(i) * Point3::new(h[0], h[1], 0.0)).coords,
+                    anchor: (sole * Point3::new(h[0], h[1], 0.0)).coords,
                     kp: r.feedback.kp,
                     kd: r.feedback.kd,
                 });

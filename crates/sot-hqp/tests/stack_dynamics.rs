@@ -13,6 +13,28 @@ use sot_hqp::solver::Status;
 use sot_hqp::stack::{ContactFeedback, Formulation, LevelKind, PointContact, StackSettings};
 use stack_common::*;
 
+/// The classical (world-aligned) linear accelerations of the frames `points` at `(q, v, ddq)`.
+fn classical_accelerations(
+    model: &sot_dynamics::Model,
+    q: &[f64],
+    v: &[f64],
+    ddq: &[f64],
+    points: &[&str],
+) -> Vec<Vector3<f64>> {
+    let mut data = Data::new(model);
+    algorithm::forward_kinematics(model, &mut data, q, v, ddq).unwrap();
+    let lwa = ReferenceFrame::LocalWorldAligned;
+    points
+        .iter()
+        .map(|p| {
+            let id = model.frame_id(p).unwrap();
+            algorithm::frame_classical_acceleration(model, &data, id, lwa)
+                .unwrap()
+                .linear
+        })
+        .collect()
+}
+
 fn settings(f: Formulation) -> StackSettings {
     StackSettings::default().formulation(f)
 }
@@ -63,18 +85,9 @@ fn contact_points_have_zero_classical_acceleration() {
                 .unwrap();
             }
             let ddq = sot.compute(0.0, &q, &v).unwrap().ddq.clone();
-            let mut data = Data::new(&model);
-            algorithm::forward_kinematics(&model, &mut data, &q, &v, &ddq).unwrap();
-            for p in points {
-                let id = model.frame_id(p).unwrap();
-                let a = algorithm::frame_classical_acceleration(
-                    &model,
-                    &data,
-                    id,
-                    ReferenceFrame::LocalWorldAligned,
-                )
-                .unwrap();
-                assert!(a.linear.amax() < 1e-8, "{f:?} {p}: {:?}", a.linear);
+            let got = classical_accelerations(&model, &q, &v, &ddq, &points);
+            for (p, a) in points.iter().zip(got) {
+                assert!(a.amax() < 1e-8, "{f:?} {p}: {a:?}");
             }
             let contact = sot
                 .output()
@@ -513,25 +526,15 @@ fn contact_feedback_sets_the_points_classical_acceleration() {
                 expected.push(-kp * (pos - anchor) - kd * vel);
             }
             let ddq = sot.compute(0.0, &q, &v).unwrap().ddq.clone();
-            let mut after = Data::new(&model);
-            algorithm::forward_kinematics(&model, &mut after, &q, &v, &ddq).unwrap();
-            for (p, want) in points.iter().zip(&expected) {
-                let id = model.frame_id(p).unwrap();
-                let a = algorithm::frame_classical_acceleration(
-                    &model,
-                    &after,
-                    id,
-                    ReferenceFrame::LocalWorldAligned,
-                )
-                .unwrap();
+            let got = classical_accelerations(&model, &q, &v, &ddq, &points);
+            for ((p, want), a) in points.iter().zip(&expected).zip(got) {
                 assert!(
                     want.norm() > 1.0,
                     "{p}: feedback too small to test ({want:?})"
                 );
                 assert!(
-                    (a.linear - want).amax() < 1e-8,
-                    "{f:?} {p}: {:?} against {want:?}",
-                    a.linear
+                    (a - want).amax() < 1e-8,
+                    "{f:?} {p}: {a:?} against {want:?}"
                 );
             }
         }

@@ -18,11 +18,6 @@ struct Ramp {
     to: f64,
 }
 
-/// A point contact: a point of a body that must not accelerate (`J_c q̈ + J̇_c q̇ = 0`, Eq. 3,
-/// with the classical drift of the point), with a reaction force `f` (world axes, applied by the
-/// environment on the robot) such that `f_min ≤ n·f ≤ f_max` (Eq. 4, with `f_min = 0` by default)
-/// and, unless disabled, inside the friction pyramid of `faces` faces inscribed in the cone of
-/// coefficient `μ`.
 /// Feedback that holds a contact point at an anchor, as TSID's contact gains: the point's
 /// acceleration row (Eq. 3) becomes `J_c q̈ + J̇_c q̇ = −k_p (p − p_anchor) − k_d ṗ` instead of
 /// `= 0`. Without it a point that is already moving (a sole rocking on stones) keeps its
@@ -37,7 +32,11 @@ pub struct ContactFeedback {
     pub kd: f64,
 }
 
-/// A point contact (see the module docs).
+/// A point contact: a point of a body that must not accelerate (`J_c q̈ + J̇_c q̇ = 0`, Eq. 3,
+/// with the classical drift of the point), with a reaction force `f` (world axes, applied by the
+/// environment on the robot) such that `f_min ≤ n·f ≤ f_max` (Eq. 4, with `f_min = 0` by default)
+/// and, unless disabled, inside the friction pyramid of `faces` faces inscribed in the cone of
+/// coefficient `μ`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PointContact {
     frame_name: String,
