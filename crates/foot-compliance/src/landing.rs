@@ -199,11 +199,8 @@ pub enum PlanReason {
     Complying,
     /// The extreme tasks ran out before support: the heuristic chose again.
     Rechosen,
-    /// Three or more contacts but the ZMP margin is not held yet: the remaining extreme
-    /// tasks go on.
-    ThinSupport,
-    /// Three or more contacts, no extreme task left, and the ZMP reference outside the
-    /// polygon by less than the margin: the sole tilts about the polygon edge nearest the
+    /// Three or more contacts that leave the ZMP reference less than the margin inside
+    /// their polygon: the sole tilts about the polygon edge nearest the
     /// ZMP reference (the edge it lies beyond). The contacts off that edge are released and
     /// the extremes beyond it are driven down, as the two-contact case of Fig. 2 does about
     /// its line; the foot on an obstacle's edge of Fig. 8 rotates this way until its heel is
@@ -903,11 +900,12 @@ impl FootLanding {
     }
 
     /// Three or more contacts: the support polygon is established when the ZMP reference
-    /// is inside it by the margin; the remaining extreme tasks are then removed. While the
-    /// margin is not held and extreme tasks remain, they go on (the polygon is still
-    /// thin). When none remains, the sole tilts about the edge nearest the ZMP reference
-    /// ([`PlanReason::Pivoting`], at most [`LandingSettings::max_pivots`] times); when it
-    /// cannot, the foot is supported anyway and the event reports
+    /// is inside it by the margin. When it is not, waiting is futile: three non-collinear
+    /// contacts, held still by the stack's contact rows (Eq. 3), leave the sole no motion
+    /// for its remaining extreme tasks to drive, so those are removed at once. The sole
+    /// then tilts about the edge nearest the ZMP reference ([`PlanReason::Pivoting`], at
+    /// most [`LandingSettings::max_pivots`] times), which releases the contacts off that
+    /// edge; when it cannot, the foot is supported anyway and the event reports
     /// [`Fallback::SupportTooSmall`]. Returns true on touchdown.
     fn support_check<G: GroundModel + ?Sized>(
         &mut self,
@@ -921,19 +919,16 @@ impl FootLanding {
             self.touchdown(time, pose);
             return true;
         }
-        if self.tasks.iter().all(Option::is_none) {
-            if self.start_pivot(&pts[..n], pose, ground) {
-                return false;
-            }
-            self.plan.fallback = Some(Fallback::SupportTooSmall {
-                margin,
-                required: self.settings.zmp_margin,
-            });
-            self.touchdown(time, pose);
-            return true;
+        self.clear_tasks();
+        if self.start_pivot(&pts[..n], pose, ground) {
+            return false;
         }
-        self.plan.reason = PlanReason::ThinSupport;
-        false
+        self.plan.fallback = Some(Fallback::SupportTooSmall {
+            margin,
+            required: self.settings.zmp_margin,
+        });
+        self.touchdown(time, pose);
+        true
     }
 
     /// Tilts the sole about the edge of the support polygon `poly` (counter-clockwise, sole

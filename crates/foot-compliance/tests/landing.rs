@@ -456,6 +456,45 @@ fn a_polygon_too_small_for_the_zmp_margin_is_reported() {
 }
 
 #[test]
+fn a_thin_triangle_lands_at_once_instead_of_waiting_on_its_extreme_task() {
+    // Fine gravel (rough-walk's README, ninth session): the heel lands first, then both heel
+    // corners and a stone near the outer toe touch. The three contacts hold the sole still in
+    // the stack, so the task left on the inner toe can drive nothing; the landing used to wait
+    // on it for 0.2 s. The ZMP reference is 6 mm inside the triangle, short of the 1 cm margin:
+    // supported at once, reported as too small.
+    let mut f = foot();
+    f.schedule_step(STEP).unwrap();
+    let g = FlatGround::new(0.0);
+    f.update(0.0, &flat_pose(0.0, 0.0, 0.0, 0.0), &[], &g)
+        .unwrap();
+    let pose = flat_pose(0.25, 0.0, 0.0, 0.0);
+    let force = Vector3::new(0.0, 0.0, 100.0);
+    let observe = |pts: &[(f64, f64)]| -> Vec<ContactObservation> {
+        pts.iter()
+            .map(|&(x, y)| ContactObservation::new(pose * Point3::new(x, y, 0.0), force))
+            .collect()
+    };
+    let plan = f
+        .update(0.7, &pose, &observe(&[(-0.12, 0.065)]), &g)
+        .unwrap();
+    assert_eq!(plan.reason, PlanReason::FirstContact);
+    assert!(!plan.extreme_tasks.is_empty());
+    let triangle = [(-0.12, 0.065), (-0.12, -0.068), (0.102, -0.042)];
+    let plan = f.update(0.705, &pose, &observe(&triangle), &g).unwrap();
+    let td = plan
+        .touchdown()
+        .expect("touchdown on the first tick with three contacts");
+    let Some(Fallback::SupportTooSmall { margin, .. }) = td.fallback else {
+        panic!("{:?}", td.fallback)
+    };
+    assert!(margin > 0.0 && margin < 0.01, "{margin}");
+    assert_eq!(td.support_polygon.len(), 3);
+    assert!(plan.extreme_tasks.is_empty());
+    assert!(!plan.extreme_tasks_removed.is_empty());
+    assert_eq!(plan.phase, LandingPhase::Stance);
+}
+
+#[test]
 fn a_sole_on_an_obstacle_edge_tilts_about_it_until_the_heel_is_down() {
     // Fig. 8: the same front-only support, with pivots allowed. The ZMP reference lies
     // beyond the polygon's rear edge (x = 0.10): the sole tilts about it, the toe contacts
