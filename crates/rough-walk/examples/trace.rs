@@ -60,6 +60,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let distance: f64 = args.next().map(|s| s.parse()).transpose()?.unwrap_or(1.0);
     let every: Option<u64> = args.next().map(|s| s.parse()).transpose()?;
     let ground_error: f64 = args.next().map(|s| s.parse()).transpose()?.unwrap_or(0.0);
+    // TRACE_LANDING="T0,T1": every tick in that window, each complying foot's landing plan.
+    let landing_window: Option<(f64, f64)> = std::env::var("TRACE_LANDING").ok().and_then(|w| {
+        let (a, b) = w.split_once(',')?;
+        Some((a.parse().ok()?, b.parse().ok()?))
+    });
     let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/hrp2/hrp2.urdf");
     // A generator name, or a terrain spec file (whose own seed then sets the terrain).
     let spec = if terrain.ends_with(".toml") {
@@ -84,6 +89,42 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     r.side, r.contacts, r.pose.translation.z, r.case
                 ),
                 other => println!("{t:.3} {other:?}"),
+            }
+        }
+        if let Some((t0, t1)) = landing_window.filter(|w| t >= w.0 && t <= w.1) {
+            let _ = t0;
+            let _ = t1;
+            for i in 0..2 {
+                let plan = walk.controller().landing(i).plan();
+                if plan.phase != foot_compliance::LandingPhase::Complying {
+                    continue;
+                }
+                let sole = &frames.soles[i];
+                let pose = walk.sim().frame_placement(sole)?;
+                let mut l = format!("{t:.3}   landing {sole} {:?}:", plan.reason);
+                for c in plan.contacts.iter() {
+                    l += &format!(" c({:+.3},{:+.3})", c.sole_point.x, c.sole_point.y);
+                }
+                for e in plan.extreme_tasks.iter() {
+                    l += &format!(" e{}[{:+.4}->{:+.4}]", e.extreme, e.current_z, e.target_z);
+                }
+                let (nm, fm, _) = measured(walk.sim().foot_contacts(), &frames.sim_feet[i]);
+                l += &format!(" | sim {nm} {fm:.0} N, sole z {:+.4}", pose.translation.z);
+                for c in walk
+                    .sim()
+                    .foot_contacts()
+                    .iter()
+                    .filter(|c| c.foot == frames.sim_feet[i])
+                {
+                    for p in c.points.iter() {
+                        let q = pose.inverse() * Point3::from(p.position_world);
+                        l += &format!(
+                            " s({:+.3},{:+.3},{:+.4} {:.0}N)",
+                            q.x, q.y, q.z, p.force_world.z
+                        );
+                    }
+                }
+                println!("{l}");
             }
         }
         tick += 1;
