@@ -91,9 +91,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 other => println!("{t:.3} {other:?}"),
             }
         }
-        if let Some((t0, t1)) = landing_window.filter(|w| t >= w.0 && t <= w.1) {
-            let _ = t0;
-            let _ = t1;
+        if landing_window.is_some_and(|(t0, t1)| t >= t0 && t <= t1) {
             for i in 0..2 {
                 let plan = walk.controller().landing(i).plan();
                 if plan.phase != foot_compliance::LandingPhase::Complying {
