@@ -283,7 +283,8 @@ pub struct LandingSettings {
     /// Margin the support polygon must leave around the ZMP reference (m). Default 1 cm.
     pub zmp_margin: f64,
     /// Contacts in the first `lift_off_grace` seconds after lift-off are the old support
-    /// letting go and are ignored (s). Default 20 ms.
+    /// letting go and are ignored (s), and so are those after it while the sole rises to the
+    /// mid-point without having once been free of every contact. Default 20 ms.
     pub lift_off_grace: f64,
     /// How many times one landing may tilt about the edge of a support polygon that cannot
     /// hold the ZMP margin once its extreme tasks are spent (see [`PlanReason::Pivoting`]);
@@ -471,6 +472,8 @@ pub struct FootLanding {
     /// The support edge the sole tilts about (sole plane), while pivoting.
     pivot: Option<[Point2<f64>; 2]>,
     pivots: u8,
+    /// The rising sole has been free of every contact once since its lift-off.
+    cleared: bool,
     first_contact_time: f64,
     plan: CompliancePlan,
 }
@@ -516,6 +519,7 @@ impl FootLanding {
             exhausted: ExtremeSet::EMPTY,
             pivot: None,
             pivots: 0,
+            cleared: true,
             first_contact_time: f64::NAN,
             plan,
         };
@@ -662,6 +666,7 @@ impl FootLanding {
         self.pivot = None;
         self.pivots = 0;
         self.first_contact_time = f64::NAN;
+        self.cleared = false;
         self.descent = None;
         self.replan = false;
         self.plan.case = ContactCase::NoContact;
@@ -712,15 +717,19 @@ impl FootLanding {
             }
             self.replan = false;
         }
-        // Contacts first: a contact stops the downward motion at once, whatever the phase.
-        if time - plan.footprint.lift_off_time >= self.settings.lift_off_grace {
-            self.reducer.reduce(pose, contacts, &mut self.reduced)?;
-            if self.reduced.count() != ContactCount::None {
-                return self.first_contact(time, pose, ground, &plan);
-            }
-        }
         if self.phase == LandingPhase::SwingToMidpoint && time >= plan.phase1.end_time {
             self.phase = LandingPhase::SwingToTarget;
+        }
+        // Contacts first: a contact stops the downward motion at once, whatever the phase;
+        // except that a contact of a sole still rising to the mid-point that has not yet been
+        // free of every contact is the old support letting go (a stone under the lifting sole).
+        if time - plan.footprint.lift_off_time >= self.settings.lift_off_grace {
+            self.reducer.reduce(pose, contacts, &mut self.reduced)?;
+            if self.reduced.count() == ContactCount::None {
+                self.cleared = true;
+            } else if self.cleared || self.phase != LandingPhase::SwingToMidpoint {
+                return self.first_contact(time, pose, ground, &plan);
+            }
         }
         if self.phase == LandingPhase::SwingToTarget && time >= plan.phase2.end_time {
             let limit_z = plan.target_height - self.settings.max_extra_descent;

@@ -342,6 +342,9 @@ fn contact_above_the_step_height_aborts() {
     f.update(0.0, &flat_pose(0.0, 0.0, 0.0, 0.0), &[], &g)
         .unwrap();
     let pose = flat_pose(0.1, 0.0, 0.06, 0.0);
+    // The rising sole has left the old support...
+    f.update(0.1, &pose, &[], &g).unwrap();
+    // ... and meets a contact above the step height.
     let c = ContactObservation::new(Point3::new(0.15, 0.0, 0.06), Vector3::new(0.0, 0.0, 5.0));
     let plan = f.update(0.3, &pose, &[c], &g).unwrap();
     assert_eq!(plan.phase, LandingPhase::Aborted);
@@ -357,6 +360,7 @@ fn contact_above_the_step_height_aborts() {
     f.update(0.0, &flat_pose(0.0, 0.0, 0.0, 0.0), &[], &g)
         .unwrap();
     let pose = flat_pose(0.1, 0.0, 0.04, 0.0);
+    f.update(0.1, &pose, &[], &g).unwrap();
     let c = ContactObservation::new(Point3::new(0.15, 0.0, 0.04), Vector3::new(0.0, 0.0, 5.0));
     assert_eq!(
         f.update(0.3, &pose, &[c], &g).unwrap().phase,
@@ -376,8 +380,45 @@ fn lift_off_grace_ignores_the_old_support() {
         f.update(0.01, &pose, &[c], &g).unwrap().phase,
         LandingPhase::SwingToMidpoint
     );
+    // After the grace, a stone still under the rising sole is the old support too, until
+    // the sole has once been free of every contact (gravel: a foot that "landed" where it
+    // lifted off, 20 ms after its lift-off; rough-walk's README, ninth session).
     assert_eq!(
         f.update(0.03, &pose, &[c], &g).unwrap().phase,
+        LandingPhase::SwingToMidpoint
+    );
+    assert_eq!(
+        f.update(0.04, &pose, &[], &g).unwrap().phase,
+        LandingPhase::SwingToMidpoint
+    );
+    assert_eq!(
+        f.update(0.05, &pose, &[c], &g).unwrap().phase,
+        LandingPhase::Complying
+    );
+}
+
+#[test]
+fn a_sole_never_free_of_its_old_support_lands_once_it_descends() {
+    // A sole dragged over its stone the whole rise: its contacts are ignored while it rises,
+    // and the first one once it descends to the footprint (phase 2) is a first contact.
+    let mut f = foot();
+    f.schedule_step(STEP).unwrap();
+    let g = FlatGround::new(0.0);
+    let pose = flat_pose(0.0, 0.0, 0.0, 0.0);
+    let c = ContactObservation::new(Point3::new(0.1, 0.0, 0.0), Vector3::new(0.0, 0.0, 5.0));
+    let plan = f.update(0.0, &pose, &[c], &g).unwrap();
+    let rise_end = plan.swing_plan.expect("a swing plan").phase1.end_time;
+    let mut t = 0.0;
+    while t + 0.01 < rise_end {
+        t += 0.01;
+        assert_eq!(
+            f.update(t, &pose, &[c], &g).unwrap().phase,
+            LandingPhase::SwingToMidpoint,
+            "at {t}"
+        );
+    }
+    assert_eq!(
+        f.update(rise_end, &pose, &[c], &g).unwrap().phase,
         LandingPhase::Complying
     );
 }
