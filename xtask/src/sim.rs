@@ -4,7 +4,6 @@ use std::path::{Path, PathBuf};
 
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use rough_walk::controller::RigidStance;
 use rough_walk::walk::{Goal, Walk, WalkOutcome, WalkReport, WalkSettings};
 use walk_sim::terrain::{TERRAIN_NAMES, TerrainSpec};
 
@@ -48,10 +47,10 @@ pub struct WalkArgs {
     /// test of the landing.
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     blind_ground_error: f64,
-    /// Rigid-sole stance: each stance foot on its four corners, held where they entered
-    /// (`ControllerSettings::rigid_stance` with its defaults) instead of the sensed hull.
+    /// Stance contacts from the hull of the sensed points instead of the rigid sole's four
+    /// corners held where they entered (`ControllerSettings::rigid_stance = None`).
     #[arg(long)]
-    rigid_stance: bool,
+    sensed_stance: bool,
 }
 
 /// Arguments of `cargo xtask sim`.
@@ -115,7 +114,9 @@ pub fn walk_settings(a: &WalkArgs, seed: u64, root: &Path) -> Result<WalkSetting
     s.seed = seed;
     s.deterministic = a.deterministic;
     s.blind_ground_error = a.blind_ground_error;
-    s.controller.rigid_stance = a.rigid_stance.then(RigidStance::default);
+    if a.sensed_stance {
+        s.controller.rigid_stance = None;
+    }
     Ok(s)
 }
 

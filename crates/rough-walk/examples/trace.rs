@@ -76,8 +76,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     s.goal = Goal::Distance(distance);
     s.vision = false;
     s.blind_ground_error = ground_error;
+    // TRACE_RIGID=1: the rigid-sole stance (`--rigid-stance`).
+    if std::env::var("TRACE_RIGID").is_ok() {
+        s.controller.rigid_stance = Some(rough_walk::controller::RigidStance::default());
+    }
     let frames = s.controller.frames.clone();
     let mut walk = Walk::new(s)?;
+    let q_start = walk.sim().q().clone();
     let mut tick = 0u64;
     while walk.step()?.is_none() {
         let t = walk.sim().time();
@@ -146,6 +151,34 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 roll.to_degrees(),
                 pitch.to_degrees()
             );
+        }
+        if let Ok(w) = ctl.stack().task::<sot_hqp::stack::FrameTask>("waist") {
+            let e = w.error();
+            line += &format!(
+                " | waist err z {:+.3} roll {:+.3} pitch {:+.3} ref z {:.3} feet z {:+.3} {:+.3}",
+                e[2],
+                e[3],
+                e[4],
+                w.reference().pose.translation.z,
+                ctl.reference().feet[0].z,
+                ctl.reference().feet[1].z
+            );
+        }
+        if std::env::var("TRACE_JOINTS").is_ok() {
+            let m = walk.sim().model();
+            let (q, q0) = (walk.sim().q(), &q_start);
+            let mut d: Vec<(f64, &str)> = (1..m.joint_names().len())
+                .filter_map(|j| {
+                    let k = m.idx_q(j);
+                    (k >= 7 && k < q.len()).then(|| (q[k] - q0[k], m.joint_names()[j].as_str()))
+                })
+                .collect();
+            d.sort_by(|a, b| b.0.abs().total_cmp(&a.0.abs()));
+            line += " | joints";
+            for (dq, n) in d.iter().take(5) {
+                line += &format!(" {n} {:+.2}", dq);
+            }
+            line += &format!(" | sim com z {:.3}", walk.sim().q()[2]);
         }
         let (com, vcom) = ctl.com();
         let r = ctl.reference();

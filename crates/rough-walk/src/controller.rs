@@ -126,11 +126,11 @@ pub struct ControllerSettings {
     /// walk-mpc hears of the landing only at touchdown, however long it complies. 0.1 s gives
     /// more steps on gravel but no longer walks before a fall (see the crate README).
     pub early_touchdown: Option<f64>,
-    /// Stance contacts of a rigid sole: `Some` makes the stance contacts of a foot, once its
-    /// contact memory takes over, the sole's four corners (scaled about the sole centre)
-    /// instead of the hull of the sensed points, each held at the point where it entered by a
-    /// [`ContactFeedback`]. `None` (the default): the sensed hull, no feedback. See the crate
-    /// README for what it does on gravel.
+    /// Stance contacts of a rigid sole: `Some` (the default) makes the stance contacts of a
+    /// foot, once its contact memory takes over, the sole's four corners (scaled about the sole
+    /// centre) instead of the hull of the sensed points, each held at the point where it
+    /// entered by a [`ContactFeedback`]. `None`: the sensed hull, no feedback. The default
+    /// walks further on every uneven terrain measured (see the crate README, ninth session).
     pub rigid_stance: Option<RigidStance>,
 }
 
@@ -191,7 +191,7 @@ impl Default for ControllerSettings {
             small_support_margin: 0.02,
             short_single_support: None,
             early_touchdown: None,
-            rigid_stance: None,
+            rigid_stance: Some(RigidStance::default()),
         }
     }
 }

@@ -1,5 +1,6 @@
-//! The rigid-sole stance (`ControllerSettings::rigid_stance`): each stance foot stands on its
-//! four corners, held where they entered the stack by TSID-style contact feedback.
+//! The rigid-sole stance (`ControllerSettings::rigid_stance`, the default): each stance foot
+//! stands on its four corners, held where they entered the stack by TSID-style contact
+//! feedback; and the sensed stance it replaced (`None`).
 
 use rough_walk::controller::RigidStance;
 use rough_walk::walk::{Goal, Walk, WalkOutcome, WalkSettings};
@@ -39,6 +40,26 @@ fn the_flat_walk_completes_on_held_corners() {
     assert!((r.distance - 1.5).abs() < 0.15, "walked {} m", r.distance);
     // Both feet stand on four held corners most of the time (two in single support).
     assert!(held > 4 * ticks, "{held} held contacts over {ticks} ticks");
+}
+
+#[test]
+fn the_sensed_stance_walks_flat_ground_on_unheld_contacts() {
+    let mut s = settings();
+    s.controller.rigid_stance = None;
+    let mut walk = Walk::new(s).unwrap();
+    let mut contacts = 0usize;
+    while walk.step().unwrap().is_none() {
+        let stack = walk.controller().stack();
+        for name in stack.contact_names() {
+            let c = stack.contact(name).unwrap();
+            assert!(c.feedback().is_none(), "{name} is held");
+            contacts += 1;
+        }
+    }
+    let r = walk.finish().unwrap();
+    assert_eq!(r.outcome, WalkOutcome::Completed, "{r:#?}");
+    assert!((r.distance - 1.5).abs() < 0.15, "walked {} m", r.distance);
+    assert!(contacts > 0);
 }
 
 #[test]
