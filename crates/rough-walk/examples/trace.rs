@@ -76,9 +76,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     s.goal = Goal::Distance(distance);
     s.vision = false;
     s.blind_ground_error = ground_error;
-    // TRACE_RIGID=1: the rigid-sole stance (`--rigid-stance`).
-    if std::env::var("TRACE_RIGID").is_ok() {
-        s.controller.rigid_stance = Some(rough_walk::controller::RigidStance::default());
+    // TRACE_SENSED=1: the sensed stance (`--sensed-stance`).
+    if std::env::var("TRACE_SENSED").is_ok() {
+        s.controller.rigid_stance = None;
     }
     let frames = s.controller.frames.clone();
     let mut walk = Walk::new(s)?;
