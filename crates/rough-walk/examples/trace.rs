@@ -74,7 +74,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     let mut s = WalkSettings::new(urdf, spec);
     s.goal = Goal::Distance(distance);
-    s.vision = false;
+    // TRACE_VISION=1: with the stereo reconstruction (the blind case otherwise).
+    s.vision = std::env::var("TRACE_VISION").is_ok();
     s.blind_ground_error = ground_error;
     // TRACE_SENSED=1: the sensed stance (`--sensed-stance`).
     if std::env::var("TRACE_SENSED").is_ok() {
