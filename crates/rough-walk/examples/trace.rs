@@ -7,6 +7,11 @@
 //!
 //! `cargo run --release -p rough-walk --example trace -- [TERRAIN] [SEED] [DISTANCE] [EVERY]
 //! [BLIND_GROUND_ERROR]`; `TERRAIN` is a generator name or a terrain spec file (`.toml`).
+//! Each periodic line also has the waist task's error and reference height and walk-mpc's
+//! foot heights. Environment switches: `TRACE_LANDING=T0,T1` prints every complying foot's
+//! landing plan tick by tick in that window; `TRACE_JOINTS=1` adds the five joints furthest
+//! from their initial angles; `TRACE_VISION=1` walks with the stereo reconstruction;
+//! `TRACE_SENSED=1` uses the sensed stance instead of the rigid one.
 
 use nalgebra::{Isometry3, Point3};
 use rough_walk::controller::ControlEvent;
