@@ -99,6 +99,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     "{t:.3} touchdown {:?}: {} contacts at z {:.3}, case {:?}",
                     r.side, r.contacts, r.pose.translation.z, r.case
                 ),
+                ControlEvent::FirstContact { side, .. } => {
+                    let i = side.index();
+                    let plan = walk.controller().landing(i).plan();
+                    let z = walk.controller().estimator().sole_pose(i).translation.z;
+                    let target = plan.swing_plan.map_or(f64::NAN, |p| p.target_height);
+                    let source = plan.swing_plan.map(|p| p.height_source);
+                    println!(
+                        "{t:.3} {e:?} | sole z (estimated) {z:+.4}, swing target {target:+.4} (error {:+.4}) from {source:?}",
+                        target - z
+                    );
+                }
                 other => println!("{t:.3} {other:?}"),
             }
         }

@@ -78,30 +78,55 @@ impl Default for VisionSettings {
 }
 
 /// The fused map as a ground model: height and normal from the TSDF, confidence from its weight.
+///
+/// The map lives in its own frame: ICP aligns each new frame to the surface already fused, so
+/// the map keeps the frame of its first frames while the base estimator's frame drifts (on
+/// gravel its height rises by about 2 mm a step). Queries come in the estimator's frame and are
+/// carried into the map's by the last converged ICP correction, and the answers back.
 pub struct TsdfGround {
     volume: TsdfVolume,
     half_weight: f64,
     landing_margin: f64,
+    /// The map's frame from the estimator's: fused camera pose = this × kinematic pose.
+    map_from_estimator: Isometry3<f64>,
 }
 
 impl GroundModel for TsdfGround {
-    /// The fused surface lowered by [`VisionSettings::landing_margin`].
+    /// The fused surface lowered by [`VisionSettings::landing_margin`], in the estimator's frame.
     fn sample(&self, x: f64, y: f64) -> Option<GroundSample> {
-        let (h, n, w) = self.volume.height_at(x, y)?;
+        let (xm, ym) = self.to_map(x, y);
+        let (h, n, w) = self.volume.height_at(xm, ym)?;
         Some(GroundSample {
-            height: h - self.landing_margin,
-            normal: n,
+            height: self.height_from_map(xm, ym, h) - self.landing_margin,
+            normal: self.map_from_estimator.rotation.inverse() * n,
             confidence: w / (w + self.half_weight),
         })
     }
 }
 
 impl TsdfGround {
-    /// Height and confidence at `(x, y)` without the normal (cheaper than
+    /// Height and confidence at `(x, y)` (estimator's frame) without the normal (cheaper than
     /// [`GroundModel::sample`]; for the log's reconstruction grid).
     pub fn height_at(&self, x: f64, y: f64) -> Option<(f64, f64)> {
-        let (h, w) = self.volume.height_and_weight_at(x, y)?;
-        Some((h, w / (w + self.half_weight)))
+        let (xm, ym) = self.to_map(x, y);
+        let (h, w) = self.volume.height_and_weight_at(xm, ym)?;
+        Some((self.height_from_map(xm, ym, h), w / (w + self.half_weight)))
+    }
+
+    /// The map's frame from the estimator's (identity until ICP first converges).
+    pub fn map_from_estimator(&self) -> &Isometry3<f64> {
+        &self.map_from_estimator
+    }
+
+    /// `(x, y)` of the estimator's frame in the map's (at the estimator's ground level).
+    fn to_map(&self, x: f64, y: f64) -> (f64, f64) {
+        let p = self.map_from_estimator * nalgebra::Point3::new(x, y, 0.0);
+        (p.x, p.y)
+    }
+
+    /// The height in the estimator's frame of the map's surface point `(x, y, h)`.
+    fn height_from_map(&self, x: f64, y: f64, h: f64) -> f64 {
+        (self.map_from_estimator.inverse() * nalgebra::Point3::new(x, y, h)).z
     }
 
     /// The TSDF volume.
@@ -372,6 +397,7 @@ impl Vision {
                 volume: TsdfVolume::new(tsdf)?,
                 half_weight: s.half_confidence_weight,
                 landing_margin: s.landing_margin,
+                map_from_estimator: Isometry3::identity(),
             },
             period: 1.0 / s.rate,
             next: 0.0,
@@ -428,12 +454,15 @@ impl Vision {
         let pair = front.pair;
         let valid = self.filtered.data().iter().filter(|d| **d > 0.0).count() as f64
             / self.filtered.data().len().max(1) as f64;
-        let mut pose = kinematic;
+        // The kinematic pose carried into the map's frame by the last correction: the guess
+        // ICP starts from, and the fused pose when ICP does not converge.
+        let guess = self.ground.map_from_estimator * kinematic;
+        let mut pose = guess;
         let mut status = None;
         if self.use_icp && self.frames > 0 {
             self.ground
                 .volume
-                .raycast(&self.icp_camera, &kinematic, &mut self.prediction);
+                .raycast(&self.icp_camera, &guess, &mut self.prediction);
             if self.prediction.density() > 0.05 {
                 let (w, h) = self.icp_depth.size();
                 for v in 0..h {
@@ -441,15 +470,17 @@ impl Vision {
                         self.icp_depth.set(u, v, self.filtered.at(2 * u, 2 * v));
                     }
                 }
-                let r = self.icp.align(
-                    &self.icp_depth,
-                    &self.icp_camera,
-                    &self.prediction,
-                    &kinematic,
-                )?;
+                let r =
+                    self.icp
+                        .align(&self.icp_depth, &self.icp_camera, &self.prediction, &guess)?;
                 status = Some(r.status);
-                if r.status == IcpStatus::Converged {
+                // The last iterate of a spent budget is kept too (as KinectFusion runs a fixed
+                // number of iterations): on gravel ICP rarely meets its tolerance in 8, and
+                // fusing those frames at the kinematic pose left the map and the estimator
+                // 1-3 cm apart (vision gravel 2 m, seeds 0-9: 2 walks complete, against none).
+                if r.status != IcpStatus::TooFewCorrespondences {
                     pose = r.pose;
+                    self.ground.map_from_estimator = pose * kinematic.inverse();
                     self.max_icp_correction = self
                         .max_icp_correction
                         .max((pose.translation.vector - kinematic.translation.vector).norm());
@@ -485,5 +516,38 @@ impl Vision {
             icp: status,
             valid_depth: valid,
         }))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Point3, Translation3, UnitQuaternion};
+
+    #[test]
+    fn ground_queries_cross_between_the_estimator_and_the_map_frames() {
+        let mut g = TsdfGround {
+            volume: TsdfVolume::new(TsdfSettings::default()).unwrap(),
+            half_weight: 0.5,
+            landing_margin: 0.0,
+            map_from_estimator: Isometry3::identity(),
+        };
+        assert_eq!(g.to_map(1.0, -0.5), (1.0, -0.5));
+        assert_eq!(g.height_from_map(1.0, -0.5, 0.02), 0.02);
+        // The estimator's frame 2 cm above the map's, shifted and slightly rolled: a ground
+        // point of the estimator's frame, carried into the map's, comes back to its height.
+        g.map_from_estimator = Isometry3::from_parts(
+            Translation3::new(0.03, -0.01, -0.02),
+            UnitQuaternion::from_euler_angles(0.01, -0.02, 0.05),
+        );
+        let (x, y) = (1.2, 0.1);
+        let (xm, ym) = g.to_map(x, y);
+        let on_ground = g.map_from_estimator * Point3::new(x, y, 0.0);
+        assert!((xm - on_ground.x).abs() < 1e-12 && (ym - on_ground.y).abs() < 1e-12);
+        let h = g.height_from_map(xm, ym, on_ground.z);
+        assert!(h.abs() < 1e-12, "{h}");
+        // A pure height offset: the map's surface at 1 cm is 3 cm in the estimator's frame.
+        g.map_from_estimator = Isometry3::translation(0.0, 0.0, -0.02);
+        assert!((g.height_from_map(1.0, 0.0, 0.01) - 0.03).abs() < 1e-12);
     }
 }
