@@ -33,6 +33,16 @@ fn foot_with(settings: LandingSettings) -> FootLanding {
     .unwrap()
 }
 
+/// A foot on flat ground that has just lifted off for [`STEP`] (at t = 0, no contact).
+fn lifted_off() -> (FootLanding, FlatGround) {
+    let mut f = foot();
+    f.schedule_step(STEP).unwrap();
+    let g = FlatGround::new(0.0);
+    f.update(0.0, &flat_pose(0.0, 0.0, 0.0, 0.0), &[], &g)
+        .unwrap();
+    (f, g)
+}
+
 /// Distinct consecutive reasons of a run.
 fn compress(reasons: &[PlanReason]) -> Vec<PlanReason> {
     let mut out: Vec<PlanReason> = Vec::new();
@@ -336,11 +346,7 @@ fn no_contact_within_the_limit_aborts_and_holds() {
 
 #[test]
 fn contact_above_the_step_height_aborts() {
-    let mut f = foot();
-    f.schedule_step(STEP).unwrap();
-    let g = FlatGround::new(0.0);
-    f.update(0.0, &flat_pose(0.0, 0.0, 0.0, 0.0), &[], &g)
-        .unwrap();
+    let (mut f, g) = lifted_off();
     let pose = flat_pose(0.1, 0.0, 0.06, 0.0);
     // The rising sole has left the old support...
     f.update(0.1, &pose, &[], &g).unwrap();
@@ -355,10 +361,7 @@ fn contact_above_the_step_height_aborts() {
     ));
     assert!(plan.contacts.is_empty());
     // A contact below the limit at the same moment would have been a first contact.
-    let mut f = foot();
-    f.schedule_step(STEP).unwrap();
-    f.update(0.0, &flat_pose(0.0, 0.0, 0.0, 0.0), &[], &g)
-        .unwrap();
+    let (mut f, _) = lifted_off();
     let pose = flat_pose(0.1, 0.0, 0.04, 0.0);
     f.update(0.1, &pose, &[], &g).unwrap();
     let c = ContactObservation::new(Point3::new(0.15, 0.0, 0.04), Vector3::new(0.0, 0.0, 5.0));
@@ -368,13 +371,23 @@ fn contact_above_the_step_height_aborts() {
     );
 }
 
-#[test]
-fn lift_off_grace_ignores_the_old_support() {
+/// A foot with the step scheduled, standing on flat ground on one stone `c` at its lift-off.
+fn lifting_off_a_stone() -> (
+    FootLanding,
+    FlatGround,
+    nalgebra::Isometry3<f64>,
+    ContactObservation,
+) {
     let mut f = foot();
     f.schedule_step(STEP).unwrap();
-    let g = FlatGround::new(0.0);
     let pose = flat_pose(0.0, 0.0, 0.0, 0.0);
     let c = ContactObservation::new(Point3::new(0.1, 0.0, 0.0), Vector3::new(0.0, 0.0, 5.0));
+    (f, FlatGround::new(0.0), pose, c)
+}
+
+#[test]
+fn lift_off_grace_ignores_the_old_support() {
+    let (mut f, g, pose, c) = lifting_off_a_stone();
     f.update(0.0, &pose, &[c], &g).unwrap();
     assert_eq!(
         f.update(0.01, &pose, &[c], &g).unwrap().phase,
@@ -401,11 +414,7 @@ fn lift_off_grace_ignores_the_old_support() {
 fn a_sole_never_free_of_its_old_support_lands_once_it_descends() {
     // A sole dragged over its stone the whole rise: its contacts are ignored while it rises,
     // and the first one once it descends to the footprint (phase 2) is a first contact.
-    let mut f = foot();
-    f.schedule_step(STEP).unwrap();
-    let g = FlatGround::new(0.0);
-    let pose = flat_pose(0.0, 0.0, 0.0, 0.0);
-    let c = ContactObservation::new(Point3::new(0.1, 0.0, 0.0), Vector3::new(0.0, 0.0, 5.0));
+    let (mut f, g, pose, c) = lifting_off_a_stone();
     let plan = f.update(0.0, &pose, &[c], &g).unwrap();
     let rise_end = plan.swing_plan.expect("a swing plan").phase1.end_time;
     let mut t = 0.0;
@@ -475,11 +484,7 @@ fn a_polygon_too_small_for_the_zmp_margin_is_reported() {
     // Three or more contacts, all on the front 2 cm of the sole, and no pivot allowed (the
     // default): supported at once (no extreme task to widen it), but the ZMP reference (the
     // centre) is 10 cm outside.
-    let mut f = foot();
-    f.schedule_step(STEP).unwrap();
-    let g = FlatGround::new(0.0);
-    f.update(0.0, &flat_pose(0.0, 0.0, 0.0, 0.0), &[], &g)
-        .unwrap();
+    let (mut f, g) = lifted_off();
     let (pose, obs) = front_on_obstacle();
     let plan = f.update(0.7, &pose, &obs, &g).unwrap();
     let td = plan.touchdown().expect("touchdown");
@@ -503,11 +508,7 @@ fn a_thin_triangle_lands_at_once_instead_of_waiting_on_its_extreme_task() {
     // the stack, so the task left on the inner toe can drive nothing; the landing used to wait
     // on it for 0.2 s. The ZMP reference is 6 mm inside the triangle, short of the 1 cm margin:
     // supported at once, reported as too small.
-    let mut f = foot();
-    f.schedule_step(STEP).unwrap();
-    let g = FlatGround::new(0.0);
-    f.update(0.0, &flat_pose(0.0, 0.0, 0.0, 0.0), &[], &g)
-        .unwrap();
+    let (mut f, g) = lifted_off();
     let pose = flat_pose(0.25, 0.0, 0.0, 0.0);
     let force = Vector3::new(0.0, 0.0, 100.0);
     let observe = |pts: &[(f64, f64)]| -> Vec<ContactObservation> {
