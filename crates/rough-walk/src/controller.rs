@@ -147,9 +147,9 @@ impl Default for RigidStance {
     fn default() -> Self {
         Self {
             scale: 1.0,
-            // Stiff and about critically damped (ζ ≈ 1): blind gravel, seeds 0-9, 3 m: 3 of 10 walks
-            // complete, 177 steps, against none and 53 steps at k_p = 100, k_d = 20 (rough
-            // 36 steps against 50; the crate README, ninth session).
+            // Stiff and about critically damped (ζ ≈ 1). Blind gravel, seeds 0-9, 3 m: 3 of
+            // 10 walks complete, 177 steps, against none and 53 steps at k_p = 100, k_d = 20
+            // (rough 36 steps against 50; the crate README, ninth session).
             feedback: Gains {
                 kp: 600.0,
                 kd: 50.0,

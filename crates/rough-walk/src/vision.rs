@@ -82,7 +82,7 @@ impl Default for VisionSettings {
 /// The map lives in its own frame: ICP aligns each new frame to the surface already fused, so
 /// the map keeps the frame of its first frames while the base estimator's frame drifts (on
 /// gravel its height rises by about 2 mm a step). Queries come in the estimator's frame and are
-/// carried into the map's by the last converged ICP correction, and the answers back.
+/// carried into the map's by the last ICP correction, and the answers back.
 pub struct TsdfGround {
     volume: TsdfVolume,
     half_weight: f64,
@@ -113,7 +113,7 @@ impl TsdfGround {
         Some((self.height_from_map(xm, ym, h), w / (w + self.half_weight)))
     }
 
-    /// The map's frame from the estimator's (identity until ICP first converges).
+    /// The map's frame from the estimator's (identity until ICP first corrects a pose).
     pub fn map_from_estimator(&self) -> &Isometry3<f64> {
         &self.map_from_estimator
     }
@@ -455,7 +455,7 @@ impl Vision {
         let valid = self.filtered.data().iter().filter(|d| **d > 0.0).count() as f64
             / self.filtered.data().len().max(1) as f64;
         // The kinematic pose carried into the map's frame by the last correction: the guess
-        // ICP starts from, and the fused pose when ICP does not converge.
+        // ICP starts from, and the fused pose when ICP finds too few correspondences.
         let guess = self.ground.map_from_estimator * kinematic;
         let mut pose = guess;
         let mut status = None;
