@@ -109,6 +109,29 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                         "{t:.3} {e:?} | sole z (estimated) {z:+.4}, swing target {target:+.4} (error {:+.4}) from {source:?}",
                         target - z
                     );
+                    if let Some(v) = walk.vision() {
+                        let truth = walk.sim().frame_placement(&frames.soles[i])?;
+                        let est = walk.controller().estimator().sole_pose(i);
+                        let m = v.ground().map_offset();
+                        let est_c = est.translation.vector;
+                        let raw = v
+                            .ground()
+                            .volume()
+                            .height_at(est_c.x + m.x, est_c.y + m.y)
+                            .map_or(f64::NAN, |h| h.0);
+                        println!(
+                            "      truth sole z {:+.4}, estimated {:+.4} (drift {:+.4}); map offset {:+.4} {:+.4} {:+.4}; raw map height at the sole {raw:+.4}; ground model {:+.4}",
+                            truth.translation.z,
+                            est_c.z,
+                            est_c.z - truth.translation.z,
+                            m.x,
+                            m.y,
+                            m.z,
+                            v.ground()
+                                .height_at(est_c.x, est_c.y)
+                                .map_or(f64::NAN, |h| h.0)
+                        );
+                    }
                 }
                 other => println!("{t:.3} {other:?}"),
             }

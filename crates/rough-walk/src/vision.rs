@@ -7,7 +7,7 @@ use std::sync::{Arc, mpsc};
 use std::time::{Duration, Instant};
 
 use foot_compliance::{GroundModel, GroundSample};
-use nalgebra::Isometry3;
+use nalgebra::{Isometry3, Vector3};
 use stereo_tsdf::{
     BilateralFilter, Elas, ElasSettings, GrayImage, Icp, IcpSettings, IcpStatus, Image,
     PinholeCamera, StereoCalibration, SurfacePrediction, TsdfSettings, TsdfVolume,
@@ -77,28 +77,35 @@ impl Default for VisionSettings {
     }
 }
 
+/// Share of each frame's ICP correction taken into [`TsdfGround::map_offset`] (a first-order
+/// filter: time constant about 0.6 s at 5 Hz). Gravel with vision, 2 m, seeds 0-9: 2-3 walks
+/// complete (the sweeps with vision vary from run to run), against 1 with each frame's own
+/// correction and none without the offset.
+const OFFSET_GAIN: f64 = 0.3;
+
 /// The fused map as a ground model: height and normal from the TSDF, confidence from its weight.
 ///
-/// The map lives in its own frame: ICP aligns each new frame to the surface already fused, so
-/// the map keeps the frame of its first frames while the base estimator's frame drifts (on
-/// gravel its height rises by about 2 mm a step). Queries come in the estimator's frame and are
-/// carried into the map's by the last ICP correction, and the answers back.
+/// The map and the base estimator's frame part: each frame is fused at its ICP-refined pose,
+/// while the estimator's frame drifts (on gravel its height rises by about 2 mm a step), so a
+/// region fused a few steps before a foot lands there reads centimetres low in the estimator's
+/// frame. Queries come in the estimator's frame and are shifted by the recent ICP corrections at
+/// the ground under the camera ([`TsdfGround::map_offset`]), and the heights back.
 pub struct TsdfGround {
     volume: TsdfVolume,
     half_weight: f64,
     landing_margin: f64,
-    /// The map's frame from the estimator's: fused camera pose = this × kinematic pose.
-    map_from_estimator: Isometry3<f64>,
+    /// Map point minus estimator point at the ground under the camera (m).
+    map_offset: Vector3<f64>,
 }
 
 impl GroundModel for TsdfGround {
     /// The fused surface lowered by [`VisionSettings::landing_margin`], in the estimator's frame.
     fn sample(&self, x: f64, y: f64) -> Option<GroundSample> {
-        let (xm, ym) = self.to_map(x, y);
-        let (h, n, w) = self.volume.height_at(xm, ym)?;
+        let d = self.map_offset;
+        let (h, n, w) = self.volume.height_at(x + d.x, y + d.y)?;
         Some(GroundSample {
-            height: self.height_from_map(xm, ym, h) - self.landing_margin,
-            normal: self.map_from_estimator.rotation.inverse() * n,
+            height: h - d.z - self.landing_margin,
+            normal: n,
             confidence: w / (w + self.half_weight),
         })
     }
@@ -108,25 +115,16 @@ impl TsdfGround {
     /// Height and confidence at `(x, y)` (estimator's frame) without the normal (cheaper than
     /// [`GroundModel::sample`]; for the log's reconstruction grid).
     pub fn height_at(&self, x: f64, y: f64) -> Option<(f64, f64)> {
-        let (xm, ym) = self.to_map(x, y);
-        let (h, w) = self.volume.height_and_weight_at(xm, ym)?;
-        Some((self.height_from_map(xm, ym, h), w / (w + self.half_weight)))
+        let d = self.map_offset;
+        let (h, w) = self.volume.height_and_weight_at(x + d.x, y + d.y)?;
+        Some((h - d.z, w / (w + self.half_weight)))
     }
 
-    /// The map's frame from the estimator's (identity until ICP first corrects a pose).
-    pub fn map_from_estimator(&self) -> &Isometry3<f64> {
-        &self.map_from_estimator
-    }
-
-    /// `(x, y)` of the estimator's frame in the map's (at the estimator's ground level).
-    fn to_map(&self, x: f64, y: f64) -> (f64, f64) {
-        let p = self.map_from_estimator * nalgebra::Point3::new(x, y, 0.0);
-        (p.x, p.y)
-    }
-
-    /// The height in the estimator's frame of the map's surface point `(x, y, h)`.
-    fn height_from_map(&self, x: f64, y: f64, h: f64) -> f64 {
-        (self.map_from_estimator.inverse() * nalgebra::Point3::new(x, y, h)).z
+    /// Map point minus estimator point at the ground under the camera (m): each ICP correction
+    /// `T` (fused pose = `T` × kinematic pose) applied to that ground point, minus the point,
+    /// filtered over the frames ([`OFFSET_GAIN`]). Zero until ICP first corrects a pose.
+    pub fn map_offset(&self) -> Vector3<f64> {
+        self.map_offset
     }
 
     /// The TSDF volume.
@@ -283,6 +281,8 @@ fn worker_gone() -> RoughWalkError {
 struct Pending {
     due: f64,
     kinematic: Isometry3<f64>,
+    /// The estimated height of the lower sole at the capture: the ground under the camera.
+    ground_z: f64,
 }
 
 /// The vision pipeline and its buffers.
@@ -397,7 +397,7 @@ impl Vision {
                 volume: TsdfVolume::new(tsdf)?,
                 half_weight: s.half_confidence_weight,
                 landing_margin: s.landing_margin,
-                map_from_estimator: Isometry3::identity(),
+                map_offset: Vector3::zeros(),
             },
             period: 1.0 / s.rate,
             next: 0.0,
@@ -438,15 +438,21 @@ impl Vision {
             let kinematic =
                 crate::estimator::to_iso(&controller.stack().data().o_m_f[self.left_frame]);
             self.front.submit(sim.stereo_capture(&self.head)?)?;
+            let e = controller.estimator();
             self.pending = Some(Pending {
                 due: t + self.latency,
                 kinematic,
+                ground_z: e
+                    .sole_pose(0)
+                    .translation
+                    .z
+                    .min(e.sole_pose(1).translation.z),
             });
         }
         let Some(p) = self.pending.as_ref().filter(|p| t + 1e-9 >= p.due) else {
             return Ok(None);
         };
-        let kinematic = p.kinematic;
+        let (kinematic, ground_z) = (p.kinematic, p.ground_z);
         self.pending = None;
         let front = self.front.receive()?;
         let t2 = Instant::now();
@@ -454,9 +460,9 @@ impl Vision {
         let pair = front.pair;
         let valid = self.filtered.data().iter().filter(|d| **d > 0.0).count() as f64
             / self.filtered.data().len().max(1) as f64;
-        // The kinematic pose carried into the map's frame by the last correction: the guess
-        // ICP starts from, and the fused pose when ICP finds too few correspondences.
-        let guess = self.ground.map_from_estimator * kinematic;
+        // ICP starts from the kinematic pose (its prior on the weakly observed directions);
+        // starting from the last correction instead compounds ICP's drift frame by frame.
+        let guess = kinematic;
         let mut pose = guess;
         let mut status = None;
         if self.use_icp && self.frames > 0 {
@@ -480,7 +486,15 @@ impl Vision {
                 // 1-3 cm apart (vision gravel 2 m, seeds 0-9: 2 walks complete, against none).
                 if r.status != IcpStatus::TooFewCorrespondences {
                     pose = r.pose;
-                    self.ground.map_from_estimator = pose * kinematic.inverse();
+                    {
+                        let ground = nalgebra::Point3::new(
+                            kinematic.translation.x,
+                            kinematic.translation.y,
+                            ground_z,
+                        );
+                        let d = (pose * kinematic.inverse() * ground).coords - ground.coords;
+                        self.ground.map_offset += OFFSET_GAIN * (d - self.ground.map_offset);
+                    }
                     self.max_icp_correction = self
                         .max_icp_correction
                         .max((pose.translation.vector - kinematic.translation.vector).norm());
@@ -522,32 +536,37 @@ impl Vision {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::{Point3, Translation3, UnitQuaternion};
+    use stereo_tsdf::synthetic::{Appearance, Terrain as Synthetic, head_pose, render_view};
 
     #[test]
-    fn ground_queries_cross_between_the_estimator_and_the_map_frames() {
+    fn ground_queries_are_shifted_by_the_map_offset() {
+        // Flat ground at 0 fused from its exact depth: the map reads 0.
+        let camera = PinholeCamera::new(120.0, 120.0, 63.5, 47.5, 128, 96).unwrap();
+        let pose = head_pose(0.0, 0.0);
+        let (_, depth) = render_view(
+            &Synthetic::flat(0.0),
+            &camera,
+            &pose,
+            &Appearance::default(),
+        );
+        let mut volume = TsdfVolume::new(TsdfSettings::default()).unwrap();
+        volume.integrate(&depth, &camera, &pose).unwrap();
         let mut g = TsdfGround {
-            volume: TsdfVolume::new(TsdfSettings::default()).unwrap(),
+            volume,
             half_weight: 0.5,
             landing_margin: 0.0,
-            map_from_estimator: Isometry3::identity(),
+            map_offset: Vector3::zeros(),
         };
-        assert_eq!(g.to_map(1.0, -0.5), (1.0, -0.5));
-        assert_eq!(g.height_from_map(1.0, -0.5, 0.02), 0.02);
-        // The estimator's frame 2 cm above the map's, shifted and slightly rolled: a ground
-        // point of the estimator's frame, carried into the map's, comes back to its height.
-        g.map_from_estimator = Isometry3::from_parts(
-            Translation3::new(0.03, -0.01, -0.02),
-            UnitQuaternion::from_euler_angles(0.01, -0.02, 0.05),
-        );
-        let (x, y) = (1.2, 0.1);
-        let (xm, ym) = g.to_map(x, y);
-        let on_ground = g.map_from_estimator * Point3::new(x, y, 0.0);
-        assert!((xm - on_ground.x).abs() < 1e-12 && (ym - on_ground.y).abs() < 1e-12);
-        let h = g.height_from_map(xm, ym, on_ground.z);
-        assert!(h.abs() < 1e-12, "{h}");
-        // A pure height offset: the map's surface at 1 cm is 3 cm in the estimator's frame.
-        g.map_from_estimator = Isometry3::translation(0.0, 0.0, -0.02);
-        assert!((g.height_from_map(1.0, 0.0, 0.01) - 0.03).abs() < 1e-12);
+        // Somewhere the camera saw.
+        let (x, y) = (1.2, 0.0);
+        let h0 = g.sample(x, y).expect("seen").height;
+        assert!(h0.abs() < 0.01, "{h0}");
+        // The estimator's frame 2 cm above the map's (a map point is an estimator point
+        // 2 cm lower): the same ground reads 2 cm higher in the estimator's frame.
+        g.map_offset = Vector3::new(0.01, 0.0, -0.02);
+        let h = g.sample(x, y).unwrap().height;
+        assert!((h - h0 - 0.02).abs() < 2e-3, "{h} against {h0}");
+        let (hl, _) = g.height_at(x, y).unwrap();
+        assert!((hl - h).abs() < 1e-9);
     }
 }

@@ -468,6 +468,11 @@ impl Walk {
     pub fn sim(&self) -> &Simulator {
         &self.sim
     }
+    /// The stereo reconstruction, when the walk has vision.
+    pub fn vision(&self) -> Option<&Vision> {
+        self.vision.as_ref()
+    }
+
     /// The controller.
     pub fn controller(&self) -> &Controller {
         &self.controller
