@@ -122,7 +122,8 @@ impl TsdfGround {
 
     /// Map point minus estimator point at the ground under the camera (m): each ICP correction
     /// `T` (fused pose = `T` × kinematic pose) applied to that ground point, minus the point,
-    /// filtered over the frames ([`OFFSET_GAIN`]). Zero until ICP first corrects a pose.
+    /// filtered over the frames (30% of each correction is taken in). Zero until ICP first
+    /// corrects a pose.
     pub fn map_offset(&self) -> Vector3<f64> {
         self.map_offset
     }
