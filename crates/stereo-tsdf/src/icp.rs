@@ -88,9 +88,17 @@ pub struct IcpReport {
     pub degenerate: usize,
 }
 
+/// Rows of the depth image summed together before the blocks' sums are added in order.
+const ROWS_PER_BLOCK: usize = 4;
+
 /// Projective point-to-plane ICP with its buffers.
 pub struct Icp {
     settings: IcpSettings,
+    /// The normal equations of each block of rows, summed in block order afterwards so that
+    /// the result does not depend on how rayon splits the work (a parallel `reduce` adds the
+    /// partial sums in a different order from run to run, and a closed-loop walk amplifies
+    /// the last bits). Grown on the first call for an image size, reused after.
+    blocks: std::sync::Mutex<Vec<Normal6>>,
 }
 
 #[derive(Clone, Copy)]
@@ -139,7 +147,10 @@ impl Icp {
                 reason: "must be >= 1",
             });
         }
-        Ok(Self { settings })
+        Ok(Self {
+            settings,
+            blocks: std::sync::Mutex::new(Vec::new()),
+        })
     }
 
     /// The settings.
@@ -267,10 +278,16 @@ impl Icp {
         let (pw, ph) = (pred.camera.width, pred.camera.height);
         let c = pose.translation.vector;
         let d = depth.data();
-        (0..h)
-            .into_par_iter()
-            .step_by(s.stride)
-            .fold(Normal6::zero, |mut acc, v| {
+        let rows: usize = h.div_ceil(s.stride);
+        let mut blocks = self
+            .blocks
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        blocks.resize(rows.div_ceil(ROWS_PER_BLOCK), Normal6::zero());
+        blocks.par_iter_mut().enumerate().for_each(|(block, acc)| {
+            *acc = Normal6::zero();
+            let first = block * ROWS_PER_BLOCK;
+            for v in (first..(first + ROWS_PER_BLOCK).min(rows)).map(|r| r * s.stride) {
                 for u in (0..w).step_by(s.stride) {
                     let z = d[v * w + u];
                     if !(z > 0.0 && z.is_finite()) {
@@ -316,8 +333,8 @@ impl Icp {
                     acc.n += 1;
                     acc.range += arm.norm();
                 }
-                acc
-            })
-            .reduce(Normal6::zero, |a, b| a.add(&b))
+            }
+        });
+        blocks.iter().fold(Normal6::zero(), |a, b| a.add(b))
     }
 }

@@ -139,3 +139,38 @@ fn icp_reports_too_few_correspondences() {
     assert_eq!(r.status, IcpStatus::TooFewCorrespondences);
     assert_eq!(r.pose, pose);
 }
+
+#[test]
+fn icp_gives_the_same_bits_however_rayon_splits_the_work() {
+    // A closed loop amplifies the last bits of every pose it fuses (rough-walk's walks with
+    // vision differed from run to run), so the normal equations are summed in a fixed order.
+    let terrain = Terrain::rough();
+    let (vol, truth, depth) = setup(&terrain);
+    let kin = perturb(
+        &truth,
+        Vector3::new(0.012, -0.01, 0.015),
+        Vector3::new(0.02, -0.015, 0.01),
+    );
+    let mut pred = SurfacePrediction::new(cam());
+    vol.raycast(&cam(), &kin, &mut pred);
+    let icp = Icp::new(IcpSettings::default()).unwrap();
+    let serial = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap()
+        .install(|| icp.align(&depth, &cam(), &pred, &kin).unwrap());
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(4)
+        .build()
+        .unwrap();
+    for run in 0..20 {
+        let r = pool.install(|| icp.align(&depth, &cam(), &pred, &kin).unwrap());
+        assert_eq!(r.iterations, serial.iterations, "run {run}");
+        assert!(
+            r.pose.to_homogeneous() == serial.pose.to_homogeneous(),
+            "run {run}: {:?} against {:?}",
+            r.pose,
+            serial.pose
+        );
+    }
+}
