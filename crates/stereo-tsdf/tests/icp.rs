@@ -39,10 +39,15 @@ fn error(a: &Isometry3<f64>, b: &Isometry3<f64>) -> (f64, Vector3<f64>) {
     )
 }
 
-#[test]
-fn icp_recovers_all_six_on_rough_ground() {
-    let terrain = Terrain::rough();
-    let (vol, truth, depth) = setup(&terrain);
+/// Rough ground seen from a kinematic pose off the true one in all six directions: the
+/// prediction from the kinematic pose, the kinematic pose, the true pose and the true depth.
+fn rough_problem() -> (
+    SurfacePrediction,
+    Isometry3<f64>,
+    Isometry3<f64>,
+    stereo_tsdf::Image<f32>,
+) {
+    let (vol, truth, depth) = setup(&Terrain::rough());
     let kin = perturb(
         &truth,
         Vector3::new(0.012, -0.01, 0.015),
@@ -50,6 +55,12 @@ fn icp_recovers_all_six_on_rough_ground() {
     );
     let mut pred = SurfacePrediction::new(cam());
     vol.raycast(&cam(), &kin, &mut pred);
+    (pred, kin, truth, depth)
+}
+
+#[test]
+fn icp_recovers_all_six_on_rough_ground() {
+    let (pred, kin, truth, depth) = rough_problem();
     let icp = Icp::new(IcpSettings::default()).unwrap();
     let r = icp.align(&depth, &cam(), &pred, &kin).unwrap();
     let (ang0, tr0) = error(&kin, &truth);
@@ -144,15 +155,7 @@ fn icp_reports_too_few_correspondences() {
 fn icp_gives_the_same_bits_however_rayon_splits_the_work() {
     // A closed loop amplifies the last bits of every pose it fuses (rough-walk's walks with
     // vision differed from run to run), so the normal equations are summed in a fixed order.
-    let terrain = Terrain::rough();
-    let (vol, truth, depth) = setup(&terrain);
-    let kin = perturb(
-        &truth,
-        Vector3::new(0.012, -0.01, 0.015),
-        Vector3::new(0.02, -0.015, 0.01),
-    );
-    let mut pred = SurfacePrediction::new(cam());
-    vol.raycast(&cam(), &kin, &mut pred);
+    let (pred, kin, _, depth) = rough_problem();
     let icp = Icp::new(IcpSettings::default()).unwrap();
     let serial = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
