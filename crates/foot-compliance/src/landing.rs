@@ -287,7 +287,7 @@ pub struct LandingSettings {
     /// mid-point without having once been free of every contact. Default 20 ms.
     pub lift_off_grace: f64,
     /// How many times one landing may tilt about the edge of a support polygon that cannot
-    /// hold the ZMP margin once its extreme tasks are spent (see [`PlanReason::Pivoting`]);
+    /// hold the ZMP margin (see [`PlanReason::Pivoting`]);
     /// 0 reports [`Fallback::SupportTooSmall`] at once, as Sec. 3.2 prints it. Default 0
     /// (in rough-walk's closed loop on gravel the pivots lengthen the landings more than
     /// they widen the supports; see its README).

@@ -426,19 +426,22 @@ impl Controller {
             });
         }
         if let Some(r) = &settings.rigid_stance {
-            let gains = [r.feedback.kp, r.feedback.kd];
-            if !(r.scale > 0.0
-                && r.scale <= 1.0
-                && gains.iter().all(|g| g.is_finite() && *g >= 0.0))
-            {
+            if !(r.scale > 0.0 && r.scale <= 1.0) {
                 return Err(RoughWalkError::InvalidSetting {
-                    what: format!(
-                        "rigid stance scale {} (need 0 < s ≤ 1), feedback kp {} kd {} (need \
-                         finite, ≥ 0)",
-                        r.scale, r.feedback.kp, r.feedback.kd
-                    ),
+                    what: format!("rigid stance scale {} (need 0 < s ≤ 1)", r.scale),
                 });
             }
+            // The gains are checked where the stack will check them, but now, not at the
+            // first stance.
+            ContactFeedback {
+                anchor: Vector3::zeros(),
+                kp: r.feedback.kp,
+                kd: r.feedback.kd,
+            }
+            .validate()
+            .map_err(|e| RoughWalkError::InvalidSetting {
+                what: format!("rigid stance: {e}"),
+            })?;
         }
         if !(settings.control_period > 0.0 && settings.control_period <= 0.01) {
             return Err(RoughWalkError::InvalidSetting {

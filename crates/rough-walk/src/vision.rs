@@ -78,9 +78,9 @@ impl Default for VisionSettings {
 }
 
 /// Share of each frame's ICP correction taken into [`TsdfGround::map_offset`] (a first-order
-/// filter: time constant about 0.6 s at 5 Hz). Gravel with vision, 2 m, seeds 0-9: 2-3 walks
-/// complete (the sweeps with vision vary from run to run), against 1 with each frame's own
-/// correction and none without the offset.
+/// filter: time constant about 0.6 s at 5 Hz). Gravel with vision, 2 m, seeds 0-9: 2 walks
+/// complete; with each frame's own correction 1, without the offset none (those two measured
+/// before ICP was made deterministic; the crate README, ninth session).
 const OFFSET_GAIN: f64 = 0.3;
 
 /// The fused map as a ground model: height and normal from the TSDF, confidence from its weight.
@@ -463,13 +463,12 @@ impl Vision {
             / self.filtered.data().len().max(1) as f64;
         // ICP starts from the kinematic pose (its prior on the weakly observed directions);
         // starting from the last correction instead compounds ICP's drift frame by frame.
-        let guess = kinematic;
-        let mut pose = guess;
+        let mut pose = kinematic;
         let mut status = None;
         if self.use_icp && self.frames > 0 {
             self.ground
                 .volume
-                .raycast(&self.icp_camera, &guess, &mut self.prediction);
+                .raycast(&self.icp_camera, &kinematic, &mut self.prediction);
             if self.prediction.density() > 0.05 {
                 let (w, h) = self.icp_depth.size();
                 for v in 0..h {
@@ -477,25 +476,27 @@ impl Vision {
                         self.icp_depth.set(u, v, self.filtered.at(2 * u, 2 * v));
                     }
                 }
-                let r =
-                    self.icp
-                        .align(&self.icp_depth, &self.icp_camera, &self.prediction, &guess)?;
+                let r = self.icp.align(
+                    &self.icp_depth,
+                    &self.icp_camera,
+                    &self.prediction,
+                    &kinematic,
+                )?;
                 status = Some(r.status);
                 // The last iterate of a spent budget is kept too (as KinectFusion runs a fixed
                 // number of iterations): on gravel ICP rarely meets its tolerance in 8, and
                 // fusing those frames at the kinematic pose left the map and the estimator
-                // 1-3 cm apart (vision gravel 2 m, seeds 0-9: 2 walks complete, against none).
+                // 1-3 cm apart. Each correction also moves the map's offset, measured at the
+                // ground under the camera.
                 if r.status != IcpStatus::TooFewCorrespondences {
                     pose = r.pose;
-                    {
-                        let ground = nalgebra::Point3::new(
-                            kinematic.translation.x,
-                            kinematic.translation.y,
-                            ground_z,
-                        );
-                        let d = (pose * kinematic.inverse() * ground).coords - ground.coords;
-                        self.ground.map_offset += OFFSET_GAIN * (d - self.ground.map_offset);
-                    }
+                    let ground = nalgebra::Point3::new(
+                        kinematic.translation.x,
+                        kinematic.translation.y,
+                        ground_z,
+                    );
+                    let d = (pose * kinematic.inverse() * ground).coords - ground.coords;
+                    self.ground.map_offset += OFFSET_GAIN * (d - self.ground.map_offset);
                     self.max_icp_correction = self
                         .max_icp_correction
                         .max((pose.translation.vector - kinematic.translation.vector).norm());

@@ -32,6 +32,22 @@ pub struct ContactFeedback {
     pub kd: f64,
 }
 
+impl ContactFeedback {
+    /// Checks that the gains are finite and `≥ 0` and the anchor finite.
+    pub fn validate(&self) -> Result<(), StackError> {
+        check_finite("contact feedback anchor", self.anchor.as_slice())?;
+        if !(self.kp.is_finite() && self.kp >= 0.0 && self.kd.is_finite() && self.kd >= 0.0) {
+            return Err(StackError::InvalidParameter {
+                what: format!(
+                    "contact feedback gains kp = {}, kd = {} (need finite, ≥ 0)",
+                    self.kp, self.kd
+                ),
+            });
+        }
+        Ok(())
+    }
+}
+
 /// A point contact: a point of a body that must not accelerate (`J_c q̈ + J̇_c q̇ = 0`, Eq. 3,
 /// with the classical drift of the point), with a reaction force `f` (world axes, applied by the
 /// environment on the robot) such that `f_min ≤ n·f ≤ f_max` (Eq. 4, with `f_min = 0` by default)
@@ -89,19 +105,11 @@ impl PointContact {
         })
     }
 
-    /// Sets (or, with `None`, clears) the point's [`ContactFeedback`]; the gains must be
-    /// finite and `≥ 0`, the anchor finite.
+    /// Sets (or, with `None`, clears) the point's [`ContactFeedback`], checked by
+    /// [`ContactFeedback::validate`].
     pub fn set_feedback(&mut self, feedback: Option<ContactFeedback>) -> Result<(), StackError> {
         if let Some(f) = &feedback {
-            check_finite("contact feedback anchor", f.anchor.as_slice())?;
-            if !(f.kp.is_finite() && f.kp >= 0.0 && f.kd.is_finite() && f.kd >= 0.0) {
-                return Err(StackError::InvalidParameter {
-                    what: format!(
-                        "contact feedback gains kp = {}, kd = {} (need finite, ≥ 0)",
-                        f.kp, f.kd
-                    ),
-                });
-            }
+            f.validate()?;
         }
         self.feedback = feedback;
         Ok(())
