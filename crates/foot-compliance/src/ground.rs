@@ -137,3 +137,104 @@ impl GroundModel for FlatGround {
         self.sample(x, y)
     }
 }
+
+/// The `primary` model where it is sure, the `fallback` elsewhere: a reconstruction that
+/// falls back to the blind case ([`FlatGround`] at the stance height) where it has seen too
+/// little, instead of the swing's own lift-off height.
+///
+/// A foot rectangle is answered by one model as a whole: the primary's highest sample when
+/// its confidence reaches `min_confidence`, else the fallback's.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FallbackGround<P, F> {
+    /// The model asked first.
+    pub primary: P,
+    /// The model asked where the primary's confidence is below `min_confidence`.
+    pub fallback: F,
+    /// Least confidence of the primary's answers that are kept, in [0, 1].
+    pub min_confidence: f64,
+}
+
+impl<P: GroundModel, F: GroundModel> FallbackGround<P, F> {
+    fn pick(&self, primary: Option<GroundSample>) -> bool {
+        primary.is_some_and(|g| g.confidence >= self.min_confidence && g.height.is_finite())
+    }
+}
+
+impl<P: GroundModel, F: GroundModel> GroundModel for FallbackGround<P, F> {
+    fn sample(&self, x: f64, y: f64) -> Option<GroundSample> {
+        let p = self.primary.sample(x, y);
+        if self.pick(p) {
+            p
+        } else {
+            self.fallback.sample(x, y)
+        }
+    }
+
+    fn max_height_under(
+        &self,
+        rect: &FootRect,
+        x: f64,
+        y: f64,
+        yaw: f64,
+        samples: usize,
+    ) -> Option<GroundSample> {
+        let p = self.primary.max_height_under(rect, x, y, yaw, samples);
+        if self.pick(p) {
+            p
+        } else {
+            self.fallback.max_height_under(rect, x, y, yaw, samples)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A step: `high` for x > 0 with confidence `conf`, unknown for x < -1.
+    struct Step {
+        high: f64,
+        conf: f64,
+    }
+
+    impl GroundModel for Step {
+        fn sample(&self, x: f64, _y: f64) -> Option<GroundSample> {
+            (x >= -1.0).then(|| GroundSample {
+                height: if x > 0.0 { self.high } else { 0.0 },
+                normal: Vector3::z(),
+                confidence: self.conf,
+            })
+        }
+    }
+
+    fn rect() -> FootRect {
+        FootRect {
+            center: Point2::origin(),
+            half_extents: Vector2::new(0.1, 0.05),
+        }
+    }
+
+    #[test]
+    fn the_fallback_answers_where_the_primary_is_unsure_or_blind() {
+        let ground = |conf| FallbackGround {
+            primary: Step { high: 0.03, conf },
+            fallback: FlatGround::new(-0.02),
+            min_confidence: 0.5,
+        };
+        // Sure: the primary's step, whose highest sample under a rectangle across it is 3 cm.
+        let sure = ground(0.9);
+        assert_eq!(sure.sample(0.5, 0.0).unwrap().height, 0.03);
+        let under = sure.max_height_under(&rect(), 0.0, 0.0, 0.0, 5).unwrap();
+        assert_eq!((under.height, under.confidence), (0.03, 0.9));
+        // Blind there: the fallback's.
+        assert_eq!(sure.sample(-2.0, 0.0).unwrap().height, -0.02);
+        // Unsure: the fallback's, for single samples and for rectangles.
+        let unsure = ground(0.4);
+        assert_eq!(unsure.sample(0.5, 0.0).unwrap().height, -0.02);
+        let under = unsure.max_height_under(&rect(), 0.0, 0.0, 0.0, 5).unwrap();
+        assert_eq!((under.height, under.confidence), (-0.02, 1.0));
+        // A rectangle half outside the primary's map scales its confidence below the bar.
+        let edge = sure.max_height_under(&rect(), -1.02, 0.0, 0.0, 5).unwrap();
+        assert_eq!(edge.height, -0.02);
+    }
+}

@@ -199,6 +199,8 @@ pub enum PlanReason {
     Complying,
     /// The extreme tasks ran out before support: the heuristic chose again.
     Rechosen,
+    /// Every contact was lost while complying: every extreme is driven down.
+    ContactsLost,
     /// Three or more contacts that leave the ZMP reference less than the margin inside
     /// their polygon: the sole tilts about the polygon edge nearest the
     /// ZMP reference (the edge it lies beyond). The contacts off that edge are released and
@@ -869,6 +871,9 @@ impl FootLanding {
         if count == ContactCount::ThreeOrMore && self.support_check(time, pose, ground) {
             return Ok(());
         }
+        if count == ContactCount::None {
+            self.contacts_lost(pose, ground);
+        }
         for i in 0..EXTREMES {
             let Some(mut t) = self.tasks[i] else { continue };
             let z = (pose * self.sole.extreme_3d(i)).z;
@@ -906,6 +911,26 @@ impl FootLanding {
             self.plan.reason = PlanReason::Rechosen;
         }
         Ok(())
+    }
+
+    /// Every contact is gone (the sole bounced off the first ones): the rotation about them
+    /// that the extreme tasks were driving has no pivot left, and with only some extremes
+    /// driven down the sole would tip about its free side. Every extreme not exhausted is
+    /// driven down instead, each to the ground model under it, so the sole descends towards
+    /// the ground's attitude until contacts come again.
+    fn contacts_lost<G: GroundModel + ?Sized>(&mut self, pose: &Isometry3<f64>, ground: &G) {
+        self.pivot = None;
+        let mut tasked = ExtremeSet::EMPTY;
+        for (i, t) in self.tasks.iter().enumerate() {
+            if t.is_some() {
+                tasked.insert(i);
+            }
+        }
+        let set = ExtremeSet::all().minus(self.exhausted).minus(tasked);
+        if !set.is_empty() {
+            self.set_tasks(set, pose, ground);
+            self.plan.reason = PlanReason::ContactsLost;
+        }
     }
 
     /// Three or more contacts: the support polygon is established when the ZMP reference

@@ -64,7 +64,7 @@ pub use contacts::{
 };
 pub use error::ComplianceError;
 pub use geometry::{EXTREMES, FixedList, SoleGeometry};
-pub use ground::{FlatGround, FootRect, GroundModel, GroundSample};
+pub use ground::{FallbackGround, FlatGround, FootRect, GroundModel, GroundSample};
 pub use heuristics::{ContactCase, Decision, ExtremeSet, decide, one_contact, two_contacts};
 pub use landing::{
     CompliancePlan, ContactId, ExtremeTask, Fallback, FootLanding, LandingEvent, LandingPhase,

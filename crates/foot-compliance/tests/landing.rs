@@ -433,6 +433,31 @@ fn a_sole_never_free_of_its_old_support_lands_once_it_descends() {
 }
 
 #[test]
+fn a_sole_that_bounces_off_its_first_contact_drives_every_extreme_down() {
+    // Rough ground: the heel corner touched first and the sole bounced off it. Rotating about
+    // the lost contact tipped the sole toe-down by 9 degrees in the air (rough-walk's
+    // README, tenth session); every extreme now goes down instead.
+    let (mut f, g) = lifted_off();
+    let pose = flat_pose(STEP.x, STEP.y, 0.005, 0.0);
+    let heel = pose * Point3::new(-0.12, 0.068, 0.0);
+    let c = ContactObservation::new(heel, Vector3::new(0.0, 0.0, 50.0));
+    let first = f.update(0.7, &pose, &[c], &g).unwrap();
+    assert_eq!(first.reason, PlanReason::FirstContact);
+    let chosen: Vec<usize> = first.extreme_tasks.iter().map(|e| e.extreme).collect();
+    assert!(chosen.len() < 4, "{chosen:?}");
+    let lost = f.update(0.701, &pose, &[], &g).unwrap();
+    assert_eq!(lost.phase, LandingPhase::Complying);
+    assert_eq!(lost.reason, PlanReason::ContactsLost);
+    let all: Vec<usize> = lost.extreme_tasks.iter().map(|e| e.extreme).collect();
+    assert_eq!(all, vec![0, 1, 2, 3]);
+    // The new tasks aim at the ground model, below it by the press depth, like the others.
+    let press = LandingSettings::default().press_depth;
+    for e in lost.extreme_tasks.iter() {
+        assert!((e.target_z + press).abs() < 1e-12, "{e:?}");
+    }
+}
+
+#[test]
 fn toe_stubbing_a_step_up_lowers_the_heel() {
     // The foot is still moving forward when its toe edge meets a 2 cm step up: the first
     // contacts are the toe edge, the line L through extremes 1 and 2 (Fig. 2 with L on the
