@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use foot_compliance::{ContactCase, FlatGround, GroundModel};
+use foot_compliance::{ContactCase, FallbackGround, FlatGround};
 use nalgebra::{Point3, Vector3};
 use sot_dynamics::{Data, Model, ReferenceFrame, algorithm};
 use walk_mpc::{Side, VelocityCommand};
@@ -564,11 +564,19 @@ impl Walk {
                 self.flat.height = self.controller.estimator().sole_pose(support).translation.z
                     + self.settings.blind_ground_error;
             }
-            let ground: &dyn GroundModel = match &self.vision {
-                Some(v) if self.settings.controller.compliance => v.ground(),
-                _ => &self.flat,
+            // With vision, the map where it is sure and the blind model elsewhere (the
+            // ground a foot can reach early is below the camera's view).
+            let tau = match &self.vision {
+                Some(v) if self.settings.controller.compliance => {
+                    let ground = FallbackGround {
+                        primary: v.ground(),
+                        fallback: &self.flat,
+                        min_confidence: self.settings.controller.landing.swing.min_confidence,
+                    };
+                    self.controller.step(t, &sensors, &ground)?
+                }
+                _ => self.controller.step(t, &sensors, &self.flat)?,
             };
-            let tau = self.controller.step(t, &sensors, ground)?;
             self.tau.clear();
             self.tau.extend_from_slice(tau);
             let elapsed = tc.elapsed();
