@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use foot_compliance::{ContactCase, FallbackGround, FlatGround};
+use foot_compliance::{ContactCase, FallbackGround, FlatGround, LandingPhase};
 use nalgebra::{Point3, Vector3};
 use sot_dynamics::{Data, Model, ReferenceFrame, algorithm};
 use walk_mpc::{Side, VelocityCommand};
@@ -547,10 +547,15 @@ impl Walk {
                 feet: self.sim.foot_contacts(),
                 ground_truth: Some((q, v)),
             };
-            // The blind ground model: flat at the height of the more loaded foot (plus the
-            // error of a robustness test).
+            // The blind ground model: flat at the height of the more loaded standing foot
+            // (plus the error of a robustness test). A landing foot is not one: the impact
+            // on an obstacle loads it more than the stance foot, and the ground it was
+            // complying towards then jumped to the obstacle's top.
             let mut load = [0.0; 2];
             for (i, n) in self.settings.controller.frames.sim_feet.iter().enumerate() {
+                if self.controller.landing_phase(i) != LandingPhase::Stance {
+                    continue;
+                }
                 load[i] = self
                     .sim
                     .foot_contacts()
