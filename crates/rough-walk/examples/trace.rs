@@ -11,7 +11,9 @@
 //! foot heights. Environment switches: `TRACE_LANDING=T0,T1` prints every complying foot's
 //! landing plan tick by tick in that window; `TRACE_JOINTS=1` adds the five joints furthest
 //! from their initial angles; `TRACE_VISION=1` walks with the stereo reconstruction;
-//! `TRACE_SENSED=1` uses the sensed stance instead of the rigid one.
+//! `TRACE_SENSED=1` uses the sensed stance instead of the rigid one; `TRACE_NOISE_SEED=N`
+//! seeds the sensor noise apart from the terrain (by default `SEED` seeds both, as in
+//! `cargo xtask sim --seed` and the sweeps).
 
 use nalgebra::{Isometry3, Point3};
 use rough_walk::controller::ControlEvent;
@@ -79,6 +81,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     let mut s = WalkSettings::new(urdf, spec);
     s.goal = Goal::Distance(distance);
+    // The sensor noise (the stereo images' photometric noise) from the same seed, as
+    // `cargo xtask sim --seed` and the sweeps give it; `TRACE_NOISE_SEED=N` sets it apart.
+    s.seed = match std::env::var("TRACE_NOISE_SEED") {
+        Ok(n) => n.parse()?,
+        Err(_) => seed,
+    };
     // TRACE_VISION=1: with the stereo reconstruction (the blind case otherwise).
     s.vision = std::env::var("TRACE_VISION").is_ok();
     s.blind_ground_error = ground_error;
