@@ -41,7 +41,8 @@ enum Task {
     /// distance, peak impact force) and a total, to measure the closed loop's robustness.
     ///
     /// `--compare-blind` walks each seed with vision and blind and compares their peak impact
-    /// forces (Sec. 4.2). Exit status 0 when every walk completes, 1 otherwise.
+    /// forces (Sec. 4.2); `--reseed` gives a terrain spec file each seed. Exit status 0 when
+    /// every walk completes, 1 otherwise.
     Sweep(sweep::SweepArgs),
 }
 

@@ -20,6 +20,10 @@ pub struct SweepArgs {
     /// Walk every seed twice, with vision and blind, and compare their peak impact forces.
     #[arg(long)]
     compare_blind: bool,
+    /// With a terrain spec file, give the spec each seed of the sweep (its terrains then
+    /// differ; otherwise every walk has the file's terrain and only the sensor noise changes).
+    #[arg(long)]
+    reseed: bool,
 }
 
 /// Parses `A..B` or `a,b,c`.
@@ -38,9 +42,12 @@ fn parse_seeds(text: &str) -> Result<Vec<u64>, String> {
         .collect()
 }
 
-/// One walk without a log.
-fn walk(a: &WalkArgs, seed: u64, root: &Path) -> Result<WalkReport, String> {
-    let s = walk_settings(a, seed, root)?;
+/// One walk without a log; `reseed` gives the terrain spec the walk's seed.
+fn walk(a: &WalkArgs, seed: u64, reseed: bool, root: &Path) -> Result<WalkReport, String> {
+    let mut s = walk_settings(a, seed, root)?;
+    if reseed {
+        s.terrain = s.terrain.with_seed(seed);
+    }
     Walk::new(s)
         .and_then(|w| w.run(|_| {}))
         .map_err(|e| format!("seed {seed}: {e}"))
@@ -100,13 +107,13 @@ pub fn run(a: SweepArgs, root: &Path) -> Result<(), String> {
         if a.compare_blind {
             vision_args.no_vision = false;
         }
-        let r = walk(&vision_args, seed, root)?;
+        let r = walk(&vision_args, seed, a.reseed, root)?;
         tally.add(&r);
         let (max, mean) = impacts(&r);
         if a.compare_blind {
             let mut blind_args = a.walk.clone();
             blind_args.no_vision = true;
-            let b = walk(&blind_args, seed, root)?;
+            let b = walk(&blind_args, seed, a.reseed, root)?;
             tally.add(&b);
             let (bmax, bmean) = impacts(&b);
             blind_higher += usize::from(bmax > max);

@@ -1,7 +1,7 @@
 //! Terrain generators, specs, ground-truth queries and typed errors.
 
 use walk_sim::error::TerrainError;
-use walk_sim::terrain::{Extent, TERRAIN_NAMES, Terrain, TerrainSpec};
+use walk_sim::terrain::{Extent, Solid, TERRAIN_NAMES, Terrain, TerrainSpec};
 
 #[test]
 fn every_generator_builds_and_knows_its_ground() {
@@ -276,4 +276,26 @@ fn solids_list_the_stones_and_steps_exactly() {
     }
     let obstacles = Terrain::by_name("obstacles", 4).unwrap().solids();
     assert_eq!(obstacles.len(), 6);
+}
+
+#[test]
+fn a_reseeded_spec_keeps_its_parameters_and_moves_its_obstacle() {
+    let spec = TerrainSpec::from_toml_str(
+        "kind = \"obstacles\"\nseed = 1\ncount = 1\nx_range = [1.4, 1.8]\nlane = 0.1\n\
+         height_min = 0.02\nheight_max = 0.03\n",
+    )
+    .unwrap();
+    let again = spec.clone().with_seed(1);
+    assert_eq!(again, spec);
+    let other = spec.clone().with_seed(2);
+    assert_eq!(other.seed(), 2);
+    assert_eq!(other.clone().with_seed(1), spec);
+    // A box or a wedge.
+    let place = |s: &TerrainSpec| match Terrain::new(s).unwrap().solids().as_slice() {
+        [Solid::Cuboid { pose, .. } | Solid::ConvexHull { pose, .. }] => pose.translation.vector,
+        other => panic!("one obstacle expected: {other:?}"),
+    };
+    let (a, b) = (place(&spec), place(&other));
+    assert!((a - b).norm() > 1e-6, "{a:?} {b:?}");
+    assert!((1.4..=1.8).contains(&b.x), "{b:?}");
 }

@@ -181,6 +181,20 @@ impl TerrainSpec {
         }
     }
 
+    /// The same spec with another seed (a sweep over the terrains of one spec file). A
+    /// `rough` spec with a `heights_file` keeps the file's heights whatever its seed.
+    pub fn with_seed(mut self, new_seed: u64) -> Self {
+        match &mut self {
+            Self::Flat { seed }
+            | Self::Gravel { seed, .. }
+            | Self::Rough { seed, .. }
+            | Self::Obstacles { seed, .. }
+            | Self::Slope { seed, .. }
+            | Self::Stairs { seed, .. } => *seed = new_seed,
+        }
+        self
+    }
+
     /// Parses and validates a TOML spec.
     pub fn from_toml_str(text: &str) -> Result<Self, TerrainError> {
         let spec: Self =
