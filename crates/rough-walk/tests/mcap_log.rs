@@ -191,3 +191,37 @@ fn vision_logs_are_deterministic_and_stamp_images_at_their_capture() {
         std::fs::remove_file(p).ok();
     }
 }
+
+/// Five seconds on gravel with vision: the map exists, ICP corrects every frame and its
+/// pose is fused, so a float reduction whose order follows the threads' work splitting (as
+/// ICP's normal equations once did) shows in the bytes; the 0.8 s walks above end before
+/// ICP has a map to align with.
+#[test]
+fn a_gravel_walk_with_vision_gives_the_same_bytes_twice() {
+    let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/hrp2/hrp2.urdf");
+    let run = |path: &std::path::Path| {
+        let mut s = WalkSettings::new(urdf, TerrainSpec::by_name("gravel", 5).unwrap());
+        s.goal = Goal::Duration(4.0);
+        s.seed = 5;
+        s.vision = true;
+        s.deterministic = true;
+        s.log = Some(path.to_path_buf());
+        let mut walk = Walk::new(s).unwrap();
+        let mut corrected = false;
+        while walk.step().unwrap().is_none() {
+            let v = walk.vision().expect("vision on");
+            corrected |= v.ground().map_offset().norm() > 0.0;
+        }
+        let r = walk.finish().unwrap();
+        assert!(!r.steps.is_empty(), "{:?}", r.outcome);
+        assert!(corrected, "ICP never corrected a pose");
+    };
+    let (a, b) = (tmp("ga.mcap"), tmp("gb.mcap"));
+    run(&a);
+    run(&b);
+    let (ba, bb) = (std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+    assert!(ba == bb, "deterministic gravel logs with vision differ");
+    for p in [a, b] {
+        std::fs::remove_file(p).ok();
+    }
+}
