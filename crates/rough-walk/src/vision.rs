@@ -78,9 +78,11 @@ impl Default for VisionSettings {
 }
 
 /// Share of each frame's ICP correction taken into [`TsdfGround::map_offset`] (a first-order
-/// filter: time constant about 0.6 s at 5 Hz). Gravel with vision, 2 m, seeds 0-9: 2 walks
-/// complete; with each frame's own correction 1, without the offset none (those two measured
-/// before ICP was made deterministic; the crate README, ninth session).
+/// filter: time constant about 0.6 s at 5 Hz). Gravel with vision, 2 m, seeds 0-9, before the
+/// map fell back to the blind model: 2 walks complete; with each frame's own correction 1,
+/// without the offset none (those two measured before ICP was made deterministic; the crate
+/// README, ninth session). With the fallback (tenth session), 4 complete; the gain was not
+/// measured again.
 const OFFSET_GAIN: f64 = 0.3;
 
 /// The fused map as a ground model: height and normal from the TSDF, confidence from its weight.
@@ -101,10 +103,10 @@ pub struct TsdfGround {
 impl GroundModel for TsdfGround {
     /// The fused surface lowered by [`VisionSettings::landing_margin`], in the estimator's frame.
     fn sample(&self, x: f64, y: f64) -> Option<GroundSample> {
-        let d = self.map_offset;
-        let (h, n, w) = self.volume.height_at(x + d.x, y + d.y)?;
+        let (mx, my) = self.xy_to_map(x, y);
+        let (h, n, w) = self.volume.height_at(mx, my)?;
         Some(GroundSample {
-            height: h - d.z - self.landing_margin,
+            height: self.height_from_map(h) - self.landing_margin,
             normal: n,
             confidence: w / (w + self.half_weight),
         })
@@ -115,9 +117,19 @@ impl TsdfGround {
     /// Height and confidence at `(x, y)` (estimator's frame) without the normal (cheaper than
     /// [`GroundModel::sample`]; for the log's reconstruction grid).
     pub fn height_at(&self, x: f64, y: f64) -> Option<(f64, f64)> {
-        let d = self.map_offset;
-        let (h, w) = self.volume.height_and_weight_at(x + d.x, y + d.y)?;
-        Some((h - d.z, w / (w + self.half_weight)))
+        let (mx, my) = self.xy_to_map(x, y);
+        let (h, w) = self.volume.height_and_weight_at(mx, my)?;
+        Some((self.height_from_map(h), w / (w + self.half_weight)))
+    }
+
+    /// An estimator-frame (x, y) in the map's frame.
+    fn xy_to_map(&self, x: f64, y: f64) -> (f64, f64) {
+        (x + self.map_offset.x, y + self.map_offset.y)
+    }
+
+    /// A map height in the estimator's frame.
+    fn height_from_map(&self, h: f64) -> f64 {
+        h - self.map_offset.z
     }
 
     /// Map point minus estimator point at the ground under the camera (m): each ICP correction
