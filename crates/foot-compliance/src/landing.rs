@@ -291,8 +291,8 @@ pub struct LandingSettings {
     /// How many times one landing may tilt about the edge of a support polygon that cannot
     /// hold the ZMP margin (see [`PlanReason::Pivoting`]);
     /// 0 reports [`Fallback::SupportTooSmall`] at once, as Sec. 3.2 prints it. Default 0
-    /// (in rough-walk's closed loop on gravel the pivots lengthen the landings more than
-    /// they widen the supports; see its README).
+    /// (in rough-walk's closed loop on gravel and rough terrain the pivots lengthen the
+    /// landings more than they widen the supports; see its README).
     pub max_pivots: u8,
 }
 
@@ -868,7 +868,10 @@ impl FootLanding {
                 self.plan.reason = PlanReason::NewContact;
             }
         }
-        if count == ContactCount::ThreeOrMore && self.support_check(time, pose, ground) {
+        if count == ContactCount::ThreeOrMore
+            && !self.pivot_awaits_contact()
+            && self.support_check(time, pose, ground)
+        {
             return Ok(());
         }
         if count == ContactCount::None {
@@ -1011,6 +1014,21 @@ impl FootLanding {
         self.set_tasks(set, pose, ground);
         self.plan.reason = PlanReason::Pivoting;
         true
+    }
+
+    /// While pivoting, true until a contact is found beyond the pivot edge (on the side of
+    /// the ZMP reference, by more than the contact-match tolerance): the contacts left on
+    /// the edge itself may be three or more, and they are the support the sole tilts about,
+    /// not a new one. The support is checked again once a new contact (or the end of the
+    /// tilt's extreme tasks) says where the sole came to rest.
+    fn pivot_awaits_contact(&self) -> bool {
+        let Some(edge) = self.pivot else { return false };
+        let tol = self.settings.contact_match_tolerance;
+        !self
+            .reduced
+            .vertices
+            .iter()
+            .any(|v| edge_distance(&edge, v.sole) < -tol)
     }
 
     /// While pivoting, the contacts on the far side of the pivot edge (more than the

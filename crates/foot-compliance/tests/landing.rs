@@ -642,6 +642,67 @@ fn a_sole_on_an_obstacle_edge_tilts_about_it_until_the_heel_is_down() {
 }
 
 #[test]
+fn three_contacts_along_the_pivot_edge_do_not_end_the_tilt() {
+    // Rough terrain (rough-walk's README, eleventh session): a sole tilting about its edge
+    // can touch at three or more points along that edge. They are the support it tilts
+    // about, not a new one: the tilt goes on until something touches beyond the edge. The
+    // landing used to check them as a support at once, spend its second pivot on the same
+    // edge, and touch down on a sliver with the ZMP reference far outside.
+    let settings = LandingSettings {
+        max_pivots: 2,
+        ..LandingSettings::default()
+    };
+    let mut f = FootLanding::new(
+        "right_sole",
+        SoleGeometry::hrp2(),
+        settings,
+        &flat_pose(0.0, 0.0, 0.0, 0.0),
+    )
+    .unwrap();
+    f.schedule_step(STEP).unwrap();
+    let g = FlatGround::new(0.0);
+    f.update(0.0, &flat_pose(0.0, 0.0, 0.0, 0.0), &[], &g)
+        .unwrap();
+    let (pose, obs) = front_on_obstacle();
+    let plan = f.update(0.7, &pose, &obs, &g).unwrap();
+    assert_eq!(plan.reason, PlanReason::Pivoting);
+    // Three points on the edge x = 0.10, the middle one 4 mm inside it: a thin triangle,
+    // wider than the collinear tolerance (3 mm), that misses the sole centre by 10 cm.
+    let force = Vector3::new(0.0, 0.0, 20.0);
+    let on_edge: Vec<ContactObservation> = [(0.10, -0.07), (0.104, 0.0), (0.10, 0.07)]
+        .iter()
+        .map(|&(x, y)| ContactObservation::new(pose * Point3::new(x, y, 0.0), force))
+        .collect();
+    for k in 1..=20 {
+        let plan = f
+            .update(0.7 + 0.001 * k as f64, &pose, &on_edge, &g)
+            .unwrap();
+        assert_eq!(plan.phase, LandingPhase::Complying, "tick {k}");
+        assert_eq!(plan.reason, PlanReason::Pivoting, "tick {k}");
+        assert!(plan.touchdown().is_none(), "tick {k}: {:?}", plan.fallback);
+        let mut tasks: Vec<usize> = plan.extreme_tasks.iter().map(|t| t.extreme).collect();
+        tasks.sort();
+        assert_eq!(tasks, vec![0, 3], "tick {k}");
+    }
+    // The heel comes down: supported on the edge and the heel, the centre well inside.
+    let pitch = -(0.01f64 / 0.22).asin();
+    let edge_world = pose * Point3::new(0.10, 0.0, 0.0);
+    let tilted = nalgebra::Isometry3::from_parts(
+        nalgebra::Translation3::from(edge_world.coords),
+        UnitQuaternion::from_euler_angles(0.0, pitch, 0.0),
+    ) * nalgebra::Translation3::new(-0.10, 0.0, 0.0);
+    let landed: Vec<ContactObservation> =
+        [(0.10, -0.07), (0.10, 0.07), (-0.12, -0.07), (-0.12, 0.07)]
+            .iter()
+            .map(|&(x, y)| ContactObservation::new(tilted * Point3::new(x, y, 0.0), force))
+            .collect();
+    let plan = f.update(0.8, &tilted, &landed, &g).unwrap();
+    let td = plan.touchdown().expect("touchdown");
+    assert!(td.fallback.is_none(), "{:?}", td.fallback);
+    assert!(td.zmp_margin > 0.05, "{}", td.zmp_margin);
+}
+
+#[test]
 fn settle_ends_a_complying_landing_on_the_contacts_it_has() {
     let mut f = foot();
     f.schedule_step(STEP).unwrap();
