@@ -129,8 +129,9 @@ pub struct ControllerSettings {
     /// Stance contacts of a rigid sole: `Some` (the default) makes the stance contacts of a
     /// foot, once its contact memory takes over, the sole's four corners (scaled about the sole
     /// centre) instead of the hull of the sensed points, each held at the point where it
-    /// entered by a [`ContactFeedback`]. `None`: the sensed hull, no feedback. The default
-    /// walks further on every uneven terrain measured (see the crate README, ninth session).
+    /// entered by a [`ContactFeedback`]. `None`: the sensed hull, no feedback, and walk-mpc's
+    /// single-support ZMP constraints on that hull while the foot rocks. The default walks
+    /// further on every uneven terrain measured (see the crate README, ninth session).
     pub rigid_stance: Option<RigidStance>,
 }
 
@@ -815,9 +816,16 @@ impl Controller {
                 self.update_stance_support(i, t, sensors)?;
             }
         }
-        // The pattern generator's single-support ZMP constraints follow the sensed support
-        // (the hull of the contact memory) of each standing foot that rocks on uneven ground;
-        // the nominal sole otherwise (a steady sole on flat ground is the whole sole).
+        // The pattern generator's single-support ZMP constraints are on the support that the
+        // stack's stance contacts span. Under the rigid stance (the default) that is the
+        // whole sole, its four corners; under the sensed stance, the hull of the contact
+        // memory of a standing foot that rocks on uneven ground (a steady sole on flat ground
+        // is the whole sole). With `short_single_support`, a small landed support's hull too.
+        // The rocking hull given to walk-mpc under the rigid stance planned the CoM over a
+        // polygon the stack did not hold, and walk-mpc answered with steps up to 40 cm wide:
+        // gravel with vision, 2 m, seeds 0-19, 4 walks complete with it against 15 without;
+        // rough 1 against 3 (the crate README, eleventh session).
+        let rocking_support = self.settings.rigid_stance.is_none();
         for i in 0..2 {
             let side = side_of(i);
             let f = &self.feet[i];
@@ -828,7 +836,7 @@ impl Controller {
                     < self.settings.small_support_margin;
             let sensed = f.owned
                 && f.landing.phase() == LandingPhase::Stance
-                && (f.memory.is_rocking() || small)
+                && ((rocking_support && f.memory.is_rocking()) || small)
                 && hull.len() >= 3;
             if !(sensed && self.pg.set_support_polygon(side, f.memory.hull()).is_ok()) {
                 self.pg.clear_support_polygon(side);
