@@ -144,7 +144,13 @@ impl BaseEstimator {
         self.v[5] = w_base.z;
         self.v[6..].copy_from_slice(enc.v.as_slice());
         self.kinematics()?;
-        // Leg kinematics of the supporting feet, weighted by their load.
+        // Leg kinematics of the supporting feet, weighted by their load. A loaded sole sinks
+        // into the ground by its compliance, so a foot anchored the moment it touches sits
+        // that sinkage above the loaded foot it is placed from; chained over the steps, the
+        // height rose by about 2.5 mm a step (4.7 cm over a 2 m gravel walk, the crate
+        // README's eleventh session). A foot that comes into contact while the other, already
+        // anchored, carries more of the weight is therefore anchored only once it carries at
+        // least as much, where the two sinkages cancel; until then it is not counted.
         let mut wsum = 0.0;
         let mut p_kin = Vector3::zeros();
         let mut v_kin = Vector3::zeros();
@@ -152,6 +158,13 @@ impl BaseEstimator {
             let loaded = force > self.settings.contact_force;
             if !loaded {
                 self.anchors[i] = None;
+                continue;
+            }
+            let other = 1 - i;
+            if self.anchors[i].is_none()
+                && self.anchors[other].is_some()
+                && normal_force[other] > force
+            {
                 continue;
             }
             let anchor = *self.anchors[i].get_or_insert(self.p + self.rel[i].translation.vector);

@@ -79,6 +79,8 @@ fn flat_walk_with_ground_truth_base() {
 fn flat_walk_with_estimator() {
     let r = flat_walk(false);
     check(&r);
-    // The estimator's world frame stays within 2 cm of the simulator's over the walk.
-    assert!(r.estimator_drift < 0.02, "drift {}", r.estimator_drift);
+    // The estimator's world frame stays within 6 mm of the simulator's over the walk (4.4 mm
+    // measured; 10 mm when each foot was anchored at first contact, before its sole sank
+    // under the load: the crate README, eleventh session).
+    assert!(r.estimator_drift < 0.006, "drift {}", r.estimator_drift);
 }
