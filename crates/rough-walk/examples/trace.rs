@@ -13,7 +13,8 @@
 //! from their initial angles; `TRACE_VISION=1` walks with the stereo reconstruction;
 //! `TRACE_SENSED=1` uses the sensed stance instead of the rigid one; `TRACE_NOISE_SEED=N`
 //! seeds the sensor noise apart from the terrain (by default `SEED` seeds both, as in
-//! `cargo xtask sim --seed` and the sweeps).
+//! `cargo xtask sim --seed` and the sweeps); `TRACE_RESEED=N` gives a terrain spec file the
+//! seed `N`, as `cargo xtask sweep --reseed` does.
 
 use nalgebra::{Isometry3, Point3};
 use rough_walk::controller::ControlEvent;
@@ -79,6 +80,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     } else {
         TerrainSpec::by_name(&terrain, seed)?
     };
+    let spec = match std::env::var("TRACE_RESEED") {
+        Ok(n) => spec.with_seed(n.parse()?),
+        Err(_) => spec,
+    };
     let mut s = WalkSettings::new(urdf, spec);
     s.goal = Goal::Distance(distance);
     // The sensor noise (the stereo images' photometric noise) from the same seed, as
@@ -103,10 +108,21 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         for e in walk.controller().events() {
             match e {
                 ControlEvent::Task { .. } => {}
-                ControlEvent::Touchdown(r) => println!(
-                    "{t:.3} touchdown {:?}: {} contacts at z {:.3}, case {:?}",
-                    r.side, r.contacts, r.pose.translation.z, r.case
-                ),
+                ControlEvent::Touchdown(r) => {
+                    let p = r.pose.translation.vector;
+                    let (roll, pitch, _) = r.pose.rotation.euler_angles();
+                    println!(
+                        "{t:.3} touchdown {:?}: {} contacts at ({:.3}, {:.3}, {:.3}), roll {:+.1}°, pitch {:+.1}°, case {:?}",
+                        r.side,
+                        r.contacts,
+                        p.x,
+                        p.y,
+                        p.z,
+                        roll.to_degrees(),
+                        pitch.to_degrees(),
+                        r.case
+                    )
+                }
                 ControlEvent::FirstContact { side, .. } => {
                     let i = side.index();
                     let plan = walk.controller().landing(i).plan();
