@@ -561,11 +561,8 @@ fn a_thin_triangle_lands_at_once_instead_of_waiting_on_its_extreme_task() {
     assert_eq!(plan.phase, LandingPhase::Stance);
 }
 
-#[test]
-fn a_sole_on_an_obstacle_edge_tilts_about_it_until_the_heel_is_down() {
-    // Fig. 8: the same front-only support, with pivots allowed. The ZMP reference lies
-    // beyond the polygon's rear edge (x = 0.10): the sole tilts about it, the toe contacts
-    // are released, the heel extremes 0 and 3 go down.
+/// A landing that may pivot twice, lifted off flat ground.
+fn lifted_off_with_pivots() -> (FootLanding, FlatGround) {
     let settings = LandingSettings {
         max_pivots: 2,
         ..LandingSettings::default()
@@ -581,6 +578,35 @@ fn a_sole_on_an_obstacle_edge_tilts_about_it_until_the_heel_is_down() {
     let g = FlatGround::new(0.0);
     f.update(0.0, &flat_pose(0.0, 0.0, 0.0, 0.0), &[], &g)
         .unwrap();
+    (f, g)
+}
+
+/// The sole of `front_on_obstacle`'s `pose` tilted about the obstacle's edge (sole x = 0.10)
+/// until its heel touches the floor 1 cm lower.
+fn heel_down_about_obstacle_edge(pose: &nalgebra::Isometry3<f64>) -> nalgebra::Isometry3<f64> {
+    let pitch = -(0.01f64 / 0.22).asin();
+    let edge_world = pose * Point3::new(0.10, 0.0, 0.0);
+    nalgebra::Isometry3::from_parts(
+        nalgebra::Translation3::from(edge_world.coords),
+        UnitQuaternion::from_euler_angles(0.0, pitch, 0.0),
+    ) * nalgebra::Translation3::new(-0.10, 0.0, 0.0)
+}
+
+/// The contacts of that tilted sole: the obstacle edge's two ends and the heel corners.
+fn edge_and_heel(tilted: &nalgebra::Isometry3<f64>) -> Vec<ContactObservation> {
+    let force = Vector3::new(0.0, 0.0, 20.0);
+    [(0.10, -0.07), (0.10, 0.07), (-0.12, -0.07), (-0.12, 0.07)]
+        .iter()
+        .map(|&(x, y)| ContactObservation::new(tilted * Point3::new(x, y, 0.0), force))
+        .collect()
+}
+
+#[test]
+fn a_sole_on_an_obstacle_edge_tilts_about_it_until_the_heel_is_down() {
+    // Fig. 8: the same front-only support, with pivots allowed. The ZMP reference lies
+    // beyond the polygon's rear edge (x = 0.10): the sole tilts about it, the toe contacts
+    // are released, the heel extremes 0 and 3 go down.
+    let (mut f, g) = lifted_off_with_pivots();
     let (pose, obs) = front_on_obstacle();
     let plan = f.update(0.7, &pose, &obs, &g).unwrap().clone();
     assert_eq!(plan.phase, LandingPhase::Complying);
@@ -611,18 +637,8 @@ fn a_sole_on_an_obstacle_edge_tilts_about_it_until_the_heel_is_down() {
     assert_eq!(plan.extreme_tasks.len(), 2);
     // Tilted about the edge until the heel touches the floor 1 cm lower: supported on the
     // edge and the heel corners, the ZMP reference 7 cm inside.
-    let pitch = -(0.01f64 / 0.22).asin();
-    let edge_world = pose * Point3::new(0.10, 0.0, 0.0);
-    let tilted = nalgebra::Isometry3::from_parts(
-        nalgebra::Translation3::from(edge_world.coords),
-        UnitQuaternion::from_euler_angles(0.0, pitch, 0.0),
-    ) * nalgebra::Translation3::new(-0.10, 0.0, 0.0);
-    let force = Vector3::new(0.0, 0.0, 20.0);
-    let landed: Vec<ContactObservation> =
-        [(0.10, -0.07), (0.10, 0.07), (-0.12, -0.07), (-0.12, 0.07)]
-            .iter()
-            .map(|&(x, y)| ContactObservation::new(tilted * Point3::new(x, y, 0.0), force))
-            .collect();
+    let tilted = heel_down_about_obstacle_edge(&pose);
+    let landed = edge_and_heel(&tilted);
     assert!(
         (landed[2].point.z).abs() < 1e-9,
         "heel at {}",
@@ -648,21 +664,7 @@ fn three_contacts_along_the_pivot_edge_do_not_end_the_tilt() {
     // about, not a new one: the tilt goes on until something touches beyond the edge. The
     // landing used to check them as a support at once, spend its second pivot on the same
     // edge, and touch down on a sliver with the ZMP reference far outside.
-    let settings = LandingSettings {
-        max_pivots: 2,
-        ..LandingSettings::default()
-    };
-    let mut f = FootLanding::new(
-        "right_sole",
-        SoleGeometry::hrp2(),
-        settings,
-        &flat_pose(0.0, 0.0, 0.0, 0.0),
-    )
-    .unwrap();
-    f.schedule_step(STEP).unwrap();
-    let g = FlatGround::new(0.0);
-    f.update(0.0, &flat_pose(0.0, 0.0, 0.0, 0.0), &[], &g)
-        .unwrap();
+    let (mut f, g) = lifted_off_with_pivots();
     let (pose, obs) = front_on_obstacle();
     let plan = f.update(0.7, &pose, &obs, &g).unwrap();
     assert_eq!(plan.reason, PlanReason::Pivoting);
@@ -685,17 +687,8 @@ fn three_contacts_along_the_pivot_edge_do_not_end_the_tilt() {
         assert_eq!(tasks, vec![0, 3], "tick {k}");
     }
     // The heel comes down: supported on the edge and the heel, the centre well inside.
-    let pitch = -(0.01f64 / 0.22).asin();
-    let edge_world = pose * Point3::new(0.10, 0.0, 0.0);
-    let tilted = nalgebra::Isometry3::from_parts(
-        nalgebra::Translation3::from(edge_world.coords),
-        UnitQuaternion::from_euler_angles(0.0, pitch, 0.0),
-    ) * nalgebra::Translation3::new(-0.10, 0.0, 0.0);
-    let landed: Vec<ContactObservation> =
-        [(0.10, -0.07), (0.10, 0.07), (-0.12, -0.07), (-0.12, 0.07)]
-            .iter()
-            .map(|&(x, y)| ContactObservation::new(tilted * Point3::new(x, y, 0.0), force))
-            .collect();
+    let tilted = heel_down_about_obstacle_edge(&pose);
+    let landed = edge_and_heel(&tilted);
     let plan = f.update(0.8, &tilted, &landed, &g).unwrap();
     let td = plan.touchdown().expect("touchdown");
     assert!(td.fallback.is_none(), "{:?}", td.fallback);
