@@ -824,7 +824,8 @@ impl Controller {
         // The rocking hull given to walk-mpc under the rigid stance planned the CoM over a
         // polygon the stack did not hold, and walk-mpc answered with steps up to 40 cm wide:
         // gravel with vision, 2 m, seeds 0-19, 4 walks complete with it against 15 without;
-        // rough 1 against 3 (the crate README, eleventh session).
+        // rough, seeds 0-9, 1 against 3 (the crate README, eleventh session, measured before
+        // the estimator's anchoring changed).
         let rocking_support = self.settings.rigid_stance.is_none();
         for i in 0..2 {
             let side = side_of(i);
