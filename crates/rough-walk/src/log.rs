@@ -4,7 +4,7 @@
 //!
 //! | topic | schema | rate |
 //! | --- | --- | --- |
-//! | `/tf` | FrameTransforms (every link, soles, cameras, under `world`) | 50 Hz |
+//! | `/tf` | FrameTransforms: the kinematic tree under `world` (every moving joint's link, the soles, cameras, IMU, `base`) | 50 Hz |
 //! | `/robot` | SceneUpdate (link boxes locked to their frames) | 1 Hz |
 //! | `/terrain` | SceneUpdate (coloured triangle mesh) | once |
 //! | `/footsteps` | SceneUpdate (planned footprints, landed soles, contact hull) | 10 Hz |
@@ -207,14 +207,32 @@ struct Channels {
     reconstruction: Channel<PointCloud>,
 }
 
+/// One frame of `/tf`: its name, its parent's and where its pose relative to the parent
+/// comes from. The frames form the model's kinematic tree under `world`, so Foxglove draws
+/// the robot's skeleton between them (with every frame parented to `world`, it drew a line
+/// from each link to the world origin).
+struct TfFrame {
+    child: String,
+    parent: String,
+    source: TfSource,
+}
+
+enum TfSource {
+    /// Joint `j`'s frame in its parent joint's (`None`: the world's).
+    Joint { j: usize, parent: Option<usize> },
+    /// Operational frame `f` in the frame of its joint `j`.
+    Frame { f: usize, j: usize },
+    /// Another name for its parent's frame (a second link on the same joint).
+    Same,
+}
+
 /// An open MCAP log.
 pub struct WalkLog {
     _ctx: Arc<Context>,
     writer: Option<McapWriterHandle<BufWriter<File>>>,
     ch: Channels,
     model: Model,
-    links: Vec<(String, usize)>,
-    named_frames: Vec<(String, usize)>,
+    tf_frames: Vec<TfFrame>,
     robot_scene: SceneUpdate,
     landed: Vec<[[f64; 3]; 4]>,
     tick: u64,
@@ -274,6 +292,66 @@ fn pose(p: V3<f64>, q: UnitQuaternion<f64>) -> Option<Pose> {
         position: Some(v3(&p)),
         orientation: Some(quat(&q)),
     })
+}
+
+/// The `/tf` tree: one frame per moving joint, named after a link with geometry on it (else
+/// a link of the model on it, else the joint), under its parent joint's frame or `world`;
+/// the other geometry links on a joint as other names of its frame; the named operational
+/// frames (`links` and `named_frames` as (name, joint) and (name, frame index)).
+fn tf_tree(
+    model: &Model,
+    links: &[(String, usize)],
+    named_frames: &[(String, usize)],
+) -> Vec<TfFrame> {
+    let frames = model.frames();
+    let name_of = |j: usize| -> String {
+        links
+            .iter()
+            .find(|(_, lj)| *lj == j)
+            .map(|(n, _)| n.clone())
+            .or_else(|| {
+                frames
+                    .iter()
+                    .find(|f| f.parent_joint == j && f.kind == sot_dynamics::FrameKind::Body)
+                    .map(|f| f.name.clone())
+            })
+            .unwrap_or_else(|| model.joint_names()[j].clone())
+    };
+    let names: Vec<String> = (0..model.njoints()).map(name_of).collect();
+    let mut tree = Vec::new();
+    for j in 1..model.njoints() {
+        let p = model.parent(j);
+        tree.push(TfFrame {
+            child: names[j].clone(),
+            parent: if p == 0 {
+                "world".into()
+            } else {
+                names[p].clone()
+            },
+            source: TfSource::Joint {
+                j,
+                parent: (p != 0).then_some(p),
+            },
+        });
+    }
+    for (name, j) in links {
+        if *name != names[*j] {
+            tree.push(TfFrame {
+                child: name.clone(),
+                parent: names[*j].clone(),
+                source: TfSource::Same,
+            });
+        }
+    }
+    for (name, f) in named_frames {
+        let j = frames[*f].parent_joint;
+        tree.push(TfFrame {
+            child: name.clone(),
+            parent: names[j].clone(),
+            source: TfSource::Frame { f: *f, j },
+        });
+    }
+    tree
 }
 
 fn color(r: f64, g: f64, b: f64, a: f64) -> Option<Color> {
@@ -449,13 +527,13 @@ impl WalkLog {
                 }
             }
         }
+        let tf_frames = tf_tree(model, &links, &named_frames);
         let me = Self {
             _ctx: ctx.clone(),
             writer: Some(writer),
             ch,
             model: model.clone(),
-            links,
-            named_frames,
+            tf_frames,
             robot_scene,
             landed: Vec::new(),
             tick: 0,
@@ -543,21 +621,22 @@ impl WalkLog {
 
     fn visual(&self, t: f64, f: &LogFrame<'_>) {
         let mut tf = FrameTransforms::default();
-        let mut push = |name: &str, m: &sot_dynamics::spatial::Se3| {
+        let (o_m_i, o_m_f) = (&f.truth.o_m_i, &f.truth.o_m_f);
+        for fr in &self.tf_frames {
+            let m = match fr.source {
+                TfSource::Joint { j, parent: None } => o_m_i[j],
+                TfSource::Joint { j, parent: Some(p) } => o_m_i[p].inverse().mul(&o_m_i[j]),
+                TfSource::Frame { f, j } => o_m_i[j].inverse().mul(&o_m_f[f]),
+                TfSource::Same => sot_dynamics::spatial::Se3::identity(),
+            };
             let r = nalgebra::Rotation3::from_matrix_unchecked(m.rotation);
             tf.transforms.push(FrameTransform {
                 timestamp: Some(ts(t)),
-                parent_frame_id: "world".into(),
-                child_frame_id: name.into(),
+                parent_frame_id: fr.parent.clone(),
+                child_frame_id: fr.child.clone(),
                 translation: Some(v3(&m.translation)),
                 rotation: Some(quat(&UnitQuaternion::from_rotation_matrix(&r))),
             });
-        };
-        for (name, j) in &self.links {
-            push(name, &f.truth.o_m_i[*j]);
-        }
-        for (name, fr) in &self.named_frames {
-            push(name, &f.truth.o_m_f[*fr]);
         }
         self.ch.tf.log_with_meta(&tf, meta(t));
         // Contacts: points and force arrows (1 mm per N).

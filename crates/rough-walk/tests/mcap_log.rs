@@ -22,6 +22,79 @@ fn short_walk(path: &std::path::Path, deterministic: bool, vision: Option<f64>) 
     Walk::new(s).unwrap().run(|_| {}).unwrap()
 }
 
+/// The frames of one `/tf` message form a tree under `world` (each name once, every parent
+/// known, no cycle), and composed down the tree they put the robot where it stands at the
+/// start of the walk: both soles on the flat ground, the base above them.
+fn check_tf_tree(tf: &FrameTransforms) {
+    use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
+    let mut by_child: BTreeMap<&str, (&str, Isometry3<f64>)> = BTreeMap::new();
+    for t in &tf.transforms {
+        let p = t.translation.as_ref().unwrap();
+        let q = t.rotation.as_ref().unwrap();
+        let pose = Isometry3::from_parts(
+            Translation3::new(p.x, p.y, p.z),
+            UnitQuaternion::from_quaternion(Quaternion::new(q.w, q.x, q.y, q.z)),
+        );
+        let dup = by_child.insert(&t.child_frame_id, (&t.parent_frame_id, pose));
+        assert!(dup.is_none(), "{} twice in /tf", t.child_frame_id);
+    }
+    let in_world = |name: &str| -> Isometry3<f64> {
+        let (mut pose, mut at) = (Isometry3::identity(), name);
+        for _ in 0..=by_child.len() {
+            if at == "world" {
+                return pose;
+            }
+            let (parent, rel) = by_child
+                .get(at)
+                .unwrap_or_else(|| panic!("{at}: parent not in /tf"));
+            pose = rel * pose;
+            at = parent;
+        }
+        panic!("{name}: the chain to world has a cycle")
+    };
+    for name in by_child.keys() {
+        in_world(name);
+    }
+    // A tree, not a star: a sole hangs under the base, the six leg joints and its ankle link.
+    let depth = |name: &str| {
+        let (mut n, mut at) = (0, name);
+        while at != "world" {
+            at = by_child[at].0;
+            n += 1;
+        }
+        n
+    };
+    assert!(
+        depth("l_sole") >= 7 && depth("r_sole") >= 7,
+        "sole depth {}",
+        depth("l_sole")
+    );
+    let (l, r, base) = (in_world("l_sole"), in_world("r_sole"), in_world("base"));
+    for sole in [&l, &r] {
+        assert!(
+            sole.translation.z.abs() < 0.01,
+            "sole at {}",
+            sole.translation
+        );
+    }
+    // HRP-2's initial stance: the soles 12 cm apart, either side of the base.
+    let width = (l.translation.vector - r.translation.vector).norm();
+    assert!((0.10..0.25).contains(&width), "soles {width} m apart");
+    let mid_y = 0.5 * (l.translation.y + r.translation.y);
+    assert!(
+        (mid_y - base.translation.y).abs() < 0.01 && l.translation.y > r.translation.y,
+        "soles at y {} and {}, base at {}",
+        l.translation.y,
+        r.translation.y,
+        base.translation.y
+    );
+    assert!(
+        (0.5..0.9).contains(&base.translation.z),
+        "base at {}",
+        base.translation
+    );
+}
+
 fn tmp(name: &str) -> std::path::PathBuf {
     std::env::temp_dir().join(format!("rough-walk-test-{}-{name}", std::process::id()))
 }
@@ -48,10 +121,11 @@ fn log_has_every_channel_with_expected_counts_and_decodes() {
         last_time = last_time.max(m.log_time);
         match m.channel.topic.as_str() {
             "/tf" => {
-                tf_frames = FrameTransforms::decode(&m.data[..])
-                    .unwrap()
-                    .transforms
-                    .len()
+                let tf = FrameTransforms::decode(&m.data[..]).unwrap();
+                if tf_frames == 0 {
+                    check_tf_tree(&tf);
+                }
+                tf_frames = tf.transforms.len()
             }
             "/events" => events.push(Log::decode(&m.data[..]).unwrap().message),
             "/terrain" => {
