@@ -110,6 +110,9 @@ fn log_has_every_channel_with_expected_counts_and_decodes() {
     let mut counts: BTreeMap<String, usize> = BTreeMap::new();
     let mut last_time = 0;
     let mut tf_frames = 0;
+    // Every link box is locked to a frame that /tf places (else Foxglove cannot draw it).
+    let mut tf_children = std::collections::BTreeSet::new();
+    let mut robot_frames = std::collections::BTreeSet::new();
     let mut events = Vec::new();
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
@@ -125,7 +128,8 @@ fn log_has_every_channel_with_expected_counts_and_decodes() {
                 if tf_frames == 0 {
                     check_tf_tree(&tf);
                 }
-                tf_frames = tf.transforms.len()
+                tf_frames = tf.transforms.len();
+                tf_children.extend(tf.transforms.into_iter().map(|t| t.child_frame_id));
             }
             "/events" => events.push(Log::decode(&m.data[..]).unwrap().message),
             "/terrain" => {
@@ -134,7 +138,11 @@ fn log_has_every_channel_with_expected_counts_and_decodes() {
                 assert_eq!(tri.indices.len() % 3, 0);
                 assert!(tri.indices.len() > 1000 && tri.points.len() == tri.colors.len());
             }
-            "/robot" => assert!(SceneUpdate::decode(&m.data[..]).unwrap().entities.len() >= 20),
+            "/robot" => {
+                let scene = SceneUpdate::decode(&m.data[..]).unwrap();
+                assert!(scene.entities.len() >= 20);
+                robot_frames.extend(scene.entities.into_iter().map(|e| e.frame_id));
+            }
             _ => {}
         }
     }
@@ -163,6 +171,11 @@ fn log_has_every_channel_with_expected_counts_and_decodes() {
     // Vision is off: no camera or reconstruction messages.
     assert!(!counts.contains_key("/camera/left") && !counts.contains_key("/reconstruction"));
     assert!(tf_frames >= 30, "{tf_frames} transforms");
+    let unplaced: Vec<_> = robot_frames.difference(&tf_children).collect();
+    assert!(
+        unplaced.is_empty(),
+        "link boxes on frames /tf lacks: {unplaced:?}"
+    );
     assert!(
         events.iter().any(|e| e.starts_with("lift-off")),
         "{events:?}"
