@@ -30,6 +30,7 @@ use foxglove::schemas::{
 };
 use foxglove::{Channel, Context, McapAttachment, McapWriterHandle, PartialMetadata};
 use nalgebra::{UnitQuaternion, Vector3 as V3};
+use sot_dynamics::spatial::Se3;
 use sot_dynamics::{Data, Model};
 use walk_sim::sim::Simulator;
 use walk_sim::terrain::{Extent, Terrain};
@@ -220,10 +221,9 @@ struct TfFrame {
 enum TfSource {
     /// Joint `j`'s frame in its parent joint's (`None`: the world's).
     Joint { j: usize, parent: Option<usize> },
-    /// Operational frame `f` in the frame of its joint `j`.
-    Frame { f: usize, j: usize },
-    /// Another name for its parent's frame (a second link on the same joint).
-    Same,
+    /// A constant placement in the parent's frame: an operational frame on its joint, or
+    /// (identity) a second link on the same joint.
+    Fixed(Se3),
 }
 
 /// An open MCAP log.
@@ -339,16 +339,16 @@ fn tf_tree(
             tree.push(TfFrame {
                 child: name.clone(),
                 parent: names[*j].clone(),
-                source: TfSource::Same,
+                source: TfSource::Fixed(Se3::identity()),
             });
         }
     }
     for (name, f) in named_frames {
-        let j = frames[*f].parent_joint;
+        let frame = &frames[*f];
         tree.push(TfFrame {
             child: name.clone(),
-            parent: names[j].clone(),
-            source: TfSource::Frame { f: *f, j },
+            parent: names[frame.parent_joint].clone(),
+            source: TfSource::Fixed(frame.placement),
         });
     }
     tree
@@ -621,13 +621,12 @@ impl WalkLog {
 
     fn visual(&self, t: f64, f: &LogFrame<'_>) {
         let mut tf = FrameTransforms::default();
-        let (o_m_i, o_m_f) = (&f.truth.o_m_i, &f.truth.o_m_f);
+        let o_m_i = &f.truth.o_m_i;
         for fr in &self.tf_frames {
-            let m = match fr.source {
-                TfSource::Joint { j, parent: None } => o_m_i[j],
-                TfSource::Joint { j, parent: Some(p) } => o_m_i[p].inverse().mul(&o_m_i[j]),
-                TfSource::Frame { f, j } => o_m_i[j].inverse().mul(&o_m_f[f]),
-                TfSource::Same => sot_dynamics::spatial::Se3::identity(),
+            let m = match &fr.source {
+                TfSource::Joint { j, parent: None } => o_m_i[*j],
+                TfSource::Joint { j, parent: Some(p) } => o_m_i[*p].inverse().mul(&o_m_i[*j]),
+                TfSource::Fixed(m) => *m,
             };
             let r = nalgebra::Rotation3::from_matrix_unchecked(m.rotation);
             tf.transforms.push(FrameTransform {
