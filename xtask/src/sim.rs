@@ -184,6 +184,20 @@ pub fn peak_impacts(r: &WalkReport) -> Option<(f64, f64)> {
     Some((max, mean))
 }
 
+/// Mean sole speed at first contact (m/s) and mean and largest collision peak (N) over the
+/// first `n` steps of a walk (all of them when it has fewer); `None` without a step.
+pub fn collisions(r: &WalkReport, n: usize) -> Option<(f64, f64, f64)> {
+    let steps = &r.steps[..n.min(r.steps.len())];
+    if steps.is_empty() {
+        return None;
+    }
+    let k = steps.len() as f64;
+    let speed = steps.iter().map(|s| s.contact_speed).sum::<f64>() / k;
+    let mean = steps.iter().map(|s| s.collision_peak).sum::<f64>() / k;
+    let max = steps.iter().map(|s| s.collision_peak).fold(0.0, f64::max);
+    Some((speed, mean, max))
+}
+
 fn print_summary(r: &WalkReport) {
     let outcome = match &r.outcome {
         WalkOutcome::Completed => "no (walk completed)".to_string(),
@@ -209,6 +223,13 @@ fn print_summary(r: &WalkReport) {
             let (max, mean) = peak_impacts(r).unwrap_or((0.0, 0.0));
             format!("{max:.0} N, {mean:.0} N")
         }),
+        (
+            "collision: mean sole speed at first contact, mean / max peak",
+            {
+                let (speed, mean, max) = collisions(r, usize::MAX).unwrap_or((0.0, 0.0, 0.0));
+                format!("{speed:.3} m/s, {mean:.0} N / {max:.0} N")
+            },
+        ),
         ("CoM tracking RMS (x-y)", format!("{:.4} m", r.com_rms)),
         (
             "min planned-ZMP margin in contact hull",
@@ -286,17 +307,21 @@ fn print_summary(r: &WalkReport) {
     }
     if !r.steps.is_empty() {
         println!();
-        println!("  step  foot   lift-off  touchdown  contacts  case  peak force");
+        println!(
+            "  step  foot   lift-off  touchdown  contacts  case  peak force  contact speed  collision"
+        );
         for (i, s) in r.steps.iter().enumerate() {
             println!(
-                "  {:>4}  {:<5}  {:>7.3}s  {:>8.3}s  {:>8}  {:>4}  {:>8.0} N",
+                "  {:>4}  {:<5}  {:>7.3}s  {:>8.3}s  {:>8}  {:>4}  {:>8.0} N  {:>9.3} m/s  {:>7.0} N",
                 i + 1,
                 format!("{:?}", s.record.side),
                 s.record.lift_off,
                 s.record.touchdown,
                 s.record.contacts,
                 s.case_contacts(),
-                s.peak_impact
+                s.peak_impact,
+                s.contact_speed,
+                s.collision_peak
             );
         }
     }

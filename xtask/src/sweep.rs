@@ -7,7 +7,7 @@ use std::path::Path;
 use clap::Args;
 use rough_walk::walk::{Walk, WalkOutcome, WalkReport};
 
-use crate::sim::{WalkArgs, peak_impacts, walk_settings};
+use crate::sim::{WalkArgs, collisions, peak_impacts, walk_settings};
 
 /// Arguments of `cargo xtask sweep`.
 #[derive(Args, Debug)]
@@ -95,13 +95,15 @@ pub fn run(a: SweepArgs, root: &Path) -> Result<(), String> {
     println!();
     if a.compare_blind {
         println!(
-            "  seed  vision: outcome      steps  peak max / mean   blind: outcome       steps  peak max / mean"
+            "  seed  vision: outcome      steps  peak max / mean  speed  collision   blind: outcome       steps  peak max / mean  speed  collision"
         );
     } else {
-        println!("  seed  outcome          steps  distance  peak impact max / mean");
+        println!(
+            "  seed  outcome          steps  distance  peak impact max / mean  contact speed  collision"
+        );
     }
     let mut tally = Tally::default();
-    let mut blind_higher = 0usize;
+    let (mut blind_higher, mut blind_harder, mut blind_faster) = (0usize, 0usize, 0usize);
     for &seed in &seeds {
         let mut vision_args = a.walk.clone();
         if a.compare_blind {
@@ -117,16 +119,25 @@ pub fn run(a: SweepArgs, root: &Path) -> Result<(), String> {
             tally.add(&b);
             let (bmax, bmean) = impacts(&b);
             blind_higher += usize::from(bmax > max);
+            // The collisions compare the steps both walks took.
+            let n = r.steps.len().min(b.steps.len());
+            let nan = (f64::NAN, f64::NAN, f64::NAN);
+            let (speed, collision, _) = collisions(&r, n).unwrap_or(nan);
+            let (bspeed, bcollision, _) = collisions(&b, n).unwrap_or(nan);
+            blind_harder += usize::from(bcollision > collision);
+            blind_faster += usize::from(bspeed > speed);
             println!(
-                "  {seed:>4}  {:<18} {:>5}  {max:>6.0} / {mean:>4.0} N   {:<18} {:>5}  {bmax:>6.0} / {bmean:>4.0} N",
+                "  {seed:>4}  {:<18} {:>5}  {max:>6.0} / {mean:>4.0} N  {speed:>5.3}  {collision:>7.0} N   {:<18} {:>5}  {bmax:>6.0} / {bmean:>4.0} N  {bspeed:>5.3}  {bcollision:>7.0} N",
                 outcome(&r),
                 r.steps.len(),
                 outcome(&b),
                 b.steps.len()
             );
         } else {
+            let (speed, collision, _) =
+                collisions(&r, usize::MAX).unwrap_or((f64::NAN, f64::NAN, f64::NAN));
             println!(
-                "  {seed:>4}  {:<16} {:>5}  {:>6.2} m  {max:>6.0} / {mean:>4.0} N",
+                "  {seed:>4}  {:<16} {:>5}  {:>6.2} m  {max:>6.0} / {mean:>4.0} N        {speed:>5.3} m/s  {collision:>7.0} N",
                 outcome(&r),
                 r.steps.len(),
                 r.distance
@@ -145,6 +156,11 @@ pub fn run(a: SweepArgs, root: &Path) -> Result<(), String> {
         println!(
             "  blind peak impact above vision's on {blind_higher} of {} seeds",
             seeds.len()
+        );
+        println!(
+            "  over the steps both walks took, blind's mean collision peak is above vision's on \
+             {blind_harder} of {n} seeds, its mean contact speed on {blind_faster}",
+            n = seeds.len()
         );
     }
     if completed == walks {

@@ -177,8 +177,34 @@ pub enum WalkOutcome {
 pub struct StepReport {
     /// The controller's record.
     pub record: StepRecord,
-    /// Peak normal force on the landing foot from lift-off to 0.3 s after touchdown (N).
+    /// Peak normal force on the landing foot from lift-off to 0.3 s after touchdown (N): the
+    /// collision and the weight the foot then takes on.
     pub peak_impact: f64,
+    /// Downward speed of the sole at its first simulated contact after lift-off (m/s,
+    /// ground truth): what Sec. 4.2's use of the map lowers.
+    pub contact_speed: f64,
+    /// Peak normal force on the foot over the [`COLLISION_WINDOW`] after that first contact
+    /// (N): the collision itself, before the pattern generator shifts weight onto the foot.
+    pub collision_peak: f64,
+}
+
+/// How long after a foot's first contact its force counts as the collision (s). The soles'
+/// compliance (2·10⁵ N/m, 2·10³ N·s/m) passes its transient within a few milliseconds; the
+/// weight comes onto the foot only after the touchdown the landing announces (at least
+/// `landing_hold`, 50 ms by default, after the first contact).
+pub const COLLISION_WINDOW: f64 = 0.03;
+
+/// A swinging foot on its way to its first contact, as ground truth measures it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Collision {
+    /// Not lifted off since the walk began.
+    None,
+    /// Lifted off but still touching the ground.
+    Lifting,
+    /// Clear of the ground; the sole's last height and its time.
+    Airborne { z: f64, t: f64 },
+    /// First contact at `start`; `peak` grows until the window has passed.
+    Landed { start: f64, speed: f64, peak: f64 },
 }
 
 impl StepReport {
@@ -331,6 +357,7 @@ pub struct Walk {
     peak: [f64; 2],
     peak_until: [f64; 2],
     pending: [Option<usize>; 2],
+    collision: [Collision; 2],
     com_err_sq: f64,
     com_samples: usize,
     min_zmp_margin: f64,
@@ -439,6 +466,7 @@ impl Walk {
             peak: [0.0; 2],
             peak_until: [f64::INFINITY; 2],
             pending: [None; 2],
+            collision: [Collision::None; 2],
             com_err_sq: 0.0,
             com_samples: 0,
             min_zmp_margin: f64::INFINITY,
@@ -692,12 +720,20 @@ impl Walk {
                     self.peak[i] = 0.0;
                     self.peak_until[i] = f64::INFINITY;
                     self.slip_anchor[i] = None;
+                    self.collision[i] = Collision::Lifting;
+                    self.pending[i] = None;
                 }
                 ControlEvent::Touchdown(r) => {
                     let i = r.side.index();
+                    let (contact_speed, collision_peak) = match self.collision[i] {
+                        Collision::Landed { speed, peak, .. } => (speed, peak),
+                        _ => (0.0, 0.0),
+                    };
                     self.steps.push(StepReport {
                         record: *r,
                         peak_impact: self.peak[i],
+                        contact_speed,
+                        collision_peak,
                     });
                     self.pending[i] = Some(self.steps.len() - 1);
                     self.peak_until[i] = t + 0.3;
@@ -721,10 +757,36 @@ impl Walk {
         self.hull_pts.clear();
         let (mut fz_sum, mut cop) = (0.0, Vector3::zeros());
         for (i, name) in names.iter().enumerate() {
-            let Some(fc) = self.sim.foot_contacts().iter().find(|c| &c.foot == name) else {
+            let fc = self.sim.foot_contacts().iter().find(|c| &c.foot == name);
+            let fz: f64 = fc.map_or(0.0, |fc| fc.points.iter().map(|p| p.force_world.z).sum());
+            self.collision[i] = match self.collision[i] {
+                Collision::Lifting | Collision::Airborne { .. } if fz <= 0.0 => {
+                    Collision::Airborne {
+                        z: self.truth.o_m_f[self.sole_frames[i]].translation.z,
+                        t,
+                    }
+                }
+                Collision::Airborne { z, t: t0 } => Collision::Landed {
+                    start: t,
+                    speed: (z - self.truth.o_m_f[self.sole_frames[i]].translation.z)
+                        / (t - t0).max(f64::EPSILON),
+                    peak: fz,
+                },
+                Collision::Landed { start, speed, peak } if t <= start + COLLISION_WINDOW => {
+                    if let Some(k) = self.pending[i] {
+                        self.steps[k].collision_peak = self.steps[k].collision_peak.max(fz);
+                    }
+                    Collision::Landed {
+                        start,
+                        speed,
+                        peak: peak.max(fz),
+                    }
+                }
+                c => c,
+            };
+            let Some(fc) = fc else {
                 continue;
             };
-            let fz: f64 = fc.points.iter().map(|p| p.force_world.z).sum();
             if t <= self.peak_until[i] {
                 self.peak[i] = self.peak[i].max(fz);
                 if let Some(k) = self.pending[i] {

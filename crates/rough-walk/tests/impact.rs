@@ -1,0 +1,68 @@
+//! Sec. 4.2 in miniature: a landing that expects the ground lower than it is meets it before
+//! the end of its swing, while it still descends fast, and the collision is harder. On flat
+//! ground the blind model is set 1 cm too low (`WalkSettings::blind_ground_error`), the size
+//! of the irregularities the gravel and rough walks meet, and compared with the exact model.
+//! (At 1.5 cm too low this walk falls.) It measures what `StepReport::contact_speed` and
+//! `StepReport::collision_peak` are for, and fails if either misses the first contact.
+
+use rough_walk::walk::{Goal, Walk, WalkOutcome, WalkReport, WalkSettings};
+use walk_sim::terrain::TerrainSpec;
+
+const URDF: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/hrp2/hrp2.urdf");
+
+fn flat_walk(blind_ground_error: f64) -> WalkReport {
+    let mut s = WalkSettings::new(URDF, TerrainSpec::by_name("flat", 0).unwrap());
+    s.goal = Goal::Distance(1.0);
+    s.vision = false;
+    s.blind_ground_error = blind_ground_error;
+    let r = Walk::new(s).unwrap().run(|_| {}).unwrap();
+    assert_eq!(
+        r.outcome,
+        WalkOutcome::Completed,
+        "error {blind_ground_error}: {:?}",
+        r.outcome
+    );
+    r
+}
+
+/// Mean sole speed at first contact (m/s) and mean collision peak (N) over the walking steps
+/// (those with a planned footprint; the closing step is planned on the spot).
+fn collisions(r: &WalkReport) -> (f64, f64) {
+    let steps: Vec<_> = r
+        .steps
+        .iter()
+        .filter(|s| s.record.planned.is_some())
+        .collect();
+    assert!(steps.len() >= 4, "{} walking steps", steps.len());
+    for s in &steps {
+        assert!(
+            s.collision_peak > 0.0 && s.collision_peak <= s.peak_impact,
+            "collision peak {} N outside (0, step peak {} N]",
+            s.collision_peak,
+            s.peak_impact
+        );
+        assert!(s.contact_speed > 0.0, "sole rising at contact: {s:?}");
+    }
+    let n = steps.len() as f64;
+    (
+        steps.iter().map(|s| s.contact_speed).sum::<f64>() / n,
+        steps.iter().map(|s| s.collision_peak).sum::<f64>() / n,
+    )
+}
+
+#[test]
+fn a_landing_that_expects_the_ground_lower_meets_it_faster_and_harder() {
+    let (speed, peak) = collisions(&flat_walk(0.0));
+    let (early_speed, early_peak) = collisions(&flat_walk(-0.01));
+    eprintln!(
+        "exact model: {speed:.3} m/s, {peak:.0} N; 1 cm low: {early_speed:.3} m/s, {early_peak:.0} N"
+    );
+    assert!(
+        early_speed > 1.5 * speed,
+        "contact speed {early_speed:.3} m/s against {speed:.3} m/s"
+    );
+    assert!(
+        early_peak > 1.2 * peak,
+        "collision peak {early_peak:.0} N against {peak:.0} N"
+    );
+}
