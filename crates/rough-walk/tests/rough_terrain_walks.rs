@@ -2,7 +2,7 @@
 //! over 2 m on three terrain seeds each, and a foot that lands on an obstacle (Fig. 8).
 
 use rough_walk::controller::ControlEvent;
-use rough_walk::walk::{Goal, Walk, WalkOutcome, WalkReport, WalkSettings};
+use rough_walk::walk::{Goal, StepReport, Walk, WalkOutcome, WalkReport, WalkSettings};
 use walk_sim::terrain::{Solid, TerrainSpec};
 
 const URDF: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/hrp2/hrp2.urdf");
@@ -125,4 +125,83 @@ fn a_foot_lands_on_an_obstacle_and_the_walk_goes_on() {
         .filter(|s| s.record.touchdown > last_on_box)
         .count();
     assert!(after >= 3, "{after} steps after the box");
+}
+
+/// The top of the single box of `single-obstacle.toml` (m).
+fn box_top(walk: &Walk) -> f64 {
+    match walk.sim().terrain().solids().as_slice() {
+        [
+            Solid::Cuboid {
+                pose, half_extents, ..
+            },
+        ] => pose.translation.z + half_extents.z,
+        other => panic!("one box expected: {other:?}"),
+    }
+}
+
+/// The first step that touches down on the box (its sole within 1 cm of the top), measured
+/// 0.1 s on so that its collision window has passed; `None` if the walk ends first.
+fn first_step_on_the_box(settings: WalkSettings) -> Option<StepReport> {
+    let soles = settings.controller.frames.soles.clone();
+    let mut walk = Walk::new(settings).unwrap();
+    let top = box_top(&walk);
+    let mut on_box: Option<(usize, f64)> = None;
+    let mut steps = 0;
+    while walk.step().unwrap().is_none() {
+        let t = walk.sim().time();
+        for e in walk.controller().events() {
+            if let ControlEvent::Touchdown(rec) = e {
+                steps += 1;
+                let sole = walk
+                    .sim()
+                    .frame_placement(&soles[rec.side.index()])
+                    .unwrap();
+                if on_box.is_none() && sole.translation.vector.z > top - 0.01 {
+                    on_box = Some((steps - 1, t));
+                }
+            }
+        }
+        if on_box.is_some_and(|(_, t0)| t > t0 + 0.1) {
+            break;
+        }
+    }
+    let k = on_box?.0;
+    walk.finish().unwrap().steps.get(k).copied()
+}
+
+/// Sec. 4.2 on the box of Fig. 8: blind, the foot expects flat ground and meets the box top
+/// 2.7 cm early while it still descends fast (0.198 m/s, 745 N); with vision the map has seen
+/// the box and the swing slows down above it (0.137 m/s, 486 N; it still meets the box 5 mm
+/// early, by the map's 1 cm landing margin). Over the terrain seeds 0-7 of this file, both
+/// walks land a foot on the obstacle in 4 (1, 4, 5, 6), and the blind collision is the
+/// harder in 3 of them (not seed 5); the crate README's twelfth session. On gravel and rough
+/// ground the claim does not hold (the same README).
+#[test]
+fn the_blind_foot_meets_the_obstacle_faster_and_harder_than_the_seeing_one() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../datasets/terrains/single-obstacle.toml"
+    );
+    let spec = TerrainSpec::load(path).unwrap().spec;
+    let seeing = vision_walk(spec.clone(), 1, 2.6);
+    let mut blind = seeing.clone();
+    blind.vision = false;
+    let seeing = first_step_on_the_box(seeing).expect("the seeing walk never lands on the box");
+    let blind = first_step_on_the_box(blind).expect("the blind walk never lands on the box");
+    eprintln!(
+        "on the box: vision {:.3} m/s, {:.0} N; blind {:.3} m/s, {:.0} N",
+        seeing.contact_speed, seeing.collision_peak, blind.contact_speed, blind.collision_peak
+    );
+    assert!(
+        blind.contact_speed > 1.2 * seeing.contact_speed,
+        "contact speed blind {:.3} m/s, vision {:.3} m/s",
+        blind.contact_speed,
+        seeing.contact_speed
+    );
+    assert!(
+        blind.collision_peak > 1.2 * seeing.collision_peak,
+        "collision peak blind {:.0} N, vision {:.0} N",
+        blind.collision_peak,
+        seeing.collision_peak
+    );
 }
