@@ -733,15 +733,17 @@ impl FootLanding {
                 return self.first_contact(time, pose, ground, &plan);
             }
         }
-        if self.phase == LandingPhase::SwingToTarget && time >= plan.phase2.end_time {
+        // Phase 2 ends with its approach, when it has one.
+        let last = plan.approach.unwrap_or(plan.phase2);
+        if self.phase == LandingPhase::SwingToTarget && time >= last.end_time {
             let limit_z = plan.target_height - self.settings.max_extra_descent;
-            let mut end = plan.phase2.end_pose;
+            let mut end = last.end_pose;
             end.translation.vector.z = limit_z;
             self.descent = Some(SwingTarget {
                 end_pose: end,
                 end_linear_velocity: Vector3::zeros(),
                 end_angular_velocity: Vector3::zeros(),
-                end_time: plan.phase2.end_time
+                end_time: last.end_time
                     + self.settings.max_extra_descent / self.settings.search_speed,
             });
             self.plan.fallback = Some(Fallback::NoContactAtTouchdown {
@@ -757,7 +759,10 @@ impl FootLanding {
             }
             LandingPhase::SwingToTarget => {
                 self.plan.reason = PlanReason::SwingToTarget;
-                self.plan.swing = SwingCommand::Track(plan.phase2);
+                self.plan.swing = SwingCommand::Track(match plan.approach {
+                    Some(a) if time >= plan.phase2.end_time => a,
+                    _ => plan.phase2,
+                });
             }
             _ => {
                 let Some(d) = self.descent else {

@@ -86,6 +86,14 @@ pub struct SwingSettings {
     /// Downward speed at the end of phase 2 (m/s): the foot arrives slowly (Sec. 4.2) and
     /// keeps descending if no contact was found.
     pub touchdown_speed: f64,
+    /// Height above the target at which phase 2 ends its descent: the last `approach_height`
+    /// is covered at `touchdown_speed`, straight down (m). Phase 2's linear-acceleration
+    /// profile (Eq. A.4) slows to `touchdown_speed` only in its last millimetres (at 5 cm/s
+    /// it still descends at 14 cm/s 3 mm above the target), so a ground met a little early
+    /// is hit fast; the approach makes Sec. 4.2's slow arrival hold over a band of heights.
+    /// Its duration, `approach_height / touchdown_speed`, is taken from phase 2 and capped at
+    /// half of it. Default 0 (none).
+    pub approach_height: f64,
     /// Below this confidence the ground model is not trusted for the target height.
     pub min_confidence: f64,
     /// Grid size of the ground query under the foot rectangle.
@@ -98,6 +106,7 @@ impl Default for SwingSettings {
             step_height: 0.05,
             midpoint_fraction: 0.5,
             touchdown_speed: 0.02,
+            approach_height: 0.0,
             min_confidence: 0.5,
             ground_samples: 5,
         }
@@ -116,6 +125,9 @@ impl SwingSettings {
         }
         if !(self.touchdown_speed.is_finite() && self.touchdown_speed > 0.0) {
             return bad("touchdown_speed", "must be finite and > 0");
+        }
+        if !(self.approach_height.is_finite() && self.approach_height >= 0.0) {
+            return bad("approach_height", "must be finite and >= 0");
         }
         if !(0.0..=1.0).contains(&self.min_confidence) {
             return bad("min_confidence", "must be in [0, 1]");
@@ -136,8 +148,12 @@ pub struct SwingPlan {
     pub footprint: Footprint,
     /// Phase 1: to the mid-point at the step height.
     pub phase1: SwingTarget,
-    /// Phase 2: down to the target.
+    /// Phase 2: down to the target, or to [`SwingSettings::approach_height`] above it when
+    /// `approach` follows.
     pub phase2: SwingTarget,
+    /// The end of phase 2 at constant touchdown speed from `phase2`'s end, above the target,
+    /// down to the target ([`SwingSettings::approach_height`]); `None` without one.
+    pub approach: Option<SwingTarget>,
     /// Target sole height (world z, m).
     pub target_height: f64,
     /// Where the target height came from.
@@ -229,20 +245,38 @@ pub fn plan_swing<G: GroundModel + ?Sized>(
         end_angular_velocity: Vector3::new(0.0, 0.0, dyaw / duration),
         end_time: t_mid,
     };
-    let phase2 = SwingTarget {
-        end_pose: Isometry3::from_parts(
-            Translation3::from(target),
-            UnitQuaternion::from_euler_angles(0.0, 0.0, footprint.yaw),
-        ),
+    let end_pose = Isometry3::from_parts(
+        Translation3::from(target),
+        UnitQuaternion::from_euler_angles(0.0, 0.0, footprint.yaw),
+    );
+    let final_target = SwingTarget {
+        end_pose,
         end_linear_velocity: Vector3::new(0.0, 0.0, -settings.touchdown_speed),
         end_angular_velocity: Vector3::zeros(),
         end_time: footprint.touchdown_time,
+    };
+    let approach_time = (settings.approach_height / settings.touchdown_speed)
+        .min(0.5 * (footprint.touchdown_time - t_mid));
+    let (phase2, approach) = if approach_time > 0.0 {
+        let mut above = end_pose;
+        above.translation.vector.z += approach_time * settings.touchdown_speed;
+        (
+            SwingTarget {
+                end_pose: above,
+                end_time: footprint.touchdown_time - approach_time,
+                ..final_target
+            },
+            Some(final_target),
+        )
+    } else {
+        (final_target, None)
     };
     Ok(SwingPlan {
         lift_off_pose: *lift_off_pose,
         footprint: *footprint,
         phase1,
         phase2,
+        approach,
         target_height,
         height_source,
     })

@@ -796,6 +796,75 @@ fn swing_phases_follow_the_footprint_and_its_updates() {
     assert!((p2.end_pose.translation.vector.y - 0.05).abs() < 1e-12);
 }
 
+/// With an approach height, phase 2 stops its descent that far above the target, at the
+/// touchdown speed, and the sole covers the rest straight down at that speed; the slow search
+/// below the target starts only at the planned touchdown time.
+#[test]
+fn an_approach_covers_the_last_millimetres_at_the_touchdown_speed() {
+    let mut settings = LandingSettings::default();
+    settings.swing.touchdown_speed = 0.05;
+    settings.swing.approach_height = 0.008;
+    let mut f = foot_with(settings);
+    let g = FlatGround::new(0.02);
+    let start = flat_pose(0.0, 0.0, 0.0, 0.0);
+    f.schedule_step(STEP).unwrap();
+    f.update(0.0, &start, &[], &g).unwrap();
+    // Phase 2 (0.4-0.64 s) ends 8 mm above the target, 0.16 s before touchdown, at 5 cm/s.
+    let plan = f.update(0.5, &start, &[], &g).unwrap();
+    let SwingCommand::Track(p2) = plan.swing else {
+        panic!("{:?}", plan.swing)
+    };
+    let v = p2.end_pose.translation.vector;
+    assert!(
+        (v.x - 0.25).abs() < 1e-12 && (v.z - 0.028).abs() < 1e-12,
+        "{v:?}"
+    );
+    assert!((p2.end_time - 0.64).abs() < 1e-12, "{}", p2.end_time);
+    assert!((p2.end_linear_velocity.z + 0.05).abs() < 1e-12);
+    // The approach: from there to the target, at the same speed (constant: Eq. A.4's initial
+    // acceleration is zero for it).
+    let plan = f.update(0.7, &start, &[], &g).unwrap();
+    assert_eq!(plan.phase, LandingPhase::SwingToTarget);
+    let SwingCommand::Track(a) = plan.swing else {
+        panic!("{:?}", plan.swing)
+    };
+    assert!((a.end_pose.translation.vector.z - 0.02).abs() < 1e-12);
+    assert!(a.end_time == 0.8 && (a.end_linear_velocity.z + 0.05).abs() < 1e-12);
+    let dz = a.end_pose.translation.vector.z - p2.end_pose.translation.vector.z;
+    let acc = initial_acceleration(dz, -0.05, -0.05, a.end_time - p2.end_time);
+    assert!(acc.abs() < 1e-9, "{acc}");
+    // No contact by the planned touchdown: the search below the target begins.
+    let plan = f.update(0.801, &start, &[], &g).unwrap();
+    assert_eq!(plan.phase, LandingPhase::SlowDescent);
+    // A long approach is capped at half of phase 2.
+    let mut settings = LandingSettings::default();
+    settings.swing.approach_height = 1.0;
+    let mut f = foot_with(settings);
+    f.schedule_step(STEP).unwrap();
+    f.update(0.0, &start, &[], &g).unwrap();
+    let plan = f.update(0.5, &start, &[], &g).unwrap();
+    let SwingCommand::Track(p2) = plan.swing else {
+        panic!("{:?}", plan.swing)
+    };
+    assert!((p2.end_time - 0.6).abs() < 1e-12, "{}", p2.end_time);
+    // A negative approach height is refused.
+    let mut bad = LandingSettings::default();
+    bad.swing.approach_height = -0.01;
+    assert!(matches!(
+        FootLanding::new("s", SoleGeometry::hrp2(), bad, &start),
+        Err(ComplianceError::InvalidSetting {
+            name: "approach_height",
+            ..
+        })
+    ));
+}
+
+/// Eq. (A.4)'s initial acceleration (sot-hqp's `interpolation_acceleration`, which this crate
+/// does not depend on).
+fn initial_acceleration(dx: f64, v0: f64, vf: f64, t: f64) -> f64 {
+    6.0 / (t * t) * dx - 2.0 / t * (vf + 2.0 * v0)
+}
+
 #[test]
 fn stance_contacts_and_names() {
     let f = foot();

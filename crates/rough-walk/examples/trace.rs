@@ -11,6 +11,10 @@
 //! foot heights. Environment switches: `TRACE_LANDING=T0,T1` prints every complying foot's
 //! landing plan tick by tick in that window; `TRACE_JOINTS=1` adds the five joints furthest
 //! from their initial angles; `TRACE_VISION=1` walks with the stereo reconstruction;
+//! `TRACE_SWING=T0,T1` prints every swinging foot's landing phase, swing command and sole
+//! height (estimated and true) tick by tick in that window; each first contact also prints
+//! the swing command of the tick before it (its end height and time) and the sole's true
+//! height and downward speed;
 //! `TRACE_SENSED=1` uses the sensed stance instead of the rigid one; `TRACE_NOISE_SEED=N`
 //! seeds the sensor noise apart from the terrain (by default `SEED` seeds both, as in
 //! `cargo xtask sim --seed` and the sweeps); `TRACE_RESEED=N` gives a terrain spec file the
@@ -103,6 +107,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut walk = Walk::new(s)?;
     let q_start = walk.sim().q().clone();
     let mut tick = 0u64;
+    // Each foot's landing phase, swing command (end height, end time) and true sole height on
+    // the tick before, for the first-contact line.
+    let mut last_swing: [(foot_compliance::LandingPhase, f64, f64, f64); 2] = [(
+        foot_compliance::LandingPhase::Stance,
+        f64::NAN,
+        f64::NAN,
+        f64::NAN,
+    ); 2];
     while walk.step()?.is_none() {
         let t = walk.sim().time();
         for e in walk.controller().events() {
@@ -133,6 +145,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                         "{t:.3} {e:?} | sole z (estimated) {z:+.4}, swing target {target:+.4} (error {:+.4}) from {source:?}",
                         target - z
                     );
+                    let (phase, z_end, t_end, z_prev) = last_swing[i];
+                    let z_now = walk.sim().frame_placement(&frames.soles[i])?.translation.z;
+                    println!(
+                        "      before contact: {phase:?} towards z {z_end:+.4} at {t_end:.3} s ({:+.3} s); true sole z {z_now:+.4}, speed {:.3} m/s",
+                        t - t_end,
+                        (z_prev - z_now) / walk.sim().settings().dt
+                    );
                     if let Some(v) = walk.vision() {
                         let truth = walk.sim().frame_placement(&frames.soles[i])?;
                         let est = walk.controller().estimator().sole_pose(i);
@@ -158,6 +177,36 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     }
                 }
                 other => println!("{t:.3} {other:?}"),
+            }
+        }
+        for (i, last) in last_swing.iter_mut().enumerate() {
+            let plan = walk.controller().landing(i).plan();
+            let z = walk.sim().frame_placement(&frames.soles[i])?.translation.z;
+            *last = match plan.swing {
+                foot_compliance::SwingCommand::Track(s) => {
+                    (plan.phase, s.end_pose.translation.z, s.end_time, z)
+                }
+                _ => (plan.phase, f64::NAN, f64::NAN, z),
+            };
+        }
+        if let Some((t0, t1)) = std::env::var("TRACE_SWING").ok().and_then(|w| {
+            let (a, b) = w.split_once(',')?;
+            Some((a.parse::<f64>().ok()?, b.parse::<f64>().ok()?))
+        }) && t >= t0
+            && t <= t1
+        {
+            for i in 0..2 {
+                let plan = walk.controller().landing(i).plan();
+                if plan.phase == foot_compliance::LandingPhase::Stance {
+                    continue;
+                }
+                let truth = walk.sim().frame_placement(&frames.soles[i])?.translation.z;
+                let est = walk.controller().estimator().sole_pose(i).translation.z;
+                let (nm, fm, _) = measured(walk.sim().foot_contacts(), &frames.sim_feet[i]);
+                println!(
+                    "{t:.3}   swing {i} {:?} {:?}: est z {est:+.4} truth z {truth:+.4} | sim {nm} {fm:.0} N",
+                    plan.phase, plan.swing
+                );
             }
         }
         if landing_window.is_some_and(|(t0, t1)| t >= t0 && t <= t1) {

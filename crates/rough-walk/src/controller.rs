@@ -133,6 +133,13 @@ pub struct ControllerSettings {
     /// single-support ZMP constraints on that hull while the foot rocks. The default walks
     /// further on every uneven terrain measured (see the crate README, ninth session).
     pub rigid_stance: Option<RigidStance>,
+    /// A landing that settles before its planned touchdown time is reported to walk-mpc at
+    /// that time, not at once: the single support then runs as planned (the landing swing's
+    /// approach, `landing.swing.approach_height`, meets the ground up to 0.16 s early). On
+    /// flat ground with the blind model 5 mm low, the approach without this fell after two
+    /// steps (walk-mpc cut the single support short and answered with a step 35 cm wide).
+    /// Default true.
+    pub hold_early_touchdown: bool,
 }
 
 /// The rigid-sole stance of [`ControllerSettings::rigid_stance`].
@@ -183,8 +190,13 @@ impl Default for ControllerSettings {
                 // planned at 15 cm/s (foot-compliance's 2 cm/s makes 1 cm half a second). On flat
                 // ground with the blind model 2 cm too high the walk then completes; it fell
                 // after one step when the search went at 3.3 cm/s (tests/late_landing.rs).
+                // The last 8 mm at that speed (0.16 s), so that a ground met up to 8 mm early
+                // is met slowly too. 2 m walks, seeds 0-19, with vision: gravel 20 of 20
+                // complete against 15 without, rough 8 against 6; blind: gravel 19 against 16,
+                // rough 8 (the crate README, twelfth session).
                 swing: SwingSettings {
                     touchdown_speed: 0.05,
+                    approach_height: 0.008,
                     ..SwingSettings::default()
                 },
                 search_speed: 0.15,
@@ -196,6 +208,7 @@ impl Default for ControllerSettings {
             short_single_support: None,
             early_touchdown: None,
             rigid_stance: Some(RigidStance::default()),
+            hold_early_touchdown: true,
         }
     }
 }
@@ -344,6 +357,9 @@ struct Foot {
     stance_since: f64,
     /// Whether walk-mpc has heard of this landing at its first contact (`early_touchdown`).
     announced: Announced,
+    /// A touchdown that came before its planned time (`hold_early_touchdown`): the planned
+    /// time and the landed pose, for walk-mpc then.
+    deferred: Option<(f64, walk_mpc::FootPose)>,
     /// Contact reports of the last `landing_hold` seconds (time, sole point, sole force),
     /// given to the landing as if reported now: on gravel the simulator reports a different
     /// one or two loaded points per tick, and the landing needs the set it rests on.
@@ -540,6 +556,7 @@ impl Controller {
                 owned: false,
                 stance_since: 0.0,
                 announced: Announced::No,
+                deferred: None,
                 held: Vec::with_capacity(64),
             });
         }
@@ -681,7 +698,18 @@ impl Controller {
             )?,
         }
         let t1 = Instant::now();
-        // 2. Pattern generator.
+        // 2. Pattern generator, told of the early touchdowns that are due.
+        for i in 0..2 {
+            if let Some((due, pose)) = self.feet[i].deferred
+                && t >= due
+            {
+                self.feet[i].deferred = None;
+                self.pg.touchdown(Touchdown {
+                    side: side_of(i),
+                    pose,
+                })?;
+            }
+        }
         self.reference = *self.pg.tick()?;
         let t2 = Instant::now();
         // 3. Foot compliance.
@@ -714,7 +742,9 @@ impl Controller {
                         | LandingPhase::SwingToMidpoint
                         | LandingPhase::SwingToTarget
                 );
+                // A foot landed early is still walk-mpc's swing foot: its step is done.
                 if movable
+                    && self.feet[i].deferred.is_none()
                     && self.feet[i].scheduled != Some(fp)
                     && fp.touchdown_time > fp.lift_off_time
                 {
@@ -800,6 +830,7 @@ impl Controller {
                 f.slots = [None; STANCE_SLOTS];
                 f.owned = false;
                 f.announced = Announced::No;
+                f.deferred = None;
                 f.lift_off = t;
                 self.feet[i].first_contact = None;
                 self.events.push(ControlEvent::LiftOff { side });
@@ -1257,10 +1288,15 @@ impl Controller {
                 match std::mem::replace(&mut foot.announced, Announced::No) {
                     Announced::Holding(_) => self.pg.hold_double_support(false),
                     Announced::Released => {}
-                    Announced::No => self.pg.touchdown(Touchdown {
-                        side,
-                        pose: foot_pose(&ev.landed_pose),
-                    })?,
+                    Announced::No => match ev.footprint {
+                        Some(fp) if self.settings.hold_early_touchdown && fp.touchdown_time > t => {
+                            foot.deferred = Some((fp.touchdown_time, foot_pose(&ev.landed_pose)));
+                        }
+                        _ => self.pg.touchdown(Touchdown {
+                            side,
+                            pose: foot_pose(&ev.landed_pose),
+                        })?,
+                    },
                 }
                 let short = ev.zmp_margin < self.settings.small_support_margin;
                 self.pg.set_next_single_support(

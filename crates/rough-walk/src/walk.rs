@@ -180,8 +180,9 @@ pub struct StepReport {
     /// Peak normal force on the landing foot from lift-off to 0.3 s after touchdown (N): the
     /// collision and the weight the foot then takes on.
     pub peak_impact: f64,
-    /// Downward speed of the sole at its first simulated contact after lift-off (m/s,
-    /// ground truth): what Sec. 4.2's use of the map lowers.
+    /// Downward speed of the sole at its first simulated contact after lift-off while it
+    /// descends (m/s, ground truth; a rising sole brushing a stone is skipped): what Sec.
+    /// 4.2's use of the map lowers.
     pub contact_speed: f64,
     /// Peak normal force on the foot over the [`COLLISION_WINDOW`] after that first contact
     /// (N): the collision itself, before the pattern generator shifts weight onto the foot.
@@ -766,12 +767,20 @@ impl Walk {
                         t,
                     }
                 }
-                Collision::Airborne { z, t: t0 } => Collision::Landed {
-                    start: t,
-                    speed: (z - self.truth.o_m_f[self.sole_frames[i]].translation.z)
-                        / (t - t0).max(f64::EPSILON),
-                    peak: fz,
-                },
+                Collision::Airborne { z, t: t0 } => {
+                    let z_now = self.truth.o_m_f[self.sole_frames[i]].translation.z;
+                    let speed = (z - z_now) / (t - t0).max(f64::EPSILON);
+                    if speed > 0.0 {
+                        Collision::Landed {
+                            start: t,
+                            speed,
+                            peak: fz,
+                        }
+                    } else {
+                        // A rising sole brushing a stone is not its landing.
+                        Collision::Airborne { z: z_now, t }
+                    }
+                }
                 Collision::Landed { start, speed, peak } if t <= start + COLLISION_WINDOW => {
                     if let Some(k) = self.pending[i] {
                         self.steps[k].collision_peak = self.steps[k].collision_peak.max(fz);

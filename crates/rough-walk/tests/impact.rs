@@ -1,9 +1,10 @@
 //! Sec. 4.2 in miniature: a landing that expects the ground lower than it is meets it before
 //! the end of its swing, while it still descends fast, and the collision is harder. On flat
 //! ground the blind model is set 1 cm too low (`WalkSettings::blind_ground_error`), the size
-//! of the irregularities the gravel and rough walks meet, and compared with the exact model.
-//! (At 1.5 cm too low this walk falls.) It measures what `StepReport::contact_speed` and
-//! `StepReport::collision_peak` are for, and fails if either misses the first contact.
+//! of the irregularities the gravel and rough walks meet, and compared with the exact model:
+//! 0.188 m/s and 1461 N against 0.046 m/s and 314 N (with 1.5 cm, 0.308 m/s and 2297 N). It
+//! measures what `StepReport::contact_speed` and `StepReport::collision_peak` are for, and
+//! fails if either misses the first contact.
 
 use rough_walk::walk::{Goal, Walk, WalkOutcome, WalkReport, WalkSettings};
 use walk_sim::terrain::TerrainSpec;
@@ -41,7 +42,12 @@ fn collisions(r: &WalkReport) -> (f64, f64) {
             s.collision_peak,
             s.peak_impact
         );
-        assert!(s.contact_speed > 0.0, "sole rising at contact: {s:?}");
+        // The swing arrives at its touchdown speed, 5 cm/s, or faster.
+        assert!(
+            s.contact_speed > 0.03,
+            "contact speed {} m/s",
+            s.contact_speed
+        );
     }
     let n = steps.len() as f64;
     (
