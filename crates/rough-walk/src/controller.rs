@@ -136,9 +136,10 @@ pub struct ControllerSettings {
     /// A landing that settles before its planned touchdown time is reported to walk-mpc at
     /// that time, not at once: the single support then runs as planned (the landing swing's
     /// approach, `landing.swing.approach_height`, meets the ground up to 0.16 s early). On
-    /// flat ground with the blind model 5 mm low, the approach without this fell after two
-    /// steps (walk-mpc cut the single support short and answered with a step 35 cm wide).
-    /// Default true.
+    /// flat ground with the blind model 5 mm low, a 5 mm approach without this fell after two
+    /// steps (walk-mpc cut the single support short and answered with a step 35 cm wide);
+    /// with the default 8 mm the 2 m walk falls at 17.1 s (`tests/late_landing.rs`). Default
+    /// true.
     pub hold_early_touchdown: bool,
 }
 

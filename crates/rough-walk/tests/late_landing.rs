@@ -2,7 +2,8 @@
 //! 2 cm too high, every swing reaches its target height above the ground at its planned
 //! touchdown time and must search further down while the single support goes on (the gravel
 //! walks' most common failure, in miniature). The search descends at
-//! `LandingSettings::search_speed`; at the former 3.3 cm/s the walk fell after one step.
+//! `LandingSettings::search_speed`; at the former 3.3 cm/s the walk fell after one step. And a
+//! landing that meets the ground early, during the approach.
 
 use rough_walk::walk::{Goal, Walk, WalkOutcome, WalkSettings};
 use walk_sim::terrain::TerrainSpec;
@@ -42,4 +43,35 @@ fn an_unbounded_blind_ground_error_is_refused() {
     s.blind_ground_error = f64::NAN;
     let e = Walk::new(s).err().expect("NaN accepted").to_string();
     assert!(e.contains("blind ground error"), "{e}");
+}
+
+/// The other way: with the blind model 5 mm too low, every swing meets the ground during its
+/// approach (`SwingSettings::approach_height`), up to 0.1 s before its planned touchdown, and
+/// the landing settles early. walk-mpc hears of it at the planned time
+/// (`ControllerSettings::hold_early_touchdown`); told at once, it cuts the single support
+/// short, and this walk falls at 17.1 s.
+#[test]
+fn the_flat_walk_completes_when_every_foot_meets_the_ground_five_millimetres_early() {
+    let mut s = WalkSettings::new(URDF, TerrainSpec::by_name("flat", 0).unwrap());
+    s.goal = Goal::Distance(2.0);
+    s.vision = false;
+    s.blind_ground_error = -0.005;
+    let r = Walk::new(s).unwrap().run(|_| {}).unwrap();
+    assert_eq!(r.outcome, WalkOutcome::Completed, "{:?}", r.outcome);
+    assert!((r.distance - 2.0).abs() < 0.15, "walked {} m", r.distance);
+    // The landings really are early: first contact well before the planned touchdown.
+    let early: Vec<f64> = r
+        .steps
+        .iter()
+        .filter_map(|s| {
+            let planned = s.record.planned?.touchdown_time;
+            Some(planned - s.record.first_contact?)
+        })
+        .collect();
+    let n_early = early.iter().filter(|d| **d > 0.05).count();
+    assert!(
+        n_early * 2 >= early.len(),
+        "only {n_early} of {} first contacts more than 50 ms early: {early:?}",
+        early.len()
+    );
 }
