@@ -138,7 +138,7 @@ pub struct ControllerSettings {
     /// approach, `landing.swing.approach_height`, meets the ground up to 0.16 s early). On
     /// flat ground with the blind model 5 mm low, a 5 mm approach without this fell after two
     /// steps (walk-mpc cut the single support short and answered with a step 35 cm wide);
-    /// with the default 8 mm the 2 m walk falls at 17.1 s (`tests/late_landing.rs`). Default
+    /// with the default 8 mm the 2 m walk falls at 16.7 s (`tests/late_landing.rs`). Default
     /// true.
     pub hold_early_touchdown: bool,
 }
@@ -182,10 +182,13 @@ impl Default for ControllerSettings {
             stance_memory: Some(MemorySettings::default()),
             landing_hold: 0.05,
             walk: WalkConfig::default().with_touchdown(TouchdownMode::External),
-            // Extremes descend at up to 10 cm/s (foot-compliance's 3 cm/s leaves a foot on one
-            // stone for most of the next single support on gravel).
+            // Extremes descend at up to 15 cm/s (foot-compliance's 3 cm/s leaves a foot on one
+            // stone for most of the next single support on gravel). With the landing approach,
+            // 2 m walks with vision over seeds 0-39: rough 25 of 40 complete against 18 at
+            // 10 cm/s and 30 at 20 cm/s, gravel 36 against 38 and 33 (the crate README,
+            // twelfth session).
             landing: LandingSettings {
-                max_descent_speed: 0.1,
+                max_descent_speed: 0.15,
                 // walk-mpc cannot wait long for a late foot (its CoM falls towards the swing side
                 // meanwhile): arrive at 5 cm/s, and search below a ground that is lower than
                 // planned at 15 cm/s (foot-compliance's 2 cm/s makes 1 cm half a second). On flat

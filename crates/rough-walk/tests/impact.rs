@@ -2,7 +2,8 @@
 //! the end of its swing, while it still descends fast, and the collision is harder. On flat
 //! ground the blind model is set 1 cm too low (`WalkSettings::blind_ground_error`), the size
 //! of the irregularities the gravel and rough walks meet, and compared with the exact model:
-//! 0.188 m/s and 1461 N against 0.046 m/s and 314 N (with 1.5 cm, 0.308 m/s and 2297 N). It
+//! 0.188 m/s and 1463 N against 0.046 m/s and 318 N (with 1.5 cm, 0.308 m/s and 2297 N,
+//! measured with the extremes at 10 cm/s). It
 //! measures what `StepReport::contact_speed` and `StepReport::collision_peak` are for, and
 //! fails if either misses the first contact.
 

@@ -49,7 +49,7 @@ fn an_unbounded_blind_ground_error_is_refused() {
 /// approach (`SwingSettings::approach_height`), up to 0.1 s before its planned touchdown, and
 /// the landing settles early. walk-mpc hears of it at the planned time
 /// (`ControllerSettings::hold_early_touchdown`); told at once, it cuts the single support
-/// short, and this walk falls at 17.1 s.
+/// short, and this walk falls at 16.7 s.
 #[test]
 fn the_flat_walk_completes_when_every_foot_meets_the_ground_five_millimetres_early() {
     let mut s = WalkSettings::new(URDF, TerrainSpec::by_name("flat", 0).unwrap());
