@@ -5,36 +5,47 @@
 //! `LandingSettings::search_speed`; at the former 3.3 cm/s the walk fell after one step. And a
 //! landing that meets the ground early, during the approach.
 
-use rough_walk::walk::{Goal, Walk, WalkOutcome, WalkSettings};
+use rough_walk::walk::{Goal, StepReport, Walk, WalkOutcome, WalkReport, WalkSettings};
 use walk_sim::terrain::TerrainSpec;
 
 const URDF: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/hrp2/hrp2.urdf");
 
-#[test]
-fn the_flat_walk_completes_when_every_foot_meets_the_ground_two_centimetres_late() {
+/// The blind 2 m flat walk with the blind model `blind_ground_error` off; it must complete.
+fn flat_walk(blind_ground_error: f64) -> WalkReport {
     let mut s = WalkSettings::new(URDF, TerrainSpec::by_name("flat", 0).unwrap());
     s.goal = Goal::Distance(2.0);
     s.vision = false;
-    s.blind_ground_error = 0.02;
+    s.blind_ground_error = blind_ground_error;
     let r = Walk::new(s).unwrap().run(|_| {}).unwrap();
-    assert_eq!(r.outcome, WalkOutcome::Completed, "{r:#?}");
+    assert_eq!(r.outcome, WalkOutcome::Completed, "{:?}", r.outcome);
     assert!((r.distance - 2.0).abs() < 0.15, "walked {} m", r.distance);
-    // The error really delays the landings: the walking steps (not the closing one, planned
-    // on the spot) touch down after their planned time, by the search below the model.
-    let late: Vec<f64> = r
+    r
+}
+
+/// Asserts that at least half of the walking steps (not the closing one, planned on the spot)
+/// are off their plan by more than 50 ms as `offset` (planned touchdown time, step) measures.
+fn mostly_off_plan(r: &WalkReport, what: &str, offset: impl Fn(f64, &StepReport) -> Option<f64>) {
+    let off: Vec<f64> = r
         .steps
         .iter()
-        .filter_map(|s| {
-            let planned = s.record.planned?.touchdown_time;
-            Some(s.record.touchdown - planned)
-        })
+        .filter_map(|s| offset(s.record.planned?.touchdown_time, s))
         .collect();
-    let n_late = late.iter().filter(|d| **d > 0.05).count();
+    let n = off.iter().filter(|d| **d > 0.05).count();
     assert!(
-        n_late * 2 >= late.len(),
-        "only {n_late} of {} touchdowns more than 50 ms late: {late:?}",
-        late.len()
+        n * 2 >= off.len(),
+        "only {n} of {} {what} more than 50 ms: {off:?}",
+        off.len()
     );
+}
+
+#[test]
+fn the_flat_walk_completes_when_every_foot_meets_the_ground_two_centimetres_late() {
+    let r = flat_walk(0.02);
+    // The error really delays the landings: the walking steps touch down after their planned
+    // time, by the search below the model.
+    mostly_off_plan(&r, "touchdowns late by", |planned, s| {
+        Some(s.record.touchdown - planned)
+    });
 }
 
 #[test]
@@ -52,26 +63,9 @@ fn an_unbounded_blind_ground_error_is_refused() {
 /// short, and this walk falls at 16.7 s.
 #[test]
 fn the_flat_walk_completes_when_every_foot_meets_the_ground_five_millimetres_early() {
-    let mut s = WalkSettings::new(URDF, TerrainSpec::by_name("flat", 0).unwrap());
-    s.goal = Goal::Distance(2.0);
-    s.vision = false;
-    s.blind_ground_error = -0.005;
-    let r = Walk::new(s).unwrap().run(|_| {}).unwrap();
-    assert_eq!(r.outcome, WalkOutcome::Completed, "{:?}", r.outcome);
-    assert!((r.distance - 2.0).abs() < 0.15, "walked {} m", r.distance);
+    let r = flat_walk(-0.005);
     // The landings really are early: first contact well before the planned touchdown.
-    let early: Vec<f64> = r
-        .steps
-        .iter()
-        .filter_map(|s| {
-            let planned = s.record.planned?.touchdown_time;
-            Some(planned - s.record.first_contact?)
-        })
-        .collect();
-    let n_early = early.iter().filter(|d| **d > 0.05).count();
-    assert!(
-        n_early * 2 >= early.len(),
-        "only {n_early} of {} first contacts more than 50 ms early: {early:?}",
-        early.len()
-    );
+    mostly_off_plan(&r, "first contacts early by", |planned, s| {
+        Some(planned - s.record.first_contact?)
+    });
 }
