@@ -733,8 +733,7 @@ impl FootLanding {
                 return self.first_contact(time, pose, ground, &plan);
             }
         }
-        // Phase 2 ends with its approach, when it has one.
-        let last = plan.approach.unwrap_or(plan.phase2);
+        let last = plan.phase2_end();
         if self.phase == LandingPhase::SwingToTarget && time >= last.end_time {
             let limit_z = plan.target_height - self.settings.max_extra_descent;
             let mut end = last.end_pose;
@@ -759,10 +758,7 @@ impl FootLanding {
             }
             LandingPhase::SwingToTarget => {
                 self.plan.reason = PlanReason::SwingToTarget;
-                self.plan.swing = SwingCommand::Track(match plan.approach {
-                    Some(a) if time >= plan.phase2.end_time => a,
-                    _ => plan.phase2,
-                });
+                self.plan.swing = SwingCommand::Track(plan.phase2_target_at(time));
             }
             _ => {
                 let Some(d) = self.descent else {

@@ -160,6 +160,22 @@ pub struct SwingPlan {
     pub height_source: HeightSource,
 }
 
+impl SwingPlan {
+    /// Phase 2's target at `time`: `phase2` until its end time, then the approach if any.
+    pub fn phase2_target_at(&self, time: f64) -> SwingTarget {
+        match self.approach {
+            Some(a) if time >= self.phase2.end_time => a,
+            _ => self.phase2,
+        }
+    }
+
+    /// The target that ends phase 2 (the approach when there is one): where the sole is at the
+    /// planned touchdown time.
+    pub fn phase2_end(&self) -> SwingTarget {
+        self.approach.unwrap_or(self.phase2)
+    }
+}
+
 /// Wraps an angle to (−π, π].
 pub fn wrap_angle(a: f64) -> f64 {
     let two_pi = 2.0 * core::f64::consts::PI;

@@ -195,9 +195,9 @@ impl Default for ControllerSettings {
                 // ground with the blind model 2 cm too high the walk then completes; it fell
                 // after one step when the search went at 3.3 cm/s (tests/late_landing.rs).
                 // The last 8 mm at that speed (0.16 s), so that a ground met up to 8 mm early
-                // is met slowly too. 2 m walks, seeds 0-19, with vision: gravel 20 of 20
-                // complete against 15 without, rough 8 against 6; blind: gravel 19 against 16,
-                // rough 8 (the crate README, twelfth session).
+                // is met slowly too. 2 m walks, seeds 0-19, with the extremes still at
+                // 10 cm/s: with vision gravel 20 of 20 complete against 15 without, rough 8
+                // against 6; blind gravel 19 against 16 (the crate README, twelfth session).
                 swing: SwingSettings {
                     touchdown_speed: 0.05,
                     approach_height: 0.008,

@@ -760,15 +760,12 @@ impl Walk {
         for (i, name) in names.iter().enumerate() {
             let fc = self.sim.foot_contacts().iter().find(|c| &c.foot == name);
             let fz: f64 = fc.map_or(0.0, |fc| fc.points.iter().map(|p| p.force_world.z).sum());
+            let z_now = self.truth.o_m_f[self.sole_frames[i]].translation.z;
             self.collision[i] = match self.collision[i] {
                 Collision::Lifting | Collision::Airborne { .. } if fz <= 0.0 => {
-                    Collision::Airborne {
-                        z: self.truth.o_m_f[self.sole_frames[i]].translation.z,
-                        t,
-                    }
+                    Collision::Airborne { z: z_now, t }
                 }
                 Collision::Airborne { z, t: t0 } => {
-                    let z_now = self.truth.o_m_f[self.sole_frames[i]].translation.z;
                     let speed = (z - z_now) / (t - t0).max(f64::EPSILON);
                     if speed > 0.0 {
                         Collision::Landed {

@@ -7,25 +7,10 @@
 //! measures what `StepReport::contact_speed` and `StepReport::collision_peak` are for, and
 //! fails if either misses the first contact.
 
-use rough_walk::walk::{Goal, Walk, WalkOutcome, WalkReport, WalkSettings};
-use walk_sim::terrain::TerrainSpec;
+mod common;
 
-const URDF: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/hrp2/hrp2.urdf");
-
-fn flat_walk(blind_ground_error: f64) -> WalkReport {
-    let mut s = WalkSettings::new(URDF, TerrainSpec::by_name("flat", 0).unwrap());
-    s.goal = Goal::Distance(1.0);
-    s.vision = false;
-    s.blind_ground_error = blind_ground_error;
-    let r = Walk::new(s).unwrap().run(|_| {}).unwrap();
-    assert_eq!(
-        r.outcome,
-        WalkOutcome::Completed,
-        "error {blind_ground_error}: {:?}",
-        r.outcome
-    );
-    r
-}
+use common::blind_flat_walk;
+use rough_walk::walk::WalkReport;
 
 /// Mean sole speed at first contact (m/s) and mean collision peak (N) over the walking steps
 /// (those with a planned footprint; the closing step is planned on the spot).
@@ -59,8 +44,8 @@ fn collisions(r: &WalkReport) -> (f64, f64) {
 
 #[test]
 fn a_landing_that_expects_the_ground_lower_meets_it_faster_and_harder() {
-    let (speed, peak) = collisions(&flat_walk(0.0));
-    let (early_speed, early_peak) = collisions(&flat_walk(-0.01));
+    let (speed, peak) = collisions(&blind_flat_walk(1.0, 0.0));
+    let (early_speed, early_peak) = collisions(&blind_flat_walk(1.0, -0.01));
     eprintln!(
         "exact model: {speed:.3} m/s, {peak:.0} N; 1 cm low: {early_speed:.3} m/s, {early_peak:.0} N"
     );

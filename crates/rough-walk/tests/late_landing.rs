@@ -5,19 +5,15 @@
 //! `LandingSettings::search_speed`; at the former 3.3 cm/s the walk fell after one step. And a
 //! landing that meets the ground early, during the approach.
 
-use rough_walk::walk::{Goal, StepReport, Walk, WalkOutcome, WalkReport, WalkSettings};
-use walk_sim::terrain::TerrainSpec;
+mod common;
 
-const URDF: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/hrp2/hrp2.urdf");
+use common::{URDF, blind_flat_walk};
+use rough_walk::walk::{StepReport, Walk, WalkReport, WalkSettings};
+use walk_sim::terrain::TerrainSpec;
 
 /// The blind 2 m flat walk with the blind model `blind_ground_error` off; it must complete.
 fn flat_walk(blind_ground_error: f64) -> WalkReport {
-    let mut s = WalkSettings::new(URDF, TerrainSpec::by_name("flat", 0).unwrap());
-    s.goal = Goal::Distance(2.0);
-    s.vision = false;
-    s.blind_ground_error = blind_ground_error;
-    let r = Walk::new(s).unwrap().run(|_| {}).unwrap();
-    assert_eq!(r.outcome, WalkOutcome::Completed, "{:?}", r.outcome);
+    let r = blind_flat_walk(2.0, blind_ground_error);
     assert!((r.distance - 2.0).abs() < 0.15, "walked {} m", r.distance);
     r
 }
