@@ -1,6 +1,7 @@
 //! Walks with vision and compliance over uneven ground (issue #9): gravel and rough ground
 //! over 2 m on three terrain seeds each, and a foot that lands on an obstacle (Fig. 8).
 
+use nalgebra::UnitQuaternion;
 use rough_walk::controller::ControlEvent;
 use rough_walk::walk::{Goal, StepReport, Walk, WalkOutcome, WalkReport, WalkSettings};
 use walk_sim::terrain::{Solid, TerrainSpec};
@@ -61,7 +62,7 @@ fn rough_ground_with_vision_walks_two_metres_on_three_terrains() {
     walks_two_metres_with_vision("rough", [4, 5, 6]);
 }
 
-/// Fig. 8: one box on the walking line, seen by the stereo head before the foot gets there.
+/// Fig. 8 (d): one box on the walking line, seen by the stereo head before the foot gets there.
 /// A foot touches down on the box top with at least three contacts, and the walk goes on to
 /// its goal. (The same walk blind falls at 11.1 s; in the tenth session its foot met the box
 /// 0.2 s early, still moving forward, and stood on three contacts 2 cm short of the sole
@@ -123,6 +124,109 @@ fn a_foot_lands_on_an_obstacle_and_the_walk_goes_on() {
         .filter(|s| s.record.touchdown > last_on_box)
         .count();
     assert!(after >= 3, "{after} steps after the box");
+}
+
+/// Fig. 8 (c): the foot meets the obstacle with one or two contacts, rotates until it stands
+/// on at least three, tilted, across the obstacle and the ground beside it, and the walk goes
+/// on. `single-wedge.toml` (terrain seed 10 of `single-obstacle.toml`) is a 2.5 cm wedge on the
+/// right foot's line; as in the paper, only the right foot meets it. The right sole first touches it with two
+/// contacts and touches down on three; 0.15 s later, while the left foot swings, it stands
+/// tilted 9.4° with one end on the ground and the other on the wedge, and the walk completes
+/// seven steps later. With sensor-noise seeds 0-5 the walk completes on 5 (seed 0 falls four
+/// steps after the wedge); blind, it falls 1.4 s after the right foot lands on the wedge. Of
+/// terrain seeds 0-39, 29 walks complete and 14 of them have a touchdown tilted 3° or more
+/// on three or more contacts (the crate README, thirteenth session).
+#[test]
+fn a_foot_rotates_onto_an_obstacle_and_the_walk_goes_on() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../datasets/terrains/single-wedge.toml"
+    );
+    let spec = TerrainSpec::load(path).unwrap().spec;
+    let settings = vision_walk(spec, 1, 2.6);
+    let soles = settings.controller.frames.soles.clone();
+    let feet = settings.controller.frames.sim_feet.clone();
+    let mut walk = Walk::new(settings).unwrap();
+    let top = match walk.sim().terrain().solids().as_slice() {
+        [Solid::ConvexHull { pose, vertices }] => {
+            pose.translation.z + vertices.iter().map(|v| v.z).fold(f64::MIN, f64::max)
+        }
+        other => panic!("one wedge expected: {other:?}"),
+    };
+    // The true sole tilt (degrees) and the lowest and highest of its simulated contact points.
+    let stance = |walk: &Walk, side: usize| {
+        let sole = walk.sim().frame_placement(&soles[side]).unwrap();
+        let tilt = sole
+            .rotation
+            .angle_to(&UnitQuaternion::identity())
+            .to_degrees();
+        let (mut low, mut high) = (f64::INFINITY, f64::NEG_INFINITY);
+        for c in walk
+            .sim()
+            .foot_contacts()
+            .iter()
+            .filter(|c| c.foot == feet[side])
+        {
+            for p in &c.points {
+                low = low.min(p.position_world.z);
+                high = high.max(p.position_world.z);
+            }
+        }
+        (tilt, low, high)
+    };
+    // Per touchdown: its time, side, support contacts, and the stance 0.15 s on (mid single
+    // support of the other foot's swing).
+    type Touchdown = (f64, usize, usize, Option<(f64, f64, f64)>);
+    let mut touchdowns: Vec<Touchdown> = Vec::new();
+    while walk.step().unwrap().is_none() {
+        let t = walk.sim().time();
+        for e in walk.controller().events() {
+            if let ControlEvent::Touchdown(rec) = e {
+                touchdowns.push((rec.touchdown, rec.side.index(), rec.contacts, None));
+            }
+        }
+        for td in touchdowns.iter_mut().filter(|td| td.3.is_none()) {
+            if t >= td.0 + 0.15 {
+                td.3 = Some(stance(&walk, td.1));
+            }
+        }
+    }
+    let r = walk.finish().unwrap();
+    eprintln!("wedge top {top:.3} m; {}", summary(&r));
+    // A rotated support: tilted by 3° or more, on three or more contacts, whose simulated
+    // points reach both the ground and the wedge's upper part, after a first contact of one
+    // or two points.
+    let rotated: Vec<_> = touchdowns
+        .iter()
+        .filter_map(|&(t, side, contacts, later)| {
+            let (tilt, low, high) = later?;
+            let step = r.steps.iter().find(|s| s.record.touchdown == t)?;
+            eprintln!(
+                "touchdown at {t:.2} s, {:?}: first contact {} point(s), {contacts} support \
+                 contacts; 0.15 s on: tilt {tilt:.1}°, contacts at {low:.3}-{high:.3} m",
+                step.record.side,
+                step.case_contacts()
+            );
+            (tilt >= 3.0
+                && contacts >= 3
+                && (1..=2).contains(&step.case_contacts())
+                && low < 0.003
+                && high > top - 0.01)
+                .then_some((t, side))
+        })
+        .collect();
+    assert!(!rotated.is_empty(), "no rotated support across the wedge");
+    assert!(
+        rotated.iter().all(|&(_, side)| side == 1),
+        "the wedge is under the right foot only: {rotated:?}"
+    );
+    assert_eq!(r.outcome, WalkOutcome::Completed, "{}", summary(&r));
+    let after = r
+        .steps
+        .iter()
+        .filter(|s| s.record.touchdown > rotated[0].0)
+        .count();
+    assert!(after >= 3, "{after} steps after the rotated support");
 }
 
 /// The top of the single box of a `single-obstacle.toml` terrain (m).
