@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use rough_walk::walk::{Goal, Walk, WalkOutcome, WalkReport, WalkSettings};
+use rough_walk::walk::{BlindGround, Goal, Walk, WalkOutcome, WalkReport, WalkSettings};
 use walk_sim::terrain::{TERRAIN_NAMES, TerrainSpec};
 
 /// The walk's options, shared by `cargo xtask sim` and `cargo xtask sweep`.
@@ -47,10 +47,24 @@ pub struct WalkArgs {
     /// test of the landing.
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     blind_ground_error: f64,
+    /// The flat ground the blind landing aims at (and the vision landing where the map is
+    /// unsure): `stance`, the more loaded standing sole's height, step by step; `start`, the
+    /// horizontal plane the walk began on, throughout (the paper's pattern generator).
+    #[arg(long, value_enum, default_value_t = BlindGroundArg::Stance)]
+    blind_ground: BlindGroundArg,
     /// Stance contacts from the hull of the sensed points instead of the rigid sole's four
     /// corners held where they entered (`ControllerSettings::rigid_stance = None`).
     #[arg(long)]
     sensed_stance: bool,
+}
+
+/// `--blind-ground` values.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum BlindGroundArg {
+    /// [`BlindGround::StanceSole`].
+    Stance,
+    /// [`BlindGround::WalkStart`].
+    Start,
 }
 
 /// Arguments of `cargo xtask sim`.
@@ -114,6 +128,10 @@ pub fn walk_settings(a: &WalkArgs, seed: u64, root: &Path) -> Result<WalkSetting
     s.seed = seed;
     s.deterministic = a.deterministic;
     s.blind_ground_error = a.blind_ground_error;
+    s.blind_ground = match a.blind_ground {
+        BlindGroundArg::Stance => BlindGround::StanceSole,
+        BlindGroundArg::Start => BlindGround::WalkStart,
+    };
     if a.sensed_stance {
         s.controller.rigid_stance = None;
     }
@@ -184,20 +202,6 @@ pub fn peak_impacts(r: &WalkReport) -> Option<(f64, f64)> {
     Some((max, mean))
 }
 
-/// Mean sole speed at first contact (m/s) and mean and largest collision peak (N) over the
-/// first `n` steps of a walk (all of them when it has fewer); `None` without a step.
-pub fn collisions(r: &WalkReport, n: usize) -> Option<(f64, f64, f64)> {
-    let steps = &r.steps[..n.min(r.steps.len())];
-    if steps.is_empty() {
-        return None;
-    }
-    let k = steps.len() as f64;
-    let speed = steps.iter().map(|s| s.contact_speed).sum::<f64>() / k;
-    let mean = steps.iter().map(|s| s.collision_peak).sum::<f64>() / k;
-    let max = steps.iter().map(|s| s.collision_peak).fold(0.0, f64::max);
-    Some((speed, mean, max))
-}
-
 fn print_summary(r: &WalkReport) {
     let outcome = match &r.outcome {
         WalkOutcome::Completed => "no (walk completed)".to_string(),
@@ -226,7 +230,9 @@ fn print_summary(r: &WalkReport) {
         (
             "collision: mean sole speed at first contact, mean / max peak",
             {
-                let (speed, mean, max) = collisions(r, usize::MAX).unwrap_or((0.0, 0.0, 0.0));
+                let (speed, mean, max) = r.collisions(usize::MAX).map_or((0.0, 0.0, 0.0), |c| {
+                    (c.mean_contact_speed, c.mean_peak, c.max_peak)
+                });
                 format!("{speed:.3} m/s, {mean:.0} N / {max:.0} N")
             },
         ),

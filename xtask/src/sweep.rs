@@ -7,7 +7,7 @@ use std::path::Path;
 use clap::Args;
 use rough_walk::walk::{Walk, WalkOutcome, WalkReport};
 
-use crate::sim::{WalkArgs, collisions, peak_impacts, walk_settings};
+use crate::sim::{WalkArgs, peak_impacts, walk_settings};
 
 /// Arguments of `cargo xtask sweep`.
 #[derive(Args, Debug)]
@@ -121,9 +121,8 @@ pub fn run(a: SweepArgs, root: &Path) -> Result<(), String> {
             blind_higher += usize::from(bmax > max);
             // The collisions compare the steps both walks took.
             let n = r.steps.len().min(b.steps.len());
-            let nan = (f64::NAN, f64::NAN, f64::NAN);
-            let (speed, collision, _) = collisions(&r, n).unwrap_or(nan);
-            let (bspeed, bcollision, _) = collisions(&b, n).unwrap_or(nan);
+            let (speed, collision) = mean_collision(&r, n);
+            let (bspeed, bcollision) = mean_collision(&b, n);
             blind_harder += usize::from(bcollision > collision);
             blind_faster += usize::from(bspeed > speed);
             println!(
@@ -134,8 +133,7 @@ pub fn run(a: SweepArgs, root: &Path) -> Result<(), String> {
                 b.steps.len()
             );
         } else {
-            let (speed, collision, _) =
-                collisions(&r, usize::MAX).unwrap_or((f64::NAN, f64::NAN, f64::NAN));
+            let (speed, collision) = mean_collision(&r, usize::MAX);
             println!(
                 "  {seed:>4}  {:<16} {:>5}  {:>6.2} m  {max:>6.0} / {mean:>4.0} N        {speed:>5.3} m/s  {collision:>7.0} N",
                 outcome(&r),
@@ -168,6 +166,13 @@ pub fn run(a: SweepArgs, root: &Path) -> Result<(), String> {
     } else {
         Err(format!("{} of {walks} walks fell", walks - completed))
     }
+}
+
+/// Mean contact speed and collision peak over the first `n` steps (NaN without a step).
+fn mean_collision(r: &WalkReport, n: usize) -> (f64, f64) {
+    r.collisions(n).map_or((f64::NAN, f64::NAN), |c| {
+        (c.mean_contact_speed, c.mean_peak)
+    })
 }
 
 #[cfg(test)]

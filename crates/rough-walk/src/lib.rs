@@ -19,4 +19,4 @@ pub mod walk;
 
 pub use controller::{Controller, ControllerSettings, Sensors};
 pub use error::RoughWalkError;
-pub use walk::{Goal, Walk, WalkOutcome, WalkReport, WalkSettings};
+pub use walk::{BlindGround, Goal, Walk, WalkOutcome, WalkReport, WalkSettings};

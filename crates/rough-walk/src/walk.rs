@@ -66,6 +66,22 @@ pub struct WalkSettings {
     /// above the supporting sole (positive: the foot meets the ground late, negative: early).
     /// A robustness test of the landing on flat ground; 0 (the paper's blind case) by default.
     pub blind_ground_error: f64,
+    /// The flat ground the landings expect without vision, and with vision where the map is
+    /// unsure.
+    pub blind_ground: BlindGround,
+}
+
+/// The flat ground of the blind case (Sec. 4.2: "the foot initially tries to move until
+/// reaching the flat ground"), which the landing aims at without vision.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum BlindGround {
+    /// Flat at the height of the more loaded standing sole, followed step by step: the
+    /// pattern generator's horizontal ground placed at the last foothold.
+    #[default]
+    StanceSole,
+    /// The horizontal plane of the soles where the walk began, as the paper's pattern
+    /// generator assumes throughout; in the estimator's frame, so its drift shows.
+    WalkStart,
 }
 
 impl WalkSettings {
@@ -92,6 +108,7 @@ impl WalkSettings {
                 damping: 2e3,
             }),
             blind_ground_error: 0.0,
+            blind_ground: BlindGround::StanceSole,
         }
     }
 
@@ -292,6 +309,35 @@ pub struct WalkReport {
     pub log: Option<PathBuf>,
 }
 
+/// The collisions of a walk's steps (Sec. 4.2): means and the largest peak.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Collisions {
+    /// Mean [`StepReport::contact_speed`] (m/s).
+    pub mean_contact_speed: f64,
+    /// Mean [`StepReport::collision_peak`] (N).
+    pub mean_peak: f64,
+    /// Largest [`StepReport::collision_peak`] (N).
+    pub max_peak: f64,
+}
+
+impl WalkReport {
+    /// The collisions of the first `n` steps (all of them when the walk took fewer); `None`
+    /// without a step. Two walks of one terrain, one blind and one seeing, compare over the
+    /// steps both took: `a.collisions(a.steps.len().min(b.steps.len()))`.
+    pub fn collisions(&self, n: usize) -> Option<Collisions> {
+        let steps = &self.steps[..n.min(self.steps.len())];
+        if steps.is_empty() {
+            return None;
+        }
+        let k = steps.len() as f64;
+        Some(Collisions {
+            mean_contact_speed: steps.iter().map(|s| s.contact_speed).sum::<f64>() / k,
+            mean_peak: steps.iter().map(|s| s.collision_peak).sum::<f64>() / k,
+            max_peak: steps.iter().map(|s| s.collision_peak).fold(0.0, f64::max),
+        })
+    }
+}
+
 /// Wall-clock totals per component of the loop.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct StageTotals {
@@ -454,7 +500,8 @@ impl Walk {
                     .sole_pose(0)
                     .translation
                     .z
-                    .min(controller.estimator().sole_pose(1).translation.z),
+                    .min(controller.estimator().sole_pose(1).translation.z)
+                    + settings.blind_ground_error,
             ),
             vision,
             log,
@@ -565,6 +612,13 @@ impl Walk {
         }
         if control_tick {
             let tc = Instant::now();
+            // The blind ground model: flat at the height of the more loaded standing foot
+            // (plus the error of a robustness test), or where the walk began. A landing foot
+            // is not a standing one: the impact on an obstacle loads it more than the stance
+            // foot, and the ground it was complying towards then jumped to the obstacle's top.
+            if self.settings.blind_ground == BlindGround::StanceSole {
+                self.follow_stance_sole();
+            }
             self.sim.read_encoders(&mut self.enc);
             let imu = self.sim.imu().ok_or_else(|| {
                 RoughWalkError::MissingFrame(self.settings.controller.frames.imu.clone())
@@ -576,28 +630,6 @@ impl Walk {
                 feet: self.sim.foot_contacts(),
                 ground_truth: Some((q, v)),
             };
-            // The blind ground model: flat at the height of the more loaded standing foot
-            // (plus the error of a robustness test). A landing foot is not one: the impact
-            // on an obstacle loads it more than the stance foot, and the ground it was
-            // complying towards then jumped to the obstacle's top.
-            let mut load = [0.0; 2];
-            for (i, n) in self.settings.controller.frames.sim_feet.iter().enumerate() {
-                if self.controller.landing_phase(i) != LandingPhase::Stance {
-                    continue;
-                }
-                load[i] = self
-                    .sim
-                    .foot_contacts()
-                    .iter()
-                    .filter(|c| &c.foot == n)
-                    .map(|c| c.total_force_world().z)
-                    .sum();
-            }
-            let support = if load[0] >= load[1] { 0 } else { 1 };
-            if load[support] > 50.0 {
-                self.flat.height = self.controller.estimator().sole_pose(support).translation.z
-                    + self.settings.blind_ground_error;
-            }
             // With vision, the map where it is sure and the blind model elsewhere (the
             // ground a foot can reach early is below the camera's view).
             let tau = match &self.vision {
@@ -744,6 +776,29 @@ impl Walk {
         }
         if let Some(log) = &mut self.log {
             log.events(t, self.controller.events());
+        }
+    }
+
+    /// [`BlindGround::StanceSole`]: the blind ground at the height of the more loaded
+    /// standing sole, once it carries more than 50 N.
+    fn follow_stance_sole(&mut self) {
+        let mut load = [0.0; 2];
+        for (i, n) in self.settings.controller.frames.sim_feet.iter().enumerate() {
+            if self.controller.landing_phase(i) != LandingPhase::Stance {
+                continue;
+            }
+            load[i] = self
+                .sim
+                .foot_contacts()
+                .iter()
+                .filter(|c| &c.foot == n)
+                .map(|c| c.total_force_world().z)
+                .sum();
+        }
+        let support = if load[0] >= load[1] { 0 } else { 1 };
+        if load[support] > 50.0 {
+            self.flat.height = self.controller.estimator().sole_pose(support).translation.z
+                + self.settings.blind_ground_error;
         }
     }
 

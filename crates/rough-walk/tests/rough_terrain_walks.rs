@@ -3,7 +3,9 @@
 
 use nalgebra::UnitQuaternion;
 use rough_walk::controller::ControlEvent;
-use rough_walk::walk::{Goal, StepReport, Walk, WalkOutcome, WalkReport, WalkSettings};
+use rough_walk::walk::{
+    BlindGround, Goal, StepReport, Walk, WalkOutcome, WalkReport, WalkSettings,
+};
 use walk_sim::terrain::{Solid, TerrainSpec};
 
 const URDF: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/hrp2/hrp2.urdf");
@@ -306,5 +308,57 @@ fn the_blind_foot_meets_the_obstacle_faster_and_harder_than_the_seeing_one() {
         "collision peak blind {:.0} N, vision {:.0} N",
         blind.collision_peak,
         seeing.collision_peak
+    );
+}
+
+/// Sec. 4.2 on rough ground, with the paper's blind case: the landings expect the horizontal
+/// ground the walk began on (`BlindGround::WalkStart`, as the pattern generator assumes), and
+/// the map tells the seeing walk where the ground really is. Over the steps both walks of a
+/// seed took, the blind foot meets the ground faster and harder. Terrain seeds 0-4 (the
+/// first five, not chosen), 2 m: mean collision peaks vision / blind 411 / 614, 1237 / 1366,
+/// 395 / 996, 445 / 599 and 195 / 193 N; contact speeds 0.126 / 0.179, 0.322 / 0.370,
+/// 0.089 / 0.232, 0.118 / 0.198 and 0.063 / 0.066 m/s. Of seeds 0-29, the blind collision is
+/// the harder on 23 (of 26 where the walks differ; on 4 both fall before the map sets a
+/// landing). With the default blind ground, the standing sole's height followed step by step,
+/// it is the harder on 5 of seeds 0-9: that guess is about as good as the map's (the crate
+/// README, thirteenth session).
+#[test]
+fn on_rough_ground_the_blind_foot_meets_the_ground_faster_and_harder_than_the_seeing_one() {
+    let (mut harder, mut faster) = (0, 0);
+    let (mut seeing_sum, mut blind_sum) = (0.0, 0.0);
+    for seed in 0..5 {
+        let mut seeing = vision_walk(TerrainSpec::by_name("rough", seed).unwrap(), seed, 2.0);
+        seeing.blind_ground = BlindGround::WalkStart;
+        let mut blind = seeing.clone();
+        blind.vision = false;
+        let seeing = Walk::new(seeing).unwrap().run(|_| {}).unwrap();
+        let blind = Walk::new(blind).unwrap().run(|_| {}).unwrap();
+        let n = seeing.steps.len().min(blind.steps.len());
+        let (s, b) = (
+            seeing.collisions(n).expect("no step"),
+            blind.collisions(n).expect("no step"),
+        );
+        eprintln!(
+            "rough seed {seed}, {n} steps: vision {:.3} m/s, {:.0} N; blind {:.3} m/s, {:.0} N",
+            s.mean_contact_speed, s.mean_peak, b.mean_contact_speed, b.mean_peak
+        );
+        harder += usize::from(b.mean_peak > s.mean_peak);
+        faster += usize::from(b.mean_contact_speed > s.mean_contact_speed);
+        seeing_sum += s.mean_peak;
+        blind_sum += b.mean_peak;
+    }
+    assert!(
+        harder >= 4,
+        "blind collision the harder on {harder} of 5 seeds"
+    );
+    assert!(
+        faster >= 4,
+        "blind contact the faster on {faster} of 5 seeds"
+    );
+    assert!(
+        blind_sum > 1.2 * seeing_sum,
+        "mean collision peaks over the seeds: blind {:.0} N, vision {:.0} N",
+        blind_sum / 5.0,
+        seeing_sum / 5.0
     );
 }
