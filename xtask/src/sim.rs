@@ -223,6 +223,11 @@ fn print_summary(r: &WalkReport) {
                 cases(0)
             ),
         ),
+        ("touchdowns on a sole tilted ≥ 3° (largest tilt)", {
+            let tilted = r.steps.iter().filter(|s| s.tilt >= 3.0).count();
+            let max = r.steps.iter().map(|s| s.tilt).fold(0.0, f64::max);
+            format!("{tilted} ({max:.1}°)")
+        }),
         ("peak impact force (max, mean over steps)", {
             let (max, mean) = peak_impacts(r).unwrap_or((0.0, 0.0));
             format!("{max:.0} N, {mean:.0} N")
@@ -314,17 +319,18 @@ fn print_summary(r: &WalkReport) {
     if !r.steps.is_empty() {
         println!();
         println!(
-            "  step  foot   lift-off  touchdown  contacts  case  peak force  contact speed  collision"
+            "  step  foot   lift-off  touchdown  contacts  case   tilt  peak force  contact speed  collision"
         );
         for (i, s) in r.steps.iter().enumerate() {
             println!(
-                "  {:>4}  {:<5}  {:>7.3}s  {:>8.3}s  {:>8}  {:>4}  {:>8.0} N  {:>9.3} m/s  {:>7.0} N",
+                "  {:>4}  {:<5}  {:>7.3}s  {:>8.3}s  {:>8}  {:>4}  {:>4.1}°  {:>8.0} N  {:>9.3} m/s  {:>7.0} N",
                 i + 1,
                 format!("{:?}", s.record.side),
                 s.record.lift_off,
                 s.record.touchdown,
                 s.record.contacts,
                 s.case_contacts(),
+                s.tilt,
                 s.peak_impact,
                 s.contact_speed,
                 s.collision_peak

@@ -204,6 +204,9 @@ pub struct StepReport {
     /// Peak normal force on the foot over the [`COLLISION_WINDOW`] after that first contact
     /// (N): the collision itself, before the pattern generator shifts weight onto the foot.
     pub collision_peak: f64,
+    /// Tilt of the sole from the horizontal at touchdown (degrees, ground truth): how far the
+    /// foot rotated to its support (Fig. 8 (c)).
+    pub tilt: f64,
 }
 
 /// How long after a foot's first contact its force counts as the collision (s). The soles'
@@ -762,11 +765,14 @@ impl Walk {
                         Collision::Landed { speed, peak, .. } => (speed, peak),
                         _ => (0.0, 0.0),
                     };
+                    // The sole's z axis against the world's (the last measured placement).
+                    let up = self.truth.o_m_f[self.sole_frames[i]].rotation[(2, 2)];
                     self.steps.push(StepReport {
                         record: *r,
                         peak_impact: self.peak[i],
                         contact_speed,
                         collision_peak,
+                        tilt: up.clamp(-1.0, 1.0).acos().to_degrees(),
                     });
                     self.pending[i] = Some(self.steps.len() - 1);
                     self.peak_until[i] = t + 0.3;
