@@ -1068,6 +1068,11 @@ pub fn run_parameters(s: &WalkSettings) -> BTreeMap<String, String> {
         "control_period".into(),
         format!("{}", s.controller.control_period),
     );
+    m.insert("blind_ground".into(), format!("{:?}", s.blind_ground));
+    m.insert(
+        "blind_ground_error".into(),
+        format!("{}", s.blind_ground_error),
+    );
     m.insert("seed".into(), format!("{}", s.seed));
     m.insert("deterministic".into(), format!("{}", s.deterministic));
     m

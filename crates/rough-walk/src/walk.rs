@@ -63,7 +63,7 @@ pub struct WalkSettings {
     /// Compliance of the simulated soles (HRP-2's rubber sole layer); `None`: rigid soles.
     pub sole_compliance: Option<SoleCompliance>,
     /// Height error of the blind ground model (m): the landings expect the ground this much
-    /// above the supporting sole (positive: the foot meets the ground late, negative: early).
+    /// above the [`BlindGround`] (positive: the foot meets the ground late, negative: early).
     /// A robustness test of the landing on flat ground; 0 (the paper's blind case) by default.
     pub blind_ground_error: f64,
     /// The flat ground the landings expect without vision, and with vision where the map is
@@ -615,10 +615,7 @@ impl Walk {
         }
         if control_tick {
             let tc = Instant::now();
-            // The blind ground model: flat at the height of the more loaded standing foot
-            // (plus the error of a robustness test), or where the walk began. A landing foot
-            // is not a standing one: the impact on an obstacle loads it more than the stance
-            // foot, and the ground it was complying towards then jumped to the obstacle's top.
+            // The blind ground model follows the standing sole, or stays where the walk began.
             if self.settings.blind_ground == BlindGround::StanceSole {
                 self.follow_stance_sole();
             }
@@ -786,7 +783,9 @@ impl Walk {
     }
 
     /// [`BlindGround::StanceSole`]: the blind ground at the height of the more loaded
-    /// standing sole, once it carries more than 50 N.
+    /// standing sole, once it carries more than 50 N (plus the error of a robustness test).
+    /// A landing foot is not a standing one: the impact on an obstacle loads it more than the
+    /// stance foot, and the ground it was complying towards would jump to the obstacle's top.
     fn follow_stance_sole(&mut self) {
         let mut load = [0.0; 2];
         for (i, n) in self.settings.controller.frames.sim_feet.iter().enumerate() {
