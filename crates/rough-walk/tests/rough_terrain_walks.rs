@@ -1,7 +1,7 @@
 //! Walks with vision and compliance over uneven ground (issue #9): gravel and rough ground
 //! over 2 m on three terrain seeds each, and a foot that lands on an obstacle (Fig. 8).
 
-use nalgebra::UnitQuaternion;
+use nalgebra::Vector3;
 use rough_walk::controller::ControlEvent;
 use rough_walk::walk::{
     BlindGround, Goal, StepReport, Walk, WalkOutcome, WalkReport, WalkSettings,
@@ -128,21 +128,15 @@ fn a_foot_lands_on_an_obstacle_and_the_walk_goes_on() {
     assert!(after >= 3, "{after} steps after the box");
 }
 
-/// Fig. 8 (c): the foot meets the obstacle with one or two contacts, rotates until it stands
-/// on at least three, tilted, across the obstacle and the ground beside it, and the walk goes
-/// on. `single-wedge.toml` (terrain seed 10 of `single-obstacle.toml`) is a 2.5 cm wedge on the
-/// right foot's line; as in the paper, only the right foot meets it. The right sole first touches it with two
-/// contacts and touches down on three; 0.15 s later, while the left foot swings, it stands
-/// tilted 9.4° with one end on the ground and the other on the wedge, and the walk completes
-/// seven steps later. With sensor-noise seeds 0-5 the walk completes on 5 (seed 0 falls four
-/// steps after the wedge); blind, it falls 1.4 s after the right foot lands on the wedge. Of
-/// terrain seeds 0-39, 29 walks complete and 14 of them have a touchdown tilted 3° or more
-/// on three or more contacts (the crate README, thirteenth session).
-#[test]
-fn a_foot_rotates_onto_an_obstacle_and_the_walk_goes_on() {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../datasets/terrains/single-wedge.toml"
+/// Walks 2.6 m with vision over the one-obstacle terrain `file` (sensor noise seed 1) and
+/// returns the report and the rotated supports of Fig. 8 (c), as (touchdown time, side): the
+/// foot met the ground with one or two contacts and touched down on three or more; 0.15 s
+/// later, while the other foot swings, it stands tilted by 3° or more with simulated contacts
+/// both on the ground and within 1 cm of the obstacle's top.
+fn rotated_supports(file: &str) -> (WalkReport, Vec<(f64, usize)>) {
+    let path = format!(
+        "{}/../../datasets/terrains/{file}",
+        env!("CARGO_MANIFEST_DIR")
     );
     let spec = TerrainSpec::load(path).unwrap().spec;
     let settings = vision_walk(spec, 1, 2.6);
@@ -150,18 +144,17 @@ fn a_foot_rotates_onto_an_obstacle_and_the_walk_goes_on() {
     let feet = settings.controller.frames.sim_feet.clone();
     let mut walk = Walk::new(settings).unwrap();
     let top = match walk.sim().terrain().solids().as_slice() {
+        [Solid::Cuboid { pose, half_extents }] => pose.translation.z + half_extents.z,
         [Solid::ConvexHull { pose, vertices }] => {
             pose.translation.z + vertices.iter().map(|v| v.z).fold(f64::MIN, f64::max)
         }
-        other => panic!("one wedge expected: {other:?}"),
+        other => panic!("one obstacle expected: {other:?}"),
     };
-    // The true sole tilt (degrees) and the lowest and highest of its simulated contact points.
+    // The true sole tilt from the horizontal (degrees) and the lowest and highest of its simulated contact points.
     let stance = |walk: &Walk, side: usize| {
         let sole = walk.sim().frame_placement(&soles[side]).unwrap();
-        let tilt = sole
-            .rotation
-            .angle_to(&UnitQuaternion::identity())
-            .to_degrees();
+        let up = sole.rotation * Vector3::z();
+        let tilt = up.z.clamp(-1.0, 1.0).acos().to_degrees();
         let (mut low, mut high) = (f64::INFINITY, f64::NEG_INFINITY);
         for c in walk
             .sim()
@@ -176,8 +169,7 @@ fn a_foot_rotates_onto_an_obstacle_and_the_walk_goes_on() {
         }
         (tilt, low, high)
     };
-    // Per touchdown: its time, side, support contacts, and the stance 0.15 s on (mid single
-    // support of the other foot's swing).
+    // Per touchdown: its time, side, support contacts, and the stance 0.15 s on.
     type Touchdown = (f64, usize, usize, Option<(f64, f64, f64)>);
     let mut touchdowns: Vec<Touchdown> = Vec::new();
     while walk.step().unwrap().is_none() {
@@ -194,20 +186,19 @@ fn a_foot_rotates_onto_an_obstacle_and_the_walk_goes_on() {
         }
     }
     let r = walk.finish().unwrap();
-    eprintln!("wedge top {top:.3} m; {}", summary(&r));
-    // A rotated support: tilted by 3° or more, on three or more contacts, whose simulated
-    // points reach both the ground and the wedge's upper part, after a first contact of one
-    // or two points.
-    let rotated: Vec<_> = touchdowns
+    eprintln!("{file}: obstacle top {top:.3} m; {}", summary(&r));
+    let rotated = touchdowns
         .iter()
         .filter_map(|&(t, side, contacts, later)| {
             let (tilt, low, high) = later?;
             let step = r.steps.iter().find(|s| s.record.touchdown == t)?;
             eprintln!(
                 "touchdown at {t:.2} s, {:?}: first contact {} point(s), {contacts} support \
-                 contacts; 0.15 s on: tilt {tilt:.1}°, contacts at {low:.3}-{high:.3} m",
+                 contacts, tilt {:.1}°; 0.15 s on: tilt {tilt:.1}°, contacts at \
+                 {low:.3}-{high:.3} m",
                 step.record.side,
-                step.case_contacts()
+                step.case_contacts(),
+                step.tilt
             );
             (tilt >= 3.0
                 && contacts >= 3
@@ -217,18 +208,54 @@ fn a_foot_rotates_onto_an_obstacle_and_the_walk_goes_on() {
                 .then_some((t, side))
         })
         .collect();
-    assert!(!rotated.is_empty(), "no rotated support across the wedge");
+    (r, rotated)
+}
+
+/// Asserts Fig. 8 (c) on `file`: a rotated support of the right foot only, and a walk that
+/// completes with three or more steps after it.
+fn a_foot_rotates_and_the_walk_goes_on(file: &str) {
+    let (r, rotated) = rotated_supports(file);
+    assert!(!rotated.is_empty(), "{file}: no rotated support");
     assert!(
         rotated.iter().all(|&(_, side)| side == 1),
-        "the wedge is under the right foot only: {rotated:?}"
+        "{file}: the right foot meets the obstacle's edge, not the left: {rotated:?}"
     );
-    assert_eq!(r.outcome, WalkOutcome::Completed, "{}", summary(&r));
+    assert_eq!(r.outcome, WalkOutcome::Completed, "{file}: {}", summary(&r));
     let after = r
         .steps
         .iter()
         .filter(|s| s.record.touchdown > rotated[0].0)
         .count();
-    assert!(after >= 3, "{after} steps after the rotated support");
+    assert!(
+        after >= 3,
+        "{file}: {after} steps after the rotated support"
+    );
+}
+
+/// Fig. 8 (c) on a wedge: `single-wedge.toml` (terrain seed 10 of `single-obstacle.toml`) is
+/// a 2.5 cm wedge on the right foot's line; as in the paper, only the right foot meets it.
+/// The right sole first touches it with two contacts and touches down on three, tilted 9.0°;
+/// 0.15 s later it still stands so, one end on the ground and the other on the wedge, and the
+/// walk completes seven steps later. With sensor-noise seeds 0-5 the walk completes on 5
+/// (seed 0 falls four steps after the wedge); blind, it falls 1.4 s after the right foot
+/// lands on the wedge. Of terrain seeds 0-39, 29 walks complete and 14 of them have a
+/// touchdown tilted 3° or more on three or more contacts (the crate README, thirteenth
+/// session).
+#[test]
+fn a_foot_rotates_onto_a_wedge_and_the_walk_goes_on() {
+    a_foot_rotates_and_the_walk_goes_on("single-wedge.toml");
+}
+
+/// Fig. 8 (c) on a box, as in the paper: `single-box-edge.toml` (terrain seed 84 of
+/// `single-obstacle.toml`) is a 3 cm box. The left sole lands flat on its top; the right one
+/// meets it with one contact and touches down across its edge on three, tilted 10.1°, and
+/// 0.15 s later stands tilted 12.0°, its rear on the box's edge and its front on the ground;
+/// the walk completes seven steps later. With sensor-noise seeds 0-5 it completes on 4 (0 and 4 fall), each with this
+/// rotated support. Of terrain seeds 40-119 (noise seed 1), five box walks complete with a
+/// touchdown tilted 3° or more (the crate README, thirteenth session).
+#[test]
+fn a_foot_rotates_across_a_box_edge_and_the_walk_goes_on() {
+    a_foot_rotates_and_the_walk_goes_on("single-box-edge.toml");
 }
 
 /// The top of the single box of a `single-obstacle.toml` terrain (m).
