@@ -34,18 +34,20 @@ fn check(r: &WalkReport) {
             .iter()
             .all(|s| s.record.contacts >= 3 && !s.record.aborted)
     );
-    // The measured centre of pressure stays 5 mm inside the contact hull in 99% of the ticks
-    // (the criterion); the planned ZMP is 1 cm inside it in 99% of the ticks, not
-    // all: it leaves the hull during the stop, while the last stance foot rolls onto its heel
-    // (see the crate README).
+    // The measured centre of pressure stays 5 mm inside the contact hull in 99% of the ticks,
+    // and the planned ZMP 1 cm inside it in every tick (the criteria; the smallest
+    // margin was 11.7 mm at 3.75 s, with the estimator and with the true base, in the
+    // thirteenth session).
     assert!(
         r.cop_inside_fraction >= 0.99,
         "CoP inside in {} of ticks",
         r.cop_inside_fraction
     );
     assert!(
-        r.zmp_inside_fraction >= 0.99,
-        "planned ZMP inside in {} of ticks",
+        r.min_zmp_margin >= 0.01,
+        "planned ZMP {:.4} m inside the contact hull at {:.3} s (1 cm in {} of ticks)",
+        r.min_zmp_margin,
+        r.min_zmp_margin_time,
         r.zmp_inside_fraction
     );
     // The CoM follows the pattern generator to the millimetre.
