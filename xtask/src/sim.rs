@@ -224,9 +224,8 @@ fn print_summary(r: &WalkReport) {
             ),
         ),
         ("touchdowns on a sole tilted ≥ 3° (largest tilt)", {
-            let tilted = r.steps.iter().filter(|s| s.tilt >= 3.0).count();
             let max = r.steps.iter().map(|s| s.tilt).fold(0.0, f64::max);
-            format!("{tilted} ({max:.1}°)")
+            format!("{} ({max:.1}°)", r.tilted_touchdowns())
         }),
         ("peak impact force (max, mean over steps)", {
             let (max, mean) = peak_impacts(r).unwrap_or((0.0, 0.0));

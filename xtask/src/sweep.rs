@@ -99,7 +99,7 @@ pub fn run(a: SweepArgs, root: &Path) -> Result<(), String> {
         );
     } else {
         println!(
-            "  seed  outcome          steps  distance  peak impact max / mean  contact speed  collision"
+            "  seed  outcome          steps  distance  peak impact max / mean  contact speed  collision  tilted"
         );
     }
     let mut tally = Tally::default();
@@ -134,8 +134,9 @@ pub fn run(a: SweepArgs, root: &Path) -> Result<(), String> {
             );
         } else {
             let (speed, collision) = mean_collision(&r, usize::MAX);
+            let tilted = r.tilted_touchdowns();
             println!(
-                "  {seed:>4}  {:<16} {:>5}  {:>6.2} m  {max:>6.0} / {mean:>4.0} N        {speed:>5.3} m/s  {collision:>7.0} N",
+                "  {seed:>4}  {:<16} {:>5}  {:>6.2} m  {max:>6.0} / {mean:>4.0} N        {speed:>5.3} m/s  {collision:>7.0} N  {tilted:>6}",
                 outcome(&r),
                 r.steps.len(),
                 r.distance

@@ -323,7 +323,18 @@ pub struct Collisions {
     pub max_peak: f64,
 }
 
+/// Tilt from which a touchdown counts as a rotated support (degrees; Fig. 8 (c)).
+pub const TILTED_TOUCHDOWN: f64 = 3.0;
+
 impl WalkReport {
+    /// How many steps touched down on a sole tilted by [`TILTED_TOUCHDOWN`] or more.
+    pub fn tilted_touchdowns(&self) -> usize {
+        self.steps
+            .iter()
+            .filter(|s| s.tilt >= TILTED_TOUCHDOWN)
+            .count()
+    }
+
     /// The collisions of the first `n` steps (all of them when the walk took fewer); `None`
     /// without a step. Two walks of one terrain, one blind and one seeing, compare over the
     /// steps both took: `a.collisions(a.steps.len().min(b.steps.len()))`.

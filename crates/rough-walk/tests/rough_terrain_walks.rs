@@ -4,7 +4,7 @@
 use nalgebra::Vector3;
 use rough_walk::controller::ControlEvent;
 use rough_walk::walk::{
-    BlindGround, Goal, StepReport, Walk, WalkOutcome, WalkReport, WalkSettings,
+    BlindGround, Goal, StepReport, TILTED_TOUCHDOWN, Walk, WalkOutcome, WalkReport, WalkSettings,
 };
 use walk_sim::terrain::{Solid, TerrainSpec};
 
@@ -200,7 +200,7 @@ fn rotated_supports(file: &str) -> (WalkReport, Vec<(f64, usize)>) {
                 step.case_contacts(),
                 step.tilt
             );
-            (tilt >= 3.0
+            (tilt >= TILTED_TOUCHDOWN
                 && contacts >= 3
                 && (1..=2).contains(&step.case_contacts())
                 && low < 0.003
