@@ -51,7 +51,7 @@ pub struct WalkArgs {
     /// unsure): `stance`, the more loaded standing sole's height, step by step; `start`, the
     /// horizontal plane the walk began on, throughout (the paper's pattern generator).
     #[arg(long, value_enum, default_value_t = BlindGroundArg::Stance)]
-    blind_ground: BlindGroundArg,
+    pub(crate) blind_ground: BlindGroundArg,
     /// Stance contacts from the hull of the sensed points instead of the rigid sole's four
     /// corners held where they entered (`ControllerSettings::rigid_stance = None`).
     #[arg(long)]

@@ -7,7 +7,7 @@ use std::path::Path;
 use clap::Args;
 use rough_walk::walk::{Walk, WalkOutcome, WalkReport};
 
-use crate::sim::{WalkArgs, peak_impacts, walk_settings};
+use crate::sim::{BlindGroundArg, WalkArgs, peak_impacts, walk_settings};
 
 /// Arguments of `cargo xtask sweep`.
 #[derive(Args, Debug)]
@@ -87,8 +87,12 @@ fn outcome(r: &WalkReport) -> String {
 pub fn run(a: SweepArgs, root: &Path) -> Result<(), String> {
     let seeds = parse_seeds(&a.seeds)?;
     let mode = if a.walk.no_vision { "blind" } else { "vision" };
+    let blind_ground = match a.walk.blind_ground {
+        BlindGroundArg::Stance => "the standing sole's height",
+        BlindGroundArg::Start => "the plane the walk began on",
+    };
     println!(
-        "  terrain {} ({mode}), {} seeds",
+        "  terrain {} ({mode}), {} seeds; blind ground: {blind_ground}",
         a.walk.terrain,
         seeds.len()
     );
