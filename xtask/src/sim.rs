@@ -4,7 +4,9 @@ use std::path::{Path, PathBuf};
 
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use rough_walk::walk::{BlindGround, Goal, Walk, WalkOutcome, WalkReport, WalkSettings};
+use rough_walk::walk::{
+    BlindGround, Goal, LIMIT_EXCESS_TOLERANCE, Walk, WalkOutcome, WalkReport, WalkSettings,
+};
 use walk_sim::terrain::{TERRAIN_NAMES, TerrainSpec};
 
 /// The walk's options, shared by `cargo xtask sim` and `cargo xtask sweep`.
@@ -259,6 +261,21 @@ fn print_summary(r: &WalkReport) {
             "estimator drift (max base error)",
             format!("{:.4} m", r.estimator_drift),
         ),
+        ("joints beyond their limits (not enforced)", {
+            let e = &r.joint_limit_excess;
+            if e.worst > 0.0 {
+                format!(
+                    "worst {:.3} rad ({} at {:.3} s); > {} rad in {:.1} % of ticks",
+                    e.worst,
+                    e.joint,
+                    e.time,
+                    LIMIT_EXCESS_TOLERANCE,
+                    100.0 * e.fraction_beyond
+                )
+            } else {
+                "none".into()
+            }
+        }),
         (
             "controller time per cycle (median / p99 / max)",
             format!(

@@ -103,7 +103,7 @@ pub fn run(a: SweepArgs, root: &Path) -> Result<(), String> {
         );
     } else {
         println!(
-            "  seed  outcome          steps  distance  peak impact max / mean  contact speed  collision  tilted"
+            "  seed  outcome          steps  distance  peak impact max / mean  contact speed  collision  tilted  beyond limits"
         );
     }
     let mut tally = Tally::default();
@@ -140,10 +140,11 @@ pub fn run(a: SweepArgs, root: &Path) -> Result<(), String> {
             let (speed, collision) = mean_collision(&r, usize::MAX);
             let tilted = r.tilted_touchdowns();
             println!(
-                "  {seed:>4}  {:<16} {:>5}  {:>6.2} m  {max:>6.0} / {mean:>4.0} N        {speed:>5.3} m/s  {collision:>7.0} N  {tilted:>6}",
+                "  {seed:>4}  {:<16} {:>5}  {:>6.2} m  {max:>6.0} / {mean:>4.0} N        {speed:>5.3} m/s  {collision:>7.0} N  {tilted:>6}  {:>7.3} rad",
                 outcome(&r),
                 r.steps.len(),
-                r.distance
+                r.distance,
+                r.joint_limit_excess.worst
             );
         }
     }

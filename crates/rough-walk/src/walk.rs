@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 
 use foot_compliance::{ContactCase, FallbackGround, FlatGround, LandingPhase};
 use nalgebra::{Point3, Vector3};
-use sot_dynamics::{Data, Model, ReferenceFrame, algorithm};
+use sot_dynamics::{Data, JointKind, Model, ReferenceFrame, algorithm};
 use walk_mpc::{Side, VelocityCommand};
 use walk_sim::sensors::Encoders;
 use walk_sim::sim::{SimSettings, Simulator, SoleCompliance};
@@ -299,6 +299,9 @@ pub struct WalkReport {
     pub max_slip: f64,
     /// Largest distance between the estimated and the true base position (m).
     pub estimator_drift: f64,
+    /// How far the joints went beyond the model's position limits, which neither the
+    /// simulator nor the controller enforces.
+    pub joint_limit_excess: JointLimitExcess,
     /// Controller time per cycle.
     pub controller: TimeStats,
     /// Per-stage totals: estimator, pattern generator, compliance, stack, HQP, simulator,
@@ -311,6 +314,26 @@ pub struct WalkReport {
     /// The MCAP log, if written.
     pub log: Option<PathBuf>,
 }
+
+/// The largest excursion of a walk's joints beyond the URDF's position limits (ground truth).
+/// walk-sim does not stop a joint at its limit, and the stack of tasks has no limit task
+/// (sot-hqp's `JointLimitsTask` at the top priority loses walks; the crate README), so a
+/// recovery may bend a joint further than the robot could.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct JointLimitExcess {
+    /// The largest excess (rad; 0 when every joint stayed within its limits).
+    pub worst: f64,
+    /// The joint it happened at (empty when `worst` is 0).
+    pub joint: String,
+    /// When (s).
+    pub time: f64,
+    /// Fraction of control ticks with some joint more than [`LIMIT_EXCESS_TOLERANCE`] beyond
+    /// its limit.
+    pub fraction_beyond: f64,
+}
+
+/// Excess beyond a joint limit that [`JointLimitExcess::fraction_beyond`] counts (rad).
+pub const LIMIT_EXCESS_TOLERANCE: f64 = 0.01;
 
 /// The collisions of a walk's steps (Sec. 4.2): means and the largest peak.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -429,6 +452,12 @@ pub struct Walk {
     slip_anchor: [Option<Vector3<f64>>; 2],
     max_slip: f64,
     drift: f64,
+    /// Bounded joints: (model joint, q index, lower, upper).
+    limited: Vec<(usize, usize, f64, f64)>,
+    /// Largest excess beyond a limit: (rad, model joint, time).
+    limit_worst: (f64, usize, f64),
+    limit_ticks: usize,
+    control_ticks: usize,
     cycle_times: Vec<Duration>,
     stages: StageTotals,
     wall: Instant,
@@ -494,6 +523,22 @@ impl Walk {
                 [j, model.parent(j)]
             })
             .collect();
+        // The joints with position limits (1-DoF joints with a finite bound).
+        let limited = (1..model.njoints())
+            .filter(|&j| {
+                matches!(
+                    model.joint_kind(j),
+                    Some(JointKind::Revolute { .. } | JointKind::Prismatic { .. })
+                )
+            })
+            .map(|j| {
+                let iq = model.idx_q(j);
+                let lower = model.lower_position_limit()[iq];
+                let upper = model.upper_position_limit()[iq];
+                (j, iq, lower, upper)
+            })
+            .filter(|&(_, _, lower, upper)| lower.is_finite() || upper.is_finite())
+            .collect();
         let dir = settings.direction_deg.to_radians();
         let vision = if settings.vision {
             Some(Vision::new(&settings.vision_settings, &sim)?)
@@ -539,6 +584,10 @@ impl Walk {
             slip_anchor: [None; 2],
             max_slip: 0.0,
             drift: 0.0,
+            limited,
+            limit_worst: (0.0, 0, 0.0),
+            limit_ticks: 0,
+            control_ticks: 0,
             cycle_times: Vec::with_capacity(200_000),
             stages: StageTotals::default(),
             wall: Instant::now(),
@@ -916,6 +965,18 @@ impl Walk {
         self.drift = self
             .drift
             .max((est - Vector3::new(q[0], q[1], q[2])).norm());
+        if control_tick {
+            let mut beyond = false;
+            for &(j, iq, lower, upper) in &self.limited {
+                let excess = (lower - q[iq]).max(q[iq] - upper);
+                beyond |= excess > LIMIT_EXCESS_TOLERANCE;
+                if excess > self.limit_worst.0 {
+                    self.limit_worst = (excess, j, t);
+                }
+            }
+            self.control_ticks += 1;
+            self.limit_ticks += usize::from(beyond);
+        }
         Ok(())
     }
 
@@ -1025,6 +1086,20 @@ impl Walk {
             },
             max_slip: self.max_slip,
             estimator_drift: self.drift,
+            joint_limit_excess: JointLimitExcess {
+                worst: self.limit_worst.0,
+                joint: if self.limit_worst.0 > 0.0 {
+                    self.sim.model().joint_names()[self.limit_worst.1].clone()
+                } else {
+                    String::new()
+                },
+                time: self.limit_worst.2,
+                fraction_beyond: if self.control_ticks > 0 {
+                    self.limit_ticks as f64 / self.control_ticks as f64
+                } else {
+                    0.0
+                },
+            },
             controller: TimeStats::of(&mut self.cycle_times),
             stages: self.stages,
             wall_time: wall,

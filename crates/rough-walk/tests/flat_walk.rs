@@ -50,6 +50,14 @@ fn check(r: &WalkReport) {
         r.min_zmp_margin_time,
         r.zmp_inside_fraction
     );
+    // Nothing enforces the joints' position limits (the simulator and the stack alike); on
+    // flat ground the walk stays within them (worst excess 0.008 rad, the chest pitch, in
+    // the thirteenth session).
+    assert!(
+        r.joint_limit_excess.worst < 0.02,
+        "{:?}",
+        r.joint_limit_excess
+    );
     // The CoM follows the pattern generator to the millimetre.
     assert!(r.com_rms < 0.005, "CoM RMS {}", r.com_rms);
     // The robot's weight is carried: each landing peak stays within the weight plus 50%, and
