@@ -58,6 +58,10 @@ pub struct WalkArgs {
     /// corners held where they entered (`ControllerSettings::rigid_stance = None`).
     #[arg(long)]
     sensed_stance: bool,
+    /// Bound the joints' positions by their URDF limits, a level of the stack just above the
+    /// posture (`ControllerSettings::joint_limit_horizon = Some(0.01)`); off by default.
+    #[arg(long)]
+    joint_limits: bool,
 }
 
 /// `--blind-ground` values.
@@ -134,6 +138,9 @@ pub fn walk_settings(a: &WalkArgs, seed: u64, root: &Path) -> Result<WalkSetting
         BlindGroundArg::Stance => BlindGround::StanceSole,
         BlindGroundArg::Start => BlindGround::WalkStart,
     };
+    if a.joint_limits {
+        s.controller.joint_limit_horizon = Some(0.01);
+    }
     if a.sensed_stance {
         s.controller.rigid_stance = None;
     }
@@ -261,7 +268,7 @@ fn print_summary(r: &WalkReport) {
             "estimator drift (max base error)",
             format!("{:.4} m", r.estimator_drift),
         ),
-        ("joints beyond their limits (not enforced)", {
+        ("joints beyond their URDF position limits", {
             let e = &r.joint_limit_excess;
             if e.worst > 0.0 {
                 format!(

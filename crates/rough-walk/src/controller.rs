@@ -15,7 +15,8 @@ use sot_dynamics::{Data, Model, algorithm};
 use sot_hqp::solver::Status;
 use sot_hqp::stack::{
     Capacity, ComTask, ContactFeedback, FrameReference, FrameTask, InterpolationTarget,
-    InterpolationTask, PointContact, PostureTask, StackOfTasks, StackSettings, VerticalPointTask,
+    InterpolationTask, JointLimitsTask, PointContact, PostureTask, StackOfTasks, StackSettings,
+    VerticalPointTask,
 };
 use walk_mpc::{
     DefaultMpc, FootPose, PatternGenerator, Side, SupportKind, Touchdown, TouchdownMode,
@@ -97,6 +98,13 @@ pub struct ControllerSettings {
     /// points appear and expire (with force ramps). `None`: the contacts the landing
     /// established (or the four corners) stay, seeded once from the sensed support.
     pub stance_memory: Option<MemorySettings>,
+    /// Joint position limits as a level of the stack just above the posture: sot-hqp's
+    /// `JointLimitsTask` with this time constant (s). `None` (the default): the joints are
+    /// not bounded, and neither does walk-sim stop them, so a recovery may bend the chest
+    /// beyond what the robot can. With 10 ms, the walks that complete stay within the limits,
+    /// but fewer complete: gravel 7 and rough 4 of seeds 0-9, against 9 and 8 (the crate
+    /// README, thirteenth session).
+    pub joint_limit_horizon: Option<f64>,
     /// How long a contact report stays in the landing's observations (s); 0 gives the landing
     /// only this tick's reports.
     pub landing_hold: f64,
@@ -180,6 +188,7 @@ impl Default for ControllerSettings {
             friction: 0.7,
             contact_ramp: 0.02,
             stance_memory: Some(MemorySettings::default()),
+            joint_limit_horizon: None,
             landing_hold: 0.05,
             walk: WalkConfig::default().with_touchdown(TouchdownMode::External),
             // Extremes descend at up to 15 cm/s (foot-compliance's 3 cm/s leaves a foot on one
@@ -531,9 +540,17 @@ impl Controller {
             waist.translation,
         )))?;
         sot.add_task("waist", 1, waist_task)?;
+        // The posture is the last level; the joint limits, when bounded, come just above it.
+        let posture_priority = match settings.joint_limit_horizon {
+            Some(h) => {
+                sot.add_task("joint-limits", 3, JointLimitsTask::new(h, true, false)?)?;
+                4
+            }
+            None => 3,
+        };
         sot.add_task(
             "posture",
-            3,
+            posture_priority,
             PostureTask::all_joints(model, posture, settings.posture.kp, settings.posture.kd)?,
         )?;
 

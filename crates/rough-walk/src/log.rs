@@ -1068,6 +1068,10 @@ pub fn run_parameters(s: &WalkSettings) -> BTreeMap<String, String> {
         "control_period".into(),
         format!("{}", s.controller.control_period),
     );
+    m.insert(
+        "joint_limit_horizon".into(),
+        format!("{:?}", s.controller.joint_limit_horizon),
+    );
     m.insert("blind_ground".into(), format!("{:?}", s.blind_ground));
     m.insert(
         "blind_ground_error".into(),

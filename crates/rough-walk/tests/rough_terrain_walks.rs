@@ -389,3 +389,23 @@ fn on_rough_ground_the_blind_foot_meets_the_ground_faster_and_harder_than_the_se
         seeing_sum / 5.0
     );
 }
+
+/// With the joint limits in the stack (`ControllerSettings::joint_limit_horizon`), the walk of
+/// `cargo xtask sim --terrain gravel` (terrain and noise seed 1, 3 m) completes with every
+/// joint within its URDF limits: worst excess 0.002 rad, against 0.128 rad (the chest pitch)
+/// without them. Of gravel and rough seeds 0-19 (2 m), 14 and 5 walks complete with them,
+/// each within 0.006 rad; without, 19 and 12, most bending the chest beyond its limits (the
+/// crate README, thirteenth session).
+#[test]
+fn with_joint_limits_the_gravel_walk_stays_within_them() {
+    let mut s = vision_walk(TerrainSpec::by_name("gravel", 1).unwrap(), 1, 3.0);
+    s.controller.joint_limit_horizon = Some(0.01);
+    let r = Walk::new(s).unwrap().run(|_| {}).unwrap();
+    eprintln!("{}; {:?}", summary(&r), r.joint_limit_excess);
+    assert_eq!(r.outcome, WalkOutcome::Completed, "{}", summary(&r));
+    assert!(
+        r.joint_limit_excess.worst < 0.01,
+        "{:?}",
+        r.joint_limit_excess
+    );
+}
