@@ -45,11 +45,20 @@ fn control_cycles_allocate_nothing_over_a_walk() {
     let probe = std::hint::black_box(vec![1u8; 16]);
     ARMED.store(false, Ordering::Relaxed);
     assert!(ALLOCS.swap(0, Ordering::Relaxed) > 0 && probe.len() == 16);
+    walk_allocating_nothing(ControllerSettings::default());
+    // With the optional joint-limit level as well.
+    walk_allocating_nothing(ControllerSettings {
+        joint_limit_horizon: Some(0.01),
+        ..ControllerSettings::default()
+    });
+}
 
+/// Walks 9 s on flat ground and asserts that no control cycle allocates (beyond the first
+/// cycles of a new problem size).
+fn walk_allocating_nothing(settings: ControllerSettings) {
     let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/hrp2/hrp2.urdf");
     let terrain = Terrain::new(&TerrainSpec::by_name("flat", 0).unwrap()).unwrap();
     let mut sim = Simulator::from_urdf(urdf, terrain, SimSettings::default()).unwrap();
-    let settings = ControllerSettings::default();
     let q_ref = walk_sim::standing::half_sitting(sim.model());
     let mut q = q_ref.clone();
     let soles = [
