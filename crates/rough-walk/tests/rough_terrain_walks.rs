@@ -239,8 +239,9 @@ fn a_foot_rotates_and_the_walk_goes_on(file: &str) {
 /// walk completes seven steps later. With sensor-noise seeds 0-5 the walk completes on 5
 /// (seed 0 falls four steps after the wedge); blind, it falls 1.4 s after the right foot
 /// lands on the wedge. Of terrain seeds 0-39, 29 walks complete and 14 of them have a
-/// touchdown tilted 3° or more on three or more contacts (the crate README, thirteenth
-/// session).
+/// touchdown tilted 3° or more on three or more contacts. The joints stay within 0.19 rad of
+/// their limits; with `joint_limit_horizon` the walk falls 0.3 s after the rotated touchdown
+/// (the crate README, thirteenth session).
 #[test]
 fn a_foot_rotates_onto_a_wedge_and_the_walk_goes_on() {
     a_foot_rotates_and_the_walk_goes_on("single-wedge.toml");
@@ -252,7 +253,9 @@ fn a_foot_rotates_onto_a_wedge_and_the_walk_goes_on() {
 /// 0.15 s later stands tilted 12.0°, its rear on the box's edge and its front on the ground;
 /// the walk completes seven steps later. With sensor-noise seeds 0-5 it completes on 4 (0 and 4 fall), each with this
 /// rotated support. Of terrain seeds 40-119 (noise seed 1), five box walks complete with a
-/// touchdown tilted 3° or more (the crate README, thirteenth session).
+/// touchdown tilted 3° or more. The recovery bends the chest pitch 1.9 rad beyond its URDF
+/// limit, which nothing enforces by default; with `joint_limit_horizon` the walk falls (the
+/// crate README, thirteenth session).
 #[test]
 fn a_foot_rotates_across_a_box_edge_and_the_walk_goes_on() {
     a_foot_rotates_and_the_walk_goes_on("single-box-edge.toml");
