@@ -240,7 +240,7 @@ fn a_foot_rotates_and_the_walk_goes_on(file: &str) {
 /// (seed 0 falls four steps after the wedge); blind, it falls 1.4 s after the right foot
 /// lands on the wedge. Of terrain seeds 0-39, 29 walks complete and 14 of them have a
 /// touchdown tilted 3° or more on three or more contacts. The joints stay within 0.19 rad of
-/// their limits; with `joint_limit_horizon` the walk falls 0.3 s after the rotated touchdown
+/// their limits; with `joint_limit_horizon` the walk falls 0.4 s after the rotated touchdown
 /// (the crate README, thirteenth session).
 #[test]
 fn a_foot_rotates_onto_a_wedge_and_the_walk_goes_on() {
