@@ -59,9 +59,11 @@ pub struct WalkArgs {
     #[arg(long)]
     sensed_stance: bool,
     /// Bound the joints' positions by their URDF limits, a level of the stack just above the
-    /// posture (`ControllerSettings::joint_limit_horizon = Some(0.01)`); off by default.
-    #[arg(long)]
-    joint_limits: bool,
+    /// posture, with this time constant (s; `ControllerSettings::joint_limit_horizon`); off
+    /// by default. 0.01 (the value without one) holds them within millimetres of a radian;
+    /// 0.05 completes more walks and lets a few joints pass their limits by up to 0.35 rad.
+    #[arg(long, value_name = "HORIZON_S", num_args = 0..=1, default_missing_value = "0.01")]
+    joint_limits: Option<f64>,
 }
 
 /// `--blind-ground` values.
@@ -138,9 +140,7 @@ pub fn walk_settings(a: &WalkArgs, seed: u64, root: &Path) -> Result<WalkSetting
         BlindGroundArg::Stance => BlindGround::StanceSole,
         BlindGroundArg::Start => BlindGround::WalkStart,
     };
-    if a.joint_limits {
-        s.controller.joint_limit_horizon = Some(0.01);
-    }
+    s.controller.joint_limit_horizon = a.joint_limits;
     if a.sensed_stance {
         s.controller.rigid_stance = None;
     }

@@ -101,9 +101,10 @@ pub struct ControllerSettings {
     /// Joint position limits as a level of the stack just above the posture: sot-hqp's
     /// `JointLimitsTask` with this time constant (s). `None` (the default): the joints are
     /// not bounded, and neither does walk-sim stop them, so a recovery may bend the chest
-    /// beyond what the robot can. With 10 ms, the walks that complete stay within the limits,
-    /// but fewer complete: gravel 7 and rough 4 of seeds 0-9, against 9 and 8 (the crate
-    /// README, thirteenth session).
+    /// beyond what the robot can. Seeds 0-19, 2 m (the crate README, thirteenth session):
+    /// with 10 ms every walk that completes stays within 0.006 rad of the limits, but gravel
+    /// completes 14 and rough 5, against 19 and 12; with 50 ms, 16 and 11 complete, 21 of
+    /// them within 0.1 rad (worst 0.35 rad), against 9 of 31 without the limits.
     pub joint_limit_horizon: Option<f64>,
     /// How long a contact report stays in the landing's observations (s); 0 gives the landing
     /// only this tick's reports.
