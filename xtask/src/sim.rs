@@ -5,7 +5,8 @@ use std::path::{Path, PathBuf};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use rough_walk::walk::{
-    BlindGround, Goal, LIMIT_EXCESS_TOLERANCE, Walk, WalkOutcome, WalkReport, WalkSettings,
+    BlindGround, Goal, LIMIT_EXCESS_TOLERANCE, TILTED_TOUCHDOWN, Walk, WalkOutcome, WalkReport,
+    WalkSettings,
 };
 use walk_sim::terrain::{TERRAIN_NAMES, TerrainSpec};
 
@@ -217,6 +218,7 @@ fn print_summary(r: &WalkReport) {
         WalkOutcome::Fell { time, reason } => format!("YES at {time:.3} s: {reason}"),
     };
     let cases = |n: usize| r.steps.iter().filter(|s| s.case_contacts() == n).count();
+    let tilted_label = format!("touchdowns on a sole tilted ≥ {TILTED_TOUCHDOWN}° (largest tilt)");
     let rows: Vec<(&str, String)> = vec![
         ("distance walked", format!("{:.3} m", r.distance)),
         ("mean speed", format!("{:.3} m/s", r.mean_speed)),
@@ -232,7 +234,7 @@ fn print_summary(r: &WalkReport) {
                 cases(0)
             ),
         ),
-        ("touchdowns on a sole tilted ≥ 3° (largest tilt)", {
+        (&tilted_label, {
             let max = r.steps.iter().map(|s| s.tilt).fold(0.0, f64::max);
             format!("{} ({max:.1}°)", r.tilted_touchdowns())
         }),

@@ -104,6 +104,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         s.controller.rigid_stance = None;
     }
     let frames = s.controller.frames.clone();
+    // TRACE_SWING="T0,T1": every tick in that window, each swinging foot's phase and command.
+    let swing_window: Option<(f64, f64)> = std::env::var("TRACE_SWING").ok().and_then(|w| {
+        let (a, b) = w.split_once(',')?;
+        Some((a.parse().ok()?, b.parse().ok()?))
+    });
     let mut walk = Walk::new(s)?;
     let q_start = walk.sim().q().clone();
     let mut tick = 0u64;
@@ -189,12 +194,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 _ => (plan.phase, f64::NAN, f64::NAN, z),
             };
         }
-        if let Some((t0, t1)) = std::env::var("TRACE_SWING").ok().and_then(|w| {
-            let (a, b) = w.split_once(',')?;
-            Some((a.parse::<f64>().ok()?, b.parse::<f64>().ok()?))
-        }) && t >= t0
-            && t <= t1
-        {
+        if swing_window.is_some_and(|(t0, t1)| t >= t0 && t <= t1) {
             for i in 0..2 {
                 let plan = walk.controller().landing(i).plan();
                 if plan.phase == foot_compliance::LandingPhase::Stance {

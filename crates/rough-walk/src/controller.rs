@@ -147,8 +147,8 @@ pub struct ControllerSettings {
     /// approach, `landing.swing.approach_height`, meets the ground up to 0.16 s early). On
     /// flat ground with the blind model 5 mm low, a 5 mm approach without this fell after two
     /// steps (walk-mpc cut the single support short and answered with a step 35 cm wide);
-    /// with the default 8 mm the 2 m walk falls at 16.7 s (`tests/late_landing.rs`). Default
-    /// true.
+    /// with the default 8 mm approach and no hold the 2 m walk falls at 16.7 s
+    /// (`tests/late_landing.rs`). Default true.
     pub hold_early_touchdown: bool,
 }
 

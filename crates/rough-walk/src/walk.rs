@@ -299,8 +299,8 @@ pub struct WalkReport {
     pub max_slip: f64,
     /// Largest distance between the estimated and the true base position (m).
     pub estimator_drift: f64,
-    /// How far the joints went beyond the model's position limits, which neither the
-    /// simulator nor the controller enforces.
+    /// How far the joints went beyond the model's position limits, which the simulator does
+    /// not enforce and the controller only with `ControllerSettings::joint_limit_horizon`.
     pub joint_limit_excess: JointLimitExcess,
     /// Controller time per cycle.
     pub controller: TimeStats,
@@ -316,9 +316,9 @@ pub struct WalkReport {
 }
 
 /// The largest excursion of a walk's joints beyond the URDF's position limits (ground truth).
-/// walk-sim does not stop a joint at its limit, and the stack of tasks has no limit task
-/// (sot-hqp's `JointLimitsTask` at the top priority loses walks; the crate README), so a
-/// recovery may bend a joint further than the robot could.
+/// walk-sim does not stop a joint at its limit, and the stack of tasks bounds the joints only
+/// with `ControllerSettings::joint_limit_horizon` (off by default), so a recovery may bend a
+/// joint further than the robot could.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct JointLimitExcess {
     /// The largest excess (rad; 0 when every joint stayed within its limits).
@@ -362,12 +362,18 @@ impl WalkReport {
     /// without a step. Two walks of one terrain, one blind and one seeing, compare over the
     /// steps both took: `a.collisions(a.steps.len().min(b.steps.len()))`.
     pub fn collisions(&self, n: usize) -> Option<Collisions> {
-        let steps = &self.steps[..n.min(self.steps.len())];
+        Collisions::of(&self.steps[..n.min(self.steps.len())])
+    }
+}
+
+impl Collisions {
+    /// The collisions of `steps`; `None` without a step.
+    pub fn of(steps: &[StepReport]) -> Option<Self> {
         if steps.is_empty() {
             return None;
         }
         let k = steps.len() as f64;
-        Some(Collisions {
+        Some(Self {
             mean_contact_speed: steps.iter().map(|s| s.contact_speed).sum::<f64>() / k,
             mean_peak: steps.iter().map(|s| s.collision_peak).sum::<f64>() / k,
             max_peak: steps.iter().map(|s| s.collision_peak).fold(0.0, f64::max),
@@ -456,8 +462,8 @@ pub struct Walk {
     limited: Vec<(usize, usize, f64, f64)>,
     /// Largest excess beyond a limit: (rad, model joint, time).
     limit_worst: (f64, usize, f64),
+    /// Control ticks with some joint more than [`LIMIT_EXCESS_TOLERANCE`] beyond its limit.
     limit_ticks: usize,
-    control_ticks: usize,
     cycle_times: Vec<Duration>,
     stages: StageTotals,
     wall: Instant,
@@ -587,7 +593,6 @@ impl Walk {
             limited,
             limit_worst: (0.0, 0, 0.0),
             limit_ticks: 0,
-            control_ticks: 0,
             cycle_times: Vec::with_capacity(200_000),
             stages: StageTotals::default(),
             wall: Instant::now(),
@@ -974,7 +979,6 @@ impl Walk {
                     self.limit_worst = (excess, j, t);
                 }
             }
-            self.control_ticks += 1;
             self.limit_ticks += usize::from(beyond);
         }
         Ok(())
@@ -1094,10 +1098,11 @@ impl Walk {
                     String::new()
                 },
                 time: self.limit_worst.2,
-                fraction_beyond: if self.control_ticks > 0 {
-                    self.limit_ticks as f64 / self.control_ticks as f64
-                } else {
+                // One cycle time per control tick.
+                fraction_beyond: if self.cycle_times.is_empty() {
                     0.0
+                } else {
+                    self.limit_ticks as f64 / self.cycle_times.len() as f64
                 },
             },
             controller: TimeStats::of(&mut self.cycle_times),

@@ -3,22 +3,22 @@
 //! ground the blind model is set 1 cm too low (`WalkSettings::blind_ground_error`), the size
 //! of the irregularities the gravel and rough walks meet, and compared with the exact model:
 //! 0.188 m/s and 1463 N against 0.046 m/s and 318 N (with 1.5 cm, 0.308 m/s and 2297 N,
-//! measured with the extremes at 10 cm/s). It
-//! measures what `StepReport::contact_speed` and `StepReport::collision_peak` are for, and
-//! fails if either misses the first contact.
+//! measured with the extremes at 10 cm/s). It measures what `StepReport::contact_speed` and
+//! `StepReport::collision_peak` are for, and fails if either misses the first contact.
 
 mod common;
 
 use common::blind_flat_walk;
-use rough_walk::walk::WalkReport;
+use rough_walk::walk::{Collisions, StepReport, WalkReport};
 
 /// Mean sole speed at first contact (m/s) and mean collision peak (N) over the walking steps
 /// (those with a planned footprint; the closing step is planned on the spot).
 fn collisions(r: &WalkReport) -> (f64, f64) {
-    let steps: Vec<_> = r
+    let steps: Vec<StepReport> = r
         .steps
         .iter()
         .filter(|s| s.record.planned.is_some())
+        .copied()
         .collect();
     assert!(steps.len() >= 4, "{} walking steps", steps.len());
     for s in &steps {
@@ -35,11 +35,8 @@ fn collisions(r: &WalkReport) -> (f64, f64) {
             s.contact_speed
         );
     }
-    let n = steps.len() as f64;
-    (
-        steps.iter().map(|s| s.contact_speed).sum::<f64>() / n,
-        steps.iter().map(|s| s.collision_peak).sum::<f64>() / n,
-    )
+    let c = Collisions::of(&steps).expect("walking steps");
+    (c.mean_contact_speed, c.mean_peak)
 }
 
 #[test]

@@ -143,14 +143,9 @@ fn rotated_supports(file: &str) -> (WalkReport, Vec<(f64, usize)>) {
     let soles = settings.controller.frames.soles.clone();
     let feet = settings.controller.frames.sim_feet.clone();
     let mut walk = Walk::new(settings).unwrap();
-    let top = match walk.sim().terrain().solids().as_slice() {
-        [Solid::Cuboid { pose, half_extents }] => pose.translation.z + half_extents.z,
-        [Solid::ConvexHull { pose, vertices }] => {
-            pose.translation.z + vertices.iter().map(|v| v.z).fold(f64::MIN, f64::max)
-        }
-        other => panic!("one obstacle expected: {other:?}"),
-    };
-    // The true sole tilt from the horizontal (degrees) and the lowest and highest of its simulated contact points.
+    let top = obstacle_top(&walk);
+    // The true sole tilt from the horizontal (degrees) and the lowest and highest of its
+    // simulated contact points.
     let stance = |walk: &Walk, side: usize| {
         let sole = walk.sim().frame_placement(&soles[side]).unwrap();
         let up = sole.rotation * Vector3::z();
@@ -169,19 +164,19 @@ fn rotated_supports(file: &str) -> (WalkReport, Vec<(f64, usize)>) {
         }
         (tilt, low, high)
     };
-    // Per touchdown: its time, side, support contacts, and the stance 0.15 s on.
-    type Touchdown = (f64, usize, usize, Option<(f64, f64, f64)>);
+    // Per touchdown: its time, side, and the stance 0.15 s on.
+    type Touchdown = (f64, usize, Option<(f64, f64, f64)>);
     let mut touchdowns: Vec<Touchdown> = Vec::new();
     while walk.step().unwrap().is_none() {
         let t = walk.sim().time();
         for e in walk.controller().events() {
             if let ControlEvent::Touchdown(rec) = e {
-                touchdowns.push((rec.touchdown, rec.side.index(), rec.contacts, None));
+                touchdowns.push((rec.touchdown, rec.side.index(), None));
             }
         }
-        for td in touchdowns.iter_mut().filter(|td| td.3.is_none()) {
+        for td in touchdowns.iter_mut().filter(|td| td.2.is_none()) {
             if t >= td.0 + 0.15 {
-                td.3 = Some(stance(&walk, td.1));
+                td.2 = Some(stance(&walk, td.1));
             }
         }
     }
@@ -189,9 +184,10 @@ fn rotated_supports(file: &str) -> (WalkReport, Vec<(f64, usize)>) {
     eprintln!("{file}: obstacle top {top:.3} m; {}", summary(&r));
     let rotated = touchdowns
         .iter()
-        .filter_map(|&(t, side, contacts, later)| {
+        .filter_map(|&(t, side, later)| {
             let (tilt, low, high) = later?;
             let step = r.steps.iter().find(|s| s.record.touchdown == t)?;
+            let contacts = step.record.contacts;
             eprintln!(
                 "touchdown at {t:.2} s, {:?}: first contact {} point(s), {contacts} support \
                  contacts, tilt {:.1}°; 0.15 s on: tilt {tilt:.1}°, contacts at \
@@ -261,15 +257,14 @@ fn a_foot_rotates_across_a_box_edge_and_the_walk_goes_on() {
     a_foot_rotates_and_the_walk_goes_on("single-box-edge.toml");
 }
 
-/// The top of the single box of a `single-obstacle.toml` terrain (m).
-fn box_top(walk: &Walk) -> f64 {
+/// The top of the single obstacle, box or wedge, of a one-obstacle terrain (m).
+fn obstacle_top(walk: &Walk) -> f64 {
     match walk.sim().terrain().solids().as_slice() {
-        [
-            Solid::Cuboid {
-                pose, half_extents, ..
-            },
-        ] => pose.translation.z + half_extents.z,
-        other => panic!("one box expected: {other:?}"),
+        [Solid::Cuboid { pose, half_extents }] => pose.translation.z + half_extents.z,
+        [Solid::ConvexHull { pose, vertices }] => {
+            pose.translation.z + vertices.iter().map(|v| v.z).fold(f64::MIN, f64::max)
+        }
+        other => panic!("one obstacle expected: {other:?}"),
     }
 }
 
@@ -278,7 +273,7 @@ fn box_top(walk: &Walk) -> f64 {
 fn first_step_on_the_box(settings: WalkSettings) -> Option<StepReport> {
     let soles = settings.controller.frames.soles.clone();
     let mut walk = Walk::new(settings).unwrap();
-    let top = box_top(&walk);
+    let top = obstacle_top(&walk);
     let mut on_box: Option<(usize, f64)> = None;
     let mut steps = 0;
     while walk.step().unwrap().is_none() {
