@@ -165,6 +165,69 @@ fn interpolation_reaches_the_end_pose_at_the_end_time() {
 }
 
 #[test]
+fn a_posture_on_the_joints_off_a_chain_leaves_the_chain_to_the_levels_above() {
+    // Posture on the joints that do not support the right sole, one level below a right-sole
+    // task: the selected joints follow the PD law, and the right leg alone serves the sole.
+    let model = hrp2(RootJoint::Fixed);
+    let q_ref = half_sitting(&model);
+    let mut q = q_ref.clone();
+    let sole = model.frames()[model.frame_id("r_sole").unwrap()].parent_joint;
+    let off_chain = |j| !model.is_ancestor(j, sole);
+    let (kp, kd) = (25.0, 10.0);
+    let posture = PostureTask::joints_where(&model, &q_ref, off_chain, kp, kd).unwrap();
+    let all = PostureTask::all_joints(&model, &q_ref, kp, kd).unwrap();
+    let chain: Vec<&str> = model.supports(sole)[..]
+        .iter()
+        .map(|&j| model.joint_names()[j].as_str())
+        .collect();
+    assert_eq!(chain.len(), 6, "{chain:?}");
+    assert_eq!(posture.joints().len() + chain.len(), all.joints().len());
+    assert!(
+        posture
+            .joints()
+            .iter()
+            .all(|n| !chain.contains(&n.as_str()))
+    );
+    for (k, x) in q.iter_mut().enumerate() {
+        *x += 0.02 * ((k % 5) as f64 - 2.0);
+    }
+    let v: Vec<f64> = (0..model.nv)
+        .map(|k| 0.1 * ((k % 3) as f64 - 1.0))
+        .collect();
+    let mut data = Data::new(&model);
+    algorithm::compute_all_terms(&model, &mut data, &q, &v).unwrap();
+    let mut sole_task = FrameTask::new("r_sole", [true; 6], 100.0, 20.0).unwrap();
+    let lifted = data.o_m_f[model.frame_id("r_sole").unwrap()];
+    sole_task
+        .set_reference(FrameReference::at_rest(Se3::new(
+            lifted.rotation,
+            lifted.translation + Vector3::new(0.02, 0.0, 0.03),
+        )))
+        .unwrap();
+    let mut sot =
+        StackOfTasks::new(model.clone(), Capacity::default(), StackSettings::default()).unwrap();
+    sot.add_task("sole", 0, sole_task).unwrap();
+    sot.add_task("upper", 1, posture).unwrap();
+    let ddq = sot.compute(0.0, &q, &v).unwrap().ddq.to_vec();
+    let mut worst: f64 = 0.0;
+    for j in (1..model.njoints()).filter(|&j| off_chain(j)) {
+        let (iq, iv) = (model.idx_q(j), model.idx_v(j));
+        let want = -kp * (q[iq] - q_ref[iq]) - kd * v[iv];
+        worst = worst.max((ddq[iv] - want).abs());
+    }
+    assert!(worst < 1e-6, "posture joints off their PD law by {worst:e}");
+    let err = sot.task::<FrameTask>("sole").unwrap().error();
+    assert!(
+        err.iter().any(|e| e.abs() > 0.01),
+        "the sole task has work to do"
+    );
+    let leg_moves = model.supports(sole)[..]
+        .iter()
+        .any(|&j| ddq[model.idx_v(j)].abs() > 1.0);
+    assert!(leg_moves, "the right leg serves the sole task");
+}
+
+#[test]
 fn joint_position_and_velocity_limits_hold_in_closed_loop() {
     for f in [Formulation::Condensed, Formulation::Full] {
         let model = hrp2(RootJoint::Fixed);

@@ -1,6 +1,6 @@
 //! Posture task on any subset of the one-degree-of-freedom joints.
 
-use sot_dynamics::{JointKind, Model};
+use sot_dynamics::{JointId, JointKind, Model};
 
 use crate::stack::task::{Task, TaskContext, TaskRows, impl_any};
 use crate::stack::{StackError, error::check_finite};
@@ -46,6 +46,19 @@ impl PostureTask {
     /// A posture task on every one-dof joint of `model`, the reference read from the
     /// configuration `q_ref` (nq entries).
     pub fn all_joints(model: &Model, q_ref: &[f64], kp: f64, kd: f64) -> Result<Self, StackError> {
+        Self::joints_where(model, q_ref, |_| true, kp, kd)
+    }
+
+    /// A posture task on the one-dof joints of `model` that `keep` selects (e.g. those that
+    /// do not support the feet, with [`Model::is_ancestor`]), the reference read from the
+    /// configuration `q_ref` (nq entries).
+    pub fn joints_where(
+        model: &Model,
+        q_ref: &[f64],
+        keep: impl Fn(JointId) -> bool,
+        kp: f64,
+        kd: f64,
+    ) -> Result<Self, StackError> {
         if q_ref.len() != model.nq {
             return Err(StackError::DimensionMismatch {
                 what: "posture configuration",
@@ -55,7 +68,7 @@ impl PostureTask {
         }
         let mut names = Vec::new();
         let mut reference = Vec::new();
-        for j in 1..model.njoints() {
+        for j in (1..model.njoints()).filter(|&j| keep(j)) {
             let iq = model.idx_q(j);
             match model.joint_kind(j) {
                 Some(JointKind::FreeFlyer) | None => continue,
