@@ -125,6 +125,11 @@ pub struct WalkConfig {
     /// Largest forward offset between the feet (m) and yaw difference (rad) accepted as a
     /// final stance when stopping.
     pub stop_tolerance: (f64, f64),
+    /// State feedback in [0, 1]: at each MPC iteration the CoM state the plan starts from
+    /// (position and velocity) moves this share of the way to the last one given to
+    /// `HerdtMpc::observe_com` (Wieber 2006's closed loop). 0, the default, plans from the
+    /// previous plan's state alone (open loop, as in Herdt et al. 2010).
+    pub com_feedback: f64,
 }
 
 impl Default for WalkConfig {
@@ -150,6 +155,7 @@ impl Default for WalkConfig {
             touchdown: TouchdownMode::Nominal,
             velocity_safety: 0.9,
             stop_tolerance: (0.04, 0.05),
+            com_feedback: 0.0,
         }
     }
 }
@@ -178,6 +184,7 @@ impl WalkConfig {
     with!(with_feet_distance, feet_distance, f64);
     with!(with_reachability, reachability, Reachability);
     with!(with_weights, weights, Weights);
+    with!(with_com_feedback, com_feedback, f64);
     with!(with_touchdown, touchdown, TouchdownMode);
 
     /// Step period: single plus double support (s).
@@ -215,6 +222,12 @@ impl WalkConfig {
             .all(|v| v.is_finite() && *v >= 0.0)
         {
             return bad("velocity weights must be finite and ≥ 0".into());
+        }
+        if !(0.0..=1.0).contains(&self.com_feedback) {
+            return bad(format!(
+                "com_feedback must be in [0, 1], got {}",
+                self.com_feedback
+            ));
         }
         if self.horizon < 2 {
             return bad(format!("horizon must be at least 2, got {}", self.horizon));

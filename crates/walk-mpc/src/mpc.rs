@@ -231,6 +231,9 @@ pub struct HerdtMpc<S> {
     plan_time: f64,
     jerk: [f64; 2],
     solve_due: bool,
+    /// The last measured CoM (x, y) for [`WalkConfig::com_feedback`]; consumed by the next
+    /// MPC iteration.
+    measured_com: Option<[AxisState; 2]>,
     phase: Phase,
     feet: [FootPose; 2],
     liftoff: (f64, FootPose),
@@ -356,6 +359,7 @@ impl<S: QpSolver> HerdtMpc<S> {
             plan_time: 0.0,
             jerk: [0.0; 2],
             solve_due: true,
+            measured_com: None,
             phase: Phase::Double {
                 next_support: Side::Right,
                 elapsed: 0.0,
@@ -556,6 +560,24 @@ impl<S: QpSolver> HerdtMpc<S> {
         }
         self.com = [x, y];
         self.solve_due = true;
+        Ok(())
+    }
+
+    /// The measured CoM position and velocity (x, y), e.g. from an estimator, for the next
+    /// MPC iteration to move its initial state towards by [`WalkConfig::com_feedback`]
+    /// (nothing changes when that is 0). Unlike [`HerdtMpc::reset_com`] it does not replan at
+    /// once, and a newer measurement replaces an older one.
+    pub fn observe_com(&mut self, pos: [f64; 2], vel: [f64; 2]) -> Result<(), WalkError> {
+        if !pos.iter().chain(&vel).all(|v| v.is_finite()) {
+            return Err(WalkError::NonFinite {
+                what: "measured CoM",
+            });
+        }
+        self.measured_com = Some([0, 1].map(|k| AxisState {
+            pos: pos[k],
+            vel: vel[k],
+            acc: 0.0,
+        }));
         Ok(())
     }
 
@@ -1240,6 +1262,17 @@ impl<S: QpSolver> PatternGenerator for HerdtMpc<S> {
             _ => {}
         }
         if self.solve_due || self.time >= self.solve_time + self.cfg.sampling_period - EPS {
+            // Closed loop: start the plan part of the way from the planned state to the
+            // measured one (the planned acceleration is kept).
+            let g = self.cfg.com_feedback;
+            if let Some(m) = self.measured_com.take()
+                && g > 0.0
+            {
+                for (c, m) in self.com.iter_mut().zip(m) {
+                    c.pos += g * (m.pos - c.pos);
+                    c.vel += g * (m.vel - c.vel);
+                }
+            }
             self.iterate()?;
         }
         self.time += dt;

@@ -456,3 +456,64 @@ fn a_held_double_support_lasts_until_released() {
     }
     assert!(single.iter().all(|d| (d - 0.7).abs() < 2e-3), "{single:?}");
 }
+
+#[test]
+fn state_feedback_starts_the_next_plan_part_of_the_way_to_the_measured_com() {
+    // Two identical walks; one is told, just before an MPC iteration, of a CoM 2 cm ahead and
+    // 1 cm aside of its plan, moving 5 cm/s faster. With gain g its plan then starts that
+    // share of the way there (one control tick later: + g Δv dt); with 0 nothing changes.
+    let (dp, dv) = ([0.02, -0.01], [0.05, 0.0]);
+    for g in [0.0, 0.3, 1.0] {
+        let cfg = WalkConfig::default().with_com_feedback(g);
+        let dt = cfg.control_period;
+        let (mut a, mut b) = (mpc(cfg.clone()), mpc(cfg));
+        for pg in [&mut a, &mut b] {
+            pg.set_command(VelocityCommand::new(0.2, 0.0, 0.0)).unwrap();
+            for _ in 0..1050 {
+                pg.tick().unwrap();
+            }
+        }
+        // `b` runs one tick ahead to show which tick of `a` iterates.
+        let mut iterations = b.reference().status.iterations;
+        loop {
+            let next = b.tick().unwrap().status.iterations;
+            if next > iterations {
+                break;
+            }
+            iterations = next;
+            a.tick().unwrap();
+        }
+        let planned = a.reference().com;
+        let pos = [0, 1].map(|k| planned.pos[k] + dp[k]);
+        let vel = [0, 1].map(|k| planned.vel[k] + dv[k]);
+        a.observe_com(pos, vel).unwrap();
+        let after = a.tick().unwrap().com;
+        let open = b.reference().com;
+        assert_eq!(
+            a.reference().status.iterations,
+            b.reference().status.iterations
+        );
+        for k in 0..2 {
+            let want_p = g * (dp[k] + dv[k] * dt);
+            let got_p = after.pos[k] - open.pos[k];
+            assert!(
+                (got_p - want_p).abs() < 1e-6,
+                "g {g}, axis {k}: Δx {got_p} against {want_p}"
+            );
+            let got_v = after.vel[k] - open.vel[k];
+            assert!(
+                (got_v - g * dv[k]).abs() < 1e-3,
+                "g {g}, axis {k}: Δv {got_v}"
+            );
+        }
+    }
+    // A measurement that is not finite is refused.
+    let mut pg = mpc(WalkConfig::default().with_com_feedback(0.3));
+    assert!(pg.observe_com([f64::NAN, 0.0], [0.0; 2]).is_err());
+    assert!(
+        WalkConfig::default()
+            .with_com_feedback(1.5)
+            .validate()
+            .is_err()
+    );
+}
