@@ -59,12 +59,21 @@ pub struct WalkArgs {
     /// corners held where they entered (`ControllerSettings::rigid_stance = None`).
     #[arg(long)]
     sensed_stance: bool,
-    /// Bound the joints' positions by their URDF limits, a level of the stack just above the
-    /// posture, with this time constant (s; `ControllerSettings::joint_limit_horizon`); off
-    /// by default. 0.01 (the value without one) holds them within millimetres of a radian;
-    /// 0.05 completes more walks and lets a few joints pass their limits by up to 0.35 rad.
-    #[arg(long, value_name = "HORIZON_S", num_args = 0..=1, default_missing_value = "0.01")]
-    joint_limits: Option<f64>,
+    /// Time constant of the stack's joint-limit level (s;
+    /// `ControllerSettings::joint_limit_horizon`). 0.01 holds the joints within millimetres of
+    /// a radian of their URDF limits but completes fewer walks.
+    #[arg(long, value_name = "HORIZON_S", default_value_t = 0.05)]
+    joint_limit_horizon: f64,
+    /// Leave the joints unbounded (walk-sim does not stop them at their URDF limits either).
+    #[arg(long)]
+    no_joint_limits: bool,
+    /// Leave out the posture level on the chest, head and arms
+    /// (`ControllerSettings::upper_body_posture = None`).
+    #[arg(long)]
+    no_upper_body_posture: bool,
+    /// walk-mpc's state feedback in [0, 1] (`WalkConfig::com_feedback`): 0 plans in open loop.
+    #[arg(long, value_name = "GAIN", default_value_t = 0.3)]
+    com_feedback: f64,
 }
 
 /// `--blind-ground` values.
@@ -141,7 +150,17 @@ pub fn walk_settings(a: &WalkArgs, seed: u64, root: &Path) -> Result<WalkSetting
         BlindGroundArg::Stance => BlindGround::StanceSole,
         BlindGroundArg::Start => BlindGround::WalkStart,
     };
-    s.controller.joint_limit_horizon = a.joint_limits;
+    if !(a.joint_limit_horizon.is_finite() && a.joint_limit_horizon > 0.0) {
+        return Err(format!(
+            "joint-limit horizon {} s (need > 0)",
+            a.joint_limit_horizon
+        ));
+    }
+    s.controller.joint_limit_horizon = (!a.no_joint_limits).then_some(a.joint_limit_horizon);
+    if a.no_upper_body_posture {
+        s.controller.upper_body_posture = None;
+    }
+    s.controller.walk.com_feedback = a.com_feedback;
     if a.sensed_stance {
         s.controller.rigid_stance = None;
     }

@@ -15,7 +15,9 @@
 //! height (estimated and true) tick by tick in that window; each first contact also prints
 //! the swing command of the tick before it (its end height and time) and the sole's true
 //! height and downward speed;
-//! `TRACE_SENSED=1` uses the sensed stance instead of the rigid one; `TRACE_NOISE_SEED=N`
+//! `TRACE_SENSED=1` uses the sensed stance instead of the rigid one; `TRACE_NO_LIMITS=1` leaves
+//! out the joint limits and the upper-body posture, `TRACE_OPEN_LOOP=1` walk-mpc's state
+//! feedback; `TRACE_NOISE_SEED=N`
 //! seeds the sensor noise apart from the terrain (by default `SEED` seeds both, as in
 //! `cargo xtask sim --seed` and the sweeps); `TRACE_RESEED=N` gives a terrain spec file the
 //! seed `N`, as `cargo xtask sweep --reseed` does.
@@ -102,6 +104,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     // TRACE_SENSED=1: the sensed stance (`--sensed-stance`).
     if std::env::var("TRACE_SENSED").is_ok() {
         s.controller.rigid_stance = None;
+    }
+    // TRACE_NO_LIMITS=1: neither the joint limits nor the upper-body posture
+    // (`--no-joint-limits --no-upper-body-posture`); TRACE_OPEN_LOOP=1: walk-mpc without
+    // state feedback (`--com-feedback 0`).
+    if std::env::var("TRACE_NO_LIMITS").is_ok() {
+        s.controller.joint_limit_horizon = None;
+        s.controller.upper_body_posture = None;
+    }
+    if std::env::var("TRACE_OPEN_LOOP").is_ok() {
+        s.controller.walk.com_feedback = 0.0;
     }
     let frames = s.controller.frames.clone();
     // TRACE_SWING="T0,T1": every tick in that window, each swinging foot's phase and command.

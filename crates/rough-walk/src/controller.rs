@@ -98,14 +98,22 @@ pub struct ControllerSettings {
     /// points appear and expire (with force ramps). `None`: the contacts the landing
     /// established (or the four corners) stay, seeded once from the sensed support.
     pub stance_memory: Option<MemorySettings>,
-    /// Joint position limits as a level of the stack just above the posture: sot-hqp's
-    /// `JointLimitsTask` with this time constant (s). `None` (the default): the joints are
-    /// not bounded, and neither does walk-sim stop them, so a recovery may bend the chest
-    /// beyond what the robot can. Seeds 0-19, 2 m (the crate README, thirteenth session):
-    /// with 10 ms every walk that completes stays within 0.006 rad of the limits, but gravel
-    /// completes 14 and rough 5, against 19 and 12; with 50 ms, 16 and 11 complete, 21 of
-    /// them within 0.1 rad (worst 0.35 rad), against 9 of 31 without the limits.
+    /// Joint position limits as a level of the stack just below the feet: sot-hqp's
+    /// `JointLimitsTask` with this time constant (s). walk-sim does not stop a joint at its
+    /// limit, so without this level a recovery may bend the chest or swing an arm far beyond
+    /// what HRP-2 can (most uneven walks did, by up to 2 rad, before the fourteenth session).
+    /// Default 50 ms, with [`ControllerSettings::upper_body_posture`] and walk-mpc's state
+    /// feedback (`WalkConfig::com_feedback`): see the crate README, fourteenth session, for
+    /// what each of the three does alone. 10 ms holds the joints within millimetres of a
+    /// radian but completes fewer walks. `None`: the joints are not bounded.
     pub joint_limit_horizon: Option<f64>,
+    /// A posture level on the joints that support neither sole (chest, head, arms), between
+    /// the joint limits (if any) and the whole posture, so that the chest and arms return to
+    /// their posture before the legs do. It cannot keep them in range on its own: when the
+    /// CoM task asks more than the support can give, the levels above it still swing the upper
+    /// body (walk-mpc's state feedback is what asks less). Default: the posture's gains.
+    /// `None`: the whole posture only.
+    pub upper_body_posture: Option<Gains>,
     /// How long a contact report stays in the landing's observations (s); 0 gives the landing
     /// only this tick's reports.
     pub landing_hold: f64,
@@ -189,9 +197,13 @@ impl Default for ControllerSettings {
             friction: 0.7,
             contact_ramp: 0.02,
             stance_memory: Some(MemorySettings::default()),
-            joint_limit_horizon: None,
+            joint_limit_horizon: Some(0.05),
+            upper_body_posture: Some(Gains::critical(6.0)),
             landing_hold: 0.05,
-            walk: WalkConfig::default().with_touchdown(TouchdownMode::External),
+            // walk-mpc's state feedback (the crate README, fourteenth session).
+            walk: WalkConfig::default()
+                .with_touchdown(TouchdownMode::External)
+                .with_com_feedback(0.3),
             // Extremes descend at up to 15 cm/s (foot-compliance's 3 cm/s leaves a foot on one
             // stone for most of the next single support on gravel). With the landing approach,
             // 2 m walks with vision over seeds 0-39: rough 25 of 40 complete against 18 at
@@ -380,7 +392,8 @@ struct Foot {
     held: Vec<(f64, Vector3<f64>, Vector3<f64>)>,
 }
 
-/// Priority of the swing and extreme tasks (CoM 0 ≺ waist 1 ≺ feet 2 ≺ posture 3).
+/// Priority of the swing and extreme tasks (CoM 0 ≺ waist 1 ≺ feet 2 ≺ joint limits ≺ upper
+/// body ≺ posture).
 const FOOT_TASK_PRIORITY: usize = 2;
 
 /// Most stance contacts per foot from the contact memory: a hull of at most
@@ -541,14 +554,22 @@ impl Controller {
             waist.translation,
         )))?;
         sot.add_task("waist", 1, waist_task)?;
-        // The posture is the last level; the joint limits, when bounded, come just above it.
-        let posture_priority = match settings.joint_limit_horizon {
-            Some(h) => {
-                sot.add_task("joint-limits", 3, JointLimitsTask::new(h, true, false)?)?;
-                4
-            }
-            None => 3,
-        };
+        // Below the feet: the joint limits, when bounded, then the upper body's posture, then
+        // the whole posture last.
+        let mut posture_priority = FOOT_TASK_PRIORITY + 1;
+        if let Some(h) = settings.joint_limit_horizon {
+            let limits = JointLimitsTask::new(h, true, false)?;
+            sot.add_task("joint-limits", posture_priority, limits)?;
+            posture_priority += 1;
+        }
+        if let Some(g) = settings.upper_body_posture {
+            let legs = [frame(&fr.soles[0])?, frame(&fr.soles[1])?]
+                .map(|f| model.frames()[f].parent_joint);
+            let upper = |j| legs.iter().all(|&leg| !model.is_ancestor(j, leg));
+            let task = PostureTask::joints_where(model, posture, upper, g.kp, g.kd)?;
+            sot.add_task("upper-body-posture", posture_priority, task)?;
+            posture_priority += 1;
+        }
         sot.add_task(
             "posture",
             posture_priority,
@@ -732,6 +753,9 @@ impl Controller {
                 })?;
             }
         }
+        // The CoM of the last stack cycle, for walk-mpc's state feedback.
+        self.pg
+            .observe_com([self.com.x, self.com.y], [self.com_vel.x, self.com_vel.y])?;
         self.reference = *self.pg.tick()?;
         let t2 = Instant::now();
         // 3. Foot compliance.

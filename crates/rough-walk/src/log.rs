@@ -1072,6 +1072,10 @@ pub fn run_parameters(s: &WalkSettings) -> BTreeMap<String, String> {
         "joint_limit_horizon".into(),
         format!("{:?}", s.controller.joint_limit_horizon),
     );
+    m.insert(
+        "upper_body_posture".into(),
+        format!("{:?}", s.controller.upper_body_posture),
+    );
     m.insert("blind_ground".into(), format!("{:?}", s.blind_ground));
     m.insert(
         "blind_ground_error".into(),

@@ -300,7 +300,7 @@ pub struct WalkReport {
     /// Largest distance between the estimated and the true base position (m).
     pub estimator_drift: f64,
     /// How far the joints went beyond the model's position limits, which the simulator does
-    /// not enforce and the controller only with `ControllerSettings::joint_limit_horizon`.
+    /// not enforce and the controller bounds with `ControllerSettings::joint_limit_horizon`.
     pub joint_limit_excess: JointLimitExcess,
     /// Controller time per cycle.
     pub controller: TimeStats,
@@ -316,9 +316,9 @@ pub struct WalkReport {
 }
 
 /// The largest excursion of a walk's joints beyond the URDF's position limits (ground truth).
-/// walk-sim does not stop a joint at its limit, and the stack of tasks bounds the joints only
-/// with `ControllerSettings::joint_limit_horizon` (off by default), so a recovery may bend a
-/// joint further than the robot could.
+/// walk-sim does not stop a joint at its limit; the stack of tasks bounds the joints with
+/// `ControllerSettings::joint_limit_horizon` (50 ms by default), a soft bound that a fast
+/// recovery may still pass.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct JointLimitExcess {
     /// The largest excess (rad; 0 when every joint stayed within its limits).

@@ -46,11 +46,14 @@ fn control_cycles_allocate_nothing_over_a_walk() {
     ARMED.store(false, Ordering::Relaxed);
     assert!(ALLOCS.swap(0, Ordering::Relaxed) > 0 && probe.len() == 16);
     walk_allocating_nothing(ControllerSettings::default());
-    // With the optional joint-limit level as well.
-    walk_allocating_nothing(ControllerSettings {
-        joint_limit_horizon: Some(0.01),
+    // Without the joint-limit and upper-body posture levels and walk-mpc's state feedback.
+    let mut open = ControllerSettings {
+        joint_limit_horizon: None,
+        upper_body_posture: None,
         ..ControllerSettings::default()
-    });
+    };
+    open.walk.com_feedback = 0.0;
+    walk_allocating_nothing(open);
 }
 
 /// Walks 9 s on flat ground and asserts that no control cycle allocates (beyond the first
