@@ -150,12 +150,6 @@ pub fn walk_settings(a: &WalkArgs, seed: u64, root: &Path) -> Result<WalkSetting
         BlindGroundArg::Stance => BlindGround::StanceSole,
         BlindGroundArg::Start => BlindGround::WalkStart,
     };
-    if !(a.joint_limit_horizon.is_finite() && a.joint_limit_horizon > 0.0) {
-        return Err(format!(
-            "joint-limit horizon {} s (need > 0)",
-            a.joint_limit_horizon
-        ));
-    }
     s.controller.joint_limit_horizon = (!a.no_joint_limits).then_some(a.joint_limit_horizon);
     if a.no_upper_body_posture {
         s.controller.upper_body_posture = None;

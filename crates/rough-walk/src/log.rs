@@ -1076,6 +1076,10 @@ pub fn run_parameters(s: &WalkSettings) -> BTreeMap<String, String> {
         "upper_body_posture".into(),
         format!("{:?}", s.controller.upper_body_posture),
     );
+    m.insert(
+        "com_feedback".into(),
+        format!("{}", s.controller.walk.com_feedback),
+    );
     m.insert("blind_ground".into(), format!("{:?}", s.blind_ground));
     m.insert(
         "blind_ground_error".into(),
