@@ -1046,46 +1046,34 @@ fn cop(sim: &Simulator) -> Option<V3<f64>> {
 
 /// The run's parameters as metadata (also attached as JSON).
 pub fn run_parameters(s: &WalkSettings) -> BTreeMap<String, String> {
-    let mut m = BTreeMap::new();
-    m.insert(
-        "urdf".into(),
-        s.urdf
-            .file_name()
-            .map(|f| f.to_string_lossy().into_owned())
-            .unwrap_or_default(),
-    );
-    m.insert("terrain".into(), s.terrain.to_toml_string());
-    m.insert("goal".into(), format!("{:?}", s.goal));
-    m.insert("speed".into(), format!("{}", s.speed));
-    m.insert("direction_deg".into(), format!("{}", s.direction_deg));
-    m.insert("vision".into(), format!("{}", s.vision));
-    m.insert("compliance".into(), format!("{}", s.controller.compliance));
-    m.insert(
-        "ground_truth_base".into(),
-        format!("{}", s.controller.ground_truth_base),
-    );
-    m.insert(
-        "control_period".into(),
-        format!("{}", s.controller.control_period),
-    );
-    m.insert(
-        "joint_limit_horizon".into(),
-        format!("{:?}", s.controller.joint_limit_horizon),
-    );
-    m.insert(
-        "upper_body_posture".into(),
-        format!("{:?}", s.controller.upper_body_posture),
-    );
-    m.insert(
-        "com_feedback".into(),
-        format!("{}", s.controller.walk.com_feedback),
-    );
-    m.insert("blind_ground".into(), format!("{:?}", s.blind_ground));
-    m.insert(
-        "blind_ground_error".into(),
-        format!("{}", s.blind_ground_error),
-    );
-    m.insert("seed".into(), format!("{}", s.seed));
-    m.insert("deterministic".into(), format!("{}", s.deterministic));
-    m
+    let c = &s.controller;
+    let urdf = s
+        .urdf
+        .file_name()
+        .map(|f| f.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    [
+        ("urdf", urdf),
+        ("terrain", s.terrain.to_toml_string()),
+        ("goal", format!("{:?}", s.goal)),
+        ("speed", format!("{}", s.speed)),
+        ("direction_deg", format!("{}", s.direction_deg)),
+        ("vision", format!("{}", s.vision)),
+        ("compliance", format!("{}", c.compliance)),
+        ("ground_truth_base", format!("{}", c.ground_truth_base)),
+        ("control_period", format!("{}", c.control_period)),
+        (
+            "joint_limit_horizon",
+            format!("{:?}", c.joint_limit_horizon),
+        ),
+        ("upper_body_posture", format!("{:?}", c.upper_body_posture)),
+        ("com_feedback", format!("{}", c.walk.com_feedback)),
+        ("blind_ground", format!("{:?}", s.blind_ground)),
+        ("blind_ground_error", format!("{}", s.blind_ground_error)),
+        ("seed", format!("{}", s.seed)),
+        ("deterministic", format!("{}", s.deterministic)),
+    ]
+    .into_iter()
+    .map(|(k, v)| (k.to_string(), v))
+    .collect()
 }

@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 
 use foot_compliance::{ContactCase, FallbackGround, FlatGround, LandingPhase};
 use nalgebra::{Point3, Vector3};
-use sot_dynamics::{Data, JointKind, Model, ReferenceFrame, algorithm};
+use sot_dynamics::{Data, Model, ReferenceFrame, algorithm};
 use walk_mpc::{Side, VelocityCommand};
 use walk_sim::sensors::Encoders;
 use walk_sim::sim::{SimSettings, Simulator, SoleCompliance};
@@ -531,19 +531,10 @@ impl Walk {
             .collect();
         // The joints with position limits (1-DoF joints with a finite bound).
         let limited = (1..model.njoints())
-            .filter(|&j| {
-                matches!(
-                    model.joint_kind(j),
-                    Some(JointKind::Revolute { .. } | JointKind::Prismatic { .. })
-                )
+            .filter_map(|j| {
+                let (lower, upper) = model.position_limits(j)?;
+                (lower.is_finite() || upper.is_finite()).then(|| (j, model.idx_q(j), lower, upper))
             })
-            .map(|j| {
-                let iq = model.idx_q(j);
-                let lower = model.lower_position_limit()[iq];
-                let upper = model.upper_position_limit()[iq];
-                (j, iq, lower, upper)
-            })
-            .filter(|&(_, _, lower, upper)| lower.is_finite() || upper.is_finite())
             .collect();
         let dir = settings.direction_deg.to_radians();
         let vision = if settings.vision {

@@ -263,6 +263,19 @@ impl Model {
         &self.upper_position
     }
 
+    /// The position limits (lower, upper) of joint `j` if it is a revolute or prismatic one
+    /// (-inf / +inf where unbounded); `None` for the other kinds, whose configuration has no
+    /// such bounds (continuous, free-flyer, fixed base).
+    pub fn position_limits(&self, j: JointId) -> Option<(f64, f64)> {
+        match self.joint_kind(j)? {
+            JointKind::Revolute { .. } | JointKind::Prismatic { .. } => {
+                let iq = self.idx_q(j);
+                Some((self.lower_position[iq], self.upper_position[iq]))
+            }
+            _ => None,
+        }
+    }
+
     /// Velocity limits (nv entries; +inf where unknown).
     pub fn velocity_limit(&self) -> &[f64] {
         &self.velocity_limit

@@ -1,6 +1,6 @@
 //! Joint position, velocity and torque limits as inequality rows.
 
-use sot_dynamics::{JointKind, Model};
+use sot_dynamics::Model;
 
 use crate::stack::StackError;
 use crate::stack::task::{RowSpace, Task, TaskContext, TaskRows, impl_any};
@@ -50,18 +50,15 @@ impl Task for JointLimitsTask {
     fn prepare(&mut self, model: &Model) -> Result<(), StackError> {
         self.joints.clear();
         for j in 1..model.njoints() {
-            if !matches!(
-                model.joint_kind(j),
-                Some(JointKind::Revolute { .. } | JointKind::Prismatic { .. })
-            ) {
+            let Some((lower, upper)) = model.position_limits(j) else {
                 continue;
-            }
+            };
             let (iq, iv) = (model.idx_q(j), model.idx_v(j));
             let l = Limited {
                 iq,
                 iv,
-                lower: model.lower_position_limit()[iq],
-                upper: model.upper_position_limit()[iq],
+                lower,
+                upper,
                 vmax: model.velocity_limit()[iv],
             };
             let has_pos = self.position && (l.lower.is_finite() || l.upper.is_finite());
